@@ -1,0 +1,30 @@
+"""The error family of cdpr-drake.
+
+Every error a user can cause (a bad robot file, an unreachable waypoint, a
+malformed data set) is a :class:`CdprError` whose message names the item and
+says what is wrong, so the CLI can print it on one line.
+"""
+
+
+class CdprError(Exception):
+    """Base class of every error cdpr-drake raises on purpose."""
+
+
+class RobotModelError(CdprError, ValueError):
+    """A robot description is invalid (shape, value or unknown field)."""
+
+
+class RobotFileError(RobotModelError):
+    """A robot file cannot be read; the message starts with the file name."""
+
+
+class KinematicsError(CdprError, ValueError):
+    """A pose or cable-length input is invalid (shape or non-finite value)."""
+
+
+class TrajectoryError(CdprError, ValueError):
+    """A waypoint or trajectory request is invalid or unreachable."""
+
+
+class StaticsError(CdprError, ValueError):
+    """A tension-distribution request is invalid."""

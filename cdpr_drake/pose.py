@@ -1,0 +1,90 @@
+"""Platform poses: ``[x, y, z, roll, pitch, yaw]`` arrays and Drake RigidTransforms.
+
+A pose vector holds p_WPo (the platform origin in W, m) and Drake's
+RollPitchYaw angles (rad) of R_WP = Rz(yaw) Ry(pitch) Rx(roll). A batch of
+poses is an (N, 6) array. Every function of the package that takes a pose also
+takes a :class:`pydrake.math.RigidTransform` X_WP or a list of them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, TypeAlias
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from cdpr_drake.errors import KinematicsError
+
+PoseLike: TypeAlias = "np.ndarray | Sequence[float] | RigidTransform | Sequence[RigidTransform]"
+
+
+def pose_from_rigid_transform(X_WP: RigidTransform) -> np.ndarray:
+    """Returns the (6,) pose vector of X_WP."""
+    rpy = RollPitchYaw(X_WP.rotation()).vector()
+    return np.r_[X_WP.translation(), rpy]
+
+
+def rigid_transform_from_pose(pose: Any) -> RigidTransform:
+    """Returns X_WP for a (6,) pose vector."""
+    x = as_pose_array(pose)
+    if x.ndim != 1:
+        raise KinematicsError("rigid_transform_from_pose takes one pose, got a batch")
+    return RigidTransform(RollPitchYaw(x[3:]), x[:3])
+
+
+def as_pose_array(pose: PoseLike, name: str = "pose") -> np.ndarray:
+    """Validates ``pose`` and returns it as a float array, (6,) or (N, 6).
+
+    Raises:
+        KinematicsError: wrong shape or a non-finite entry.
+    """
+    if isinstance(pose, RigidTransform):
+        return pose_from_rigid_transform(pose)
+    if isinstance(pose, (list, tuple)) and pose and isinstance(pose[0], RigidTransform):
+        return np.array([pose_from_rigid_transform(X) for X in pose])
+    try:
+        x = np.asarray(pose, dtype=float)
+    except (TypeError, ValueError):
+        raise KinematicsError(f"{name}: expected numbers, got {type(pose).__name__}") from None
+    if x.shape[-1:] != (6,) or x.ndim > 2:
+        raise KinematicsError(f"{name}: expected shape (6,) or (N, 6) [x, y, z, roll, pitch, yaw], got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise KinematicsError(f"{name}: contains a non-finite number")
+    return x
+
+
+def rotation_matrices(rpy: np.ndarray) -> np.ndarray:
+    """R_WP for each row of rpy (N, 3) -> (N, 3, 3); also (3,) -> (3, 3)."""
+    rpy = np.asarray(rpy, dtype=float)
+    if rpy.ndim == 1:
+        return RotationMatrix(RollPitchYaw(rpy)).matrix()
+    cr, cp, cy = np.cos(rpy).T
+    sr, sp, sy = np.sin(rpy).T
+    R = np.empty((rpy.shape[0], 3, 3))
+    R[:, 0, 0] = cy * cp
+    R[:, 0, 1] = cy * sp * sr - sy * cr
+    R[:, 0, 2] = cy * sp * cr + sy * sr
+    R[:, 1, 0] = sy * cp
+    R[:, 1, 1] = sy * sp * sr + cy * cr
+    R[:, 1, 2] = sy * sp * cr - cy * sr
+    R[:, 2, 0] = -sp
+    R[:, 2, 1] = cp * sr
+    R[:, 2, 2] = cp * cr
+    return R
+
+
+def angular_velocity_from_rpy_rate(rpy: np.ndarray, rpy_dot: np.ndarray) -> np.ndarray:
+    """w_WP (3,) in W from RollPitchYaw angles (3,) and their rates (3,)."""
+    return RollPitchYaw(rpy).CalcAngularVelocityInParentFromRpyDt(rpy_dot)
+
+
+def rotation_error(rpy_a: np.ndarray, rpy_b: np.ndarray) -> Any:
+    """Angle (rad) of R_a^T R_b for rows of rpy (N, 3) (or (3,)): the geodesic distance."""
+    Ra, Rb = rotation_matrices(np.atleast_2d(rpy_a)), rotation_matrices(np.atleast_2d(rpy_b))
+    E = np.einsum("nji,njk->nik", Ra, Rb)  # R_a^T R_b
+    # atan2 of the sine (from the skew part) and cosine keeps small angles exact.
+    vee = np.stack([E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0], E[:, 1, 0] - E[:, 0, 1]], 1)
+    cos = (np.trace(E, axis1=1, axis2=2) - 1.0) / 2.0
+    angle = np.arctan2(np.linalg.norm(vee, axis=1) / 2.0, cos)
+    return angle if np.ndim(rpy_a) > 1 or np.ndim(rpy_b) > 1 else float(angle[0])

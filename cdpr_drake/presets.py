@@ -1,0 +1,122 @@
+"""Built-in robots: the paper's seed robot, its crossed variant, and IPAnema 2.
+
+The seed robot (docs/robots.md has the reasoning behind every number):
+  * frame 660 x 480 x 300 mm (x, y, z), W at the centre of the frame's floor,
+    z up; four 20 x 20 x 300 mm corner beams, a pulley at the top and the
+    bottom of each, on the beam's centre line: U_i = (+-0.320, +-0.230, z)
+    with z = 0.290 m (top) and 0.010 m (bottom);
+  * end effector 60 x 46 x 41 mm (an extruder), P at its centre; each cable
+    goes to the nearest platform corner, top to top, bottom to bottom;
+  * 0.25 kg platform; 0.8 mm braided UHMWPE cable (EA about 20 kN); 10 mm
+    spools on NEMA-17-class steppers (0.4 N m), tensions 2..60 N.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+
+import numpy as np
+
+from cdpr_drake.robot import CableRobot
+
+FRAME_SIZE = np.array([0.660, 0.480, 0.300])
+BEAM_WIDTH = 0.020
+PLATFORM_SIZE = np.array([0.060, 0.046, 0.041])
+PULLEY_Z = (0.290, 0.010)  # top, bottom pulley heights (m)
+
+# Corner order, counter-clockwise from +x+y seen from above.
+_CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
+
+
+def _seed_frame_anchors() -> np.ndarray:
+    half = FRAME_SIZE[:2] / 2 - BEAM_WIDTH / 2
+    top = np.c_[_CORNERS * half, np.full(4, PULLEY_Z[0])]
+    bottom = np.c_[_CORNERS * half, np.full(4, PULLEY_Z[1])]
+    return np.vstack([top, bottom])
+
+
+def _platform_corners(corners_xy: np.ndarray) -> np.ndarray:
+    half = PLATFORM_SIZE / 2
+    top = np.c_[corners_xy * half[:2], np.full(4, half[2])]
+    bottom = np.c_[corners_xy * half[:2], np.full(4, -half[2])]
+    return np.vstack([top, bottom])
+
+
+def _seed_common() -> dict:
+    half = FRAME_SIZE / 2
+    names = [f"{level}_{c}" for level in ("top", "bottom") for c in ("pp", "mp", "mm", "pm")]
+    return dict(
+        pulley_radii=0.0,
+        f_min=2.0,
+        f_max=60.0,
+        length_min=0.02,
+        length_max=0.80,
+        mass=0.25,
+        p_PoPcm_P=(0.0, 0.0, 0.0),
+        frame_box=[[-half[0], -half[1], 0.0], [half[0], half[1], FRAME_SIZE[2]]],
+        platform_box=[-PLATFORM_SIZE / 2, PLATFORM_SIZE / 2],
+        home_pose=[0.0, 0.0, 0.150, 0.0, 0.0, 0.0],
+        cable_names=names,
+        cable_EA=20e3,
+        cable_damping=5.0,
+        spool_radius=0.010,
+        rotor_inertia=1.0e-5,
+        spool_viscous_friction=2e-4,
+        spool_coulomb_friction=5e-3,
+        torque_max=0.40,
+    )
+
+
+def seed() -> CableRobot:
+    """The paper's 8-cable robot, each cable to the nearest platform corner."""
+    return CableRobot(_seed_frame_anchors(), _platform_corners(_CORNERS), name="seed", **_seed_common())
+
+
+def seed_crossed() -> CableRobot:
+    """The seed frame with each cable crossed to the neighbouring platform corner.
+
+    Top cables go to the corner across in x, bottom cables to the corner across
+    in y; the crossing opposes rotation about z that the straight layout
+    barely resists (docs/robots.md compares the two).
+    """
+    top = _CORNERS * [-1, 1]
+    bottom = _CORNERS * [1, -1]
+    S = np.vstack([_platform_corners(top)[:4], _platform_corners(bottom)[4:]])
+    return CableRobot(_seed_frame_anchors(), S, name="seed_crossed", **_seed_common())
+
+
+def caspr_reference_dir() -> str:
+    """Where the CASPR reference models live: $CDPR_CASPR_DIR or ../shared/reference/caspr."""
+    env = os.environ.get("CDPR_CASPR_DIR")
+    if env:
+        return env
+    here = os.path.dirname(os.path.abspath(__file__))
+    return os.path.normpath(os.path.join(here, "..", "..", "shared", "reference", "caspr"))
+
+
+def ipanema2() -> CableRobot:
+    """IPAnema 2 (Fraunhofer IPA) read from CASPR's model files.
+
+    The files are not shipped (they are CASPR's, BSD-licensed); they are read from
+    :func:`caspr_reference_dir`.
+    """
+    from cdpr_drake.errors import RobotFileError
+
+    folder = os.path.join(caspr_reference_dir(), "IPAnema_2")
+    bodies = os.path.join(folder, "IPAnema_2_bodies.xml")
+    cables = os.path.join(folder, "IPAnema_2_cables.xml")
+    if not os.path.exists(bodies):
+        raise RobotFileError(
+            f"preset 'ipanema2' needs CASPR's model files, not found in {folder} "
+            "(set CDPR_CASPR_DIR to CASPR's robot model folder)"
+        )
+    robot = CableRobot.from_caspr(bodies, cables)
+    return robot.replace(name="ipanema2")
+
+
+PRESETS: dict[str, Callable[[], CableRobot]] = {
+    "seed": seed,
+    "seed_crossed": seed_crossed,
+    "ipanema2": ipanema2,
+}

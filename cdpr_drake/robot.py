@@ -1,0 +1,296 @@
+"""The cable-robot model: anchors, limits, platform inertia, cables and winches.
+
+Frames: W is the world frame, fixed to the robot's frame (z up); P is the
+platform (end-effector) frame, whose origin Po is the point the pose refers to.
+All quantities are SI (m, kg, N, s, rad).
+
+Notation (the paper's): U_i are the frame anchors (the points where cable i
+leaves the frame, or the pulley's swivel point), S_i the platform anchors, l_i
+the cable lengths.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cdpr_drake.errors import RobotModelError
+
+GRAVITY_W = np.array([0.0, 0.0, -9.81])
+"""Gravitational acceleration in W (m/s^2)."""
+
+# Anchors closer than this are taken as coincident (m).
+_COINCIDENT_TOL = 1e-9
+
+
+def _as_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """Returns ``value`` as a read-only float array of ``shape``, or raises.
+
+    A scalar is broadcast to ``shape`` when ``shape`` is a vector shape.
+    """
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise RobotModelError(f"field '{name}': expected numbers, got {value!r}") from None
+    if array.ndim == 0 and len(shape) == 1:
+        array = np.full(shape, float(array))
+    if array.shape != shape:
+        raise RobotModelError(f"field '{name}': expected shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise RobotModelError(f"field '{name}': contains a non-finite number")
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class CableRobot:
+    """A spatial cable-driven parallel robot with n >= 6 cables.
+
+    Only the anchors are required; every other field has a default that suits
+    a small laboratory robot. Arrays are stored read-only; use
+    :meth:`replace` to derive a modified robot.
+
+    Attributes:
+        frame_anchors: (n, 3) U_i, the frame anchor of each cable, in W (m).
+            For a cable with a pulley, the pulley's swivel point, where the
+            cable enters the pulley.
+        platform_anchors: (n, 3) S_i, the platform anchor of each cable, in P (m).
+        pulley_radii: (n,) pulley radius of each cable (m); 0 is a point anchor.
+        pulley_axes: (n, 3) unit swivel axis of each pulley in W, the direction
+            the cable travels as it enters the pulley at U_i (CASPR's
+            ``cable_entry_vector``). Unused where the radius is 0.
+        f_min, f_max: (n,) tension limits (N), 0 <= f_min < f_max.
+        length_min, length_max: (n,) cable length limits (m).
+        mass: platform mass (kg), > 0.
+        p_PoPcm_P: (3,) platform centre of mass from Po, in P (m).
+        I_PPcm_P: (3, 3) platform rotational inertia about its centre of mass,
+            in P (kg m^2), symmetric positive definite.
+        frame_box: (2, 3) lower and upper corner of the frame's drawing box, in W.
+        platform_box: (2, 3) lower and upper corner of the platform's box, in P.
+        home_pose: (6,) [x, y, z, roll, pitch, yaw] of the home pose.
+        cable_names: n names.
+        name: the robot's name.
+        cable_EA: axial stiffness E A of each cable (N); k_i = EA / l0_i.
+        cable_damping: (n,) axial damping of each cable per unit length, c l0
+            (N s); the damper is c = cable_damping / l0 (N s/m).
+        spool_radius: (n,) winch drum radius (m).
+        rotor_inertia: (n,) winch rotor and drum inertia about its axis (kg m^2).
+        spool_viscous_friction: (n,) (N m s/rad).
+        spool_coulomb_friction: (n,) (N m).
+        torque_max: (n,) winch torque limit (N m).
+    """
+
+    frame_anchors: np.ndarray
+    platform_anchors: np.ndarray
+    pulley_radii: Any = 0.0
+    pulley_axes: Any = None
+    f_min: Any = 1.0
+    f_max: Any = 100.0
+    length_min: Any = 0.0
+    length_max: Any = 1e3
+    mass: float = 1.0
+    p_PoPcm_P: Any = (0.0, 0.0, 0.0)
+    I_PPcm_P: Any = None
+    frame_box: Any = None
+    platform_box: Any = None
+    home_pose: Any = None
+    cable_names: Any = None
+    name: str = "robot"
+    cable_EA: Any = 20e3
+    cable_damping: Any = 20.0
+    spool_radius: Any = 0.01
+    rotor_inertia: Any = 2e-5
+    spool_viscous_friction: Any = 1e-4
+    spool_coulomb_friction: Any = 2e-3
+    torque_max: Any = 1.0
+    extra: dict = field(default_factory=dict, repr=False)
+
+    # ------------------------------------------------------------------ set-up
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        U = np.array(self.frame_anchors, dtype=float) if _is_numeric(self.frame_anchors) else None
+        if U is None or U.ndim != 2 or U.shape[1] != 3:
+            shape = None if U is None else U.shape
+            raise RobotModelError(f"field 'frame_anchors': expected shape (n, 3), got {shape}")
+        n = U.shape[0]
+        if n < 6:
+            raise RobotModelError(f"field 'frame_anchors': a spatial robot needs at least 6 cables, got {n}")
+        set_(self, "frame_anchors", _as_array("frame_anchors", U, (n, 3)))
+        set_(self, "platform_anchors", _as_array("platform_anchors", self.platform_anchors, (n, 3)))
+        _check_distinct_cables(self.frame_anchors, self.platform_anchors)
+
+        vector_fields = (
+            "pulley_radii",
+            "f_min",
+            "f_max",
+            "length_min",
+            "length_max",
+            "cable_EA",
+            "cable_damping",
+            "spool_radius",
+            "rotor_inertia",
+            "spool_viscous_friction",
+            "spool_coulomb_friction",
+            "torque_max",
+        )
+        for name in vector_fields:
+            set_(self, name, _as_array(name, getattr(self, name), (n,)))
+        for name in vector_fields:
+            if np.any(getattr(self, name) < 0):
+                raise RobotModelError(f"field '{name}': must not be negative")
+        for name in ("cable_EA", "spool_radius", "rotor_inertia", "torque_max"):
+            if np.any(getattr(self, name) <= 0):
+                raise RobotModelError(f"field '{name}': must be positive")
+        bad = np.flatnonzero(self.f_min >= self.f_max)
+        if bad.size:
+            i = bad[0]
+            raise RobotModelError(
+                f"field 'f_min': f_min ({self.f_min[i]:g} N) must be below f_max ({self.f_max[i]:g} N) for cable {i}"
+            )
+        bad = np.flatnonzero(self.length_min >= self.length_max)
+        if bad.size:
+            raise RobotModelError(f"field 'length_min': must be below length_max for cable {bad[0]}")
+
+        axes = np.tile([0.0, 0.0, 1.0], (n, 1)) if self.pulley_axes is None else self.pulley_axes
+        axes = _as_array("pulley_axes", axes, (n, 3))
+        norms = np.linalg.norm(axes, axis=1)
+        if np.any(norms < 1e-12):
+            raise RobotModelError("field 'pulley_axes': an axis has zero length")
+        axes = axes / norms[:, None]
+        axes.setflags(write=False)
+        set_(self, "pulley_axes", axes)
+
+        mass = _as_array("mass", self.mass, ())
+        if mass <= 0:
+            raise RobotModelError(f"field 'mass': must be positive, got {float(mass):g} kg")
+        set_(self, "mass", float(mass))
+        set_(self, "p_PoPcm_P", _as_array("p_PoPcm_P", self.p_PoPcm_P, (3,)))
+
+        if self.platform_box is None:
+            lo, hi = self.platform_anchors.min(axis=0), self.platform_anchors.max(axis=0)
+            pad = np.maximum(0.0, 0.01 - (hi - lo)) / 2
+            set_(self, "platform_box", np.array([lo - pad, hi + pad]))
+        set_(self, "platform_box", _as_array("platform_box", self.platform_box, (2, 3)))
+        if self.frame_box is None:
+            set_(self, "frame_box", np.array([U.min(axis=0), U.max(axis=0)]))
+        set_(self, "frame_box", _as_array("frame_box", self.frame_box, (2, 3)))
+        for name in ("platform_box", "frame_box"):
+            box = getattr(self, name)
+            if np.any(box[0] > box[1]):
+                raise RobotModelError(f"field '{name}': lower corner above upper corner")
+
+        if self.I_PPcm_P is None:
+            size = self.platform_box[1] - self.platform_box[0]
+            a2, b2, c2 = size**2
+            set_(self, "I_PPcm_P", self.mass / 12 * np.diag([b2 + c2, a2 + c2, a2 + b2]))
+        inertia = _as_array("I_PPcm_P", self.I_PPcm_P, (3, 3))
+        if not np.allclose(inertia, inertia.T, atol=1e-12) or np.any(np.linalg.eigvalsh(inertia) <= 0):
+            raise RobotModelError("field 'I_PPcm_P': must be symmetric positive definite")
+        set_(self, "I_PPcm_P", inertia)
+
+        if self.home_pose is None:
+            p = U.mean(axis=0) - self.platform_anchors.mean(axis=0)
+            set_(self, "home_pose", np.r_[p, 0.0, 0.0, 0.0])
+        set_(self, "home_pose", _as_array("home_pose", self.home_pose, (6,)))
+
+        names = [f"cable_{i}" for i in range(n)] if self.cable_names is None else self.cable_names
+        if isinstance(names, str) or len(names) != n:
+            raise RobotModelError(f"field 'cable_names': expected {n} names")
+        names = tuple(str(s) for s in names)
+        if len(set(names)) != n:
+            raise RobotModelError("field 'cable_names': names must be unique")
+        set_(self, "cable_names", names)
+        if not isinstance(self.name, str):
+            raise RobotModelError("field 'name': expected a string")
+
+    # -------------------------------------------------------------- properties
+    @property
+    def n_cables(self) -> int:
+        """The number of cables n."""
+        return self.frame_anchors.shape[0]
+
+    @property
+    def redundancy(self) -> int:
+        """Degree of redundancy n - 6 (0: not redundant, tensions not adjustable)."""
+        return self.n_cables - 6
+
+    @property
+    def has_pulleys(self) -> bool:
+        """True if any cable wraps a pulley of non-zero radius."""
+        return bool(np.any(self.pulley_radii > 0))
+
+    def replace(self, **changes: Any) -> CableRobot:
+        """Returns a copy with ``changes`` applied (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    # ---------------------------------------------------------------- presets
+    @staticmethod
+    def preset(name: str = "seed") -> CableRobot:
+        """Returns a built-in robot: ``"seed"``, ``"seed_crossed"`` or ``"ipanema2"``."""
+        from cdpr_drake.presets import PRESETS
+
+        try:
+            factory = PRESETS[name]
+        except KeyError:
+            raise RobotModelError(
+                f"unknown robot preset '{name}'; choose one of {', '.join(sorted(PRESETS))}"
+            ) from None
+        return factory()
+
+    @staticmethod
+    def from_yaml(path: str) -> CableRobot:
+        """Reads a robot from a YAML file (see :mod:`cdpr_drake.robot_io`)."""
+        from cdpr_drake.robot_io import robot_from_yaml
+
+        return robot_from_yaml(path)
+
+    def to_yaml(self, path: str | None = None) -> str:
+        """Writes the robot as YAML to ``path`` (if given) and returns the text."""
+        from cdpr_drake.robot_io import robot_to_yaml
+
+        return robot_to_yaml(self, path)
+
+    @staticmethod
+    def from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = None) -> CableRobot:
+        """Reads a single-link spatial robot from CASPR's bodies and cables XML."""
+        from cdpr_drake.robot_io import robot_from_caspr
+
+        return robot_from_caspr(bodies_xml, cables_xml, cable_set)
+
+    @staticmethod
+    def load(name_or_file: str) -> CableRobot:
+        """A preset by name, or a robot file (``.yaml``/``.yml``)."""
+        from cdpr_drake.presets import PRESETS
+
+        if name_or_file in PRESETS:
+            return CableRobot.preset(name_or_file)
+        return CableRobot.from_yaml(name_or_file)
+
+
+def _is_numeric(value: Any) -> bool:
+    try:
+        np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _check_distinct_cables(U: np.ndarray, S: np.ndarray) -> None:
+    """Raises if two cables share both anchors (a duplicated cable).
+
+    Shared frame anchors or shared platform anchors alone are legitimate (CASPR's
+    FAST and NIST RoboCrane models have them).
+    """
+
+    def close(points: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2) < _COINCIDENT_TOL
+
+    i, j = np.nonzero(np.triu(close(U) & close(S), k=1))
+    if i.size:
+        raise RobotModelError(
+            f"field 'frame_anchors': cables {i[0]} and {j[0]} have coincident anchors "
+            f"(U at {U[i[0]].tolist()}, S at {S[i[0]].tolist()})"
+        )

@@ -1,0 +1,269 @@
+"""Reading and writing robots: cdpr-drake YAML and CASPR's XML models.
+
+YAML schema (SI units, angles in degrees at this edge only)::
+
+    name: seed
+    frame_anchors: [[x, y, z], ...]        # U_i in W (m), n >= 6 rows
+    platform_anchors: [[x, y, z], ...]     # S_i in P (m)
+    home_pose: {xyz: [x, y, z], rpy_deg: [roll, pitch, yaw]}
+    f_min: 2.0                             # N, a number or n numbers
+    ...                                    # any other CableRobot field
+
+Every error is a :class:`RobotFileError` whose message starts with the file
+name, names the field and says what is wrong, on one line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import xml.etree.ElementTree as ET
+from typing import Any
+
+import numpy as np
+import yaml
+from pydrake.math import RollPitchYaw, RotationMatrix
+
+from cdpr_drake.errors import RobotFileError, RobotModelError
+from cdpr_drake.robot import CableRobot
+
+_FIELDS = {f.name for f in dataclasses.fields(CableRobot)} - {"extra", "home_pose"}
+_YAML_KEYS = _FIELDS | {"home_pose"}
+
+
+def _read_text(path: str) -> str:
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.read()
+    except FileNotFoundError:
+        raise RobotFileError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise RobotFileError(f"{path}: cannot be read ({e})") from None
+
+
+def robot_from_yaml(path: str) -> CableRobot:
+    """Reads a robot YAML file (safe loader); see the module docstring."""
+    text = _read_text(path)
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        where = getattr(e, "problem_mark", None)
+        line = f" at line {where.line + 1}" if where is not None else ""
+        raise RobotFileError(f"{path}: not valid YAML{line}") from None
+    return robot_from_dict(data, source=path)
+
+
+def robot_from_dict(data: Any, source: str = "robot") -> CableRobot:
+    """Builds a robot from the YAML schema's mapping; errors start with ``source``."""
+    if not isinstance(data, dict):
+        raise RobotFileError(f"{source}: expected a mapping of robot fields, got {type(data).__name__}")
+    unknown = sorted(set(map(str, data)) - _YAML_KEYS)
+    if unknown:
+        raise RobotFileError(f"{source}: field '{unknown[0]}': unknown field")
+    for key in ("frame_anchors", "platform_anchors"):
+        if key not in data:
+            raise RobotFileError(f"{source}: field '{key}': missing")
+    kwargs = dict(data)
+    if "home_pose" in kwargs:
+        kwargs["home_pose"] = _home_pose_from_yaml(kwargs["home_pose"], source)
+    try:
+        return CableRobot(**kwargs)
+    except RobotModelError as e:
+        raise RobotFileError(f"{source}: {e}") from None
+
+
+def _home_pose_from_yaml(value: Any, source: str) -> np.ndarray:
+    if not isinstance(value, dict) or set(value) - {"xyz", "rpy_deg"}:
+        raise RobotFileError(f"{source}: field 'home_pose': expected {{xyz: [x, y, z], rpy_deg: [r, p, y]}}")
+    try:
+        xyz = np.array(value.get("xyz", [0, 0, 0]), dtype=float)
+        rpy = np.array(value.get("rpy_deg", [0, 0, 0]), dtype=float)
+    except (TypeError, ValueError):
+        raise RobotFileError(f"{source}: field 'home_pose': expected numbers") from None
+    if xyz.shape != (3,) or rpy.shape != (3,):
+        raise RobotFileError(f"{source}: field 'home_pose': xyz and rpy_deg take 3 numbers each")
+    return np.r_[xyz, np.deg2rad(rpy)]
+
+
+def robot_to_dict(robot: CableRobot) -> dict:
+    """The YAML schema's mapping of ``robot`` (plain lists and floats)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(CableRobot):
+        if f.name in ("extra",):
+            continue
+        value = getattr(robot, f.name)
+        if f.name == "home_pose":
+            value = {"xyz": value[:3].tolist(), "rpy_deg": np.rad2deg(value[3:]).tolist()}
+        elif isinstance(value, np.ndarray):
+            value = value.tolist()
+        elif isinstance(value, tuple):
+            value = list(value)
+        out[f.name] = value
+    return out
+
+
+def robot_to_yaml(robot: CableRobot, path: str | None = None) -> str:
+    """The robot as YAML text; written atomically to ``path`` if given."""
+    text = yaml.safe_dump(robot_to_dict(robot), sort_keys=False, default_flow_style=None)
+    if path is not None:
+        from cdpr_drake.io_utils import write_text_atomic
+
+        write_text_atomic(path, text)
+    return text
+
+
+# ------------------------------------------------------------------- CASPR XML
+def _vector(element: ET.Element | None, tag: str, source: str, size: int = 3) -> np.ndarray:
+    node = element.find(tag) if element is not None else None
+    if node is None or node.text is None:
+        raise RobotFileError(f"{source}: element '{tag}': missing")
+    try:
+        v = np.array([float(s) for s in node.text.split()])
+    except ValueError:
+        raise RobotFileError(f"{source}: element '{tag}': expected numbers, got {node.text!r}") from None
+    if v.shape != (size,):
+        raise RobotFileError(f"{source}: element '{tag}': expected {size} numbers, got {v.size}")
+    return v
+
+
+def _child(element: ET.Element | None, tag: str, source: str) -> ET.Element:
+    node = element.find(tag) if element is not None else None
+    if node is None:
+        raise RobotFileError(f"{source}: element '{tag}': missing")
+    return node
+
+
+def _number(element: ET.Element | None, tag: str, source: str) -> float:
+    return float(_vector(element, tag, source, size=1)[0])
+
+
+def _parse(path: str) -> ET.Element:
+    _read_text(path)  # uniform errors for missing or unreadable files
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise RobotFileError(f"{path}: not valid XML ({e})") from None
+
+
+def _caspr_R(angles: np.ndarray) -> np.ndarray:
+    """CASPR's SPATIAL_EULER_XYZ rotation, R = Rx(a) Ry(b) Rz(c)."""
+    Rx = RotationMatrix.MakeXRotation(angles[0])
+    Ry = RotationMatrix.MakeYRotation(angles[1])
+    Rz = RotationMatrix.MakeZRotation(angles[2])
+    return (Rx @ Ry @ Rz).matrix()
+
+
+def robot_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = None) -> CableRobot:
+    """Reads a single-link spatial robot from CASPR's bodies and cables XML files.
+
+    Supported: one ``link_rigid`` with a ``SPATIAL_EULER_XYZ`` joint; ``cable_ideal``
+    cables with ``attachment_reference`` "joint" or "com"; frame attachments on
+    link 0 or ``base_rotating_pulley`` (fixed location, radius, entry vector).
+    The joint frame becomes P; CASPR's q_initial (XYZ Euler angles) becomes
+    the home pose in Drake's roll-pitch-yaw.
+    """
+    bodies = _parse(bodies_xml)
+    links = bodies.findall("./links/link_rigid")
+    if len(links) != 1:
+        raise RobotFileError(f"{bodies_xml}: expected one link_rigid (a single-link robot), found {len(links)}")
+    link = links[0]
+    joint = _child(link, "joint", bodies_xml)
+    jtype = joint.get("type")
+    if jtype != "SPATIAL_EULER_XYZ":
+        raise RobotFileError(f"{bodies_xml}: joint type {jtype!r} is not supported (SPATIAL_EULER_XYZ only)")
+    physical = link.find("physical")
+    mass = _number(physical, "mass", bodies_xml)
+    p_com = _vector(physical, "com_location", bodies_xml)
+    inertia_node = _child(physical, "inertia", bodies_xml)
+    I = np.array(
+        [
+            [
+                _number(inertia_node, "Ixx", bodies_xml),
+                _number(inertia_node, "Ixy", bodies_xml),
+                _number(inertia_node, "Ixz", bodies_xml),
+            ],
+            [0.0, _number(inertia_node, "Iyy", bodies_xml), _number(inertia_node, "Iyz", bodies_xml)],
+            [0.0, 0.0, _number(inertia_node, "Izz", bodies_xml)],
+        ]
+    )
+    I = np.triu(I) + np.triu(I, 1).T
+    if inertia_node.get("ref", "com") == "joint":  # parallel-axis shift to the centre of mass
+        I = I - mass * (p_com @ p_com * np.eye(3) - np.outer(p_com, p_com))
+    q0 = joint.get("q_initial")
+    home = np.zeros(6)
+    if q0:
+        try:
+            q = np.array([float(s) for s in q0.split()])
+        except ValueError:
+            raise RobotFileError(f"{bodies_xml}: attribute 'q_initial': expected numbers") from None
+        if q.shape != (6,):
+            raise RobotFileError(f"{bodies_xml}: attribute 'q_initial': expected 6 numbers")
+        home = np.r_[q[:3], RollPitchYaw(RotationMatrix(_caspr_R(q[3:]))).vector()]
+
+    root = _parse(cables_xml)
+    set_id = cable_set or root.get("default_cable_set")
+    sets = {str(s.get("id")): s for s in root.findall("cable_set")}
+    if set_id is None or set_id not in sets:
+        raise RobotFileError(f"{cables_xml}: cable set {set_id!r} not found; the file has {sorted(sets)}")
+    U: list[np.ndarray] = []
+    S: list[np.ndarray] = []
+    radii: list[float] = []
+    axes: list[np.ndarray] = []
+    fmin: list[float] = []
+    fmax: list[float] = []
+    names: list[str] = []
+    for cable in sets[set_id]:
+        if not isinstance(cable.tag, str):
+            continue
+        name = cable.get("name", str(len(names)))
+        where = f"{cables_xml}: cable {name!r}"
+        if cable.tag != "cable_ideal":
+            raise RobotFileError(f"{where}: cable type {cable.tag!r} is not supported (cable_ideal only)")
+        reference = cable.get("attachment_reference", "joint")
+        if reference not in ("joint", "com"):
+            raise RobotFileError(f"{where}: attachment_reference {reference!r} is not supported")
+        props = _child(cable, "properties", where)
+        fmin.append(_number(props, "force_min", where))
+        fmax.append(_number(props, "force_max", where))
+        u = s = None
+        radius, axis = 0.0, np.array([0.0, 0.0, 1.0])
+        for att in _child(cable, "attachments", where):
+            if att.tag == "base_rotating_pulley":
+                u = _vector(att, "fixed_location", where)
+                radius = _number(att, "pulley_radius", where)
+                axis = _vector(att, "cable_entry_vector", where)
+            elif att.tag == "attachment":
+                link_num = (att.findtext("link") or "").strip()
+                loc = _vector(att, "location", where)
+                if link_num == "0":
+                    u = loc
+                elif link_num == "1":
+                    s = loc + p_com if reference == "com" else loc
+                else:
+                    raise RobotFileError(f"{where}: attachment to link {link_num!r}: single-link robots only")
+        if u is None or s is None:
+            raise RobotFileError(f"{where}: needs one frame and one platform attachment")
+        U.append(u)
+        S.append(s)
+        radii.append(radius)
+        axes.append(axis)
+        names.append(name)
+    # CASPR does not require unique names (MACARM repeats "1"): number repeats.
+    names = [nm if names.index(nm) == i else f"{nm} ({i})" for i, nm in enumerate(names)]
+    try:
+        return CableRobot(
+            np.array(U),
+            np.array(S),
+            pulley_radii=radii,
+            pulley_axes=np.array(axes),
+            f_min=fmin,
+            f_max=fmax,
+            mass=mass,
+            p_PoPcm_P=p_com,
+            I_PPcm_P=I,
+            home_pose=home,
+            cable_names=names,
+            name=link.get("name", os.path.basename(bodies_xml)),
+        )
+    except RobotModelError as e:
+        raise RobotFileError(f"{cables_xml}: {e}") from None
