@@ -27,8 +27,8 @@ def _median_us(fn, items) -> float:
     return float(np.median(times) * 1e6)
 
 
-def fk_speed(robot: CableRobot, count: int, rng: np.random.Generator) -> dict:
-    poses = sample_poses(robot, count, rng, max_angle=np.deg2rad(15))
+def fk_speed(robot: CableRobot, poses: np.ndarray) -> dict:
+    count = poses.shape[0]
     lengths = inverse_kinematics(robot, poses)
     forward_kinematics(robot, lengths[0])  # compile / warm caches
     cold = _median_us(lambda l: forward_kinematics(robot, l), lengths)
@@ -49,8 +49,7 @@ def fk_speed(robot: CableRobot, count: int, rng: np.random.Generator) -> dict:
     return dict(cold=cold, warm=warm, baseline=baseline)
 
 
-def fk_accuracy(robot: CableRobot, count: int, rng: np.random.Generator) -> dict:
-    poses = sample_poses(robot, count, rng, max_angle=np.deg2rad(15))
+def fk_accuracy(robot: CableRobot, poses: np.ndarray) -> dict:
     result = forward_kinematics(robot, inverse_kinematics(robot, poses))
     dp = np.linalg.norm(result.pose[:, :3] - poses[:, :3], axis=1)
     da = rotation_error(result.pose[:, 3:], poses[:, 3:])
@@ -59,7 +58,9 @@ def fk_accuracy(robot: CableRobot, count: int, rng: np.random.Generator) -> dict
 
 
 def ik_throughput(robot: CableRobot, count: int, rng: np.random.Generator, repeats: int = 5) -> float:
-    poses = sample_poses(robot, count, rng, max_angle=np.deg2rad(15))
+    # IK costs the same at every pose: uniform poses in the frame box, |angles| <= 15 deg.
+    lo, hi = robot.frame_box
+    poses = np.c_[rng.uniform(lo, hi, (count, 3)), rng.uniform(-1, 1, (count, 3)) * np.deg2rad(15)]
     inverse_kinematics(robot, poses[:50_000])
     times = []
     for _ in range(repeats):
@@ -83,16 +84,23 @@ def main() -> None:
             robots[name] = CableRobot.preset(name)
         except Exception as e:  # ipanema2 needs ../shared
             print(f"skipping {name}: {e}")
-    print(f"{'robot':<14}{'FK cold us':>11}{'FK warm us':>11}{'scipy lm us':>12}{'speed-up':>9}"
-          f"{'worst dp m':>12}{'worst da rad':>13}{'wrong':>7}{'IK Mposes/s':>13}")
+    print(
+        f"{'robot':<14}{'FK cold us':>11}{'FK warm us':>11}{'scipy lm us':>12}{'speed-up':>9}"
+        f"{'worst dp m':>12}{'worst da rad':>13}{'wrong':>7}{'IK Mposes/s':>13}"
+    )
     for name, robot in robots.items():
-        s = fk_speed(robot, args.speed_poses, rng)
-        a = fk_accuracy(robot, args.accuracy_poses, rng)
+        poses = sample_poses(robot, args.accuracy_poses, rng, max_angle=np.deg2rad(15))
+        s = fk_speed(robot, poses[: args.speed_poses])
+        a = fk_accuracy(robot, poses)
         ik = ik_throughput(robot, args.ik_poses, rng) / 1e6
-        print(f"{name:<14}{s['cold']:11.1f}{s['warm']:11.1f}{s['baseline']:12.0f}{s['baseline'] / s['cold']:8.0f}x"
-              f"{a['worst_p']:12.1e}{a['worst_a']:13.1e}{a['wrong']:7d}{ik:13.1f}")
-    print(f"(FK accuracy over {args.accuracy_poses} random poses per robot, |roll|,|pitch|,|yaw| <= 15 deg; "
-          f"FK times are medians over {args.speed_poses} solves; IK over {args.ik_poses} poses, median of 5)")
+        print(
+            f"{name:<14}{s['cold']:11.1f}{s['warm']:11.1f}{s['baseline']:12.0f}{s['baseline'] / s['cold']:8.0f}x"
+            f"{a['worst_p']:12.1e}{a['worst_a']:13.1e}{a['wrong']:7d}{ik:13.1f}"
+        )
+    print(
+        f"(FK accuracy over {args.accuracy_poses} random poses per robot, |roll|,|pitch|,|yaw| <= 15 deg; "
+        f"FK times are medians over {args.speed_poses} solves; IK over {args.ik_poses} poses, median of 5)"
+    )
 
 
 if __name__ == "__main__":

@@ -1,0 +1,345 @@
+"""Cable tension distribution: tensions f that balance a wrench within limits.
+
+Equilibrium of the platform (see :func:`cdpr_drake.kinematics.structure_matrix`):
+
+    A(x) f + w = 0,    f_min <= f <= f_max,
+
+with w the external wrench on the platform, [force; torque about Po] in W:
+gravity on the platform (and payload), any applied wrench, and the inertial
+(d'Alembert) wrench of a given acceleration.
+
+Methods (``method=``):
+  * ``"closed_form"``: f = f_m + A^+ (-w - A f_m), f_m = (f_min + f_max)/2 (Pott).
+    Exact equilibrium, batched; conservative: it may call a feasible pose infeasible.
+  * ``"improved_closed_form"``: the closed form, fixing the most violated
+    tension at its bound and solving again for the others (Pott 2009), batched.
+    Less conservative, still not exact.
+  * ``"qp"``: minimum 2-norm tensions through Drake's MathematicalProgram
+    (Clarabel by default, or OSQP). Exact verdict: infeasible only if no tensions exist.
+  * ``"linprog"``: minimum 1-norm (total tension) through scipy's HiGHS. Exact verdict.
+Every solver result is polished on its active set so that A f + w = 0 holds to
+machine precision; infeasible results carry ``violation``, the least uniform
+widening of the tension limits (N) that would make the wrench feasible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linprog
+
+from cdpr_drake.errors import StaticsError
+from cdpr_drake.kinematics import structure_matrix
+from cdpr_drake.pose import PoseLike, as_pose_array, rotation_matrices
+from cdpr_drake.robot import GRAVITY_W, CableRobot
+
+METHODS = ("closed_form", "improved_closed_form", "qp", "linprog")
+_BOUND_TOL = 1e-9  # N, relative to the tension scale: bound violations below this are round-off
+
+
+@dataclass(frozen=True)
+class TensionResult:
+    """Tensions for one pose (arrays gain a leading N axis for a batch).
+
+    Attributes:
+        tensions: (n,) cable tensions f (N).
+        feasible: the method found tensions within limits that balance the wrench.
+        residual: |A f + w|_inf relative to the wrench and tension scale.
+        violation: 0 when feasible, else the least uniform widening of
+            [f_min, f_max] (N) that makes the wrench feasible (0 too for a
+            conservative method's false alarm), NaN where not computed.
+        method: the method used.
+        diagnostics: the method's own figures (iterations, solver status...).
+    """
+
+    tensions: np.ndarray
+    feasible: Any
+    residual: Any
+    violation: Any
+    method: str
+    diagnostics: dict = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------- wrenches
+def gravity_wrench(
+    robot: CableRobot,
+    poses: PoseLike,
+    payload_mass: float = 0.0,
+    p_PoPayload_P: np.ndarray | None = None,
+    gravity_W: np.ndarray = GRAVITY_W,
+) -> np.ndarray:
+    """Gravity on the platform and payload as a wrench about Po in W: (6,) or (N, 6)."""
+    x = as_pose_array(poses)
+    xb = np.atleast_2d(x)
+    R = rotation_matrices(xb[:, 3:])
+    m = robot.mass + payload_mass
+    if payload_mass < 0:
+        raise StaticsError(f"payload_mass: must not be negative, got {payload_mass}")
+    p_payload = np.zeros(3) if p_PoPayload_P is None else np.asarray(p_PoPayload_P, float)
+    p_cm_P = (robot.mass * robot.p_PoPcm_P + payload_mass * p_payload) / m
+    p_cm_W = R @ p_cm_P
+    F = np.broadcast_to(m * np.asarray(gravity_W), p_cm_W.shape)
+    w = np.c_[F, np.cross(p_cm_W, F)]
+    return w if x.ndim > 1 else w[0]
+
+
+def inertial_wrench(
+    robot: CableRobot, pose: PoseLike, acceleration: np.ndarray, twist: np.ndarray | None = None
+) -> np.ndarray:
+    """The d'Alembert wrench -(dh/dt) of the platform, about Po in W (6,).
+
+    Args:
+        acceleration: [a_WPo; alpha_WP] (6,), the platform origin's acceleration
+            and the angular acceleration, in W.
+        twist: [v_WPo; w_WP] (6,); only the angular velocity matters.
+    """
+    x = as_pose_array(pose)
+    a = np.asarray(acceleration, float)
+    w = np.zeros(3) if twist is None else np.asarray(twist, float)[3:]
+    if a.shape != (6,) or not np.all(np.isfinite(a)):
+        raise StaticsError("acceleration: expected 6 finite numbers [a_WPo; alpha_WP]")
+    R = rotation_matrices(x[3:])
+    r = R @ robot.p_PoPcm_P
+    I_W = R @ robot.I_PPcm_P @ R.T
+    a_cm = a[:3] + np.cross(a[3:], r) + np.cross(w, np.cross(w, r))
+    F = robot.mass * a_cm
+    tau_cm = I_W @ a[3:] + np.cross(w, I_W @ w)
+    return -np.r_[F, tau_cm + np.cross(r, F)]
+
+
+def _total_wrench(robot, x, wrench, applied_wrench, acceleration, twist, payload_mass, p_payload):
+    if wrench is None:
+        w = gravity_wrench(robot, x, payload_mass, p_payload)
+    else:
+        w = np.array(np.broadcast_to(np.asarray(wrench, float), np.atleast_2d(x)[:, :6].shape))
+        if x.ndim == 1:
+            w = w[0]
+        if not np.all(np.isfinite(w)):
+            raise StaticsError("wrench: contains a non-finite number")
+    if applied_wrench is not None:
+        w = w + np.asarray(applied_wrench, float)
+    if acceleration is not None:
+        if x.ndim > 1:
+            raise StaticsError("acceleration: give one pose at a time")
+        w = w + inertial_wrench(robot, x, acceleration, twist)
+    return w
+
+
+# --------------------------------------------------------------- the solvers
+def _relative_residual(A: np.ndarray, f: np.ndarray, w: np.ndarray) -> np.ndarray:
+    err = np.abs(np.einsum("...ij,...j->...i", A, f) + w).max(axis=-1)
+    scale = np.maximum(np.abs(w).max(axis=-1), np.abs(f).max(axis=-1))
+    return err / np.maximum(scale, 1e-300)
+
+
+def _min_norm_solve(A, rhs, base, free):
+    """base + A_F^T (A_F A_F^T)^-1 (rhs - A base) over the free columns (batched).
+
+    Returns the tensions and, per pose, whether they meet A f = rhs (False
+    where the free columns do not span the wrench space).
+    """
+    A_F = A * free[..., None, :]
+    M = A_F @ np.swapaxes(A_F, -1, -2)
+    # A relative 1e-13 ridge keeps singular sets solvable; they fail the check below.
+    ridge = 1e-13 * np.trace(M, axis1=-2, axis2=-1)[..., None, None] + 1e-300
+    resid = rhs - np.einsum("...ij,...j->...i", A, base)
+    y = np.linalg.solve(M + ridge * np.eye(6), resid[..., None])[..., 0]
+    f = base + np.einsum("...ji,...j->...i", A_F, y)
+    ok = _relative_residual(A, f, -rhs) < 1e-9
+    return f, ok
+
+
+def _closed_form(A, w, fmin, fmax):
+    fm = np.broadcast_to((fmin + fmax) / 2, (A.shape[0], fmin.shape[0]))
+    free = np.ones(fm.shape, dtype=bool)
+    f, ok = _min_norm_solve(A, -w, fm, free)
+    tol = _BOUND_TOL * fmax.max()
+    feasible = ok & np.all((f >= fmin - tol) & (f <= fmax + tol), axis=-1)
+    return f, feasible, {}
+
+
+def _improved_closed_form(A, w, fmin, fmax):
+    n = fmin.shape[0]
+    fm = (fmin + fmax) / 2
+    shape = (A.shape[0], n)
+    fixed = np.zeros(shape, dtype=bool)
+    fval = np.broadcast_to(fm, shape).copy()
+    tol = _BOUND_TOL * fmax.max()
+    done = np.zeros(shape[:-1], dtype=bool)
+    feasible = np.zeros(shape[:-1], dtype=bool)
+    f = fval.copy()
+    iterations = np.zeros(shape[:-1], dtype=int)
+    for _ in range(n - 5):
+        f_new, ok = _min_norm_solve(A, -w, fval, ~fixed)
+        active = ~done
+        f = np.where(active[..., None], f_new, f)
+        iterations += active
+        below, above = fmin - f, f - fmax
+        viol = np.where(fixed, 0.0, np.maximum(below, above))
+        worst = viol.max(axis=-1)
+        good = active & ok & (worst <= tol)
+        feasible |= good
+        failed = active & ~ok
+        done |= good | failed
+        step = ~done
+        if not step.any():
+            break
+        # Fix the most violated cable at its bound and solve again for the rest.
+        j = np.argmax(viol, axis=-1)
+        rows = np.flatnonzero(step)
+        cols = j[rows]
+        fixed[rows, cols] = True
+        fval[rows, cols] = np.clip(f[rows, cols], fmin[cols], fmax[cols])
+        done |= step & ((~fixed).sum(axis=-1) < 6)
+    return f, feasible, {"iterations": iterations}
+
+
+class _ProgramCache:
+    """One MathematicalProgram per (robot, solver), reused across poses."""
+
+    def __init__(self) -> None:
+        self._cache: dict[tuple[int, str], Any] = {}
+
+    def get(self, n: int, fmin: np.ndarray, fmax: np.ndarray, solver: str):
+        from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver
+
+        key = (n, solver)
+        if key not in self._cache:
+            prog = MathematicalProgram()
+            f = prog.NewContinuousVariables(n, "f")
+            prog.AddQuadraticCost(2.0 * np.eye(n), np.zeros(n), f, is_convex=True)
+            eq = prog.AddLinearEqualityConstraint(np.zeros((6, n)), np.zeros(6), f)
+            bounds = prog.AddBoundingBoxConstraint(fmin, fmax, f)
+            impl = {"clarabel": ClarabelSolver, "osqp": OsqpSolver}[solver]()
+            self._cache[key] = (prog, f, eq, bounds, impl)
+        prog, f, eq, bounds, impl = self._cache[key]
+        bounds.evaluator().UpdateLowerBound(fmin)
+        bounds.evaluator().UpdateUpperBound(fmax)
+        return prog, f, eq, impl
+
+
+_PROGRAMS = _ProgramCache()
+
+
+def _polish(A, w, f, fmin, fmax):
+    """Moves f minimally within its free set so that A f + w = 0 to round-off."""
+    tol = 1e-6 * max(1.0, float(fmax.max()))
+    f = np.clip(f, fmin, fmax)
+    free = (f > fmin + tol) & (f < fmax - tol)
+    if free.sum() < 6:
+        free = np.ones_like(free)
+    g, ok = _min_norm_solve(A, -w, f, free)
+    return (np.clip(g, fmin, fmax) if ok else f), bool(ok)
+
+
+def _qp_one(A, w, fmin, fmax, solver):
+    prog, fvar, eq, impl = _PROGRAMS.get(fmin.shape[0], fmin, fmax, solver)
+    eq.evaluator().UpdateCoefficients(A, -w)
+    result = impl.Solve(prog, None, None)
+    status = result.get_solution_result().name
+    if not result.is_success():
+        return np.full(fmin.shape, np.nan), False, status
+    f, _ = _polish(A, w, result.GetSolution(fvar), fmin, fmax)
+    return f, True, status
+
+
+def _linprog_one(A, w, fmin, fmax):
+    res = linprog(np.ones(fmin.shape[0]), A_eq=A, b_eq=-w, bounds=np.c_[fmin, fmax], method="highs")
+    if res.status != 0:
+        return np.full(fmin.shape, np.nan), False, res.message
+    f, _ = _polish(A, w, res.x, fmin, fmax)
+    return f, True, res.message
+
+
+def limit_violation(A: np.ndarray, w: np.ndarray, fmin: np.ndarray, fmax: np.ndarray) -> float:
+    """The least t >= 0 such that A f + w = 0 has f in [f_min - t, f_max + t] (N).
+
+    An LP (HiGHS). Tensions stay >= 0 however far the limits widen; inf if no
+    non-negative tensions balance w at all.
+    """
+    n = fmin.shape[0]
+    c = np.r_[np.zeros(n), 1.0]
+    A_eq = np.c_[A, np.zeros(6)]
+    eye = np.eye(n)
+    A_ub = np.r_[np.c_[eye, -np.ones(n)], np.c_[-eye, -np.ones(n)]]
+    b_ub = np.r_[fmax, -fmin]
+    bounds = [(0.0, None)] * n + [(0.0, None)]
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=-w, bounds=bounds, method="highs")
+    return float(res.x[-1]) if res.status == 0 else float("inf")
+
+
+def tension_distribution(
+    robot: CableRobot,
+    pose: PoseLike,
+    wrench: np.ndarray | None = None,
+    method: str = "qp",
+    *,
+    applied_wrench: np.ndarray | None = None,
+    acceleration: np.ndarray | None = None,
+    twist: np.ndarray | None = None,
+    payload_mass: float = 0.0,
+    p_PoPayload_P: np.ndarray | None = None,
+    f_min: np.ndarray | None = None,
+    f_max: np.ndarray | None = None,
+    solver: str = "clarabel",
+    compute_violation: bool = True,
+) -> TensionResult:
+    """Tensions that hold the platform at ``pose`` against ``wrench``.
+
+    Args:
+        robot: the robot.
+        pose: (6,) pose, or (N, 6) for a batch.
+        wrench: external wrench on the platform [force; torque about Po] in W,
+            (6,) or (N, 6). None: gravity on the platform and payload.
+        method: one of :data:`METHODS` (see the module docstring).
+        applied_wrench: an extra wrench added to ``wrench``.
+        acceleration, twist: add the inertial wrench of this acceleration
+            [a_WPo; alpha_WP] at this twist [v_WPo; w_WP] (one pose only).
+        payload_mass, p_PoPayload_P: a payload carried by the platform (kg, m in P).
+        f_min, f_max: override the robot's tension limits (N).
+        solver: ``"clarabel"`` or ``"osqp"`` for the QP.
+        compute_violation: compute ``violation`` for infeasible results (an LP each).
+
+    Returns:
+        TensionResult; for a batch its arrays have a leading N axis.
+    """
+    if method not in METHODS:
+        raise StaticsError(f"method: unknown '{method}'; choose one of {', '.join(METHODS)}")
+    if solver not in ("clarabel", "osqp"):
+        raise StaticsError(f"solver: unknown '{solver}'; choose clarabel or osqp")
+    x = as_pose_array(pose)
+    fmin = robot.f_min if f_min is None else np.broadcast_to(np.asarray(f_min, float), robot.f_min.shape)
+    fmax = robot.f_max if f_max is None else np.broadcast_to(np.asarray(f_max, float), robot.f_max.shape)
+    if np.any(fmin >= fmax) or np.any(fmin < 0):
+        raise StaticsError("f_min, f_max: need 0 <= f_min < f_max")
+    w = _total_wrench(robot, x, wrench, applied_wrench, acceleration, twist, payload_mass, p_PoPayload_P)
+    single = x.ndim == 1
+    A = structure_matrix(robot, np.atleast_2d(x))  # (N, 6, n)
+    w = np.atleast_2d(w)
+    diagnostics: dict = {}
+    if method == "closed_form":
+        f, feasible, diagnostics = _closed_form(A, w, fmin, fmax)
+    elif method == "improved_closed_form":
+        f, feasible, diagnostics = _improved_closed_form(A, w, fmin, fmax)
+    else:
+        solve = (
+            (lambda Aj, wj: _qp_one(Aj, wj, fmin, fmax, solver))
+            if method == "qp"
+            else (lambda Aj, wj: _linprog_one(Aj, wj, fmin, fmax))
+        )
+        rows = [solve(A[j], w[j]) for j in range(A.shape[0])]
+        f = np.array([r[0] for r in rows])
+        feasible = np.array([r[1] for r in rows])
+        diagnostics = {"status": [r[2] for r in rows]}
+    with np.errstate(invalid="ignore"):
+        residual = _relative_residual(A, f, w)
+    violation = np.where(feasible, 0.0, np.nan)
+    if compute_violation:
+        for j in np.flatnonzero(~feasible):
+            violation[j] = limit_violation(A[j], w[j], fmin, fmax)
+    if single:
+        diagnostics = {k: v[0] for k, v in diagnostics.items()}
+        return TensionResult(f[0], bool(feasible[0]), float(residual[0]), float(violation[0]), method, diagnostics)
+    return TensionResult(f, feasible, residual, violation, method, diagnostics)
