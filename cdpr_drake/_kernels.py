@@ -349,3 +349,23 @@ def fk_batch(U, S, r, k, lms, x0s, cold, track, rpy0, max_iter, step_tol, out, s
         else:
             st, it, rr = fk_solve(U, S, r, k, lms[j], x0s[j], max_iter, step_tol, out[j])
         status[j], iters[j], res[j] = st, it, rr
+
+
+@njit(**_JIT)
+def jacobian_batch(U, S, r, k, poses, out_J):
+    """J (N, n, 6) at poses (N, 6) (paper eq. 2)."""
+    m = U.shape[0]
+    l = np.empty(m)
+    nv = np.empty((m, 3))
+    b = np.empty((m, 3))
+    R = np.empty((3, 3))
+    for j in range(poses.shape[0]):
+        _ik_one(U, S, r, k, poses[j], l, nv, b, R)
+        jacobian_from_geometry(nv, b, out_J[j])
+
+
+@njit(**_JIT)
+def rotation_batch(rpy, out_R):
+    """R_WP (N, 3, 3) for roll-pitch-yaw rows (N, 3)."""
+    for j in range(rpy.shape[0]):
+        rpy_to_R(rpy[j, 0], rpy[j, 1], rpy[j, 2], out_R[j])

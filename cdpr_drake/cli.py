@@ -80,6 +80,54 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+# ------------------------------------------------------------------ workspace
+def _floats(text: str, count: int, what: str) -> np.ndarray:
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise CdprError(f"{what}: expected {count} comma-separated numbers, got {text!r}") from None
+    if values.shape != (count,) or not np.all(np.isfinite(values)):
+        raise CdprError(f"{what}: expected {count} comma-separated finite numbers, got {text!r}")
+    return values
+
+
+@_command("workspace")
+def _workspace(args: argparse.Namespace) -> int:
+    import os
+    import time
+
+    from cdpr_drake import plotting
+    from cdpr_drake.io_utils import write_json_atomic
+    from cdpr_drake.progress import ProgressBar
+    from cdpr_drake.workspace import compute_workspace, wrench_box
+
+    robot = _robot(args)
+    orientations = np.deg2rad(np.array([_floats(o, 3, "--orientation") for o in args.orientation or ["0,0,0"]]))
+    if args.resolution < 2 or args.resolution > 400:
+        raise CdprError(f"--resolution: expected 2..400 cells per axis, got {args.resolution}")
+    bar = ProgressBar(f"workspace {robot.name}")
+    t0 = time.perf_counter()
+    result = compute_workspace(
+        robot, args.resolution, orientations=orientations,
+        wrench_half_widths=wrench_box(args.force, args.torque), progress=bar,
+    )  # fmt: skip
+    bar.close()
+    os.makedirs(args.out, exist_ok=True)
+    summary = {"robot": robot.name, **result.summary(), "wall_seconds": time.perf_counter() - t0}
+    write_json_atomic(os.path.join(args.out, "workspace.json"), summary)
+    plotting.workspace_slices(result, robot, os.path.join(args.out, "workspace_slices.png"))
+    plotting.workspace_3d(result, robot, os.path.join(args.out, "workspace_3d.png"))
+    fractions = ", ".join(f"{k} {100 * v:.0f}%" for k, v in summary["fraction_per_criterion"].items())
+    print(
+        f"workspace of '{robot.name}': {result.volume * 1e3:.3f} litres on a {args.resolution}^3 grid "
+        f"({result.seconds:.2f} s)\n  grid points passing: {fractions}\n"
+        f"  median capacity margin {summary['capacity_margin_median']}, "
+        f"median condition number {summary['condition_number_median']}\n  wrote {args.out}/workspace.json, "
+        "workspace_slices.png, workspace_3d.png"
+    )
+    return 0
+
+
 # ----------------------------------------------------------------------- main
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -111,6 +159,21 @@ def _parser() -> argparse.ArgumentParser:
         "Print a robot's anchors, limits and Jacobian conditioning at home.",
         "cdpr-drake info --robot seed_crossed",
     )
+    ws = add(
+        "workspace",
+        "Compute the wrench-feasible workspace; write plots and a JSON summary.",
+        "cdpr-drake workspace --robot seed --orientation 0,0,5 --force 1 --out results/ws",
+    )
+    ws.add_argument(
+        "--orientation",
+        action="append",
+        metavar="R,P,Y",
+        help="roll,pitch,yaw in degrees; repeat for an orientation set (default 0,0,0)",
+    )
+    ws.add_argument("--resolution", type=int, default=40, help="grid cells per axis (default 40)")
+    ws.add_argument("--force", type=float, default=0.0, help="extra force box half-width, N (default 0)")
+    ws.add_argument("--torque", type=float, default=0.0, help="extra torque box half-width, N m (default 0)")
+    ws.add_argument("--out", default="results/workspace", help="output folder")
     demo = add("demo", "Run the main job on the built-in defaults.", "cdpr-drake demo --out results/demo")
     demo.add_argument("--out", default="results/demo", help="output folder")
     return parser

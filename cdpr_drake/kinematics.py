@@ -18,7 +18,7 @@ import numpy as np
 
 from cdpr_drake import _kernels as K
 from cdpr_drake.errors import KinematicsError
-from cdpr_drake.pose import PoseLike, as_pose_array, rotation_matrices
+from cdpr_drake.pose import PoseLike, as_pose_array
 from cdpr_drake.robot import CableRobot
 
 _PARALLEL_MIN = 20_000  # batches at least this large use every core
@@ -62,11 +62,9 @@ def jacobian(robot: CableRobot, poses: PoseLike) -> np.ndarray:
     platform anchor, so a positive l_dot_i pays out cable i.
     """
     x = as_pose_array(poses)
-    _, n = inverse_kinematics(robot, x, return_units=True)
-    rpy = np.atleast_2d(x)[:, 3:]
-    b = np.einsum("nij,mj->nmi", rotation_matrices(rpy), robot.platform_anchors)
-    n2 = np.atleast_3d(n) if x.ndim > 1 else n[None]
-    J = np.concatenate([n2, np.cross(b, n2)], axis=2)
+    batch = np.ascontiguousarray(np.atleast_2d(x))
+    J = np.empty((batch.shape[0], robot.n_cables, 6))
+    K.jacobian_batch(*_arrays(robot), batch, J)
     return J if x.ndim > 1 else J[0]
 
 

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any, TypeAlias
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw
 
 from cdpr_drake.errors import KinematicsError
 
@@ -56,22 +56,13 @@ def as_pose_array(pose: PoseLike, name: str = "pose") -> np.ndarray:
 
 def rotation_matrices(rpy: np.ndarray) -> np.ndarray:
     """R_WP for each row of rpy (N, 3) -> (N, 3, 3); also (3,) -> (3, 3)."""
+    from cdpr_drake._kernels import rotation_batch
+
     rpy = np.asarray(rpy, dtype=float)
-    if rpy.ndim == 1:
-        return RotationMatrix(RollPitchYaw(rpy)).matrix()
-    cr, cp, cy = np.cos(rpy).T
-    sr, sp, sy = np.sin(rpy).T
-    R = np.empty((rpy.shape[0], 3, 3))
-    R[:, 0, 0] = cy * cp
-    R[:, 0, 1] = cy * sp * sr - sy * cr
-    R[:, 0, 2] = cy * sp * cr + sy * sr
-    R[:, 1, 0] = sy * cp
-    R[:, 1, 1] = sy * sp * sr + cy * cr
-    R[:, 1, 2] = sy * sp * cr - cy * sr
-    R[:, 2, 0] = -sp
-    R[:, 2, 1] = cp * sr
-    R[:, 2, 2] = cp * cr
-    return R
+    batch = np.ascontiguousarray(np.atleast_2d(rpy))
+    R = np.empty((batch.shape[0], 3, 3))
+    rotation_batch(batch, R)
+    return R if rpy.ndim > 1 else R[0]
 
 
 def angular_velocity_from_rpy_rate(rpy: np.ndarray, rpy_dot: np.ndarray) -> np.ndarray:

@@ -79,9 +79,13 @@ def gravity_wrench(
         raise StaticsError(f"payload_mass: must not be negative, got {payload_mass}")
     p_payload = np.zeros(3) if p_PoPayload_P is None else np.asarray(p_PoPayload_P, float)
     p_cm_P = (robot.mass * robot.p_PoPcm_P + payload_mass * p_payload) / m
-    p_cm_W = R @ p_cm_P
-    F = np.broadcast_to(m * np.asarray(gravity_W), p_cm_W.shape)
-    w = np.c_[F, np.cross(p_cm_W, F)]
+    c = R @ p_cm_P  # p_PoPcm in W, (N, 3)
+    g = m * np.asarray(gravity_W, float)
+    w = np.empty((c.shape[0], 6))
+    w[:, :3] = g
+    w[:, 3] = c[:, 1] * g[2] - c[:, 2] * g[1]
+    w[:, 4] = c[:, 2] * g[0] - c[:, 0] * g[2]
+    w[:, 5] = c[:, 0] * g[1] - c[:, 1] * g[0]
     return w if x.ndim > 1 else w[0]
 
 
@@ -224,14 +228,22 @@ _PROGRAMS = _ProgramCache()
 
 
 def _polish(A, w, f, fmin, fmax):
-    """Moves f minimally within its free set so that A f + w = 0 to round-off."""
+    """Moves f minimally within its free set so that A f + w = 0 to round-off (one pose).
+
+    A (6, n), w (6,), f (n,): the solver's tensions, accurate to its tolerance.
+    """
     tol = 1e-6 * max(1.0, float(fmax.max()))
-    f = np.clip(f, fmin, fmax)
+    f = np.minimum(np.maximum(f, fmin), fmax)
     free = (f > fmin + tol) & (f < fmax - tol)
-    if free.sum() < 6:
-        free = np.ones_like(free)
-    g, ok = _min_norm_solve(A, -w, f, free)
-    return (np.clip(g, fmin, fmax) if ok else f), bool(ok)
+    if np.count_nonzero(free) < 6:
+        free[:] = True
+    A_F = A[:, free]
+    correction = np.linalg.lstsq(A_F, -w - A @ f, rcond=None)[0]
+    g = f.copy()
+    g[free] += correction
+    g = np.minimum(np.maximum(g, fmin), fmax)
+    ok = np.abs(A @ g + w).max() <= 1e-9 * max(np.abs(w).max(), g.max())
+    return (g if ok else f), bool(ok)
 
 
 def _qp_one(A, w, fmin, fmax, solver):
@@ -343,3 +355,17 @@ def tension_distribution(
         diagnostics = {k: v[0] for k, v in diagnostics.items()}
         return TensionResult(f[0], bool(feasible[0]), float(residual[0]), float(violation[0]), method, diagnostics)
     return TensionResult(f, feasible, residual, violation, method, diagnostics)
+
+
+def stiffness_matrix(robot: CableRobot, pose: PoseLike) -> np.ndarray:
+    """The elastic stiffness K = J^T diag(EA_i / l_i) J (6, 6) of the platform at ``pose``.
+
+    Maps a small twist displacement [dp; dtheta] (m, rad, in W) to the restoring
+    wrench (N, N m). The geometric term (tension over length, ~1e-4 of this for
+    the seed robot's cables) is left out.
+    """
+    from cdpr_drake.kinematics import inverse_kinematics, jacobian
+
+    J = jacobian(robot, pose)
+    k = robot.cable_EA / inverse_kinematics(robot, pose)
+    return J.T @ (k[:, None] * J)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -149,6 +150,7 @@ def compute_workspace(
     criteria: tuple[str, ...] = ("wrench_feasible", "cable_lengths", "interference", "inside_frame"),
     cable_diameter: float = 1e-3,
     payload_mass: float = 0.0,
+    progress: Callable[[float], None] | None = None,
 ) -> WorkspaceResult:
     """The workspace of ``robot`` on a cell-centred grid.
 
@@ -160,6 +162,7 @@ def compute_workspace(
         criteria: which of :data:`CRITERIA` make up ``mask``.
         cable_diameter: cables closer than this interfere (m).
         payload_mass: extra mass carried by the platform (kg).
+        progress: called with the fraction done (0..1) as the grid is worked through.
     """
     unknown = set(criteria) - set(CRITERIA)
     if unknown:
@@ -182,7 +185,13 @@ def compute_workspace(
     poses = np.ascontiguousarray(np.c_[np.repeat(p, K, axis=0), np.tile(rpy, (P, 1))])
 
     out: dict[str, np.ndarray] = {}
-    margin, closure = capacity_margin(robot, poses, wrench_half_widths, payload_mass)
+    margin = np.empty(poses.shape[0])
+    closure = np.empty(poses.shape[0], dtype=bool)
+    chunks = np.array_split(np.arange(poses.shape[0]), 20 if progress else 1)
+    for done, idx in enumerate(chunks):
+        margin[idx], closure[idx] = capacity_margin(robot, poses[idx], wrench_half_widths, payload_mass)
+        if progress:
+            progress(0.9 * (done + 1) / len(chunks))
     out["wrench_feasible"] = margin >= 0
     out["wrench_closure"] = closure
     lengths = inverse_kinematics(robot, poses)

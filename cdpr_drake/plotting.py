@@ -1,0 +1,93 @@
+"""Matplotlib figures written to files (the Agg backend: no display needed)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cdpr_drake.robot import CableRobot  # noqa: E402
+
+
+def _save(fig, path: str) -> str:
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def workspace_slices(result, robot: CableRobot, path: str) -> str:
+    """Three slices through the grid centre (xy, xz, yz) of the capacity margin, workspace outlined."""
+    xs, ys, zs = result.axes
+    cx, cy, cz = (np.argmin(np.abs(a - c)) for a, c in zip(result.axes, robot.home_pose[:3], strict=True))
+    margin = np.where(np.isfinite(result.capacity_margin), result.capacity_margin, np.nan)
+    views = [
+        ("x (m)", "y (m)", xs, ys, margin[:, :, cz], result.mask[:, :, cz], f"z = {zs[cz]:.3f} m"),
+        ("x (m)", "z (m)", xs, zs, margin[:, cy, :], result.mask[:, cy, :], f"y = {ys[cy]:.3f} m"),
+        ("y (m)", "z (m)", ys, zs, margin[cx, :, :], result.mask[cx, :, :], f"x = {xs[cx]:.3f} m"),
+    ]
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.2))
+    vmax = np.nanmax(np.abs(margin)) if np.isfinite(margin).any() else 1.0
+    for ax, (lx, ly, a, b, m, mask, title) in zip(axs, views, strict=True):
+        im = ax.pcolormesh(a, b, m.T, shading="nearest", cmap="RdYlGn", vmin=-vmax, vmax=vmax)
+        if mask.any() and not mask.all():
+            ax.contour(a, b, mask.T.astype(float), levels=[0.5], colors="k", linewidths=1.2)
+        ax.set_xlabel(lx)
+        ax.set_ylabel(ly)
+        ax.set_title(f"{robot.name}: capacity margin, {title}")
+        ax.set_aspect("equal")
+    fig.colorbar(im, ax=axs, shrink=0.8, label="capacity margin (N; black line: workspace boundary)")
+    return _save(fig, path)
+
+
+def workspace_3d(result, robot: CableRobot, path: str, max_points: int = 6000) -> str:
+    """A 3-D scatter of the workspace points coloured by capacity margin, with the anchors."""
+    pts = result.points[result.mask.ravel()]
+    margin = result.capacity_margin.ravel()[result.mask.ravel()]
+    if pts.shape[0] > max_points:
+        keep = np.random.default_rng(0).choice(pts.shape[0], max_points, replace=False)
+        pts, margin = pts[keep], margin[keep]
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    if pts.size:
+        sc = ax.scatter(*pts.T, c=margin, s=3, cmap="viridis", alpha=0.5)
+        fig.colorbar(sc, ax=ax, shrink=0.6, label="capacity margin (N)")
+    U = robot.frame_anchors
+    ax.scatter(*U.T, c="r", s=30, marker="^", label="frame anchors U_i")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(f"{robot.name}: workspace, {result.volume * 1e3:.2f} litres")
+    ax.legend(loc="upper left")
+    return _save(fig, path)
+
+
+def time_series(
+    t: np.ndarray,
+    series: Sequence[tuple[np.ndarray, str, str]],
+    ylabel: str,
+    title: str,
+    path: str,
+    labels: Sequence[str] | None = None,
+) -> str:
+    """Lines over time. ``series`` holds (values (T, k), style, legend prefix) triples."""
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for values, style, prefix in series:
+        values = np.atleast_2d(np.asarray(values).T).T
+        for i in range(values.shape[1]):
+            name = labels[i] if labels is not None and i < len(labels) else str(i)
+            ax.plot(t, values[:, i], style, label=f"{prefix}{name}" if prefix or labels else None, lw=1.3)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, ncol=2, loc="best")
+    return _save(fig, path)
