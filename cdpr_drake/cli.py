@@ -128,6 +128,55 @@ def _workspace(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----------------------------------------------------------------- trajectory
+def write_cable_csv(path: str, robot: CableRobot, t: np.ndarray, lengths: np.ndarray, rates: np.ndarray) -> None:
+    """CSV of t, l_i and l_dot_i (SI), the input of a winch controller; written atomically."""
+    from cdpr_drake.io_utils import write_text_atomic
+
+    header = ["t_s"] + [f"l_{c}_m" for c in robot.cable_names] + [f"ldot_{c}_mps" for c in robot.cable_names]
+    rows = np.c_[t, lengths, rates]
+    body = "\n".join(",".join(f"{v:.9g}" for v in row) for row in rows)
+    write_text_atomic(path, ",".join(header) + "\n" + body + "\n")
+
+
+@_command("trajectory")
+def _trajectory(args: argparse.Namespace) -> int:
+    import dataclasses
+    import os
+
+    from cdpr_drake import plotting
+    from cdpr_drake.io_utils import write_json_atomic
+    from cdpr_drake.trajectory_check import check_trajectory
+    from cdpr_drake.waypoints import build_trajectory, load_waypoints
+
+    plan = load_waypoints(args.waypoints)
+    robot = CableRobot.load(args.robot if args.robot != "seed" or plan.robot is None else plan.robot)
+    traj, space = build_trajectory(robot, plan, mode=args.mode, space=args.space)
+    report = check_trajectory(robot, traj, space, rate_hz=args.rate, v_max=args.v_max, a_max=args.a_max)
+    os.makedirs(args.out, exist_ok=True)
+    write_cable_csv(os.path.join(args.out, "cable_trajectory.csv"), robot, report.times, report.lengths, report.rates)
+    summary = {
+        "robot": robot.name, "space": space, "duration_s": float(traj.end_time() - traj.start_time()),
+        "rate_hz": args.rate, "ok": report.ok, "violations": [dataclasses.asdict(v) for v in report.violations],
+        "max_rate_mps": float(np.abs(report.rates).max()),
+        "min_tension_n": float(np.nanmin(report.tensions)) if np.isfinite(report.tensions).any() else None,
+        "max_tension_n": float(np.nanmax(report.tensions)) if np.isfinite(report.tensions).any() else None,
+    }  # fmt: skip
+    write_json_atomic(os.path.join(args.out, "trajectory_check.json"), summary)
+    plotting.time_series(report.times, [(report.lengths, "-", "")], "cable length (m)",
+                         f"{robot.name}: cable lengths ({space} space)", os.path.join(args.out, "cable_lengths.png"),
+                         labels=robot.cable_names)  # fmt: skip
+    plotting.time_series(report.times, [(report.poses[:, :3], "-", "")], "platform position (m)",
+                         f"{robot.name}: planned platform position", os.path.join(args.out, "platform_xyz.png"),
+                         labels=["x", "y", "z"])  # fmt: skip
+    print(report.summary())
+    print(
+        f"wrote {args.out}/cable_trajectory.csv ({report.times.size} rows at {args.rate:g} Hz), "
+        "trajectory_check.json, cable_lengths.png, platform_xyz.png"
+    )
+    return 0 if report.ok or not args.strict else 1
+
+
 # ----------------------------------------------------------------------- main
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -174,6 +223,19 @@ def _parser() -> argparse.ArgumentParser:
     ws.add_argument("--force", type=float, default=0.0, help="extra force box half-width, N (default 0)")
     ws.add_argument("--torque", type=float, default=0.0, help="extra torque box half-width, N m (default 0)")
     ws.add_argument("--out", default="results/workspace", help="output folder")
+    tr = add(
+        "trajectory",
+        "Plan a trajectory through waypoints, check it, write CSV and plots.",
+        "cdpr-drake trajectory --waypoints examples/waypoints_tour.yaml --space task --out results/tour",
+    )
+    tr.add_argument("--waypoints", required=True, help="waypoint YAML file (see examples/)")
+    tr.add_argument("--mode", choices=["stop", "through"], help="override every waypoint's mode")
+    tr.add_argument("--space", choices=["cable", "task"], help="override the file's space")
+    tr.add_argument("--rate", type=float, default=100.0, help="CSV sample rate, Hz (default 100)")
+    tr.add_argument("--v-max", type=float, default=None, help="winch cable speed limit, m/s")
+    tr.add_argument("--a-max", type=float, default=None, help="winch cable acceleration limit, m/s^2")
+    tr.add_argument("--strict", action="store_true", help="exit 1 when the check finds a violation")
+    tr.add_argument("--out", default="results/trajectory", help="output folder")
     demo = add("demo", "Run the main job on the built-in defaults.", "cdpr-drake demo --out results/demo")
     demo.add_argument("--out", default="results/demo", help="output folder")
     return parser

@@ -132,7 +132,8 @@ def capacity_margin(
     return margin, closure
 
 
-def _inside_frame(robot: CableRobot, poses: np.ndarray) -> np.ndarray:
+def pose_inside_frame(robot: CableRobot, poses: np.ndarray) -> np.ndarray:
+    """True where every corner of the platform box lies inside the frame box, per pose (N, 6)."""
     from cdpr_drake.pose import rotation_matrices
 
     lo, hi = robot.platform_box
@@ -203,7 +204,7 @@ def compute_workspace(
         robot.platform_box[0], robot.platform_box[1], _cable_pairs(robot), dist, hit,
     )  # fmt: skip
     out["interference"] = (dist >= cable_diameter) & ~hit
-    out["inside_frame"] = _inside_frame(robot, poses)
+    out["inside_frame"] = pose_inside_frame(robot, poses)
     shape = tuple(int(v) for v in res)
 
     def per_point(values: np.ndarray, reduce) -> np.ndarray:
@@ -256,7 +257,7 @@ def sample_poses(
         trial = np.c_[rng.uniform(lo, hi, (4 * count, 3)), rng.uniform(-max_angle, max_angle, (4 * count, 3))]
         trial += np.r_[np.zeros(3), robot.home_pose[3:]]
         m, _ = capacity_margin(robot, trial)
-        ok = (m > margin) & _inside_frame(robot, trial)
+        ok = (m > margin) & pose_inside_frame(robot, trial)
         lengths = inverse_kinematics(robot, trial)
         ok &= np.all((lengths >= robot.length_min) & (lengths <= robot.length_max), axis=1)
         kept.append(trial[ok])

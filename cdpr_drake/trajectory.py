@@ -1,0 +1,252 @@
+"""Trajectories as Drake PiecewisePolynomials, ready for a TrajectorySource.
+
+Two kinds, told apart by their rows:
+  * cable space: n rows, the cable lengths l(t) (m);
+  * task space: 6 rows, the pose [p_WPo; rpy](t) (m, rad).
+
+The paper's point-to-point move (eqs. 5-7) is :func:`cable_space_cubic`;
+:func:`cable_space_spline` and :func:`task_space_path` go through many
+waypoints, each of which either stops or carries velocity through.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.trajectories import PiecewisePolynomial
+
+from cdpr_drake.errors import TrajectoryError
+from cdpr_drake.kinematics import inverse_kinematics, jacobian
+from cdpr_drake.pose import PoseLike, as_pose_array
+from cdpr_drake.robot import CableRobot
+
+MODES = ("stop", "through")
+TIME_SCALINGS = ("cubic", "quintic")
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A pose to reach at ``time`` (s); ``mode`` "stop" (zero velocity) or "through"."""
+
+    pose: np.ndarray
+    time: float
+    mode: str = "stop"
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        label = self.name or f"at t = {self.time:g} s"
+        object.__setattr__(self, "pose", as_pose_array(self.pose, f"waypoint {label}"))
+        if self.pose.ndim != 1:
+            raise TrajectoryError(f"waypoint {label}: expected one pose")
+        if self.mode not in MODES:
+            raise TrajectoryError(f"waypoint {label}: mode must be stop or through, got {self.mode!r}")
+        if not np.isfinite(self.time):
+            raise TrajectoryError(f"waypoint {label}: time must be finite")
+
+    @property
+    def label(self) -> str:
+        return self.name or f"at t = {self.time:g} s"
+
+
+# ------------------------------------------------------------- paper eqs. 5-7
+def cubic_coefficients(L0: np.ndarray, L1: np.ndarray, t0: float, tf: float) -> np.ndarray:
+    """Coefficients [a0, a1, a2, a3] (n, 4) of l_i(t) = a0 + a1 t + a2 t^2 + a3 t^3 (paper eq. 6).
+
+    Solves the paper's 4 x 4 system (eq. 7): l(t0) = L0, l_dot(t0) = 0,
+    l(tf) = L1, l_dot(tf) = 0, in absolute time t.
+    """
+    if not tf > t0:
+        raise TrajectoryError(f"tf ({tf}) must be after t0 ({t0})")
+    M = np.array(
+        [
+            [1.0, t0, t0**2, t0**3],
+            [0.0, 1.0, 2 * t0, 3 * t0**2],
+            [1.0, tf, tf**2, tf**3],
+            [0.0, 1.0, 2 * tf, 3 * tf**2],
+        ]
+    )  # paper eq. (7)
+    rhs = np.stack([np.asarray(L0, float), np.zeros_like(L0), np.asarray(L1, float), np.zeros_like(L1)])
+    return np.linalg.solve(M, rhs).T
+
+
+def cable_space_cubic(robot: CableRobot, pose0: PoseLike, pose1: PoseLike, t0: float, tf: float) -> PiecewisePolynomial:
+    """The paper's move: IK of both poses (eq. 5), a cubic per cable (eqs. 6-7), zero end velocities.
+
+    Returns an n-row PiecewisePolynomial of cable lengths on [t0, tf]. Its
+    cubic is the one whose coefficients :func:`cubic_coefficients` gives.
+    """
+    L0, L1 = inverse_kinematics(robot, pose0), inverse_kinematics(robot, pose1)  # paper eq. (5)
+    if not tf > t0:
+        raise TrajectoryError(f"tf ({tf}) must be after t0 ({t0})")
+    zeros = np.zeros((robot.n_cables, 2))
+    # The Hermite cubic with zero end slopes is eq. 6 with eq. 7's coefficients.
+    return PiecewisePolynomial.CubicHermite([t0, tf], np.c_[L0, L1], zeros)
+
+
+# ------------------------------------------------------------ many waypoints
+def _check_times(waypoints: Sequence[Waypoint]) -> None:
+    if len(waypoints) < 2:
+        raise TrajectoryError("a trajectory needs at least two waypoints")
+    for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
+        if not b.time > a.time:
+            raise TrajectoryError(f"waypoint {b.label}: its time must be after the previous waypoint's")
+
+
+def _stop_segments(waypoints: Sequence[Waypoint]) -> list[list[int]]:
+    """Index runs between stops; the first and last waypoints always stop."""
+    stops = [0] + [i for i in range(1, len(waypoints) - 1) if waypoints[i].mode == "stop"] + [len(waypoints) - 1]
+    return [list(range(a, b + 1)) for a, b in zip(stops[:-1], stops[1:], strict=True)]
+
+
+def _spline_through(times: np.ndarray, values: np.ndarray) -> PiecewisePolynomial:
+    """C2 cubic spline through values (rows, K) with zero velocity at both ends."""
+    zero = np.zeros((values.shape[0], 1))
+    if times.size == 2:
+        return PiecewisePolynomial.CubicHermite(times, values, np.zeros_like(values))
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, values, zero, zero)
+
+
+def _concatenate(pieces: list[PiecewisePolynomial]) -> PiecewisePolynomial:
+    out = pieces[0]
+    for piece in pieces[1:]:
+        out.ConcatenateInTime(piece)
+    return out
+
+
+def cable_space_spline(robot: CableRobot, waypoints: Sequence[Waypoint]) -> PiecewisePolynomial:
+    """Cable lengths through the IK of every waypoint (n rows).
+
+    Between two stops the lengths follow one C2 cubic spline (continuous
+    velocity and acceleration through the "through" waypoints); at a stop the
+    velocity is zero. With two waypoints this is the paper's cubic.
+    """
+    _check_times(waypoints)
+    times = np.array([w.time for w in waypoints])
+    lengths = inverse_kinematics(robot, np.array([w.pose for w in waypoints])).T
+    return _concatenate([_spline_through(times[idx], lengths[:, idx]) for idx in _stop_segments(waypoints)])
+
+
+def time_scaling(tau: np.ndarray, kind: str = "quintic") -> tuple[np.ndarray, np.ndarray]:
+    """s(tau) and ds/dtau on tau in [0, 1], with zero end velocity (and acceleration for quintic)."""
+    if kind == "cubic":
+        return 3 * tau**2 - 2 * tau**3, 6 * tau - 6 * tau**2
+    if kind == "quintic":
+        return 10 * tau**3 - 15 * tau**4 + 6 * tau**5, 30 * tau**2 - 60 * tau**3 + 30 * tau**4
+    raise TrajectoryError(f"time_scaling: expected cubic or quintic, got {kind!r}")
+
+
+def _line_segment(pose0, pose1, t0, tf, kind, samples):
+    """Dense Hermite samples of the straight line p0 -> p1 with orientation on SO(3)'s geodesic."""
+    tau = np.linspace(0.0, 1.0, samples)
+    s, ds = time_scaling(tau, kind)
+    T = tf - t0
+    R0 = RotationMatrix(RollPitchYaw(pose0[3:]))
+    R1 = RotationMatrix(RollPitchYaw(pose1[3:]))
+    axis_angle = (R0.inverse() @ R1).ToAngleAxis()
+    theta, k = axis_angle.angle(), axis_angle.axis()
+    w_W = R0.matrix() @ k * theta  # angular velocity per unit ds, in W
+    values = np.empty((6, samples))
+    rates = np.empty((6, samples))
+    for j in range(samples):
+        values[:3, j] = pose0[:3] + s[j] * (pose1[:3] - pose0[:3])
+        rates[:3, j] = ds[j] / T * (pose1[:3] - pose0[:3])
+        R = R0 @ RotationMatrix(_angle_axis(s[j] * theta, k))
+        rpy = RollPitchYaw(R)
+        values[3:, j] = rpy.vector()
+        rates[3:, j] = rpy.CalcRpyDtFromAngularVelocityInParent(w_W * ds[j] / T)
+    values[3:] = np.unwrap(values[3:], axis=1)
+    return PiecewisePolynomial.CubicHermite(t0 + tau * T, values, rates)
+
+
+def _angle_axis(angle: float, axis: np.ndarray):
+    from pydrake.common.eigen_geometry import AngleAxis
+
+    return AngleAxis(angle, axis)
+
+
+def task_space_path(
+    robot: CableRobot,
+    waypoints: Sequence[Waypoint],
+    time_scaling_kind: str = "quintic",
+    samples_per_segment: int = 200,
+) -> PiecewisePolynomial:
+    """A pose trajectory [p; rpy] (6 rows) through the waypoints.
+
+    Runs between stops: with two waypoints, a straight line in task space with
+    cubic or quintic time scaling and the orientation on SO(3)'s geodesic
+    (exactly on the line; the rpy rows are dense cubic Hermite samples of the
+    geodesic, within 1e-9 rad of it). A run through "through" waypoints is a
+    C2 cubic spline in position and roll-pitch-yaw (smooth, not straight).
+    """
+    if time_scaling_kind not in TIME_SCALINGS:
+        raise TrajectoryError(f"time_scaling: expected cubic or quintic, got {time_scaling_kind!r}")
+    _check_times(waypoints)
+    check_waypoints_reachable(robot, waypoints)
+    pieces = []
+    for idx in _stop_segments(waypoints):
+        if len(idx) == 2:
+            a, b = waypoints[idx[0]], waypoints[idx[1]]
+            pieces.append(_line_segment(a.pose, b.pose, a.time, b.time, time_scaling_kind, samples_per_segment))
+        else:
+            times = np.array([waypoints[i].time for i in idx])
+            poses = np.array([waypoints[i].pose for i in idx]).T
+            poses[3:] = np.unwrap(poses[3:], axis=1)
+            pieces.append(_spline_through(times, poses))
+    return _concatenate(pieces)
+
+
+def task_to_cable(robot: CableRobot, pose_traj: PiecewisePolynomial, rate_hz: float = 200.0) -> PiecewisePolynomial:
+    """Cable lengths of a pose trajectory: IK at ``rate_hz`` samples, cubic Hermite with exact rates J twist."""
+    from cdpr_drake.pose import angular_velocity_from_rpy_rate
+
+    t = sample_times(pose_traj, rate_hz)
+    poses = np.array([pose_traj.value(ti).ravel() for ti in t])
+    dposes = pose_traj.derivative(1)
+    rates = np.empty((t.size, robot.n_cables))
+    J = jacobian(robot, poses)
+    for j, ti in enumerate(t):
+        d = dposes.value(ti).ravel()
+        twist = np.r_[d[:3], angular_velocity_from_rpy_rate(poses[j, 3:], d[3:])]
+        rates[j] = J[j] @ twist
+    return PiecewisePolynomial.CubicHermite(t, inverse_kinematics(robot, poses).T, rates.T)
+
+
+def sample_times(traj: PiecewisePolynomial, rate_hz: float) -> np.ndarray:
+    """Times from start to end of ``traj`` at ``rate_hz``, the end time included."""
+    if not rate_hz > 0:
+        raise TrajectoryError(f"rate: must be positive, got {rate_hz}")
+    t0, tf = traj.start_time(), traj.end_time()
+    count = int(np.floor((tf - t0) * rate_hz + 1e-9)) + 1
+    t = t0 + np.arange(count) / rate_hz
+    return t if np.isclose(t[-1], tf) else np.r_[t, tf]
+
+
+def check_waypoints_reachable(robot: CableRobot, waypoints: Sequence[Waypoint]) -> None:
+    """Raises TrajectoryError naming the first waypoint the robot cannot hold statically."""
+    from cdpr_drake.workspace import capacity_margin, pose_inside_frame
+
+    poses = np.array([w.pose for w in waypoints])
+    margin, _ = capacity_margin(robot, poses)
+    inside = pose_inside_frame(robot, poses)
+    lengths = inverse_kinematics(robot, poses)
+    for i, w in enumerate(waypoints):
+        where = f"waypoint {w.label} (xyz {np.round(w.pose[:3], 4).tolist()} m)"
+        if not inside[i]:
+            raise TrajectoryError(f"{where}: the platform would leave the frame")
+        bad = np.flatnonzero((lengths[i] < robot.length_min) | (lengths[i] > robot.length_max))
+        if bad.size:
+            raise TrajectoryError(f"{where}: cable {robot.cable_names[bad[0]]} length {lengths[i, bad[0]]:.4f} m "
+                                  "is outside its limits")  # fmt: skip
+        if margin[i] < 0:
+            raise TrajectoryError(f"{where}: unreachable, no tensions within [f_min, f_max] hold it against gravity")
+
+
+def waypoints_from_poses(poses: Sequence, times: Sequence[float], mode: str = "stop") -> list[Waypoint]:
+    """Waypoints from poses (K, 6) and their times (K,), all of one mode."""
+    return [
+        Waypoint(np.asarray(p, float), float(t), mode, f"{i}")
+        for i, (p, t) in enumerate(zip(poses, times, strict=True))
+    ]
