@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-_JIT = dict(cache=True, fastmath=False, nogil=True)
+_JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
 
 # Status codes of fk_solve.
 FK_CONVERGED = 0
@@ -369,3 +369,55 @@ def rotation_batch(rpy, out_R):
     """R_WP (N, 3, 3) for roll-pitch-yaw rows (N, 3)."""
     for j in range(rpy.shape[0]):
         rpy_to_R(rpy[j, 0], rpy[j, 1], rpy[j, 2], out_R[j])
+
+
+@njit(**_JIT)
+def ik_with_rates(U, S, r, k, pose, pose_dot, l, l_dot):
+    """l (n,) and l_dot (n,) at pose (6,) moving with pose_dot = [p_dot; rpy_dot] (6,).
+
+    The angular velocity in W is w = E(rpy) rpy_dot for R = Rz Ry Rx, and
+    l_dot_i = n_i . (v + w x R S_i) (paper eq. 2).
+    """
+    m = U.shape[0]
+    R = np.empty((3, 3))
+    nv = np.empty((m, 3))
+    b = np.empty((m, 3))
+    rpy_to_R(pose[3], pose[4], pose[5], R)
+    cable_geometry(U, S, r, k, pose[:3], R, l, nv, b)
+    cp, sp = math.cos(pose[4]), math.sin(pose[4])
+    cy, sy = math.cos(pose[5]), math.sin(pose[5])
+    rd, pd, yd = pose_dot[3], pose_dot[4], pose_dot[5]
+    w0 = cy * cp * rd - sy * pd
+    w1 = sy * cp * rd + cy * pd
+    w2 = -sp * rd + yd
+    for i in range(m):
+        vb0 = pose_dot[0] + w1 * b[i, 2] - w2 * b[i, 1]
+        vb1 = pose_dot[1] + w2 * b[i, 0] - w0 * b[i, 2]
+        vb2 = pose_dot[2] + w0 * b[i, 1] - w1 * b[i, 0]
+        l_dot[i] = nv[i, 0] * vb0 + nv[i, 1] * vb1 + nv[i, 2] * vb2
+
+
+@njit(**_JIT)
+def spool_reference(U, S, r, k, pose, pose_dot, L_ref, inv_rho, inv_EA, f, l, l_dot, out):
+    """Desired spool state [theta; theta_dot] (2n,) for a pose and its rate.
+
+    theta = (L_ref - l0) / rho with the stretch-compensated unstretched length
+    l0 = l (1 - f / EA), and theta_dot = -l_dot / rho.
+    """
+    ik_with_rates(U, S, r, k, pose, pose_dot, l, l_dot)
+    m = U.shape[0]
+    for i in range(m):
+        out[i] = (L_ref[i] - l[i] * (1.0 - f[i] * inv_EA[i])) * inv_rho[i]
+        out[m + i] = -l_dot[i] * inv_rho[i]
+
+
+@njit(**_JIT)
+def encoder_update(x, old, offset, q, alpha, gain, new):
+    """One encoder sample: quantised angles (step q; 0 = exact) and the filtered speed."""
+    m = offset.shape[0]
+    for i in range(m):
+        theta = x[7 + i] + offset[i]
+        if q > 0.0:
+            theta = np.round(theta / q) * q
+        new[m + i] = alpha * old[m + i] + gain * (theta - old[i])
+        new[i] = theta

@@ -108,9 +108,12 @@ def _workspace(args: argparse.Namespace) -> int:
     bar = ProgressBar(f"workspace {robot.name}")
     t0 = time.perf_counter()
     result = compute_workspace(
-        robot, args.resolution, orientations=orientations,
-        wrench_half_widths=wrench_box(args.force, args.torque), progress=bar,
-    )  # fmt: skip
+        robot,
+        args.resolution,
+        orientations=orientations,
+        wrench_half_widths=wrench_box(args.force, args.torque),
+        progress=bar,
+    )
     bar.close()
     os.makedirs(args.out, exist_ok=True)
     summary = {"robot": robot.name, **result.summary(), "wall_seconds": time.perf_counter() - t0}
@@ -156,19 +159,33 @@ def _trajectory(args: argparse.Namespace) -> int:
     os.makedirs(args.out, exist_ok=True)
     write_cable_csv(os.path.join(args.out, "cable_trajectory.csv"), robot, report.times, report.lengths, report.rates)
     summary = {
-        "robot": robot.name, "space": space, "duration_s": float(traj.end_time() - traj.start_time()),
-        "rate_hz": args.rate, "ok": report.ok, "violations": [dataclasses.asdict(v) for v in report.violations],
+        "robot": robot.name,
+        "space": space,
+        "duration_s": float(traj.end_time() - traj.start_time()),
+        "rate_hz": args.rate,
+        "ok": report.ok,
+        "violations": [dataclasses.asdict(v) for v in report.violations],
         "max_rate_mps": float(np.abs(report.rates).max()),
         "min_tension_n": float(np.nanmin(report.tensions)) if np.isfinite(report.tensions).any() else None,
         "max_tension_n": float(np.nanmax(report.tensions)) if np.isfinite(report.tensions).any() else None,
-    }  # fmt: skip
+    }
     write_json_atomic(os.path.join(args.out, "trajectory_check.json"), summary)
-    plotting.time_series(report.times, [(report.lengths, "-", "")], "cable length (m)",
-                         f"{robot.name}: cable lengths ({space} space)", os.path.join(args.out, "cable_lengths.png"),
-                         labels=robot.cable_names)  # fmt: skip
-    plotting.time_series(report.times, [(report.poses[:, :3], "-", "")], "platform position (m)",
-                         f"{robot.name}: planned platform position", os.path.join(args.out, "platform_xyz.png"),
-                         labels=["x", "y", "z"])  # fmt: skip
+    plotting.time_series(
+        report.times,
+        [(report.lengths, "-", "")],
+        "cable length (m)",
+        f"{robot.name}: cable lengths ({space} space)",
+        os.path.join(args.out, "cable_lengths.png"),
+        labels=robot.cable_names,
+    )
+    plotting.time_series(
+        report.times,
+        [(report.poses[:, :3], "-", "")],
+        "platform position (m)",
+        f"{robot.name}: planned platform position",
+        os.path.join(args.out, "platform_xyz.png"),
+        labels=["x", "y", "z"],
+    )
     print(report.summary())
     print(
         f"wrote {args.out}/cable_trajectory.csv ({report.times.size} rows at {args.rate:g} Hz), "

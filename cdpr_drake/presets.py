@@ -61,7 +61,7 @@ def _seed_common() -> dict:
         cable_EA=20e3,
         cable_damping=5.0,
         spool_radius=0.010,
-        rotor_inertia=1.0e-5,
+        rotor_inertia=2.0e-5,
         spool_viscous_friction=2e-4,
         spool_coulomb_friction=5e-3,
         torque_max=0.40,

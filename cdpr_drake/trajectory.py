@@ -238,8 +238,9 @@ def check_waypoints_reachable(robot: CableRobot, waypoints: Sequence[Waypoint]) 
             raise TrajectoryError(f"{where}: the platform would leave the frame")
         bad = np.flatnonzero((lengths[i] < robot.length_min) | (lengths[i] > robot.length_max))
         if bad.size:
-            raise TrajectoryError(f"{where}: cable {robot.cable_names[bad[0]]} length {lengths[i, bad[0]]:.4f} m "
-                                  "is outside its limits")  # fmt: skip
+            raise TrajectoryError(
+                f"{where}: cable {robot.cable_names[bad[0]]} length {lengths[i, bad[0]]:.4f} m is outside its limits"
+            )
         if margin[i] < 0:
             raise TrajectoryError(f"{where}: unreachable, no tensions within [f_min, f_max] hold it against gravity")
 
@@ -250,3 +251,30 @@ def waypoints_from_poses(poses: Sequence, times: Sequence[float], mode: str = "s
         Waypoint(np.asarray(p, float), float(t), mode, f"{i}")
         for i, (p, t) in enumerate(zip(poses, times, strict=True))
     ]
+
+
+DEFAULT_MOVE = (
+    np.array([-0.10, -0.06, 0.12, 0.0, 0.0, 0.0]),
+    np.array([0.10, 0.06, 0.18, 0.0, 0.0, 0.0]),
+)
+"""The default point-to-point move of the seed robot: P0 and P1 (paper's Fig. 10/11 move)."""
+
+
+def default_trajectory(robot: CableRobot, duration: float = 3.0, hold: float = 0.5) -> PiecewisePolynomial:
+    """The demo's move: hold at P0, a straight quintic line to P1 in ``duration`` s, hold at P1.
+
+    For the seed robot the poses are :data:`DEFAULT_MOVE`; for another robot,
+    home shifted by the same offsets scaled to its frame.
+    """
+    p0, p1 = DEFAULT_MOVE
+    if robot.name not in ("seed", "seed_crossed"):
+        scale = float(np.min(robot.frame_box[1] - robot.frame_box[0])) / 0.30
+        p0 = robot.home_pose + (p0 - np.r_[0, 0, 0.15, 0, 0, 0]) * np.r_[np.full(3, scale), np.ones(3)]
+        p1 = robot.home_pose + (p1 - np.r_[0, 0, 0.15, 0, 0, 0]) * np.r_[np.full(3, scale), np.ones(3)]
+    waypoints = [
+        Waypoint(p0, 0.0, "stop", "P0"),
+        Waypoint(p0, hold, "stop", "P0 (hold)"),
+        Waypoint(p1, hold + duration, "stop", "P1"),
+        Waypoint(p1, 2 * hold + duration, "stop", "P1 (hold)"),
+    ]
+    return task_space_path(robot, waypoints)

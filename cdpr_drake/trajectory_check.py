@@ -34,8 +34,10 @@ class Violation:
     samples: int  # how many samples break it
 
     def __str__(self) -> str:
-        return (f"t = {self.time:.3f} s: {self.kind} of {self.item}: {self.value:.6g} against limit "
-                f"{self.limit:.6g} ({self.samples} samples)")  # fmt: skip
+        return (
+            f"t = {self.time:.3f} s: {self.kind} of {self.item}: {self.value:.6g} against limit "
+            f"{self.limit:.6g} ({self.samples} samples)"
+        )
 
 
 @dataclass(frozen=True)
@@ -180,8 +182,9 @@ def check_trajectory(
     bad = ~result.feasible
     if bad.any():
         # Slack if even unbounded tensions cannot help; over-tension otherwise.
-        loose = tension_distribution(robot, poses[bad], wrench[bad], method="qp", f_max=np.full(robot.n_cables, 1e9),
-                                     compute_violation=False)  # fmt: skip
+        loose = tension_distribution(
+            robot, poses[bad], wrench[bad], method="qp", f_max=np.full(robot.n_cables, 1e9), compute_violation=False
+        )
         slack = np.zeros(t.size, bool)
         over = np.zeros(t.size, bool)
         slack[np.flatnonzero(bad)[~loose.feasible]] = True
@@ -223,8 +226,9 @@ def minimum_duration(
         return float(T)
 
     def feasible(duration: float) -> bool:
-        report = check_trajectory(robot, make(duration), space, rate_hz=max(50.0, 200.0 / duration),
-                                  payload_mass=payload_mass)  # fmt: skip
+        report = check_trajectory(
+            robot, make(duration), space, rate_hz=max(50.0, 200.0 / duration), payload_mass=payload_mass
+        )
         return not any(
             v.kind in ("slack", "over_tension", "outside_frame", "length", "inconsistent_lengths")
             for v in report.violations

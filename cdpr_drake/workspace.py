@@ -125,10 +125,19 @@ def capacity_margin(
     margin = np.empty(poses.shape[0])
     closure = np.empty(poses.shape[0], dtype=np.bool_)
     WK.capacity_margins(
-        robot.frame_anchors, robot.platform_anchors, robot.pulley_radii, robot.pulley_axes,
-        poses, robot.f_min, robot.f_max, np.ascontiguousarray(wc), rbox, _combos(robot.n_cables),
-        margin, closure,
-    )  # fmt: skip
+        robot.frame_anchors,
+        robot.platform_anchors,
+        robot.pulley_radii,
+        robot.pulley_axes,
+        poses,
+        robot.f_min,
+        robot.f_max,
+        np.ascontiguousarray(wc),
+        rbox,
+        _combos(robot.n_cables),
+        margin,
+        closure,
+    )
     return margin, closure
 
 
@@ -200,9 +209,17 @@ def compute_workspace(
     dist = np.empty(poses.shape[0])
     hit = np.empty(poses.shape[0], dtype=np.bool_)
     WK.interference(
-        robot.frame_anchors, robot.platform_anchors, robot.pulley_radii, robot.pulley_axes, poses,
-        robot.platform_box[0], robot.platform_box[1], _cable_pairs(robot), dist, hit,
-    )  # fmt: skip
+        robot.frame_anchors,
+        robot.platform_anchors,
+        robot.pulley_radii,
+        robot.pulley_axes,
+        poses,
+        robot.platform_box[0],
+        robot.platform_box[1],
+        _cable_pairs(robot),
+        dist,
+        hit,
+    )
     out["interference"] = (dist >= cable_diameter) & ~hit
     out["inside_frame"] = pose_inside_frame(robot, poses)
     shape = tuple(int(v) for v in res)
@@ -222,12 +239,22 @@ def compute_workspace(
     seconds = time.perf_counter() - t0
     cell = float(np.prod((box[1] - box[0]) / res))
     return WorkspaceResult(
-        axes=axes, orientations=rpy, mask=mask, criteria=masks,
-        capacity_margin=per_point(margin, np.min), condition_number=per_point(cond, np.max),
-        min_cable_distance=per_point(dist, np.min), volume=float(mask.sum() * cell), seconds=seconds,
-        settings={"criteria": list(criteria), "cable_diameter_m": cable_diameter, "payload_mass_kg": payload_mass,
-                  "wrench_half_widths": None if wrench_half_widths is None else list(map(float, wrench_half_widths))},
-    )  # fmt: skip
+        axes=axes,
+        orientations=rpy,
+        mask=mask,
+        criteria=masks,
+        capacity_margin=per_point(margin, np.min),
+        condition_number=per_point(cond, np.max),
+        min_cable_distance=per_point(dist, np.min),
+        volume=float(mask.sum() * cell),
+        seconds=seconds,
+        settings={
+            "criteria": list(criteria),
+            "cable_diameter_m": cable_diameter,
+            "payload_mass_kg": payload_mass,
+            "wrench_half_widths": None if wrench_half_widths is None else list(map(float, wrench_half_widths)),
+        },
+    )
 
 
 def sample_poses(

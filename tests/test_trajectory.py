@@ -181,8 +181,22 @@ def test_cli_trajectory_writes_the_winch_csv(tmp_path):
     from cdpr_drake.cli import main
 
     out = tmp_path / "out"
-    assert main(["trajectory", "--waypoints", "examples/waypoints_paper.yaml", "--space", "task",
-                 "--rate", "50", "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "trajectory",
+                "--waypoints",
+                "examples/waypoints_paper.yaml",
+                "--space",
+                "task",
+                "--rate",
+                "50",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     data = np.loadtxt(out / "cable_trajectory.csv", delimiter=",", skiprows=1)
     assert data.shape == (151, 17)
     assert_allclose(data[0, 1:9], inverse_kinematics(SEED, P0), atol=1e-8)

@@ -1,0 +1,194 @@
+"""Running the diagram: simulate(), its logs and the metrics of metrics.json."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RollPitchYaw
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.trajectories import PiecewisePolynomial
+
+from cdpr_drake.common import Quaternion_wxyz_to_rpy
+from cdpr_drake.diagrams.cdpr_diagram import CdprDiagram, build_diagram
+from cdpr_drake.kinematics import forward_kinematics
+from cdpr_drake.pose import rotation_error
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.sim_config import SimulationConfig
+
+
+@dataclass
+class SimulationLog:
+    """What a simulation recorded (SI units; times in s)."""
+
+    t: np.ndarray  # (T,)
+    actual_pose: np.ndarray  # (T, 6) simulated platform pose [p; rpy]
+    planned_pose: np.ndarray  # (T, 6) the plan at the same times (FK of the lengths in cable space)
+    planned_lengths: np.ndarray  # (T, n)
+    spool_angles: np.ndarray  # (T, n)
+    torques: np.ndarray  # (T, n) commanded spool torques
+    t_tension: np.ndarray  # (Tt,)
+    tensions: np.ndarray  # (Tt, n)
+    t_estimate: np.ndarray  # (Te,)
+    estimated_pose: np.ndarray  # (Te, 6)
+    metrics: dict = field(default_factory=dict)
+    interrupted: bool = False
+    graphviz: str = ""
+
+
+def _poses_from_states(states: np.ndarray) -> np.ndarray:
+    """(T, 6) poses from plant states (T, nx): quaternion (w, x, y, z) and position."""
+    return np.c_[states[:, 4:7], Quaternion_wxyz_to_rpy(states[:, 0:4])]
+
+
+def _planned(parts: CdprDiagram, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    traj = parts.trajectory
+    tt = np.clip(t, traj.start_time(), traj.end_time())
+    values = np.array([traj.value(ti).ravel() for ti in tt])
+    if parts.space == "task":
+        from cdpr_drake.kinematics import inverse_kinematics
+
+        return values[:, :6], inverse_kinematics(parts.robot, values[:, :6])
+    start = forward_kinematics(parts.robot, values[0])
+    return forward_kinematics(parts.robot, values, initial_guess=start.pose, track=True).pose, values
+
+
+def tensions_from_states(params, states: np.ndarray) -> np.ndarray:
+    """Cable tensions (T, n) at logged plant states (T, nx): the cable-force kernel, offline.
+
+    The same function the simulation's CableForceSystem evaluates, so logging
+    tensions costs no extra Python call in the loop.
+    """
+    from cdpr_drake.cable_model import evaluate
+
+    return np.array([evaluate(params, x)[0] for x in states])
+
+
+def slack_events(tensions: np.ndarray) -> int:
+    """How many times any cable goes from taut to slack (tension exactly 0) in the log."""
+    slack = tensions <= 0.0
+    return int(np.sum(slack[1:] & ~slack[:-1])) + int(np.sum(slack[0]))
+
+
+def compute_metrics(log: SimulationLog, parts: CdprDiagram, wall: float) -> dict:
+    dp = np.linalg.norm(log.actual_pose[:, :3] - log.planned_pose[:, :3], axis=1)
+    da = rotation_error(log.actual_pose[:, 3:], log.planned_pose[:, 3:])
+    sim = float(log.t[-1] - log.t[0]) if log.t.size else 0.0
+    de = np.linalg.norm(
+        log.estimated_pose[:, :3]
+        - np.array([log.actual_pose[np.argmin(np.abs(log.t - te))][:3] for te in log.t_estimate]),
+        axis=1,
+    )
+    cfg = parts.config
+    return {
+        "robot": parts.robot.name,
+        "space": parts.space,
+        "rms_position_error_m": float(np.sqrt(np.mean(dp**2))),
+        "max_position_error_m": float(dp.max()),
+        "rms_orientation_error_rad": float(np.sqrt(np.mean(da**2))),
+        "max_orientation_error_rad": float(da.max()),
+        "rms_estimator_error_m": float(np.sqrt(np.mean(de**2))) if de.size else None,
+        "min_tension_n": float(log.tensions.min()),
+        "max_tension_n": float(log.tensions.max()),
+        "slack_events": slack_events(log.tensions),
+        "sim_seconds": sim,
+        "wall_seconds": wall,
+        "realtime_factor": sim / wall if wall > 0 else None,
+        "integrator": cfg.integrator,
+        "time_step_s": cfg.time_step,
+        "control_period_s": cfg.control_period,
+        "feedforward": cfg.feedforward,
+        "ea_error": cfg.ea_error,
+        "coulomb_friction": cfg.coulomb_friction,
+        "encoder_counts": cfg.encoder_counts,
+        "gains": {"kp": cfg.kp, "ki": cfg.ki, "kd": cfg.kd},
+        "interrupted": log.interrupted,
+    }
+
+
+def _simulator(parts: CdprDiagram) -> Simulator:
+    cfg = parts.config
+    simulator = Simulator(parts.diagram)
+    ApplySimulatorConfig(
+        SimulatorConfig(
+            integration_scheme=cfg.integrator,
+            max_step_size=cfg.time_step,
+            accuracy=cfg.accuracy,
+            use_error_control=cfg.integrator not in ("semi_explicit_euler", "runge_kutta2"),
+        ),
+        simulator,
+    )
+    parts.set_initial_state(simulator.get_mutable_context())
+    return simulator
+
+
+def run(parts: CdprDiagram, t_final: float | None = None, progress=None, chunks: int = 50) -> SimulationLog:
+    """Simulates a built diagram to ``t_final`` (default: the trajectory's end plus 0.5 s).
+
+    Ctrl-C stops the run early; the log then holds everything up to the
+    interruption and ``interrupted`` is True.
+    """
+    traj = parts.trajectory
+    t_end = traj.end_time() + 0.5 if t_final is None else float(t_final)
+    simulator = _simulator(parts)
+    context = simulator.get_mutable_context()
+    if parts.visualizer is not None and parts.extra.get("record"):
+        parts.visualizer.StartRecording()
+    wall0 = time.perf_counter()
+    simulator.Initialize()
+    interrupted = False
+    try:
+        for k in range(1, chunks + 1):
+            simulator.AdvanceTo(traj.start_time() + (t_end - traj.start_time()) * k / chunks)
+            if progress:
+                progress(k / chunks)
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - wall0
+    if parts.visualizer is not None and parts.extra.get("record"):
+        parts.visualizer.StopRecording()
+        parts.visualizer.PublishRecording()
+    logs = {name: logger.FindLog(context) for name, logger in parts.loggers.items()}
+    state = logs["state"]
+    t = state.sample_times()
+    actual = _poses_from_states(state.data().T)
+    planned, planned_lengths = _planned(parts, t)
+    n = parts.robot.n_cables
+    states = state.data().T
+    log = SimulationLog(
+        t=t,
+        actual_pose=actual,
+        planned_pose=planned,
+        planned_lengths=planned_lengths,
+        spool_angles=states[:, 7 : 7 + n],
+        torques=logs["torques"].data().T,
+        t_tension=t,
+        tensions=tensions_from_states(parts.cable_params, states),
+        t_estimate=logs["estimated_pose"].sample_times(),
+        estimated_pose=logs["estimated_pose"].data().T,
+        interrupted=interrupted,
+        graphviz=parts.diagram.GetGraphvizString(max_depth=2),
+    )
+    log.metrics = compute_metrics(log, parts, wall)
+    return log
+
+
+def simulate(
+    robot: CableRobot,
+    trajectory: PiecewisePolynomial,
+    config: SimulationConfig | None = None,
+    *,
+    space: str | None = None,
+    t_final: float | None = None,
+    meshcat=None,
+    record: bool = False,
+    progress=None,
+) -> SimulationLog:
+    """Builds the diagram (:func:`build_diagram`) and runs it; returns the logs with their metrics."""
+    parts = build_diagram(robot, trajectory, config, space=space, meshcat=meshcat, record=record)
+    parts.extra["record"] = record
+    return run(parts, t_final, progress)
+
+
+__all__ = ["RollPitchYaw", "SimulationLog", "compute_metrics", "run", "simulate", "slack_events"]
