@@ -74,9 +74,90 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+# ------------------------------------------------------------------- simulate
+def _load_config(path: str | None):
+    from cdpr_drake.sim_config import SimulationConfig, config_from_dict
+
+    if path is None:
+        return SimulationConfig()
+    import yaml
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except (OSError, yaml.YAMLError) as e:
+        raise CdprError(f"{path}: cannot be read as YAML ({type(e).__name__})") from None
+    return config_from_dict(data or {}, path)
+
+
+def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: bool = False) -> dict:
+    """Simulates, then writes metrics.json, the plots, diagram.dot and recording.html into ``out``."""
+    import os
+
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from cdpr_drake import plotting
+    from cdpr_drake.diagrams import build_diagram, run
+    from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+    from cdpr_drake.progress import ProgressBar
+
+    params = MeshcatParams()
+    params.host = "localhost"
+    meshcat = Meshcat(params)
+    if live:
+        print(f"Meshcat: open {meshcat.web_url()} in a browser")
+    parts = build_diagram(robot, traj, config, space=space, meshcat=meshcat, record=True)
+    parts.extra["record"] = True
+    bar = ProgressBar(f"simulate {robot.name}")
+    log = run(parts, progress=bar)
+    bar.close()
+    os.makedirs(out, exist_ok=True)
+    write_json_atomic(os.path.join(out, "metrics.json"), log.metrics)
+    write_text_atomic(os.path.join(out, "diagram.dot"), log.graphviz)
+    write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
+    plotting.simulation_figures(log, robot, out)
+    m = log.metrics
+    state = "INTERRUPTED: logs kept up to the interruption\n" if log.interrupted else ""
+    print(
+        f"{state}simulated {m['sim_seconds']:.2f} s of '{robot.name}' ({m['space']} space) in {m['wall_seconds']:.1f} s "
+        f"(real-time factor {m['realtime_factor']:.1f}, {m['integrator']} at {m['time_step_s'] * 1e3:g} ms)\n"
+        f"  position error: RMS {m['rms_position_error_m'] * 1e3:.3f} mm, max {m['max_position_error_m'] * 1e3:.3f} mm\n"
+        f"  orientation error: RMS {m['rms_orientation_error_rad']:.2e} rad, max {m['max_orientation_error_rad']:.2e} rad\n"
+        f"  tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N, slack events {m['slack_events']}\n"
+        f"  wrote {out}/metrics.json, recording.html, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png, "
+        "tensions.png, tracking_error.png, diagram.dot"
+    )
+    if live and sys.stdin.isatty():
+        input("Meshcat is still serving the scene; press Enter to quit. ")
+    return m
+
+
+@_command("simulate")
+def _simulate(args: argparse.Namespace) -> int:
+    from cdpr_drake.trajectory import default_trajectory
+    from cdpr_drake.waypoints import build_trajectory, load_waypoints
+
+    config = _load_config(args.config)
+    if args.waypoints:
+        plan = load_waypoints(args.waypoints)
+        robot = CableRobot.load(args.robot if args.robot != "seed" or plan.robot is None else plan.robot)
+        traj, space = build_trajectory(robot, plan, mode=args.mode, space=args.space)
+    else:
+        robot = _robot(args)
+        traj, space = default_trajectory(robot), "task"
+    if args.no_feedforward:
+        config = config.replace(feedforward=False)
+    run_simulation(robot, traj, space, config, args.out, live=args.meshcat)
+    return 0
+
+
 @_command("demo")
 def _demo(args: argparse.Namespace) -> int:
-    print(robot_summary(_robot(args)))
+    from cdpr_drake.trajectory import default_trajectory
+
+    robot = _robot(args)
+    print(robot_summary(robot) + "\n")
+    run_simulation(robot, default_trajectory(robot), "task", _load_config(None), args.out)
     return 0
 
 
@@ -253,6 +334,18 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument("--a-max", type=float, default=None, help="winch cable acceleration limit, m/s^2")
     tr.add_argument("--strict", action="store_true", help="exit 1 when the check finds a violation")
     tr.add_argument("--out", default="results/trajectory", help="output folder")
+    sim = add(
+        "simulate",
+        "Simulate the robot in Drake following waypoints (default: the point-to-point move).",
+        "cdpr-drake simulate --waypoints examples/waypoints_paper.yaml --meshcat --out results/paper",
+    )
+    sim.add_argument("--waypoints", help="waypoint YAML file (default: the built-in point-to-point move)")
+    sim.add_argument("--mode", choices=["stop", "through"], help="override every waypoint's mode")
+    sim.add_argument("--space", choices=["cable", "task"], help="override the file's space")
+    sim.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")
+    sim.add_argument("--no-feedforward", action="store_true", help="PID only, no tension feed-forward")
+    sim.add_argument("--meshcat", action="store_true", help="print the Meshcat URL and keep serving after the run")
+    sim.add_argument("--out", default="results/simulate", help="output folder")
     demo = add("demo", "Run the main job on the built-in defaults.", "cdpr-drake demo --out results/demo")
     demo.add_argument("--out", default="results/demo", help="output folder")
     return parser

@@ -91,3 +91,57 @@ def time_series(
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, ncol=2, loc="best")
     return _save(fig, path)
+
+
+def simulation_figures(log, robot: CableRobot, out_dir: str) -> list[str]:
+    """The paper's Figure 10 (cable lengths) and 11 (platform XYZ, predicted vs actual), tensions, errors."""
+    from cdpr_drake.kinematics import inverse_kinematics
+
+    paths = []
+    actual_lengths = inverse_kinematics(robot, log.actual_pose)
+    fig, ax = plt.subplots(figsize=(9, 4.8))
+    for i, name in enumerate(robot.cable_names):
+        (line,) = ax.plot(log.t, log.planned_lengths[:, i], "-", lw=1.4, label=name)
+        ax.plot(log.t, actual_lengths[:, i], ":", color=line.get_color(), lw=1.8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("cable length (m)")
+    ax.set_title(f"{robot.name}: cable lengths, planned (solid) and simulated (dotted) (paper Fig. 10)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=4)
+    paths.append(_save(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
+
+    fig, ax = plt.subplots(figsize=(9, 4.8))
+    for k, (axis, color) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)):
+        ax.plot(log.t, log.planned_pose[:, k], "-", color=color, lw=1.4, label=f"{axis} predicted")
+        ax.plot(log.t, log.actual_pose[:, k], "--", color=color, lw=1.8, label=f"{axis} actual")
+        if log.t_estimate.size:
+            ax.plot(log.t_estimate, log.estimated_pose[:, k], ".", color=color, ms=2, label=f"{axis} estimated (FK)")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("platform position (m)")
+    ax.set_title(f"{robot.name}: end-effector XYZ, predicted and actual (paper Fig. 11)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=3)
+    paths.append(_save(fig, os.path.join(out_dir, "fig11_xyz_predicted_actual.png")))
+
+    paths.append(
+        time_series(
+            log.t_tension,
+            [(log.tensions, "-", "")],
+            "tension (N)",
+            f"{robot.name}: cable tensions (f_min {robot.f_min.min():g} N, f_max {robot.f_max.max():g} N)",
+            os.path.join(out_dir, "tensions.png"),
+            labels=robot.cable_names,
+        )
+    )
+    error = 1e3 * np.linalg.norm(log.actual_pose[:, :3] - log.planned_pose[:, :3], axis=1)
+    paths.append(
+        time_series(
+            log.t,
+            [(error, "-", "")],
+            "position error (mm)",
+            f"{robot.name}: tracking error |p_actual - p_planned|",
+            os.path.join(out_dir, "tracking_error.png"),
+            labels=["error"],
+        )
+    )
+    return paths

@@ -30,7 +30,7 @@ class SimulationLog:
     torques: np.ndarray  # (T, n) commanded spool torques
     t_tension: np.ndarray  # (Tt,)
     tensions: np.ndarray  # (Tt, n)
-    t_estimate: np.ndarray  # (Te,)
+    t_estimate: np.ndarray  # (Te,) the instants the estimates describe
     estimated_pose: np.ndarray  # (Te, 6)
     metrics: dict = field(default_factory=dict)
     interrupted: bool = False
@@ -165,8 +165,9 @@ def run(parts: CdprDiagram, t_final: float | None = None, progress=None, chunks:
         torques=logs["torques"].data().T,
         t_tension=t,
         tensions=tensions_from_states(parts.cable_params, states),
-        t_estimate=logs["estimated_pose"].sample_times(),
-        estimated_pose=logs["estimated_pose"].data().T,
+        # An estimate is published one estimator period after the sample it was computed from.
+        t_estimate=logs["estimated_pose"].sample_times()[1:] - parts.config.estimator_period,
+        estimated_pose=logs["estimated_pose"].data().T[1:],
         interrupted=interrupted,
         graphviz=parts.diagram.GetGraphvizString(max_depth=2),
     )

@@ -1,0 +1,185 @@
+"""The Drake simulation: cable forces, the diagram's parts, hanging, free flight, tracking, recording."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from cdpr_drake import CableRobot, inverse_kinematics
+from cdpr_drake.cable_model import CableParameters, evaluate
+from cdpr_drake.diagrams import SUBSYSTEMS, build_diagram, run
+from cdpr_drake.diagrams.stability import loop_stability
+from cdpr_drake.sim_config import ConfigError, SimulationConfig
+from cdpr_drake.statics import tension_distribution
+from cdpr_drake.trajectory import Waypoint, cable_space_cubic, default_trajectory, task_space_path
+
+SEED = CableRobot.preset("seed")
+L_REF = inverse_kinematics(SEED, SEED.home_pose)
+
+
+def _state(pose_xyz, theta, v=np.zeros(6), theta_dot=None):
+    n = SEED.n_cables
+    x = np.zeros(2 * (6 + n) + 1)
+    x[0] = 1.0  # identity quaternion
+    x[4:7] = pose_xyz
+    x[7 : 7 + n] = theta
+    x[7 + n : 13 + n] = v
+    x[13 + n :] = 0.0 if theta_dot is None else theta_dot
+    return x
+
+
+def test_cable_force_is_the_stretched_spring():
+    params = CableParameters.from_robot(SEED, L_REF, coulomb=False)
+    theta = np.full(8, 0.01)  # each spool reels in 0.1 mm
+    tensions, gen, slack = evaluate(params, _state(SEED.home_pose[:3], theta))
+    l0 = L_REF - SEED.spool_radius * theta
+    assert_allclose(tensions, SEED.cable_EA * (L_REF - l0) / l0, rtol=1e-12)
+    _, n = inverse_kinematics(SEED, SEED.home_pose, return_units=True)
+    assert_allclose(gen[3:6], -(tensions[:, None] * n).sum(axis=0), atol=1e-12)
+    assert_allclose(gen[6:], -SEED.spool_radius * tensions, rtol=1e-12)
+    assert slack == 0
+
+
+def test_slack_cable_gives_exactly_zero_force():
+    params = CableParameters.from_robot(SEED, L_REF, coulomb=False)
+    theta = np.zeros(8)
+    theta[2] = -0.05  # spool 2 pays out 0.5 mm: cable 2 is slack
+    tensions, gen, slack = evaluate(params, _state(SEED.home_pose[:3], theta, v=np.r_[0, 0, 0, 0.01, 0, 0]))
+    assert tensions[2] == 0.0 and gen[6 + 2] == 0.0 and slack >= 1
+
+
+def test_diagram_has_the_papers_named_parts():
+    parts = build_diagram(SEED, default_trajectory(SEED, duration=0.5))
+    names = {system.get_name() for system in parts.diagram.GetSystems()}
+    assert set(SUBSYSTEMS) <= names
+    plant = parts.plant
+    assert {plant.GetModelInstanceName(plant.GetModelInstanceByName(m)) for m in ("ground", "platform", "winches")}
+    assert "cable_controller" in parts.diagram.GetGraphvizString(max_depth=1)
+
+
+def test_static_hang_matches_the_tension_distribution():
+    pose = np.array([0.03, -0.02, 0.14, 0, 0, 0])
+    hold = task_space_path(SEED, [Waypoint(pose, 0.0), Waypoint(pose, 1.0)])
+    log = run(build_diagram(SEED, hold, SimulationConfig.ideal()), t_final=1.5)
+    late = log.t_tension > 1.2
+    expected = tension_distribution(SEED, pose, method="qp").tensions
+    # Exact model: the cables settle on the planned (minimum-norm) tensions within 0.1 N.
+    assert_allclose(log.tensions[late].mean(axis=0), expected, atol=0.1)
+    assert np.abs(log.actual_pose[log.t > 1.2] - pose).max() < 2e-5
+    assert log.metrics["slack_events"] == 0
+
+
+def test_free_platform_conserves_momentum_while_cables_are_slack():
+    config = SimulationConfig(kp=0.0, ki=0.0, kd=0.0, feedforward=False)
+    parts = build_diagram(SEED, default_trajectory(SEED, duration=0.5), config)
+    parts.plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    from cdpr_drake.diagrams.simulation import _simulator
+
+    simulator = _simulator(parts)
+    context = simulator.get_mutable_context()
+    plant = parts.plant
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    for joint in parts.plant_parts.spool_joints:
+        joint.set_angle(plant_context, -20.0)  # pay out 200 mm: every cable slack
+    v0 = np.r_[0.3, -0.2, 0.5, 0.01, 0.02, -0.015]  # [w; v]
+    plant.SetVelocities(plant_context, np.r_[v0, np.zeros(8)])
+    h0 = plant.CalcSpatialMomentumInWorldAboutPoint(plant_context, [0, 0, 0])
+    for t in np.linspace(0.01, 0.3, 30):
+        simulator.AdvanceTo(t)
+        x = plant.GetPositionsAndVelocities(plant_context)
+        assert np.all(evaluate(parts.cable_params, x)[0] == 0.0)
+    h1 = plant.CalcSpatialMomentumInWorldAboutPoint(plant_context, [0, 0, 0])
+    assert_allclose(h1.translational(), h0.translational(), atol=1e-12)
+    # Semi-explicit Euler conserves angular momentum of a free body to round-off per step.
+    assert_allclose(h1.rotational(), h0.rotational(), atol=1e-9)
+
+
+def test_short_move_tracks_within_the_targets():
+    log = run(build_diagram(SEED, default_trajectory(SEED, duration=1.5, hold=0.25)))
+    m = log.metrics
+    assert m["rms_position_error_m"] < 0.5e-3 and m["max_position_error_m"] < 2e-3
+    assert m["slack_events"] == 0
+    assert m["min_tension_n"] > 0
+    for key in (
+        "rms_orientation_error_rad",
+        "max_orientation_error_rad",
+        "max_tension_n",
+        "sim_seconds",
+        "wall_seconds",
+        "realtime_factor",
+        "integrator",
+        "time_step_s",
+    ):
+        assert key in m
+    # The FK estimator follows the simulated platform (0.15 mm RMS: its input lags a 1 ms encoder sample).
+    assert m["rms_estimator_error_m"] < 0.3e-3
+
+
+def test_the_papers_cable_space_cubic_goes_slack_and_the_task_space_line_does_not():
+    p0, p1 = np.array([-0.10, -0.06, 0.12, 0, 0, 0]), np.array([0.10, 0.06, 0.18, 0, 0, 0])
+    paper = run(build_diagram(SEED, cable_space_cubic(SEED, p0, p1, 0.0, 2.0), space="cable"))
+    line = run(build_diagram(SEED, task_space_path(SEED, [Waypoint(p0, 0.0), Waypoint(p1, 2.0)])))
+    assert paper.metrics["slack_events"] > 0
+    assert line.metrics["slack_events"] == 0
+    assert paper.metrics["max_orientation_error_rad"] > 10 * line.metrics["max_orientation_error_rad"]
+
+
+def test_default_gains_have_a_gain_margin_and_the_naive_ones_are_unstable():
+    stable = loop_stability(SEED)
+    assert stable.spectral_radius < 1 and stable.gain_margin > 2
+    naive = loop_stability(SEED, SimulationConfig(kp=1.5, ki=30.0, kd=0.004))
+    assert naive.spectral_radius > 1
+
+
+def test_recording_html_holds_the_animation():
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    params = MeshcatParams()
+    params.host = "localhost"
+    meshcat = Meshcat(params)
+    parts = build_diagram(SEED, default_trajectory(SEED, duration=0.3, hold=0.1), meshcat=meshcat, record=True)
+    parts.extra["record"] = True
+    run(parts, t_final=0.4)
+    import base64
+    import re
+
+    html = meshcat.StaticHtml()
+    # The scene and its animation are embedded as base64 msgpack blobs: decode and look inside.
+    blobs = [base64.b64decode(b) for b in re.findall(r"base64,([A-Za-z0-9+/=]+)", html)]
+    animation = [b for b in blobs if b"animation" in b]
+    assert animation, "no animation in the recording"
+    assert any(b"/cables/top_pp" in b for b in animation)
+    assert any(b"platform" in b for b in animation)
+
+
+def test_bad_config_is_rejected():
+    with pytest.raises(ConfigError, match="integrator"):
+        SimulationConfig(integrator="leapfrog")
+    with pytest.raises(ConfigError, match="kp"):
+        SimulationConfig(kp=-1.0)
+
+
+def test_cli_simulate_writes_metrics_plots_and_recording(tmp_path):
+    import json
+
+    from cdpr_drake.cli import main
+
+    waypoints = tmp_path / "move.yaml"
+    waypoints.write_text(
+        "space: task\nwaypoints:\n  - {xyz: [0.0, 0.0, 0.15]}\n  - {xyz: [0.05, 0.02, 0.16], duration: 0.6}\n"
+    )
+    out = tmp_path / "out"
+    assert main(["simulate", "--waypoints", str(waypoints), "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["slack_events"] == 0 and metrics["rms_position_error_m"] < 0.5e-3
+    for name in (
+        "recording.html",
+        "fig10_cable_lengths.png",
+        "fig11_xyz_predicted_actual.png",
+        "tensions.png",
+        "tracking_error.png",
+        "diagram.dot",
+    ):
+        assert (out / name).stat().st_size > 1000, name
+    assert "cable_controller" in (out / "diagram.dot").read_text()
