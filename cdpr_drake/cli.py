@@ -118,11 +118,15 @@ def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: 
     plotting.simulation_figures(log, robot, out)
     m = log.metrics
     state = "INTERRUPTED: logs kept up to the interruption\n" if log.interrupted else ""
+    mm = 1e3
     print(
-        f"{state}simulated {m['sim_seconds']:.2f} s of '{robot.name}' ({m['space']} space) in {m['wall_seconds']:.1f} s "
-        f"(real-time factor {m['realtime_factor']:.1f}, {m['integrator']} at {m['time_step_s'] * 1e3:g} ms)\n"
-        f"  position error: RMS {m['rms_position_error_m'] * 1e3:.3f} mm, max {m['max_position_error_m'] * 1e3:.3f} mm\n"
-        f"  orientation error: RMS {m['rms_orientation_error_rad']:.2e} rad, max {m['max_orientation_error_rad']:.2e} rad\n"
+        f"{state}simulated {m['sim_seconds']:.2f} s of '{robot.name}' ({m['space']} space) "
+        f"in {m['wall_seconds']:.1f} s (real-time factor {m['realtime_factor']:.1f} with drawing and recording, "
+        f"{m['integrator']} at {m['time_step_s'] * mm:g} ms)\n"
+        f"  position error: RMS {m['rms_position_error_m'] * mm:.3f} mm, "
+        f"max {m['max_position_error_m'] * mm:.3f} mm\n"
+        f"  orientation error: RMS {m['rms_orientation_error_rad']:.2e} rad, "
+        f"max {m['max_orientation_error_rad']:.2e} rad\n"
         f"  tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N, slack events {m['slack_events']}\n"
         f"  wrote {out}/metrics.json, recording.html, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png, "
         "tensions.png, tracking_error.png, diagram.dot"

@@ -18,13 +18,13 @@ SEED = CableRobot.preset("seed")
 L_REF = inverse_kinematics(SEED, SEED.home_pose)
 
 
-def _state(pose_xyz, theta, v=np.zeros(6), theta_dot=None):
+def _state(pose_xyz, theta, v=None, theta_dot=None):
     n = SEED.n_cables
     x = np.zeros(2 * (6 + n) + 1)
     x[0] = 1.0  # identity quaternion
     x[4:7] = pose_xyz
     x[7 : 7 + n] = theta
-    x[7 + n : 13 + n] = v
+    x[7 + n : 13 + n] = 0.0 if v is None else v
     x[13 + n :] = 0.0 if theta_dot is None else theta_dot
     return x
 
