@@ -50,6 +50,7 @@ from cdpr_drake.systems import (
     InverseKinematicsSystem,
     SpoolEncoder,
 )
+from cdpr_drake.systems.visualization import frame_the_robot
 
 SUBSYSTEMS = ("trajectory", "ik", "cable_controller", "winches", "plant", "estimator")
 
@@ -234,6 +235,7 @@ def build_diagram(
         )
         builder.Connect(plant.get_state_output_port(), cables.GetInputPort("plant_state"))
         builder.Connect(winches.GetOutputPort("tensions"), cables.GetInputPort("tensions"))
+        frame_the_robot(meshcat, robot)
 
     diagram = builder.Build()
     diagram.set_name(f"cdpr_{robot.name}")

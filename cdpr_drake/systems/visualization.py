@@ -77,3 +77,12 @@ def _rotation_z_to(z: np.ndarray) -> RotationMatrix:
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return RotationMatrix(np.c_[x, y, z])
+
+
+def frame_the_robot(meshcat: Meshcat, robot: CableRobot) -> None:
+    """Points Meshcat's camera at the robot's frame from above a corner; hides the axes triad and grid."""
+    lo, hi = robot.frame_box
+    centre, size = (lo + hi) / 2, float(np.max(hi - lo))
+    meshcat.SetCameraPose(centre + size * np.array([0.75, -1.05, 0.65]), centre)
+    meshcat.SetProperty("/Axes", "visible", False)
+    meshcat.SetProperty("/Grid", "visible", False)

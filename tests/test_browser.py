@@ -1,0 +1,57 @@
+"""The saved HTML recording, opened in a real browser (headless Chromium), draws the robot."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _screenshot(html: str, png: str, profile: str) -> None:
+    subprocess.run(
+        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+         "--use-angle=swiftshader", "--disable-quic", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}", "--window-size=1000,700",
+         "--virtual-time-budget=8000", f"--screenshot={png}", f"file://{html}"],
+        check=True, capture_output=True, timeout=120,
+    )  # fmt: skip
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium not installed (Debian package 'chromium')")
+def test_recording_shows_frame_platform_and_cables(tmp_path):
+    import matplotlib.image
+
+    from cdpr_drake import CableRobot
+    from cdpr_drake.cli import run_simulation
+    from cdpr_drake.sim_config import SimulationConfig
+    from cdpr_drake.trajectory import default_trajectory
+
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from cdpr_drake.systems.visualization import frame_the_robot
+
+    robot = CableRobot.preset("seed")
+    run_simulation(robot, default_trajectory(robot, duration=0.4, hold=0.1), "task", SimulationConfig(), str(tmp_path))
+    # The same camera on an empty scene: what the page shows when nothing is drawn.
+    params = MeshcatParams()
+    params.host = "localhost"
+    empty = Meshcat(params)
+    frame_the_robot(empty, robot)
+    (tmp_path / "empty.html").write_text(empty.StaticHtml())
+    shots = {}
+    for name in ("recording", "empty"):
+        _screenshot(str(tmp_path / f"{name}.html"), str(tmp_path / f"{name}.png"), str(tmp_path / f"profile_{name}"))
+        shots[name] = matplotlib.image.imread(str(tmp_path / f"{name}.png"))[..., :3]
+    rgb, background = shots["recording"], shots["empty"]
+    drawn = np.abs(rgb - background).sum(axis=-1) > 0.15
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    platform = drawn & (r > 0.8) & (g > 0.4) & (g < 0.75) & (b < 0.35)  # the orange end effector
+    cables = drawn & (b > 0.5) & (r < 0.3) & (g < 0.45)  # taut cables: blue at low tension
+    grey = drawn & (np.abs(r - g) < 0.05) & (np.abs(g - b) < 0.08)  # the aluminium frame
+    assert platform.sum() > 300, "no platform drawn"
+    assert cables.sum() > 300, "no cables drawn"
+    assert grey.sum() > 2000, "no frame drawn"
