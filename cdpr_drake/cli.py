@@ -279,6 +279,80 @@ def _trajectory(args: argparse.Namespace) -> int:
     return 0 if report.ok or not args.strict else 1
 
 
+# ------------------------------------------------------------------ calibrate
+@_command("calibrate")
+def _calibrate(args: argparse.Namespace) -> int:
+    import os
+
+    from cdpr_drake import calibration as cal
+    from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+    from cdpr_drake.workspace import sample_poses
+
+    nominal = _robot(args)
+    lasers = cal.laser_rig(args.lasers, nominal)
+    true_robot = None
+    if args.data:
+        lengths, distances = cal.read_calibration_csv(args.data, nominal, len(lasers))
+    else:
+        rng = np.random.default_rng(args.seed)
+        errors = rng.normal(0.0, args.anchor_error, nominal.frame_anchors.shape)
+        true_robot = nominal.replace(frame_anchors=nominal.frame_anchors + errors)
+        poses = sample_poses(nominal, args.poses, rng, max_angle=np.deg2rad(2))
+        from cdpr_drake.kinematics import inverse_kinematics
+
+        lengths = inverse_kinematics(nominal, poses)
+        distances = cal.simulate_laser_measurements(
+            true_robot, lengths, lasers, noise_std=args.noise, rng=rng, commanded_poses=poses
+        )
+    result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers)
+    os.makedirs(args.out, exist_ok=True)
+    result.robot.replace(name=f"{nominal.name}_calibrated").to_yaml(os.path.join(args.out, "calibrated_robot.yaml"))
+    report = {
+        "robot": nominal.name,
+        "lasers": args.lasers,
+        "poses": int(lengths.shape[0]),
+        "residual_rms_before_m": result.residual_rms_before,
+        "residual_rms_after_m": result.residual_rms_after,
+        "fit_ok": result.fit_ok,
+        "identifiability": result.report.summary(),
+        "rank": result.report.rank,
+        "parameters": result.report.parameters,
+        "condition_number": result.report.condition_number,
+        "observability_index": result.report.observability_index,
+        "estimates_m": result.estimates,
+        "std_m": result.std,
+    }
+    lines = (
+        [result.report.summary()]
+        + (
+            []
+            if result.fit_ok
+            else ["WARNING: the fit stopped in a local minimum (residual far above the noise); do not use this robot"]
+        )
+        + [f"residual RMS {result.residual_rms_before * 1e3:.4f} mm -> {result.residual_rms_after * 1e3:.4f} mm"]
+    )
+    if true_robot is not None:
+        aligned = cal.align_frame(result.robot.frame_anchors, true_robot.frame_anchors)
+        anchor_rms = float(np.sqrt(np.mean(np.sum((aligned - true_robot.frame_anchors) ** 2, axis=1))))
+        test = sample_poses(nominal, 200, np.random.default_rng(args.seed + 1), max_angle=np.deg2rad(1))
+        before = cal.pose_errors(nominal, true_robot, test).mean()
+        after = cal.pose_errors(result.robot.replace(frame_anchors=aligned), true_robot, test).mean()
+        report.update(
+            anchor_error_rms_m=anchor_rms,
+            pose_error_mean_before_m=float(before),
+            pose_error_mean_after_m=float(after),
+            pose_error_reduction=float(1 - after / before),
+        )
+        lines.append(
+            f"simulated truth: anchor error {anchor_rms * 1e3:.3f} mm RMS after removing the gauge motion; "
+            f"pose error {before * 1e3:.3f} -> {after * 1e3:.3f} mm ({100 * (1 - after / before):.1f}% less)"
+        )
+    write_json_atomic(os.path.join(args.out, "calibration_report.json"), report)
+    write_text_atomic(os.path.join(args.out, "calibration_report.txt"), "\n".join(lines) + "\n")
+    print("\n".join(lines) + f"\nwrote {args.out}/calibrated_robot.yaml, calibration_report.json")
+    return 0
+
+
 # ----------------------------------------------------------------------- main
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -350,6 +424,20 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-feedforward", action="store_true", help="PID only, no tension feed-forward")
     sim.add_argument("--meshcat", action="store_true", help="print the Meshcat URL and keep serving after the run")
     sim.add_argument("--out", default="results/simulate", help="output folder")
+    cal = add(
+        "calibrate",
+        "Calibrate the frame anchors from laser-to-plane distances (real CSV or simulated).",
+        "cdpr-drake calibrate --simulate --lasers three --noise 5e-5 --out results/calibration",
+    )
+    source = cal.add_mutually_exclusive_group(required=True)
+    source.add_argument("--data", help="CSV: a header, then per pose n commanded lengths and k distances (m)")
+    source.add_argument("--simulate", action="store_true", help="simulate a true robot with anchor errors")
+    cal.add_argument("--lasers", choices=["one", "three"], default="three", help="laser rig (default three)")
+    cal.add_argument("--poses", type=int, default=60, help="simulated poses (default 60)")
+    cal.add_argument("--anchor-error", type=float, default=5e-3, help="simulated anchor error std, m (default 5e-3)")
+    cal.add_argument("--noise", type=float, default=5e-5, help="simulated laser noise std, m (default 5e-5)")
+    cal.add_argument("--seed", type=int, default=0, help="random seed of the simulation")
+    cal.add_argument("--out", default="results/calibration", help="output folder")
     demo = add("demo", "Run the main job on the built-in defaults.", "cdpr-drake demo --out results/demo")
     demo.add_argument("--out", default="results/demo", help="output folder")
     return parser

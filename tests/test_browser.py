@@ -24,15 +24,13 @@ def _screenshot(html: str, png: str, profile: str) -> None:
 @pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium not installed (Debian package 'chromium')")
 def test_recording_shows_frame_platform_and_cables(tmp_path):
     import matplotlib.image
+    from pydrake.geometry import Meshcat, MeshcatParams
 
     from cdpr_drake import CableRobot
     from cdpr_drake.cli import run_simulation
     from cdpr_drake.sim_config import SimulationConfig
-    from cdpr_drake.trajectory import default_trajectory
-
-    from pydrake.geometry import Meshcat, MeshcatParams
-
     from cdpr_drake.systems.visualization import frame_the_robot
+    from cdpr_drake.trajectory import default_trajectory
 
     robot = CableRobot.preset("seed")
     run_simulation(robot, default_trajectory(robot, duration=0.4, hold=0.1), "task", SimulationConfig(), str(tmp_path))
