@@ -155,6 +155,57 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+@_command("teleop")
+def _teleop(args: argparse.Namespace) -> int:
+    import time
+
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from cdpr_drake.diagrams.simulation import _simulator
+    from cdpr_drake.diagrams.teleop import build_teleop_diagram
+
+    robot = _robot(args)
+    params = MeshcatParams()
+    params.host = args.host
+    meshcat = Meshcat(params)
+    parts = build_teleop_diagram(robot, meshcat)
+    simulator = _simulator(parts)
+    simulator.set_target_realtime_rate(1.0)
+    meshcat.AddButton("Stop teleop")
+    print(
+        f"teleop: open {meshcat.web_url()}; move the sliders (keys Q/E, A/D, S/W, J/L, K/I, U/O); "
+        "press 'Stop teleop' or Ctrl-C to end"
+    )
+    simulator.Initialize()
+    t_end = args.duration if args.duration > 0 else float("inf")
+    start = time.perf_counter()
+    try:
+        while simulator.get_context().get_time() < t_end and meshcat.GetButtonClicks("Stop teleop") == 0:
+            simulator.AdvanceTo(simulator.get_context().get_time() + 0.05)
+    except KeyboardInterrupt:
+        pass
+    command = parts.systems["teleop"]
+    print(
+        f"teleop ended after {simulator.get_context().get_time():.1f} s simulated "
+        f"({time.perf_counter() - start:.1f} s wall); {len(command.warnings)} target(s) refused as infeasible"
+    )
+    return 0
+
+
+@_command("export")
+def _export(args: argparse.Namespace) -> int:
+    from cdpr_drake.io_utils import write_text_atomic
+    from cdpr_drake.sdformat import robot_to_sdformat
+
+    robot = _robot(args)
+    write_text_atomic(args.out, robot_to_sdformat(robot))
+    print(
+        f"wrote {args.out}: frame, platform and {robot.n_cables} spools of '{robot.name}' as SDFormat "
+        "(load with pydrake.multibody.parsing.Parser; the cables are cdpr_drake.systems.CableForceSystem)"
+    )
+    return 0
+
+
 @_command("demo")
 def _demo(args: argparse.Namespace) -> int:
     from cdpr_drake.trajectory import default_trajectory
@@ -438,6 +489,19 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("--noise", type=float, default=5e-5, help="simulated laser noise std, m (default 5e-5)")
     cal.add_argument("--seed", type=int, default=0, help="random seed of the simulation")
     cal.add_argument("--out", default="results/calibration", help="output folder")
+    tel = add(
+        "teleop",
+        "Drive the simulated robot with Meshcat pose sliders, live, in real time.",
+        "cdpr-drake teleop --robot seed",
+    )
+    tel.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: until stopped)")
+    tel.add_argument("--host", default="localhost", help="Meshcat's address (default localhost)")
+    exp = add(
+        "export",
+        "Write the robot (frame, platform, spools) as an SDFormat file for Drake's Parser.",
+        "cdpr-drake export --robot seed --out seed.sdf",
+    )
+    exp.add_argument("--out", required=True, help="the .sdf file to write")
     demo = add("demo", "Run the main job on the built-in defaults.", "cdpr-drake demo --out results/demo")
     demo.add_argument("--out", default="results/demo", help="output folder")
     return parser

@@ -104,6 +104,9 @@ class CdprDiagram:
         encoder_context.SetDiscreteState(encoder.initial_state(theta0))
         estimator = self.systems["estimator"]
         estimator.GetMyMutableContextFromRoot(context).SetDiscreteState(pose0)
+        if "teleop" in self.systems:
+            command = self.systems["teleop"]
+            command.GetMyMutableContextFromRoot(context).SetDiscreteState(command.initial_state(pose0))
 
 
 def _controller(robot: CableRobot, config: SimulationConfig) -> Diagram:
@@ -181,12 +184,76 @@ def build_diagram(
     """
     config = config or SimulationConfig()
     space = _infer_space(robot, trajectory, space)
-    L_ref = inverse_kinematics(robot, robot.home_pose)
     ff = plan_feedforward(robot, trajectory, space, enabled=config.feedforward, payload_mass=payload_mass)
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem("trajectory", TrajectorySource(trajectory, output_derivative_order=1))
+    ff_tensions = builder.AddNamedSystem("feedforward_tensions", TrajectorySource(ff.tensions))
+    ff_torques = builder.AddNamedSystem("feedforward_torques", TrajectorySource(ff.torques))
+    parts = add_closed_loop(
+        builder,
+        robot,
+        config,
+        space,
+        source.get_output_port(),
+        ff_tensions.get_output_port(),
+        ff_torques.get_output_port(),
+        meshcat=meshcat,
+        record=record,
+        payload_mass=payload_mass,
+    )
+    parts.systems["trajectory"] = source
+    diagram = builder.Build()
+    diagram.set_name(f"cdpr_{robot.name}")
+    return CdprDiagram(
+        diagram,
+        robot,
+        parts.plant_parts,
+        trajectory,
+        space,
+        config,
+        ff,
+        parts.L_ref,
+        parts.loggers,
+        parts.systems,
+        parts.cable_params,
+        parts.visualizer,
+        meshcat,
+    )
+
+
+@dataclass
+class ClosedLoop:
+    """Handles to the parts :func:`add_closed_loop` added."""
+
+    plant_parts: CdprPlant
+    L_ref: np.ndarray
+    loggers: dict[str, VectorLogSink]
+    systems: dict[str, Any]
+    cable_params: CableParameters
+    visualizer: Any = None
+
+
+def add_closed_loop(
+    builder: DiagramBuilder,
+    robot: CableRobot,
+    config: SimulationConfig,
+    space: str,
+    plan_port,
+    feedforward_tensions_port,
+    feedforward_torques_port,
+    *,
+    meshcat=None,
+    record: bool = False,
+    payload_mass: float = 0.0,
+) -> ClosedLoop:
+    """Adds plant, winches, ik, cable_controller, estimator, loggers (and drawing) fed by the given ports.
+
+    ``plan_port`` gives [pose; pose_dot] (12) in task space or [l; l_dot] (2n) in
+    cable space; the feed-forward ports give planned tensions and spool torques (n).
+    """
+    L_ref = inverse_kinematics(robot, robot.home_pose)
     real = robot.replace(mass=robot.mass + payload_mass) if payload_mass else robot
     params = CableParameters.from_robot(real, L_ref, ea_scale=1.0 + config.ea_error, coulomb=config.coulomb_friction)
-
-    builder = DiagramBuilder()
     parts = add_cdpr_plant(builder, real)
     plant = parts.plant
     plant.set_name("plant")
@@ -195,24 +262,20 @@ def build_diagram(
     builder.Connect(plant.get_state_output_port(), winches.GetInputPort("plant_state"))
     builder.Connect(winches.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
 
-    source = builder.AddNamedSystem("trajectory", TrajectorySource(trajectory, output_derivative_order=1))
-    ff_tensions = builder.AddNamedSystem("feedforward_tensions", TrajectorySource(ff.tensions))
-    ff_torques = builder.AddNamedSystem("feedforward_torques", TrajectorySource(ff.torques))
     ik_system = InverseKinematicsSystem(robot, L_ref) if space == "task" else CableSpaceReference(robot, L_ref)
     ik = builder.AddNamedSystem("ik", ik_system)
-    plan_port = "pose_trajectory" if space == "task" else "cable_trajectory"
-    builder.Connect(source.get_output_port(), ik.GetInputPort(plan_port))
-    builder.Connect(ff_tensions.get_output_port(), ik.GetInputPort("feedforward_tensions"))
+    builder.Connect(plan_port, ik.GetInputPort("pose_trajectory" if space == "task" else "cable_trajectory"))
+    builder.Connect(feedforward_tensions_port, ik.GetInputPort("feedforward_tensions"))
 
     controller = builder.AddSystem(_controller(robot, config))
     builder.Connect(ik.GetOutputPort("spool_state"), controller.GetInputPort("desired_spool_state"))
     builder.Connect(winches.GetOutputPort("measured_spool_state"), controller.GetInputPort("measured_spool_state"))
-    builder.Connect(ff_torques.get_output_port(), controller.GetInputPort("feedforward_torque"))
+    builder.Connect(feedforward_torques_port, controller.GetInputPort("feedforward_torque"))
     builder.Connect(controller.GetOutputPort("spool_torque"), plant.get_actuation_input_port())
 
     estimator = builder.AddNamedSystem("estimator", ForwardKinematicsEstimator(robot, config.estimator_period))
     builder.Connect(winches.GetOutputPort("measured_cable_lengths"), estimator.GetInputPort("cable_lengths"))
-    builder.Connect(ff_tensions.get_output_port(), estimator.GetInputPort("feedforward_tensions"))
+    builder.Connect(feedforward_tensions_port, estimator.GetInputPort("feedforward_tensions"))
 
     period = config.log_period
     loggers = {
@@ -236,9 +299,6 @@ def build_diagram(
         builder.Connect(plant.get_state_output_port(), cables.GetInputPort("plant_state"))
         builder.Connect(winches.GetOutputPort("tensions"), cables.GetInputPort("tensions"))
         frame_the_robot(meshcat, robot)
-
-    diagram = builder.Build()
-    diagram.set_name(f"cdpr_{robot.name}")
     systems = {
         "ik": ik,
         "cable_controller": controller,
@@ -246,8 +306,5 @@ def build_diagram(
         "cable_forces": forces,
         "encoder": encoder,
         "estimator": estimator,
-        "trajectory": source,
     }
-    return CdprDiagram(
-        diagram, robot, parts, trajectory, space, config, ff, L_ref, loggers, systems, params, visualizer, meshcat
-    )
+    return ClosedLoop(parts, L_ref, loggers, systems, params, visualizer)
