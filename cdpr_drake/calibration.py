@@ -462,6 +462,7 @@ def calibrate_laser_plane(
     accept_rms: float = 2e-4,
     restarts: int = 0,
     restart_scale: float = 5e-3,
+    progress=None,
 ) -> CalibrationResult:
     """Identifies ``parameters`` from laser distances to a plane (paper eq. 4, made to work).
 
@@ -479,6 +480,7 @@ def calibrate_laser_plane(
             local minimum (the readings' noise is far smaller) and the solve is
             restarted from ``restarts`` seeded random starts of scale
             ``restart_scale`` (m); the best fit is kept.
+        progress: called with the fraction of the evaluation budget used.
     """
     L = _check_lengths(nominal_robot, lengths)
     lasers = _check_lasers(lasers)
@@ -500,6 +502,9 @@ def calibrate_laser_plane(
     def fun(theta):
         r, J = problem.evaluate(theta, True)
         cache["J"] = J
+        cache["calls"] = cache.get("calls", 0) + 1
+        if progress:
+            progress(min(1.0, cache["calls"] / (max_nfev * (1 + restarts))))
         return r
 
     def solve(start):

@@ -355,7 +355,11 @@ def _calibrate(args: argparse.Namespace) -> int:
         distances = cal.simulate_laser_measurements(
             true_robot, lengths, lasers, noise_std=args.noise, rng=rng, commanded_poses=poses
         )
-    result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers)
+    from cdpr_drake.progress import ProgressBar
+
+    bar = ProgressBar(f"calibrate {nominal.name}")
+    result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, progress=bar)
+    bar.close()
     os.makedirs(args.out, exist_ok=True)
     result.robot.replace(name=f"{nominal.name}_calibrated").to_yaml(os.path.join(args.out, "calibrated_robot.yaml"))
     report = {

@@ -90,3 +90,22 @@ def test_sampled_poses_are_feasible():
 def test_bad_resolution_is_rejected():
     with pytest.raises(WorkspaceError, match="resolution"):
         compute_workspace(SEED, 0)
+
+
+def test_cable_failure_margin_is_the_margin_of_the_remaining_cables():
+    from cdpr_drake.workspace import cable_failure_margins
+
+    pose = np.array([[0.15, 0.10, 0.15, 0, 0, 0]])
+    margins = cable_failure_margins(SEED, pose)
+    assert margins.shape == (8, 1)
+    keep = np.arange(8) != 2
+    seven = CableRobot(
+        SEED.frame_anchors[keep],
+        SEED.platform_anchors[keep],
+        f_min=SEED.f_min[keep],
+        f_max=SEED.f_max[keep],
+        mass=SEED.mass,
+        I_PPcm_P=SEED.I_PPcm_P,
+    )
+    np.testing.assert_allclose(margins[2], capacity_margin(seven, pose)[0], rtol=1e-12)
+    assert capacity_margin(SEED, pose)[0][0] > 0 and margins[2, 0] > 0 and margins[0, 0] < 0

@@ -1,0 +1,132 @@
+"""Property-based tests (hypothesis) over random robots, poses and wrenches, and fuzzed input files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import random_robot
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cdpr_drake import CableRobot, CdprError, forward_kinematics, inverse_kinematics, jacobian, structure_matrix
+from cdpr_drake.pose import rotation_error
+from cdpr_drake.statics import tension_distribution
+
+SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SEED = CableRobot.preset("seed_crossed")
+
+
+@st.composite
+def robot_and_pose(draw):
+    n = draw(st.integers(7, 12))
+    robot = random_robot(n, np.random.default_rng(draw(st.integers(0, 10_000))), pulleys=draw(st.booleans()))
+    offset = np.array(draw(st.lists(st.floats(-1, 1), min_size=6, max_size=6)))
+    return robot, robot.home_pose + offset * np.r_[np.full(3, 0.1), np.full(3, 0.15)]
+
+
+@SETTINGS
+@given(robot_and_pose())
+def test_fk_of_ik_returns_the_pose(case):
+    robot, pose = case
+    result = forward_kinematics(robot, inverse_kinematics(robot, pose), initial_guess=pose + 1e-3)
+    assert np.abs(result.pose[:3] - pose[:3]).max() < 1e-9
+    assert rotation_error(result.pose[3:], pose[3:]) < 1e-9
+
+
+@SETTINGS
+@given(robot_and_pose(), st.integers(0, 5))
+def test_jacobian_matches_finite_differences(case, k):
+    robot, pose = case
+    h = 1e-6
+    e = np.zeros(6)
+    e[k] = h
+    # Along translation the twist and the pose coordinates agree; along rotation use the rpy rate map.
+    if k < 3:
+        numeric = (inverse_kinematics(robot, pose + e) - inverse_kinematics(robot, pose - e)) / (2 * h)
+        np.testing.assert_allclose(jacobian(robot, pose)[:, k], numeric, atol=1e-7)
+    else:
+        from cdpr_drake.pose import angular_velocity_from_rpy_rate
+
+        numeric = (inverse_kinematics(robot, pose + e) - inverse_kinematics(robot, pose - e)) / (2 * h)
+        twist = np.r_[np.zeros(3), angular_velocity_from_rpy_rate(pose[3:], e[3:] / h)]
+        np.testing.assert_allclose(jacobian(robot, pose) @ twist, numeric, atol=1e-7)
+
+
+@SETTINGS
+@given(
+    st.lists(st.floats(-1, 1), min_size=6, max_size=6),
+    st.lists(st.floats(-2, 2), min_size=6, max_size=6),
+    st.sampled_from(["qp", "linprog", "closed_form", "improved_closed_form"]),
+)
+def test_tensions_balance_within_limits_or_are_declared_infeasible(offset, extra, method):
+    pose = SEED.home_pose + np.array(offset) * [0.15, 0.1, 0.08, 0.2, 0.2, 0.2]
+    wrench = np.r_[0, 0, -9.81 * SEED.mass, 0, 0, 0] + np.array(extra) * [1, 1, 1, 0.02, 0.02, 0.02]
+    result = tension_distribution(SEED, pose, wrench, method=method)
+    if result.feasible:
+        f = result.tensions
+        assert np.all(f >= SEED.f_min) and np.all(f <= SEED.f_max)
+        assert np.abs(structure_matrix(SEED, pose) @ f + wrench).max() <= 1e-9 * max(np.abs(wrench).max(), f.max())
+    else:
+        assert result.violation > 0 or method in ("closed_form", "improved_closed_form")
+
+
+# ------------------------------------------------------------------- fuzzing
+def _mutations(text: str, rng: np.random.Generator, count: int):
+    """Byte-level mutations of a valid file: deletions, duplications, random characters, truncations."""
+    for _ in range(count):
+        chars = list(text)
+        for _ in range(rng.integers(1, 6)):
+            i = int(rng.integers(0, max(len(chars), 1)))
+            op = rng.integers(0, 4)
+            if op == 0 and chars:
+                del chars[i : i + int(rng.integers(1, 20))]
+            elif op == 1:
+                chars.insert(i, str(rng.choice(list("[]{}:,-.#!&*|>'\"\n\t0123456789eEnaNINF"))))
+            elif op == 2:
+                chars[i:i] = chars[i : i + int(rng.integers(1, 30))]
+            else:
+                chars = chars[:i]
+        yield "".join(chars)
+
+
+@pytest.mark.parametrize("kind", ["robot", "waypoints", "calibration"])
+def test_malformed_files_give_a_clean_error(tmp_path, kind):
+    from cdpr_drake.calibration import read_calibration_csv
+    from cdpr_drake.waypoints import load_waypoints
+
+    robot = CableRobot.preset("seed")
+    if kind == "robot":
+        text, load = robot.to_yaml(), CableRobot.from_yaml
+    elif kind == "waypoints":
+        text, load = open("examples/waypoints_tour.yaml").read(), load_waypoints
+    else:
+        rows = np.c_[inverse_kinematics(robot, np.tile(robot.home_pose, (3, 1))), np.full((3, 3), 0.1)]
+        text = "header\n" + "\n".join(",".join(map(str, r)) for r in rows) + "\n"
+
+        def load(path):
+            return read_calibration_csv(path, robot, 3)
+
+    path = tmp_path / "file"
+    rng = np.random.default_rng(7)
+    for mutated in _mutations(text, rng, 150):
+        path.write_text(mutated)
+        try:
+            load(str(path))
+        except CdprError as e:
+            assert "\n" not in str(e)  # one line
+        # any other exception type fails the test: a traceback a user would see
+
+
+def test_malformed_caspr_files_give_a_clean_error(tmp_path, caspr_dir):
+    import os
+
+    folder = os.path.join(caspr_dir, "IPAnema_2")
+    bodies = os.path.join(folder, "IPAnema_2_bodies.xml")
+    text = open(os.path.join(folder, "IPAnema_2_cables.xml")).read()
+    path = tmp_path / "cables.xml"
+    for mutated in _mutations(text, np.random.default_rng(8), 150):
+        path.write_text(mutated)
+        try:
+            CableRobot.from_caspr(bodies, str(path))
+        except CdprError as e:
+            assert "\n" not in str(e)
