@@ -90,7 +90,7 @@ def _load_config(path: str | None):
     return config_from_dict(data or {}, path)
 
 
-def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: bool = False) -> dict:
+def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: bool = False, faults=None) -> dict:
     """Simulates, then writes metrics.json, the plots, diagram.dot and recording.html into ``out``."""
     import os
 
@@ -106,7 +106,7 @@ def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: 
     meshcat = Meshcat(params)
     if live:
         print(f"Meshcat: open {meshcat.web_url()} in a browser")
-    parts = build_diagram(robot, traj, config, space=space, meshcat=meshcat, record=True)
+    parts = build_diagram(robot, traj, config, space=space, meshcat=meshcat, record=True, faults=faults)
     parts.extra["record"] = True
     bar = ProgressBar(f"simulate {robot.name}")
     log = run(parts, progress=bar)
@@ -131,6 +131,14 @@ def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: 
         f"  wrote {out}/metrics.json, recording.html, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png, "
         "tensions.png, tracking_error.png, diagram.dot"
     )
+    for fault in m.get("faults_injected", []):
+        delay = fault["detection_delay_s"]
+        seen = f"detected after {delay * 1e3:.0f} ms" if fault["detected"] else "NOT detected"
+        print(f"  fault {fault['kind']} on {fault['cable']} at {fault['time_s']:g} s: {seen}")
+    if "supervisor_stopped_at_s" in m:
+        stop = m["supervisor_stopped_at_s"]
+        stopped = f"stopped (holding) at {stop:.3f} s" if stop is not None else "no stop"
+        print(f"  supervisor: {stopped}; final speed {m['final_state']['speed_mps'] * 1e3:.2f} mm/s")
     if live and sys.stdin.isatty():
         input("Meshcat is still serving the scene; press Enter to quit. ")
     return m
@@ -151,8 +159,32 @@ def _simulate(args: argparse.Namespace) -> int:
         traj, space = default_trajectory(robot), "task"
     if args.no_feedforward:
         config = config.replace(feedforward=False)
-    run_simulation(robot, traj, space, config, args.out, live=args.meshcat)
+    faults = _parse_faults(args.fault, robot) if args.fault else None
+    run_simulation(robot, traj, space, config, args.out, live=args.meshcat, faults=faults)
     return 0
+
+
+def _parse_faults(specs: list[str], robot: CableRobot):
+    from cdpr_drake.faults import Fault, FaultSchedule
+
+    faults = []
+    for spec in specs:
+        parts = spec.split(":")
+        if len(parts) not in (3, 4):
+            raise CdprError(f"--fault {spec!r}: expected KIND:CABLE:TIME[:VALUE], e.g. cable_break:top_pp:1.5")
+        kind, cable, time_s = parts[:3]
+        names = list(robot.cable_names)
+        index = names.index(cable) if cable in names else (int(cable) if cable.isdigit() else -1)
+        if not 0 <= index < robot.n_cables:
+            raise CdprError(f"--fault {spec!r}: no cable {cable!r}; the cables are {', '.join(names)}")
+        try:
+            values = [float(time_s)] + ([float(parts[3])] if len(parts) == 4 else [])
+        except ValueError:
+            raise CdprError(f"--fault {spec!r}: TIME and VALUE must be numbers") from None
+        faults.append(Fault(kind, index, *values))
+    schedule = FaultSchedule(tuple(faults))
+    schedule.check(robot.n_cables)
+    return schedule
 
 
 @_command("teleop")
@@ -477,6 +509,13 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--space", choices=["cable", "task"], help="override the file's space")
     sim.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")
     sim.add_argument("--no-feedforward", action="store_true", help="PID only, no tension feed-forward")
+    sim.add_argument(
+        "--fault",
+        action="append",
+        metavar="KIND:CABLE:TIME[:VALUE]",
+        help="inject a fault (cable_break, winch_saturation N m, encoder_slip rad, encoder_noise rad); "
+        "repeatable, e.g. --fault cable_break:top_pp:1.5",
+    )
     sim.add_argument("--meshcat", action="store_true", help="print the Meshcat URL and keep serving after the run")
     sim.add_argument("--out", default="results/simulate", help="output folder")
     cal = add(

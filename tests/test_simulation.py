@@ -183,3 +183,17 @@ def test_cli_simulate_writes_metrics_plots_and_recording(tmp_path):
     ):
         assert (out / name).stat().st_size > 1000, name
     assert "cable_controller" in (out / "diagram.dot").read_text()
+
+
+def test_interrupted_run_keeps_the_logs_up_to_the_interruption():
+    traj = default_trajectory(SEED, duration=1.0, hold=0.25)
+
+    def ctrl_c_halfway(fraction):
+        if fraction >= 0.5:
+            raise KeyboardInterrupt
+
+    log = run(build_diagram(SEED, traj), progress=ctrl_c_halfway)
+    assert log.interrupted and log.metrics["interrupted"]
+    end = traj.end_time() + 0.5
+    assert 0.45 * end < log.t[-1] < 0.55 * end  # everything simulated before Ctrl-C is there
+    assert log.tensions.shape[0] == log.t.size and np.isfinite(log.metrics["rms_position_error_m"])

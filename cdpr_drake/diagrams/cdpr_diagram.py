@@ -38,6 +38,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from cdpr_drake.cable_model import CableParameters
 from cdpr_drake.diagrams.plant import CdprPlant, add_cdpr_plant
 from cdpr_drake.errors import CdprError
+from cdpr_drake.faults import FaultSchedule
 from cdpr_drake.feedforward import FeedforwardPlan, plan_feedforward
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
 from cdpr_drake.robot import CableRobot
@@ -50,6 +51,7 @@ from cdpr_drake.systems import (
     InverseKinematicsSystem,
     SpoolEncoder,
 )
+from cdpr_drake.systems.faults import FaultMonitor, FaultyWinches, Supervisor
 from cdpr_drake.systems.visualization import frame_the_robot
 
 SUBSYSTEMS = ("trajectory", "ik", "cable_controller", "winches", "plant", "estimator")
@@ -104,6 +106,11 @@ class CdprDiagram:
         encoder_context.SetDiscreteState(encoder.initial_state(theta0))
         estimator = self.systems["estimator"]
         estimator.GetMyMutableContextFromRoot(context).SetDiscreteState(pose0)
+        if "fault_monitor" in self.systems:
+            monitor = self.systems["fault_monitor"]
+            monitor.GetMyMutableContextFromRoot(context).SetDiscreteState(
+                monitor.initial_state(encoder.initial_state(theta0)[: robot.n_cables])
+            )
         if "teleop" in self.systems:
             command = self.systems["teleop"]
             command.GetMyMutableContextFromRoot(context).SetDiscreteState(command.initial_state(pose0))
@@ -129,17 +136,28 @@ def _controller(robot: CableRobot, config: SimulationConfig) -> Diagram:
     return diagram
 
 
-def _winches(params: CableParameters, robot: CableRobot, L_ref: np.ndarray, config: SimulationConfig):
+def _winches(
+    params: CableParameters,
+    robot: CableRobot,
+    L_ref: np.ndarray,
+    config: SimulationConfig,
+    faults: FaultSchedule | None = None,
+):
     """The paper's Joint Connections: cables between spools and platform, and the spool encoders."""
     n = robot.n_cables
     b = DiagramBuilder()
-    forces = b.AddNamedSystem("cable_forces", CableForceSystem(params))
+    breaks = None if faults is None else faults.times("cable_break", n)
+    forces = b.AddNamedSystem("cable_forces", CableForceSystem(params, breaks))
     encoder = b.AddNamedSystem(
         "encoders",
         SpoolEncoder(
             n, config.encoder_counts, config.control_period, config.velocity_filter_hz, L_ref, robot.spool_radius
         ),
     )
+    if faults is not None:
+        enc = encoder
+        enc.slip_times, enc.slip_offsets = faults.times("encoder_slip", n), faults.values("encoder_slip", n, 0.0)
+        enc.noise_times, enc.noise_std = faults.times("encoder_noise", n), faults.values("encoder_noise", n, 0.0)
     b.ExportInput(forces.get_input_port(0), "plant_state")
     b.ConnectInput("plant_state", encoder.get_input_port(0))
     b.ExportOutput(forces.GetOutputPort("generalized_force"), "generalized_force")
@@ -170,6 +188,7 @@ def build_diagram(
     meshcat=None,
     record: bool = False,
     payload_mass: float = 0.0,
+    faults: FaultSchedule | None = None,
 ) -> CdprDiagram:
     """Builds the simulation diagram of ``robot`` following ``trajectory``.
 
@@ -181,9 +200,12 @@ def build_diagram(
         space: "task" or "cable"; inferred from the rows when None.
         meshcat: a pydrake Meshcat to draw in (None: no drawing).
         record: record the drawing for :meth:`Meshcat.StaticHtml`.
+        faults: faults to inject; adds the fault monitor and the supervisor.
     """
     config = config or SimulationConfig()
     space = _infer_space(robot, trajectory, space)
+    if faults is not None:
+        faults.check(robot.n_cables)
     ff = plan_feedforward(robot, trajectory, space, enabled=config.feedforward, payload_mass=payload_mass)
     builder = DiagramBuilder()
     source = builder.AddNamedSystem("trajectory", TrajectorySource(trajectory, output_derivative_order=1))
@@ -200,6 +222,7 @@ def build_diagram(
         meshcat=meshcat,
         record=record,
         payload_mass=payload_mass,
+        faults=faults,
     )
     parts.systems["trajectory"] = source
     diagram = builder.Build()
@@ -218,6 +241,7 @@ def build_diagram(
         parts.cable_params,
         parts.visualizer,
         meshcat,
+        extra={"faults": faults},
     )
 
 
@@ -245,6 +269,7 @@ def add_closed_loop(
     meshcat=None,
     record: bool = False,
     payload_mass: float = 0.0,
+    faults: FaultSchedule | None = None,
 ) -> ClosedLoop:
     """Adds plant, winches, ik, cable_controller, estimator, loggers (and drawing) fed by the given ports.
 
@@ -257,8 +282,20 @@ def add_closed_loop(
     parts = add_cdpr_plant(builder, real)
     plant = parts.plant
     plant.set_name("plant")
-    winches, forces, encoder = _winches(params, robot, L_ref, config)
+    winches, forces, encoder = _winches(params, robot, L_ref, config, faults)
     builder.AddSystem(winches)
+    supervisor: Any = None
+    if faults is not None:  # the plan and its feed-forward pass through the supervisor
+        n = robot.n_cables
+        supervisor = builder.AddNamedSystem(
+            "supervisor", Supervisor(12 if space == "task" else 2 * n, n, config.control_period)
+        )
+        builder.Connect(plan_port, supervisor.GetInputPort("plan"))
+        builder.Connect(feedforward_tensions_port, supervisor.GetInputPort("feedforward_tensions"))
+        builder.Connect(feedforward_torques_port, supervisor.GetInputPort("feedforward_torques"))
+        plan_port = supervisor.GetOutputPort("plan")
+        feedforward_tensions_port = supervisor.GetOutputPort("feedforward_tensions")
+        feedforward_torques_port = supervisor.GetOutputPort("feedforward_torques")
     builder.Connect(plant.get_state_output_port(), winches.GetInputPort("plant_state"))
     builder.Connect(winches.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
 
@@ -271,7 +308,21 @@ def add_closed_loop(
     builder.Connect(ik.GetOutputPort("spool_state"), controller.GetInputPort("desired_spool_state"))
     builder.Connect(winches.GetOutputPort("measured_spool_state"), controller.GetInputPort("measured_spool_state"))
     builder.Connect(feedforward_torques_port, controller.GetInputPort("feedforward_torque"))
-    builder.Connect(controller.GetOutputPort("spool_torque"), plant.get_actuation_input_port())
+    torque_port = controller.GetOutputPort("spool_torque")
+    monitor: Any = None
+    if faults is not None:
+        real_winches = builder.AddNamedSystem("faulty_winches", FaultyWinches(robot, faults))
+        builder.Connect(torque_port, real_winches.get_input_port(0))
+        builder.Connect(real_winches.get_output_port(0), plant.get_actuation_input_port())
+        monitor = builder.AddNamedSystem("fault_monitor", FaultMonitor(robot, config.control_period))
+        builder.Connect(torque_port, monitor.GetInputPort("torque"))
+        builder.Connect(feedforward_torques_port, monitor.GetInputPort("feedforward_torque"))
+        builder.Connect(feedforward_tensions_port, monitor.GetInputPort("feedforward_tensions"))
+        builder.Connect(winches.GetOutputPort("measured_spool_state"), monitor.GetInputPort("measured_spool_state"))
+        builder.Connect(ik.GetOutputPort("spool_state"), monitor.GetInputPort("desired_spool_state"))
+        builder.Connect(monitor.GetOutputPort("any_fault"), supervisor.GetInputPort("fault"))
+    else:
+        builder.Connect(torque_port, plant.get_actuation_input_port())
 
     estimator = builder.AddNamedSystem("estimator", ForwardKinematicsEstimator(robot, config.estimator_period))
     builder.Connect(winches.GetOutputPort("measured_cable_lengths"), estimator.GetInputPort("cable_lengths"))
@@ -283,6 +334,9 @@ def add_closed_loop(
         "torques": LogVectorOutput(controller.GetOutputPort("spool_torque"), builder, period),
         "estimated_pose": LogVectorOutput(estimator.GetOutputPort("estimated_pose"), builder, config.estimator_period),
     }
+    if faults is not None:
+        loggers["detection_times"] = LogVectorOutput(monitor.GetOutputPort("detection_times"), builder, period)
+        loggers["stopped_at"] = LogVectorOutput(supervisor.GetOutputPort("stopped_at"), builder, period)
     for name, logger in loggers.items():
         logger.set_name(f"log_{name}")
 
@@ -307,4 +361,6 @@ def add_closed_loop(
         "encoder": encoder,
         "estimator": estimator,
     }
+    if faults is not None:
+        systems.update(supervisor=supervisor, fault_monitor=monitor)
     return ClosedLoop(parts, L_ref, loggers, systems, params, visualizer)

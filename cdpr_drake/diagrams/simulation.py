@@ -54,15 +54,27 @@ def _planned(parts: CdprDiagram, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return forward_kinematics(parts.robot, values, initial_guess=start.pose, track=True).pose, values
 
 
-def tensions_from_states(params, states: np.ndarray) -> np.ndarray:
+def tensions_from_states(
+    params, states: np.ndarray, t: np.ndarray | None = None, break_times: np.ndarray | None = None
+) -> np.ndarray:
     """Cable tensions (T, n) at logged plant states (T, nx): the cable-force kernel, offline.
 
-    The same function the simulation's CableForceSystem evaluates, so logging
-    tensions costs no extra Python call in the loop.
+    The same function the simulation's CableForceSystem evaluates (broken
+    cables, at times ``t`` past their ``break_times``, carry nothing), so
+    logging tensions costs no extra Python call in the loop.
     """
+    import dataclasses
+
     from cdpr_drake.cable_model import evaluate
 
-    return np.array([evaluate(params, x)[0] for x in states])
+    if break_times is None or t is None:
+        return np.array([evaluate(params, x)[0] for x in states])
+    return np.array(
+        [
+            evaluate(dataclasses.replace(params, intact=(ti < break_times).astype(float)), x)[0]
+            for ti, x in zip(t, states, strict=True)
+        ]
+    )
 
 
 def slack_events(tensions: np.ndarray) -> int:
@@ -164,7 +176,7 @@ def run(parts: CdprDiagram, t_final: float | None = None, progress=None, chunks:
         spool_angles=states[:, 7 : 7 + n],
         torques=logs["torques"].data().T,
         t_tension=t,
-        tensions=tensions_from_states(parts.cable_params, states),
+        tensions=tensions_from_states(parts.cable_params, states, t, parts.systems["cable_forces"].break_times),
         # An estimate is published one estimator period after the sample it was computed from.
         t_estimate=logs["estimated_pose"].sample_times()[1:] - parts.config.estimator_period,
         estimated_pose=logs["estimated_pose"].data().T[1:],
@@ -172,7 +184,60 @@ def run(parts: CdprDiagram, t_final: float | None = None, progress=None, chunks:
         graphviz=parts.diagram.GetGraphvizString(max_depth=2),
     )
     log.metrics = compute_metrics(log, parts, wall)
+    faults = parts.extra.get("faults")
+    if faults is not None:
+        log.metrics.update(fault_metrics(parts, logs, log, faults))
     return log
+
+
+def fault_metrics(parts: CdprDiagram, logs: dict, log: SimulationLog, faults) -> dict:
+    """faults_injected, faults_detected (with delays), the supervisor's stop and the final state."""
+    from cdpr_drake.faults import KINDS
+
+    n = parts.robot.n_cables
+    times = logs["detection_times"].data().T[-1].reshape(len(KINDS), n)
+    names = parts.robot.cable_names
+    detected = [
+        {"kind": kind, "cable": names[i], "time_s": float(times[r, i])}
+        for r, kind in enumerate(KINDS)
+        for i in range(n)
+        if np.isfinite(times[r, i])
+    ]
+    from cdpr_drake.workspace import cable_failure_margins
+
+    injected = []
+    for f in faults.faults:
+        t_detect = times[KINDS.index(f.kind), f.cable]
+        entry = {
+            "kind": f.kind,
+            "cable": names[f.cable],
+            "time_s": f.time,
+            "value": f.value,
+            "detected": bool(np.isfinite(t_detect)),
+            "detection_delay_s": float(t_detect - f.time) if np.isfinite(t_detect) else None,
+        }
+        if f.kind == "cable_break":  # can the other cables hold the platform where it broke?
+            pose = log.actual_pose[min(np.searchsorted(log.t, f.time), len(log.t) - 1)]
+            margin = float(cable_failure_margins(parts.robot, pose[None])[f.cable, 0])
+            entry.update(static_hold_margin_n=margin, static_hold_feasible=margin >= 0)
+        injected.append(entry)
+    stopped = float(logs["stopped_at"].data().T[-1, 0])
+    speed = (
+        np.linalg.norm(np.diff(log.actual_pose[-6:, :3], axis=0), axis=1).max() / max(log.t[-1] - log.t[-2], 1e-12)
+        if log.t.size > 6
+        else float("nan")
+    )
+    return {
+        "faults_injected": injected,
+        "faults_detected": detected,
+        "supervisor_stopped_at_s": stopped if np.isfinite(stopped) else None,
+        "final_state": {
+            "pose": log.actual_pose[-1].tolist(),
+            "speed_mps": float(speed),
+            "tensions_n": log.tensions[-1].tolist(),
+            "at_rest": bool(speed < 1e-3),
+        },
+    }
 
 
 def simulate(
@@ -185,9 +250,10 @@ def simulate(
     meshcat=None,
     record: bool = False,
     progress=None,
+    faults=None,
 ) -> SimulationLog:
     """Builds the diagram (:func:`build_diagram`) and runs it; returns the logs with their metrics."""
-    parts = build_diagram(robot, trajectory, config, space=space, meshcat=meshcat, record=record)
+    parts = build_diagram(robot, trajectory, config, space=space, meshcat=meshcat, record=record, faults=faults)
     parts.extra["record"] = record
     return run(parts, t_final, progress)
 

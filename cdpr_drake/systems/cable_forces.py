@@ -18,9 +18,12 @@ class CableForceSystem(LeafSystem):
         tensions (n): cable tensions (N); exactly 0 when slack.
     """
 
-    def __init__(self, params: CableParameters) -> None:
+    def __init__(self, params: CableParameters, break_times: np.ndarray | None = None) -> None:
         super().__init__()
         self._params = params
+        # A cable breaks at its time (fault injection): its tension is 0 from then on.
+        self._break_times = None if break_times is None or np.all(np.isinf(break_times)) else np.asarray(break_times)
+        self._intact = params.intact.copy()
         n = params.U.shape[0]
         self._n = n
         self._state_port = self.DeclareVectorInputPort("plant_state", 2 * (6 + n) + 1)
@@ -29,13 +32,19 @@ class CableForceSystem(LeafSystem):
         self._tensions = np.empty(n)
         self._gen = np.empty(6 + n)
         p = params
-        self._args = (p.U, p.S, p.radii, p.axes, p.L_ref, p.rho, p.EA, p.damping, p.coulomb, p.omega_eps, p.intact)
+        self._args = (p.U, p.S, p.radii, p.axes, p.L_ref, p.rho, p.EA, p.damping, p.coulomb, p.omega_eps, self._intact)
 
     @property
     def params(self) -> CableParameters:
         return self._params
 
+    @property
+    def break_times(self) -> np.ndarray | None:
+        return self._break_times
+
     def _evaluate(self, context) -> None:
+        if self._break_times is not None:
+            self._intact[:] = context.get_time() < self._break_times
         x = self._state_port.Eval(context)
         cable_forces(x, *self._args, self._tensions, self._gen)
 

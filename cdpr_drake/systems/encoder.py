@@ -36,6 +36,12 @@ class SpoolEncoder(LeafSystem):
         self._L_ref = np.asarray(L_ref, float)
         self._rho = np.asarray(rho, float)
         self.offset = np.zeros(n)
+        # Fault injection: a slip adds its offset from its time on; noise adds Gaussian jitter.
+        self.slip_times = np.full(n, np.inf)
+        self.slip_offsets = np.zeros(n)
+        self.noise_times = np.full(n, np.inf)
+        self.noise_std = np.zeros(n)
+        self._rng = np.random.default_rng(0)
         self._gain = (1 - self._alpha) / period
         self._state_port = self.DeclareVectorInputPort("plant_state", 2 * (6 + n) + 1)
         self._state_index = self.DeclareDiscreteState(2 * n)
@@ -52,10 +58,15 @@ class SpoolEncoder(LeafSystem):
         return np.r_[self.quantise(theta0), np.zeros(self._n)]
 
     def _update(self, context, discrete_state) -> None:
+        offset = self.offset
+        t = context.get_time()
+        if t >= self.slip_times.min() or t >= self.noise_times.min():
+            offset = offset + np.where(t >= self.slip_times, self.slip_offsets, 0.0)
+            offset = offset + np.where(t >= self.noise_times, self._rng.normal(0.0, 1.0, self._n) * self.noise_std, 0.0)
         encoder_update(
             self._state_port.Eval(context),
             context.get_discrete_state(self._state_index).get_value(),
-            self.offset,
+            offset,
             self._q,
             self._alpha,
             self._gain,

@@ -1,0 +1,57 @@
+"""Fault injection: each fault kind is detected on its cable within its stated time, and the robot stops."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cdpr_drake import CableRobot
+from cdpr_drake.diagrams import build_diagram, run
+from cdpr_drake.faults import Fault, FaultError, FaultSchedule
+from cdpr_drake.trajectory import default_trajectory
+
+SEED = CableRobot.preset("seed")
+TRAJ = default_trajectory(SEED, duration=2.0, hold=0.3)
+
+
+def _run(fault: Fault):
+    return run(build_diagram(SEED, TRAJ, faults=FaultSchedule((fault,))), t_final=2.3).metrics
+
+
+@pytest.mark.parametrize(
+    "fault, within",
+    [
+        (Fault("cable_break", 0, 1.2), 0.05),
+        (Fault("winch_saturation", 2, 1.2, 0.01), 0.1),  # below the ~0.03 N m this winch needs then
+        (Fault("encoder_slip", 3, 1.2, 0.1), 0.002),
+        (Fault("encoder_noise", 5, 1.2, 0.01), 0.06),
+    ],
+    ids=lambda v: v.kind if isinstance(v, Fault) else str(v),
+)
+def test_fault_is_detected_on_its_cable_and_the_supervisor_stops(fault, within):
+    m = _run(fault)
+    injected = m["faults_injected"][0]
+    assert injected["detected"] and 0 <= injected["detection_delay_s"] <= within
+    first = min(m["faults_detected"], key=lambda d: d["time_s"])
+    assert first["kind"] == fault.kind and first["cable"] == SEED.cable_names[fault.cable]
+    assert m["supervisor_stopped_at_s"] == pytest.approx(first["time_s"], abs=2e-3)
+    assert np.isfinite(m["final_state"]["speed_mps"])
+
+
+def test_no_fault_no_alarm():
+    m = run(build_diagram(SEED, TRAJ, faults=FaultSchedule(())), t_final=2.3).metrics
+    assert m["faults_detected"] == [] and m["supervisor_stopped_at_s"] is None
+    assert m["rms_position_error_m"] < 0.5e-3
+
+
+def test_broken_cable_carries_no_tension_in_the_log():
+    m = run(build_diagram(SEED, TRAJ, faults=FaultSchedule((Fault("cable_break", 1, 1.0),))), t_final=1.5)
+    after = m.t_tension >= 1.0
+    assert np.all(m.tensions[after, 1] == 0.0) and np.all(m.tensions[~after, 1] > 0.0)
+
+
+def test_bad_faults_are_rejected():
+    with pytest.raises(FaultError, match="unknown"):
+        Fault("gremlins", 0, 1.0)
+    with pytest.raises(FaultError, match="cable 9"):
+        build_diagram(SEED, TRAJ, faults=FaultSchedule((Fault("cable_break", 9, 1.0),)))
