@@ -26,7 +26,8 @@ from cdpr_drake.trajectory import sample_times
 class Violation:
     """A run of samples breaking one limit: first time, worst value and its limit."""
 
-    kind: str  # "length", "speed", "acceleration", "inconsistent_lengths", "slack", "over_tension", "outside_frame"
+    kind: str  # "length", "speed", "acceleration", "torque", "inconsistent_lengths", "slack", "over_tension",
+    # "outside_frame"
     item: str  # a cable name, or "platform"
     time: float  # s, first sample of the run
     value: float  # the worst value in the run (SI)
@@ -139,6 +140,10 @@ def check_trajectory(
 ) -> TrajectoryReport:
     """Checks a trajectory against the robot's limits at ``rate_hz`` samples.
 
+    Besides the kinematic limits and the tensions (with the inertial wrench),
+    the winch torque rho f + J theta_ddot + b theta_dot must stay within
+    ``torque_max``: a fast move can need more to spin the drums than to pull.
+
     Args:
         robot: the robot.
         traj: cable space (n rows) or task space (6 rows).
@@ -193,6 +198,22 @@ def check_trajectory(
         peak[np.flatnonzero(bad)[loose.feasible]] = loose.tensions[loose.feasible].max(axis=1)
         add("slack", "platform", slack, np.zeros(t.size), float(robot.f_min.min()), np.max)
         add("over_tension", "platform", over, peak, float(robot.f_max.max()), np.max)
+    # The winch must produce tau = rho f + J theta_ddot + b theta_dot (theta = (L_ref - l0) / rho).
+    rho = robot.spool_radius
+    torque = (
+        rho * np.nan_to_num(tensions, nan=0.0)
+        + robot.rotor_inertia * (-accel / rho)
+        + (robot.spool_viscous_friction * (-rates / rho))
+    )
+    for i, name in enumerate(robot.cable_names):
+        add(
+            "torque",
+            name,
+            np.abs(torque[:, i]) > robot.torque_max[i],
+            np.abs(torque[:, i]),
+            robot.torque_max[i],
+            np.max,
+        )
     violations.sort(key=lambda v: v.time)
     settings = {"rate_hz": rate_hz, "v_max": v_max, "a_max": a_max, "payload_mass": payload_mass}
     return TrajectoryReport(not violations, violations, t, poses, lengths, rates, accel, tensions, settings)

@@ -130,3 +130,20 @@ def test_malformed_caspr_files_give_a_clean_error(tmp_path, caspr_dir):
             CableRobot.from_caspr(bodies, str(path))
         except CdprError as e:
             assert "\n" not in str(e)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.floats(-1, 1), min_size=3, max_size=3), st.floats(0.04, 0.8))
+def test_the_checker_never_passes_a_move_that_the_simulator_slackens(direction, duration):
+    from cdpr_drake.diagrams import build_diagram, run
+    from cdpr_drake.trajectory import Waypoint, task_space_path
+    from cdpr_drake.trajectory_check import check_trajectory
+
+    robot = CableRobot.preset("seed")
+    p0 = robot.home_pose
+    p1 = p0 + np.r_[np.array(direction) * [0.12, 0.08, 0.06], 0, 0, 0]
+    traj = task_space_path(robot, [Waypoint(p0, 0.0), Waypoint(p1, duration)])
+    # Moves of 40 ms used to pass and then slacken: the winch torque check now refuses them.
+    report = check_trajectory(robot, traj, rate_hz=1000.0)
+    if report.ok:
+        assert run(build_diagram(robot, traj)).metrics["slack_events"] == 0
