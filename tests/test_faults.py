@@ -55,3 +55,22 @@ def test_bad_faults_are_rejected():
         Fault("gremlins", 0, 1.0)
     with pytest.raises(FaultError, match="cable 9"):
         build_diagram(SEED, TRAJ, faults=FaultSchedule((Fault("cable_break", 9, 1.0),)))
+
+
+def test_supervisor_lowers_the_platform_when_the_remaining_cables_cannot_hold_it():
+    traj = default_trajectory(SEED)
+    log = run(build_diagram(SEED, traj, faults=FaultSchedule((Fault("cable_break", 5, 2.5),))), t_final=5.5)
+    m = log.metrics
+    assert m["faults_injected"][0]["static_hold_feasible"] is False
+    assert m["supervisor_action"] == "lower"
+    stop = np.searchsorted(log.t, m["supervisor_stopped_at_s"])
+    assert log.actual_pose[stop, 2] - log.actual_pose[-1, 2] > 0.02  # lowered by 10 mm/s for ~3 s
+
+
+def test_supervisor_holds_when_the_remaining_cables_can():
+    m = run(
+        build_diagram(SEED, default_trajectory(SEED), faults=FaultSchedule((Fault("cable_break", 0, 1.5),))),
+        t_final=3.0,
+    ).metrics
+    assert m["faults_injected"][0]["static_hold_feasible"] is True and m["supervisor_action"] == "hold"
+    assert m["final_state"]["speed_mps"] < 5e-3

@@ -288,7 +288,7 @@ def add_closed_loop(
     if faults is not None:  # the plan and its feed-forward pass through the supervisor
         n = robot.n_cables
         supervisor = builder.AddNamedSystem(
-            "supervisor", Supervisor(12 if space == "task" else 2 * n, n, config.control_period)
+            "supervisor", Supervisor(12 if space == "task" else 2 * n, n, config.control_period, robot)
         )
         builder.Connect(plan_port, supervisor.GetInputPort("plan"))
         builder.Connect(feedforward_tensions_port, supervisor.GetInputPort("feedforward_tensions"))
@@ -321,6 +321,7 @@ def add_closed_loop(
         builder.Connect(winches.GetOutputPort("measured_spool_state"), monitor.GetInputPort("measured_spool_state"))
         builder.Connect(ik.GetOutputPort("spool_state"), monitor.GetInputPort("desired_spool_state"))
         builder.Connect(monitor.GetOutputPort("any_fault"), supervisor.GetInputPort("fault"))
+        builder.Connect(monitor.GetOutputPort("detection_times"), supervisor.GetInputPort("detection_times"))
     else:
         builder.Connect(torque_port, plant.get_actuation_input_port())
 
@@ -337,6 +338,7 @@ def add_closed_loop(
     if faults is not None:
         loggers["detection_times"] = LogVectorOutput(monitor.GetOutputPort("detection_times"), builder, period)
         loggers["stopped_at"] = LogVectorOutput(supervisor.GetOutputPort("stopped_at"), builder, period)
+        loggers["action"] = LogVectorOutput(supervisor.GetOutputPort("action"), builder, period)
     for name, logger in loggers.items():
         logger.set_name(f"log_{name}")
 

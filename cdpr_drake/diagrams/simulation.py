@@ -231,6 +231,7 @@ def fault_metrics(parts: CdprDiagram, logs: dict, log: SimulationLog, faults) ->
         "faults_injected": injected,
         "faults_detected": detected,
         "supervisor_stopped_at_s": stopped if np.isfinite(stopped) else None,
+        "supervisor_action": ["running", "hold", "lower"][int(logs["action"].data().T[-1, 0])],
         "final_state": {
             "pose": log.actual_pose[-1].tolist(),
             "speed_mps": float(speed),

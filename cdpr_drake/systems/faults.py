@@ -4,7 +4,8 @@
 |---------------|-----------------------------------------------------------------------|
 | FaultyWinches | the real winches' torque limits, lowered from a fault's time on        |
 | FaultMonitor  | detects faults from commanded torque, feed-forward and encoder reads   |
-| Supervisor    | passes the plan through; on the first detection, holds where it was   |
+| Supervisor    | passes the plan through; on the first detection holds, or lowers the  |
+|               | platform when the remaining cables cannot hold it                     |
 """
 
 from __future__ import annotations
@@ -138,47 +139,78 @@ class FaultMonitor(LeafSystem):
 
 
 class Supervisor(LeafSystem):
-    """Passes the plan and its feed-forward through until a fault is detected, then holds.
+    """Passes the plan and its feed-forward through until a fault is detected, then stops the robot.
 
-    On the first ``fault`` > 0.5 it freezes the planned pose (or lengths) with zero
-    velocity, and the feed-forward, from that sample on: the robot stops where it was.
+    On the first ``fault`` > 0.5 it freezes the planned pose (or lengths) with
+    zero velocity, and the feed-forward: the robot holds. If the fault is a
+    cable break and the remaining cables cannot hold the platform statically
+    where it is (:func:`cdpr_drake.workspace.cable_failure_margins` < 0), a
+    task-space plan instead lowers the platform at ``lower_speed`` to
+    ``floor_z`` and holds it there.
 
     Input ports: plan (m: [pose; pose_dot] or [l; l_dot]), feedforward_tensions (n),
-    feedforward_torques (n), fault (1). Output ports: the same three, held after a fault,
-    and stopped_at (1): the stop time, inf while running.
+    feedforward_torques (n), fault (1), detection_times (4n, the monitor's).
+    Output ports: the same three, after a fault held (or lowering); stopped_at (1),
+    the stop time (inf while running); action (1): 0 running, 1 holding, 2 lowering.
     """
 
-    def __init__(self, plan_size: int, n: int, period: float) -> None:
+    def __init__(
+        self, plan_size: int, n: int, period: float, robot: CableRobot | None = None, lower_speed: float = 0.01
+    ) -> None:
         super().__init__()
         self._m, self._n = plan_size, n
+        self._robot = robot
+        self._speed = lower_speed
+        if robot is not None:
+            half = 0.5 * (robot.platform_box[1, 2] - robot.platform_box[0, 2])
+            self._floor = float(robot.frame_box[0, 2] + half + 0.01)
         self._plan = self.DeclareVectorInputPort("plan", plan_size)
         self._ff_f = self.DeclareVectorInputPort("feedforward_tensions", n)
         self._ff_t = self.DeclareVectorInputPort("feedforward_torques", n)
         self._fault = self.DeclareVectorInputPort("fault", 1)
-        self._x = self.DeclareDiscreteState(np.r_[np.zeros(plan_size + 2 * n), np.inf])
+        self._times = self.DeclareVectorInputPort("detection_times", 4 * n)
+        # state: held plan (m), tensions (n), torques (n), stop time, action
+        self._x = self.DeclareDiscreteState(np.r_[np.zeros(plan_size + 2 * n), np.inf, 0.0])
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("plan", plan_size, self._calc_plan)
         self.DeclareVectorOutputPort("feedforward_tensions", n, self._calc_f)
         self.DeclareVectorOutputPort("feedforward_torques", n, self._calc_t)
         self.DeclareVectorOutputPort("stopped_at", 1, self._calc_stop, prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareVectorOutputPort("action", 1, self._calc_action, prerequisites_of_calc={self.xd_ticket()})
 
     def _update(self, context, discrete_state) -> None:
         s = context.get_discrete_state(self._x).get_value()
-        if np.isfinite(s[-1]) or self._fault.Eval(context)[0] < 0.5:
+        if np.isfinite(s[-2]) or self._fault.Eval(context)[0] < 0.5:
             return
         plan = self._plan.Eval(context).copy()
         plan[self._m // 2 :] = 0.0  # hold: zero velocity
+        action = 1.0
+        broken = np.flatnonzero(np.isfinite(self._times.Eval(context)[: self._n]))
+        if broken.size and self._robot is not None and self._m == 12:
+            from cdpr_drake.workspace import cable_failure_margins
+
+            if cable_failure_margins(self._robot, plan[:6][None])[broken[0], 0] < 0:
+                action = 2.0  # the remaining cables cannot hold it here: lower it
         discrete_state.set_value(
-            self._x, np.r_[plan, self._ff_f.Eval(context), self._ff_t.Eval(context), context.get_time()]
+            self._x, np.r_[plan, self._ff_f.Eval(context), self._ff_t.Eval(context), context.get_time(), action]
         )
 
     def _held(self, context) -> np.ndarray | None:
         s = context.get_discrete_state(self._x).get_value()
-        return s if np.isfinite(s[-1]) else None
+        return s if np.isfinite(s[-2]) else None
 
     def _calc_plan(self, context, output: BasicVector) -> None:
         s = self._held(context)
-        output.SetFromVector(self._plan.Eval(context) if s is None else s[: self._m])
+        if s is None:
+            output.SetFromVector(self._plan.Eval(context))
+            return
+        plan = s[: self._m].copy()
+        if s[-1] == 2.0:
+            z0 = plan[2]
+            z = max(self._floor, z0 - self._speed * (context.get_time() - s[-2]))
+            plan[2] = min(z, z0)
+            plan[8] = -self._speed if z > self._floor else 0.0
+        output.SetFromVector(plan)
 
     def _calc_f(self, context, output: BasicVector) -> None:
         s = self._held(context)
@@ -189,4 +221,7 @@ class Supervisor(LeafSystem):
         output.SetFromVector(self._ff_t.Eval(context) if s is None else s[self._m + self._n : self._m + 2 * self._n])
 
     def _calc_stop(self, context, output: BasicVector) -> None:
+        output.SetFromVector(context.get_discrete_state(self._x).get_value()[-2:-1])
+
+    def _calc_action(self, context, output: BasicVector) -> None:
         output.SetFromVector(context.get_discrete_state(self._x).get_value()[-1:])
