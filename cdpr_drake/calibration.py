@@ -45,6 +45,8 @@ PARAMETERS = ("frame_anchors", "platform_anchors", "length_offsets", "laser_moun
 Laser = tuple[np.ndarray, np.ndarray]
 Plane = tuple[np.ndarray, float]
 BASE_PLANE: Plane = (np.array([0.0, 0.0, 1.0]), 0.0)
+# least_squares settings of both identifications: trust region, Jacobian scaling, run to convergence.
+_SOLVER = dict(method="trf", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15)
 
 
 class CalibrationError(CdprError, ValueError):
@@ -508,17 +510,7 @@ def calibrate_laser_plane(
         return r
 
     def solve(start):
-        return least_squares(
-            fun,
-            start,
-            jac=lambda theta: cache["J"],
-            method="trf",
-            x_scale="jac",
-            xtol=1e-15,
-            ftol=1e-15,
-            gtol=1e-15,
-            max_nfev=max_nfev,
-        )
+        return least_squares(fun, start, jac=lambda theta: cache["J"], max_nfev=max_nfev, **_SOLVER)
 
     sol = solve(theta0)
     starts = np.random.default_rng(0)
@@ -621,17 +613,7 @@ def calibrate_self(
         return r
 
     z0 = np.r_[np.zeros(P), poses0.ravel()]
-    sol = least_squares(
-        fun,
-        z0,
-        jac=lambda z: state["J"],
-        method="trf",
-        x_scale="jac",
-        xtol=1e-15,
-        ftol=1e-15,
-        gtol=1e-15,
-        max_nfev=max_nfev,
-    )
+    sol = least_squares(fun, z0, jac=lambda z: state["J"], max_nfev=max_nfev, **_SOLVER)
     r_after, J = residual_and_jacobian(sol.x)
     r_before, _ = residual_and_jacobian(z0)
     # Identifiability of the parameters with the poses eliminated (Schur complement of the pose block).

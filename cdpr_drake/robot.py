@@ -22,6 +22,22 @@ from cdpr_drake.errors import RobotModelError
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 """Gravitational acceleration in W (m/s^2)."""
 
+PER_CABLE_SCALARS = (
+    "pulley_radii",
+    "f_min",
+    "f_max",
+    "length_min",
+    "length_max",
+    "cable_EA",
+    "cable_damping",
+    "spool_radius",
+    "rotor_inertia",
+    "spool_viscous_friction",
+    "spool_coulomb_friction",
+    "torque_max",
+)
+"""The fields holding one number per cable, (n,)."""
+
 # Anchors closer than this are taken as coincident (m).
 _COINCIDENT_TOL = 1e-9
 
@@ -122,20 +138,7 @@ class CableRobot:
         set_(self, "platform_anchors", _as_array("platform_anchors", self.platform_anchors, (n, 3)))
         _check_distinct_cables(self.frame_anchors, self.platform_anchors)
 
-        vector_fields = (
-            "pulley_radii",
-            "f_min",
-            "f_max",
-            "length_min",
-            "length_max",
-            "cable_EA",
-            "cable_damping",
-            "spool_radius",
-            "rotor_inertia",
-            "spool_viscous_friction",
-            "spool_coulomb_friction",
-            "torque_max",
-        )
+        vector_fields = PER_CABLE_SCALARS
         for name in vector_fields:
             set_(self, name, _as_array(name, getattr(self, name), (n,)))
         for name in vector_fields:
@@ -221,6 +224,18 @@ class CableRobot:
     def has_pulleys(self) -> bool:
         """True if any cable wraps a pulley of non-zero radius."""
         return bool(np.any(self.pulley_radii > 0))
+
+    def subset(self, keep: Any) -> CableRobot:
+        """The robot with only the cables ``keep`` (indices or an (n,) bool mask), e.g. after a failure."""
+        idx = np.arange(self.n_cables)[np.asarray(keep)]
+        per_cable = {f: np.asarray(getattr(self, f))[idx] for f in PER_CABLE_SCALARS}
+        return self.replace(
+            frame_anchors=self.frame_anchors[idx],
+            platform_anchors=self.platform_anchors[idx],
+            pulley_axes=self.pulley_axes[idx],
+            cable_names=[self.cable_names[i] for i in idx],
+            **per_cable,
+        )
 
     def replace(self, **changes: Any) -> CableRobot:
         """Returns a copy with ``changes`` applied (validated again)."""

@@ -303,28 +303,7 @@ def cable_failure_margins(robot: CableRobot, poses: np.ndarray) -> np.ndarray:
     """
     poses = np.atleast_2d(np.asarray(poses, float))
     margins = np.empty((robot.n_cables, poses.shape[0]))
-    keep_fields = (
-        "pulley_radii",
-        "pulley_axes",
-        "f_min",
-        "f_max",
-        "length_min",
-        "length_max",
-        "cable_EA",
-        "cable_damping",
-        "spool_radius",
-        "rotor_inertia",
-        "spool_viscous_friction",
-        "spool_coulomb_friction",
-        "torque_max",
-    )
     for i in range(robot.n_cables):
-        keep = np.arange(robot.n_cables) != i
-        reduced = robot.replace(
-            frame_anchors=robot.frame_anchors[keep],
-            platform_anchors=robot.platform_anchors[keep],
-            cable_names=[c for j, c in enumerate(robot.cable_names) if j != i],
-            **{f: np.asarray(getattr(robot, f))[keep] for f in keep_fields},
-        )
+        reduced = robot.subset(np.arange(robot.n_cables) != i)
         margins[i] = capacity_margin(reduced, poses)[0]
     return margins
