@@ -21,6 +21,16 @@ from cdpr_drake.robot import GRAVITY_W, CableRobot
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    """``cdpr_drake.simulate`` without importing the Diagram code until it is used."""
+    if name == "simulate":
+        from cdpr_drake.diagrams.simulation import simulate
+
+        return simulate
+    raise AttributeError(f"module 'cdpr_drake' has no attribute {name!r}")
+
+
 __all__ = [
     "GRAVITY_W",
     "CableRobot",
@@ -36,5 +46,6 @@ __all__ = [
     "pose_from_rigid_transform",
     "pose_velocity",
     "rigid_transform_from_pose",
+    "simulate",
     "structure_matrix",
 ]

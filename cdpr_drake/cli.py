@@ -288,13 +288,24 @@ def _workspace(args: argparse.Namespace) -> int:
     write_json_atomic(os.path.join(args.out, "workspace.json"), summary)
     plotting.workspace_slices(result, robot, os.path.join(args.out, "workspace_slices.png"))
     plotting.workspace_3d(result, robot, os.path.join(args.out, "workspace_3d.png"))
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from cdpr_drake.io_utils import write_text_atomic
+    from cdpr_drake.systems.visualization import frame_the_robot
+
+    params = MeshcatParams()
+    params.host = "localhost"
+    meshcat = Meshcat(params)
+    frame_the_robot(meshcat, robot)
+    plotting.workspace_meshcat(result, robot, meshcat)
+    write_text_atomic(os.path.join(args.out, "workspace.html"), meshcat.StaticHtml())
     fractions = ", ".join(f"{k} {100 * v:.0f}%" for k, v in summary["fraction_per_criterion"].items())
     print(
         f"workspace of '{robot.name}': {result.volume * 1e3:.3f} litres on a {args.resolution}^3 grid "
         f"({result.seconds:.2f} s)\n  grid points passing: {fractions}\n"
         f"  median capacity margin {summary['capacity_margin_median']}, "
         f"median condition number {summary['condition_number_median']}\n  wrote {args.out}/workspace.json, "
-        "workspace_slices.png, workspace_3d.png"
+        "workspace_slices.png, workspace_3d.png, workspace.html (Meshcat point cloud)"
     )
     return 0
 

@@ -145,3 +145,18 @@ def simulation_figures(log, robot: CableRobot, out_dir: str) -> list[str]:
         )
     )
     return paths
+
+
+def workspace_meshcat(result, robot: CableRobot, meshcat, path: str = "/workspace") -> None:
+    """The workspace points as a Meshcat point cloud coloured by capacity margin (viridis)."""
+    from pydrake.perception import BaseField, Fields, PointCloud
+
+    mask = result.mask.ravel()
+    pts = result.points[mask]
+    margin = result.capacity_margin.ravel()[mask]
+    cloud = PointCloud(pts.shape[0], Fields(BaseField.kXYZs | BaseField.kRGBs))
+    cloud.mutable_xyzs()[:] = pts.T
+    scale = (margin - margin.min()) / max(float(np.ptp(margin)), 1e-12) if pts.size else margin
+    cloud.mutable_rgbs()[:] = (255 * plt.get_cmap("viridis")(scale)[:, :3].T).astype(np.uint8)
+    cell = min(a[1] - a[0] for a in result.axes if a.size > 1)
+    meshcat.SetObject(path, cloud, point_size=0.6 * cell)

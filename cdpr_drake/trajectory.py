@@ -278,3 +278,12 @@ def default_trajectory(robot: CableRobot, duration: float = 3.0, hold: float = 0
         Waypoint(p1, 2 * hold + duration, "stop", "P1 (hold)"),
     ]
     return task_space_path(robot, waypoints)
+
+
+def __getattr__(name: str):
+    """``check_trajectory`` and ``minimum_duration`` live in trajectory_check; reachable from here too."""
+    if name in ("check_trajectory", "minimum_duration", "cable_space_deviation"):
+        from cdpr_drake import trajectory_check
+
+        return getattr(trajectory_check, name)
+    raise AttributeError(f"module 'cdpr_drake.trajectory' has no attribute {name!r}")

@@ -109,3 +109,19 @@ def test_cable_failure_margin_is_the_margin_of_the_remaining_cables():
     )
     np.testing.assert_allclose(margins[2], capacity_margin(seven, pose)[0], rtol=1e-12)
     assert capacity_margin(SEED, pose)[0][0] > 0 and margins[2, 0] > 0 and margins[0, 0] < 0
+
+
+def test_cli_workspace_writes_plots_json_and_a_meshcat_point_cloud(tmp_path):
+    import base64
+    import json
+    import re
+
+    from cdpr_drake.cli import main
+
+    assert main(["workspace", "--robot", "seed", "--resolution", "12", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "workspace.json").read_text())
+    assert summary["volume_m3"] > 0 and summary["grid"] == [12, 12, 12]
+    html = (tmp_path / "workspace.html").read_text()
+    blobs = [base64.b64decode(b) for b in re.findall(r"base64,([A-Za-z0-9+/=]+)", html)]
+    assert any(b"/workspace" in b and b"Points" in b for b in blobs)
+    assert (tmp_path / "workspace_slices.png").stat().st_size > 1000
