@@ -94,7 +94,7 @@ def config_from_dict(data: dict, source: str = "config") -> SimulationConfig:
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping of simulation settings")
     known = {f.name for f in dataclasses.fields(SimulationConfig)}
-    unknown = sorted(set(data) - known)
+    unknown = sorted(str(k) for k in set(data) - known)
     if unknown:
         raise ConfigError(f"{source}: field '{unknown[0]}': unknown setting")
     return SimulationConfig(**data)

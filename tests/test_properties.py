@@ -117,17 +117,32 @@ def test_malformed_files_give_a_clean_error(tmp_path, kind):
         # any other exception type fails the test: a traceback a user would see
 
 
-def test_malformed_caspr_files_give_a_clean_error(tmp_path, caspr_dir):
+@pytest.mark.parametrize("which", ["cables", "bodies"])
+def test_malformed_caspr_files_give_a_clean_error(tmp_path, caspr_dir, which):
     import os
 
     folder = os.path.join(caspr_dir, "IPAnema_2")
-    bodies = os.path.join(folder, "IPAnema_2_bodies.xml")
-    text = open(os.path.join(folder, "IPAnema_2_cables.xml")).read()
-    path = tmp_path / "cables.xml"
+    files = {k: os.path.join(folder, f"IPAnema_2_{k}.xml") for k in ("bodies", "cables")}
+    text = open(files[which]).read()
+    path = tmp_path / f"{which}.xml"
+    files[which] = str(path)
     for mutated in _mutations(text, np.random.default_rng(8), 150):
         path.write_text(mutated)
         try:
-            CableRobot.from_caspr(bodies, str(path))
+            CableRobot.from_caspr(files["bodies"], files["cables"])
+        except CdprError as e:
+            assert "\n" not in str(e)
+
+
+def test_malformed_simulation_configs_give_a_clean_error(tmp_path):
+    from cdpr_drake.cli import _load_config
+
+    text = "kp: 0.5\nki: 5.0\nkd: 0.002\nintegrator: semi_explicit_euler\nencoder_counts: 4096\n"
+    path = tmp_path / "config.yaml"
+    for mutated in _mutations(text, np.random.default_rng(9), 150):
+        path.write_text(mutated)
+        try:
+            _load_config(str(path))
         except CdprError as e:
             assert "\n" not in str(e)
 
