@@ -54,7 +54,9 @@ def test_diagram_has_the_papers_named_parts():
     names = {system.get_name() for system in parts.diagram.GetSystems()}
     assert set(SUBSYSTEMS) <= names
     plant = parts.plant
-    assert {plant.GetModelInstanceName(plant.GetModelInstanceByName(m)) for m in ("ground", "platform", "winches")}
+    for instance in ("ground", "platform", "winches"):
+        assert plant.HasModelInstanceNamed(instance), instance
+    assert plant.num_actuators() == SEED.n_cables
     assert "cable_controller" in parts.diagram.GetGraphvizString(max_depth=1)
 
 
