@@ -6,7 +6,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -259,4 +258,4 @@ def simulate(
     return run(parts, t_final, progress)
 
 
-__all__ = ["RollPitchYaw", "SimulationLog", "compute_metrics", "run", "simulate", "slack_events"]
+__all__ = ["SimulationLog", "compute_metrics", "run", "simulate", "slack_events"]
