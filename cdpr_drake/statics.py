@@ -228,22 +228,27 @@ _PROGRAMS = _ProgramCache()
 
 
 def _polish(A, w, f, fmin, fmax):
-    """Moves f minimally within its free set so that A f + w = 0 to round-off (one pose).
+    """Moves f minimally so that A f + w = 0 to round-off, keeping its active set (one pose).
 
     A (6, n), w (6,), f (n,): the solver's tensions, accurate to its tolerance.
+    Cables within 1e-6 (relative) of a bound are put exactly on it and the
+    others corrected by least squares, whatever their number; if that does not
+    restore equilibrium, all cables are corrected. Returns (f, ok): ok is False
+    when neither restores equilibrium within 1e-9 inside the limits.
     """
     tol = 1e-6 * max(1.0, float(fmax.max()))
     f = np.minimum(np.maximum(f, fmin), fmax)
-    free = (f > fmin + tol) & (f < fmax - tol)
-    if np.count_nonzero(free) < 6:
-        free[:] = True
-    A_F = A[:, free]
-    correction = np.linalg.lstsq(A_F, -w - A @ f, rcond=None)[0]
-    g = f.copy()
-    g[free] += correction
-    g = np.minimum(np.maximum(g, fmin), fmax)
-    ok = np.abs(A @ g + w).max() <= 1e-9 * max(np.abs(w).max(), g.max())
-    return (g if ok else f), bool(ok)
+    at_min, at_max = f <= fmin + tol, f >= fmax - tol
+    base = np.where(at_min, fmin, np.where(at_max, fmax, f))
+    for free in (~(at_min | at_max), np.ones_like(at_min)):
+        if not free.any():
+            continue
+        g = base.copy()
+        g[free] += np.linalg.lstsq(A[:, free], -w - A @ base, rcond=None)[0]
+        g = np.minimum(np.maximum(g, fmin), fmax)
+        if np.abs(A @ g + w).max() <= 1e-9 * max(np.abs(w).max(), g.max()):
+            return g, True
+    return f, False
 
 
 def _qp_one(A, w, fmin, fmax, solver):
@@ -253,16 +258,16 @@ def _qp_one(A, w, fmin, fmax, solver):
     status = result.get_solution_result().name
     if not result.is_success():
         return np.full(fmin.shape, np.nan), False, status
-    f, _ = _polish(A, w, result.GetSolution(fvar), fmin, fmax)
-    return f, True, status
+    f, ok = _polish(A, w, result.GetSolution(fvar), fmin, fmax)
+    return f, ok, status if ok else f"{status}, not polished to equilibrium"
 
 
 def _linprog_one(A, w, fmin, fmax):
     res = linprog(np.ones(fmin.shape[0]), A_eq=A, b_eq=-w, bounds=np.c_[fmin, fmax], method="highs")
     if res.status != 0:
         return np.full(fmin.shape, np.nan), False, res.message
-    f, _ = _polish(A, w, res.x, fmin, fmax)
-    return f, True, res.message
+    f, ok = _polish(A, w, res.x, fmin, fmax)
+    return f, ok, res.message if ok else f"{res.message}, not polished to equilibrium"
 
 
 def limit_violation(A: np.ndarray, w: np.ndarray, fmin: np.ndarray, fmax: np.ndarray) -> float:

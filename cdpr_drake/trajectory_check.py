@@ -26,8 +26,8 @@ from cdpr_drake.trajectory import sample_times
 class Violation:
     """A run of samples breaking one limit: first time, worst value and its limit."""
 
-    kind: str  # "length", "speed", "acceleration", "torque", "inconsistent_lengths", "slack", "over_tension",
-    # "outside_frame"
+    kind: str  # "length", "speed", "acceleration", "torque", "tracking", "inconsistent_lengths", "slack",
+    # "over_tension", "outside_frame"
     item: str  # a cable name, or "platform"
     time: float  # s, first sample of the run
     value: float  # the worst value in the run (SI)
@@ -137,6 +137,8 @@ def check_trajectory(
     payload_mass: float = 0.0,
     include_inertia: bool = True,
     length_tolerance: float = 1e-5,
+    loop_bandwidth_hz: float | None = 24.0,
+    max_following_error: float = 1.5e-3,
 ) -> TrajectoryReport:
     """Checks a trajectory against the robot's limits at ``rate_hz`` samples.
 
@@ -154,6 +156,13 @@ def check_trajectory(
         length_tolerance: cable-space lengths further than this (m) from every
             rigid pose are flagged "inconsistent_lengths" (10 um is about 0.5 N
             of tension in the seed robot's cables).
+        loop_bandwidth_hz, max_following_error: the controller lags a motion by
+            about e = |a| / (2 pi loop_bandwidth_hz)^2; samples whose e exceeds
+            ``max_following_error`` (m) are flagged "tracking" (millimetres of lag
+            stretch or slacken stiff cables far beyond their tension margin). The
+            default 24 Hz is the default controller's, fitted to the seed robot's
+            simulated following errors (e / a = 3.4e-5 to 5.6e-5 s^2 over 24 moves;
+            every move that went slack had e >= 2.3 mm). None disables the check.
     """
     from cdpr_drake.workspace import pose_inside_frame
 
@@ -171,6 +180,9 @@ def check_trajectory(
             add("speed", name, np.abs(rates[:, i]) > v_max, np.abs(rates[:, i]), v_max, np.max)
         if a_max is not None:
             add("acceleration", name, np.abs(accel[:, i]) > a_max, np.abs(accel[:, i]), a_max, np.max)
+    if loop_bandwidth_hz is not None:
+        following = np.linalg.norm(acc[:, :3], axis=1) / (2 * np.pi * loop_bandwidth_hz) ** 2
+        add("tracking", "platform", following > max_following_error, following, max_following_error, np.max)
     # Lengths no rigid pose has: cables fight or slacken (the paper's shaky tracking).
     add("inconsistent_lengths", "cables", mismatch > length_tolerance, mismatch, length_tolerance, np.max)
     inside = pose_inside_frame(robot, poses)

@@ -5,14 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import random_robot
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from cdpr_drake import CableRobot, CdprError, forward_kinematics, inverse_kinematics, jacobian, structure_matrix
 from cdpr_drake.pose import rotation_error
 from cdpr_drake.statics import tension_distribution
 
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomize: CI runs exactly the examples a developer ran (a fresh clone has no example database).
+SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 SEED = CableRobot.preset("seed_crossed")
 
 
@@ -147,8 +148,10 @@ def test_malformed_simulation_configs_give_a_clean_error(tmp_path):
             assert "\n" not in str(e)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.floats(-1, 1), min_size=3, max_size=3), st.floats(0.04, 0.8))
+@example([0.0, 0.0, 1.0], 0.0625)  # a 62 ms lift once passed the checker and went slack
+@example([0.0, 0.0, -1.0], 0.05)
 def test_the_checker_never_passes_a_move_that_the_simulator_slackens(direction, duration):
     from cdpr_drake.diagrams import build_diagram, run
     from cdpr_drake.trajectory import Waypoint, task_space_path
