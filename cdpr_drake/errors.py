@@ -28,3 +28,7 @@ class TrajectoryError(CdprError, ValueError):
 
 class StaticsError(CdprError, ValueError):
     """A tension-distribution request is invalid."""
+
+
+class PlanError(CdprError, ValueError):
+    """A building plan is invalid, or cannot be built by the robot; the message names the wall."""

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
+from cdpr_drake.payload import PayloadSchedule, motion_wrench
 from cdpr_drake.robot import CableRobot
-from cdpr_drake.statics import gravity_wrench, inertial_wrench, tension_distribution
+from cdpr_drake.statics import tension_distribution
 from cdpr_drake.trajectory_check import sample_motion
 
 
@@ -36,18 +37,15 @@ def plan_feedforward(
     space: str | None = None,
     rate_hz: float = 200.0,
     enabled: bool = True,
-    payload_mass: float = 0.0,
+    payload_mass: float | PayloadSchedule = 0.0,
 ) -> FeedforwardPlan:
-    """The feed-forward of ``traj``; zeros when ``enabled`` is False."""
+    """The feed-forward of ``traj`` (with a fixed payload or a schedule); zeros when ``enabled`` is False."""
     t, poses, twists, acc, _, rates, accel, _ = sample_motion(robot, traj, space, rate_hz)
     n = robot.n_cables
     if not enabled:
         zero = PiecewisePolynomial.ZeroOrderHold([t[0], t[-1]], np.zeros((n, 2)))
         return FeedforwardPlan(zero, zero, 1.0)
-    carried = robot if payload_mass == 0 else robot.replace(mass=robot.mass + payload_mass)
-    wrench = gravity_wrench(robot, poses, payload_mass) + np.array(
-        [inertial_wrench(carried, p, a, tw) for p, a, tw in zip(poses, acc, twists, strict=True)]
-    )
+    wrench = motion_wrench(robot, t, poses, twists, acc, payload_mass)
     qp = tension_distribution(robot, poses, wrench, method="qp", compute_violation=False)
     f = qp.tensions.copy()
     bad = ~qp.feasible

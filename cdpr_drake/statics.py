@@ -113,6 +113,23 @@ def inertial_wrench(
     return -np.r_[F, tau_cm + np.cross(r, F)]
 
 
+def inertial_wrenches(
+    robot: CableRobot, poses: np.ndarray, accelerations: np.ndarray, twists: np.ndarray
+) -> np.ndarray:
+    """:func:`inertial_wrench` batched: poses, accelerations and twists (N, 6) -> (N, 6)."""
+    x = np.atleast_2d(as_pose_array(poses))
+    a = np.atleast_2d(np.asarray(accelerations, float))
+    w = np.atleast_2d(np.asarray(twists, float))[:, 3:]
+    R = rotation_matrices(x[:, 3:])
+    r = R @ robot.p_PoPcm_P
+    I_W = R @ robot.I_PPcm_P @ np.swapaxes(R, 1, 2)
+    a_cm = a[:, :3] + np.cross(a[:, 3:], r) + np.cross(w, np.cross(w, r))
+    F = robot.mass * a_cm
+    Iw = np.einsum("nij,nj->ni", I_W, w)
+    tau_cm = np.einsum("nij,nj->ni", I_W, a[:, 3:]) + np.cross(w, Iw)
+    return -np.c_[F, tau_cm + np.cross(r, F)]
+
+
 def _total_wrench(robot, x, wrench, applied_wrench, acceleration, twist, payload_mass, p_payload):
     if wrench is None:
         w = gravity_wrench(robot, x, payload_mass, p_payload)
@@ -231,13 +248,16 @@ def _polish(A, w, f, fmin, fmax):
     """Moves f minimally so that A f + w = 0 to round-off, keeping its active set (one pose).
 
     A (6, n), w (6,), f (n,): the solver's tensions, accurate to its tolerance.
-    Cables within 1e-6 (relative) of a bound are put exactly on it and the
+    Tensions already within the limits and in equilibrium to 1e-9 are kept.
+    Otherwise cables within 1e-6 (relative) of a bound are put exactly on it and the
     others corrected by least squares, whatever their number; if that does not
     restore equilibrium, all cables are corrected. Returns (f, ok): ok is False
     when neither restores equilibrium within 1e-9 inside the limits.
     """
     tol = 1e-6 * max(1.0, float(fmax.max()))
     f = np.minimum(np.maximum(f, fmin), fmax)
+    if np.abs(A @ f + w).max() <= 1e-9 * max(np.abs(w).max(), f.max()):
+        return f, True  # already in equilibrium within the limits: nothing to polish
     at_min, at_max = f <= fmin + tol, f >= fmax - tol
     base = np.where(at_min, fmin, np.where(at_max, fmax, f))
     for free in (~(at_min | at_max), np.ones_like(at_min)):

@@ -198,6 +198,51 @@ def task_space_path(
     return _concatenate(pieces)
 
 
+def stop_and_go_path(
+    poses: np.ndarray, times: np.ndarray, time_scaling_kind: str = "quintic", rate_hz: float = 100.0
+) -> PiecewisePolynomial:
+    """Straight task-space lines through poses (K, 6) at times (K,), stopping at every pose.
+
+    The same path as :func:`task_space_path` with every waypoint a stop, built
+    in one piece for long sequences (a build has thousands of moves): each
+    line is sampled at ``rate_hz`` (at least 20 samples) as a cubic Hermite
+    of the time-scaled line, with exact rates; lines that turn the platform
+    follow SO(3)'s geodesic. No reachability check: check the result with
+    :func:`cdpr_drake.trajectory_check.check_trajectory`.
+    """
+    if time_scaling_kind not in TIME_SCALINGS:
+        raise TrajectoryError(f"time_scaling: expected cubic or quintic, got {time_scaling_kind!r}")
+    poses = as_pose_array(poses, "poses")
+    times = np.asarray(times, float)
+    if poses.ndim != 2 or times.shape != (poses.shape[0],) or times.size < 2:
+        raise TrajectoryError("stop_and_go_path: expected poses (K, 6) and times (K,) with K >= 2")
+    if np.any(np.diff(times) <= 0):
+        k = int(np.flatnonzero(np.diff(times) <= 0)[0]) + 1
+        raise TrajectoryError(f"stop_and_go_path: time {k} ({times[k]:g} s) is not after the one before")
+    t_all, v_all, r_all = [], [], []
+    for k in range(times.size - 1):
+        p0, p1, T = poses[k], poses[k + 1], times[k + 1] - times[k]
+        samples = max(20, int(np.ceil(T * rate_hz)) + 1)
+        if np.allclose(p0[3:], p1[3:], atol=1e-12):
+            tau = np.linspace(0.0, 1.0, samples)
+            s, ds = time_scaling(tau, time_scaling_kind)
+            values = p0[:, None] + np.outer(p1 - p0, s)
+            rates = np.outer(p1 - p0, ds / T)
+            t = times[k] + tau * T
+        else:
+            piece = _line_segment(p0, p1, times[k], times[k + 1], time_scaling_kind, samples)
+            t = np.array(piece.get_segment_times())
+            values = np.hstack([piece.value(ti) for ti in t])
+            rates = np.hstack([piece.derivative(1).value(ti) for ti in t])
+        first = 0 if k == 0 else 1  # the previous line ended here, at rest
+        t_all.append(t[first:])
+        v_all.append(values[:, first:])
+        r_all.append(rates[:, first:])
+    values = np.hstack(v_all)
+    values[3:] = np.unwrap(values[3:], axis=1)
+    return PiecewisePolynomial.CubicHermite(np.concatenate(t_all), values, np.hstack(r_all))
+
+
 def task_to_cable(robot: CableRobot, pose_traj: PiecewisePolynomial, rate_hz: float = 200.0) -> PiecewisePolynomial:
     """Cable lengths of a pose trajectory: IK at ``rate_hz`` samples, cubic Hermite with exact rates J twist."""
     from cdpr_drake.pose import angular_velocity_from_rpy_rate

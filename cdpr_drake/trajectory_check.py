@@ -16,9 +16,10 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.errors import TrajectoryError
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics, jacobian
+from cdpr_drake.payload import PayloadSchedule, motion_wrench
 from cdpr_drake.pose import angular_velocity_from_rpy_rate
 from cdpr_drake.robot import CableRobot
-from cdpr_drake.statics import gravity_wrench, inertial_wrench, tension_distribution
+from cdpr_drake.statics import tension_distribution
 from cdpr_drake.trajectory import sample_times
 
 
@@ -134,7 +135,7 @@ def check_trajectory(
     rate_hz: float = 200.0,
     v_max: float | None = None,
     a_max: float | None = None,
-    payload_mass: float = 0.0,
+    payload_mass: float | PayloadSchedule = 0.0,
     include_inertia: bool = True,
     length_tolerance: float = 1e-5,
     loop_bandwidth_hz: float | None = 24.0,
@@ -151,7 +152,8 @@ def check_trajectory(
         traj: cable space (n rows) or task space (6 rows).
         space: "cable" or "task"; inferred from the rows when None.
         v_max, a_max: winch limits on |l_dot| (m/s) and |l_ddot| (m/s^2), if any.
-        payload_mass: extra mass carried (kg).
+        payload_mass: extra mass carried (kg), or a :class:`PayloadSchedule` of payloads picked
+            up and put down along the way.
         include_inertia: add the inertial wrench of the motion to gravity.
         length_tolerance: cable-space lengths further than this (m) from every
             rigid pose are flagged "inconsistent_lengths" (10 um is about 0.5 N
@@ -188,12 +190,7 @@ def check_trajectory(
     inside = pose_inside_frame(robot, poses)
     add("outside_frame", "platform", ~inside, np.zeros(t.size), 0.0, np.max)
 
-    wrench = gravity_wrench(robot, poses, payload_mass)
-    if include_inertia:
-        carried = robot if payload_mass == 0 else robot.replace(mass=robot.mass + payload_mass)
-        wrench = wrench + np.array(
-            [inertial_wrench(carried, p, a, tw) for p, a, tw in zip(poses, acc, twists, strict=True)]
-        )
+    wrench = motion_wrench(robot, t, poses, twists, acc, payload_mass, include_inertia)
     result = tension_distribution(robot, poses, wrench, method="qp", compute_violation=False)
     tensions = np.where(result.feasible[:, None], result.tensions, np.nan)
     bad = ~result.feasible

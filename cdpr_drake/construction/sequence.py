@@ -1,0 +1,291 @@
+"""The build sequence: pick, carry, place every brick; a mortar pass before each course after the first.
+
+The end effector carries a gripper on a vertical tool of ``tool_length``
+below the platform's bottom face; the gripper holds a brick by its top face,
+so a held brick's centre is at p_PoBo_P = (0, 0, z_bottom - tool_length -
+h / 2) with z_bottom the platform box's bottom (P's z). The platform keeps
+its orientation level (the seed robot holds at most 1.7 deg of yaw against
+gravity): the supply station, a feeder with a turntable, presents each
+brick already turned to its wall's heading.
+
+For each brick, straight stop-to-stop lines (quintic time scaling):
+    above supply -> down to the brick -> grip -> lift -> over the target at
+    travel height -> down (slowly for the last ``approach_height``) -> settle
+    -> release -> up -> back above the supply.
+Before each course after the first the gripper's nozzle traces a mortar bead
+along every run of the course below, at one joint above its top.
+The travel height keeps the carried brick ``clearance`` above the course
+being laid; :func:`check_build` verifies that, that no cable touches a brick
+and that every move passes :func:`cdpr_drake.trajectory_check.check_trajectory`
+with the brick's mass carried.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
+
+from cdpr_drake.construction.layout import Brick, Course, Run, lay_bricks
+from cdpr_drake.construction.plan import BuildingPlan
+from cdpr_drake.errors import PlanError
+from cdpr_drake.payload import PayloadSchedule
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.trajectory import stop_and_go_path
+
+
+@dataclass(frozen=True)
+class BuildSettings:
+    """How the robot builds (SI units)."""
+
+    tool_length: float = 0.070  # platform bottom face to the gripper's jaws (a held brick's top)
+    clearance: float = 0.015  # carried brick's bottom above the course being laid, while travelling
+    approach_height: float = 0.010  # the last part of a descent, taken slowly
+    speed: float = 0.30  # peak speed of a move (m/s)
+    acceleration: float = 1.5  # peak acceleration of a move (m/s^2)
+    approach_speed: float = 0.05  # peak speed of the last approach_height of a descent (m/s)
+    bead_speed: float = 0.04  # peak speed along a mortar bead (m/s)
+    grip_time: float = 0.3  # s at the supply before lifting
+    settle_time: float = 0.4  # s at the target before releasing
+    release_time: float = 0.2  # s after releasing before retreating
+    min_move_time: float = 0.2  # s
+
+
+@dataclass(frozen=True)
+class Move:
+    """One straight stop-to-stop line of the sequence, from pose0 at t0 to pose1 at t1."""
+
+    kind: str  # "descend_pick", "approach_pick", "grip", "lift", "travel", "descend", "approach", "settle", "release",
+    # "retreat", "return", "bead_travel", "bead_descend", "bead", "bead_lift", "hold"
+    t0: float
+    t1: float
+    pose0: np.ndarray
+    pose1: np.ndarray
+    brick: Brick | None = None
+    carrying: bool = False
+    run: Run | None = None
+
+    @property
+    def label(self) -> str:
+        if self.brick is not None:
+            b = self.brick
+            return f"layer {b.layer + 1} brick {b.index} (wall {b.wall} segment {b.segment}) {self.kind}"
+        if self.run is not None:
+            return f"mortar bead on {self.run.segment.label} {self.kind}"
+        return self.kind
+
+
+@dataclass(frozen=True)
+class Bead:
+    """A mortar bead along a run of a course, traced from t_start to t_end; its top at z_top (m)."""
+
+    run: Run
+    layer: int  # the course it lies on
+    t_start: float
+    t_end: float
+    z_bottom: float
+    thickness: float
+
+
+@dataclass
+class BuildSequence:
+    """The planned build: courses, moves, the whole pose trajectory and the payload schedule."""
+
+    plan: BuildingPlan
+    settings: BuildSettings
+    courses: list[Course]
+    bricks: list[Brick]  # in laying order
+    moves: list[Move]
+    trajectory: PiecewisePolynomial  # 6 rows [p_WPo; rpy]
+    payload: PayloadSchedule  # brick k carried from pick_times[k] to release_times[k]
+    pick_times: np.ndarray
+    release_times: np.ndarray
+    beads: list[Bead]
+    supply: np.ndarray  # (2,) m
+    p_PoBo_P: np.ndarray  # (3,) a held brick's centre in P
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        return self.trajectory.end_time() - self.trajectory.start_time()
+
+    @property
+    def mortar_length(self) -> float:
+        return float(sum(b.run.length for b in self.beads))
+
+    def move_at(self, t: float) -> Move:
+        starts = np.array([m.t0 for m in self.moves])
+        return self.moves[max(int(np.searchsorted(starts, t, side="right")) - 1, 0)]
+
+
+def _duration(distance: float, speed: float, acceleration: float, minimum: float) -> float:
+    """Quintic time scaling: peak speed 1.875 d / T, peak acceleration 5.7735 d / T^2."""
+    return max(1.875 * distance / speed, np.sqrt(5.7735 * distance / acceleration), minimum)
+
+
+def platform_z(robot: CableRobot, settings: BuildSettings, z_jaws: float) -> float:
+    """The platform origin's height (m) that puts the gripper's jaws at z_jaws."""
+    return float(z_jaws + settings.tool_length - robot.platform_box[0][2])
+
+
+def default_supply(plan: BuildingPlan, courses: list[Course]) -> np.ndarray:
+    """Beside the house on +x: four brick lengths past its easternmost brick, at the house's mid y."""
+    corners = np.vstack([b.footprint() for c in courses for b in c.bricks])
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    return np.array([hi[0] + 2 * plan.brick.length, (lo[1] + hi[1]) / 2])
+
+
+def check_reachable(robot: CableRobot, plan: BuildingPlan, settings: BuildSettings, supply: np.ndarray) -> None:
+    """Raises PlanError naming the wall and point the robot cannot place a brick at (or the supply).
+
+    Checks, for every layer, the placing pose over each wall point and over
+    samples every half brick between points, and the travel pose above: the
+    platform inside the frame, cable lengths within limits, and tensions in
+    [f_min, f_max] holding it and a brick against gravity.
+    """
+    from cdpr_drake.kinematics import inverse_kinematics
+    from cdpr_drake.workspace import capacity_margin, pose_inside_frame
+
+    ch, h = plan.course_height, plan.brick.height
+    heights = [platform_z(robot, settings, layer * ch + h) for layer in range(plan.layers)]
+    heights.append(platform_z(robot, settings, (plan.layers - 1) * ch + 2 * h + settings.clearance))
+
+    def reachable(xy: np.ndarray) -> tuple[bool, float]:
+        poses = np.array([[xy[0], xy[1], z, 0.0, 0.0, 0.0] for z in heights])
+        margin, _ = capacity_margin(robot, poses, payload_mass=plan.brick.mass)
+        lengths = inverse_kinematics(robot, poses)
+        ok = (margin >= 0) & pose_inside_frame(robot, poses)
+        ok &= np.all((lengths >= robot.length_min) & (lengths <= robot.length_max), axis=1)
+        return bool(ok.all()), float(heights[int(np.argmin(ok))])
+
+    for wi, wall in enumerate(plan.walls):
+        name = f"wall {wi} ('{wall.name}')" if wall.name != f"wall {wi}" else f"wall {wi}"
+        for k, p in enumerate(wall.points):
+            ok, z = reachable(p)
+            if not ok:
+                raise PlanError(
+                    f"{name} point {k} ({p[0]:.4f}, {p[1]:.4f}) m is outside the robot '{robot.name}''s "
+                    f"reachable workspace (placing a brick there needs the platform at z = {z:.4f} m)"
+                )
+        for seg in (s for s in plan.segments if s.wall == wi):
+            count = int(np.ceil(seg.length / (plan.brick.length / 2)))
+            for s in np.linspace(0, seg.length, count + 1)[1:-1]:
+                p = seg.p0 + s * seg.direction
+                ok, z = reachable(p)
+                if not ok:
+                    k1 = (seg.index + 1) % len(wall.points)
+                    raise PlanError(
+                        f"{name} between points {seg.index} and {k1}, at ({p[0]:.4f}, {p[1]:.4f}) m, is outside "
+                        f"the robot '{robot.name}''s reachable workspace (platform at z = {z:.4f} m)"
+                    )
+    ok, z = reachable(supply)
+    if not ok:
+        raise PlanError(
+            f"supply ({supply[0]:.4f}, {supply[1]:.4f}) m is outside the robot '{robot.name}''s reachable "
+            f"workspace (platform at z = {z:.4f} m); set the plan's supply: [x, y]"
+        )
+
+
+def _check_supply_clear(plan: BuildingPlan, courses: list[Course], supply: np.ndarray) -> None:
+    reach = np.hypot(plan.brick.length, plan.brick.width) / 2
+    for c in courses:
+        for b in c.bricks:
+            if np.linalg.norm(b.center[:2] - supply) < reach + np.hypot(b.length, b.width) / 2:
+                raise PlanError(
+                    f"supply ({supply[0]:.4f}, {supply[1]:.4f}) m: too close to a brick of wall {b.wall} "
+                    "(the feeder must stand clear of the walls)"
+                )
+
+
+class _Planner:
+    """Appends stop-to-stop moves, keeping time and pose."""
+
+    def __init__(self, pose: np.ndarray, settings: BuildSettings) -> None:
+        self.t, self.pose, self.s = 0.0, pose.copy(), settings
+        self.moves: list[Move] = []
+
+    def go(self, kind: str, xyz, speed: float | None = None, brick=None, carrying=False, run=None) -> Move:
+        pose = np.r_[np.asarray(xyz, float), self.pose[3:]]
+        d = float(np.linalg.norm(pose[:3] - self.pose[:3]))
+        T = _duration(d, speed or self.s.speed, self.s.acceleration, self.s.min_move_time)
+        move = Move(kind, self.t, self.t + T, self.pose.copy(), pose, brick, carrying, run)
+        self.moves.append(move)
+        self.t, self.pose = move.t1, pose
+        return move
+
+    def wait(self, kind: str, seconds: float, brick=None, carrying=False) -> Move:
+        move = Move(kind, self.t, self.t + seconds, self.pose.copy(), self.pose.copy(), brick, carrying)
+        self.moves.append(move)
+        self.t = move.t1
+        return move
+
+
+def plan_build(
+    robot: CableRobot, plan: BuildingPlan, settings: BuildSettings | None = None, layers: int | None = None
+) -> BuildSequence:
+    """Lays out the plan's courses and plans every move of the build (see the module docstring)."""
+    settings = settings or BuildSettings()
+    if layers is not None:
+        plan = plan.with_layers(int(layers))
+    courses = lay_bricks(plan)
+    supply = default_supply(plan, courses) if plan.supply is None else np.asarray(plan.supply, float)
+    _check_supply_clear(plan, courses, supply)
+    check_reachable(robot, plan, settings, supply)
+    h, j = plan.brick.height, plan.mortar_joint
+    z_pick = platform_z(robot, settings, h)  # jaws on the top of a brick standing on the feeder table
+    p_PoBo_P = np.array([0.0, 0.0, robot.platform_box[0][2] - settings.tool_length - h / 2])
+
+    start = np.r_[supply, platform_z(robot, settings, 2 * h + settings.clearance), 0.0, 0.0, 0.0]
+    p = _Planner(start, settings)
+    picks, releases, beads, bricks = [], [], [], []
+    for course in courses:
+        top = course.z_bottom + h  # the course's top once laid
+        z_travel = platform_z(robot, settings, top + h + settings.clearance)
+        above_supply = np.r_[supply, z_travel]
+        if course.layer > 0:  # the mortar bed on the course below
+            below = courses[course.layer - 1]
+            z_nozzle = platform_z(robot, settings, below.z_bottom + h + j)
+            for run in below.runs:
+                p.go("bead_travel", np.r_[run.p_start, z_travel], run=run)
+                p.go("bead_descend", np.r_[run.p_start, z_nozzle], run=run)
+                t_start = p.t
+                p.go("bead", np.r_[run.p_end, z_nozzle], settings.bead_speed, run=run)
+                beads.append(Bead(run, below.layer, t_start, p.t, below.z_bottom + h, j))
+                p.go("bead_lift", np.r_[run.p_end, z_travel], run=run)
+        for brick in course.bricks:
+            p.go("return", above_supply)
+            p.go("descend_pick", np.r_[supply, z_pick + settings.approach_height], None, brick)
+            p.go("approach_pick", np.r_[supply, z_pick], settings.approach_speed, brick)
+            p.wait("grip", settings.grip_time, brick)
+            picks.append(p.t)
+            p.go("lift", np.r_[supply, z_travel], None, brick, True)
+            z_place = platform_z(robot, settings, brick.top)
+            p.go("travel", np.r_[brick.center[:2], z_travel], None, brick, True)
+            p.go("descend", np.r_[brick.center[:2], z_place + settings.approach_height], None, brick, True)
+            p.go("approach", np.r_[brick.center[:2], z_place], settings.approach_speed, brick, True)
+            p.wait("settle", settings.settle_time, brick, True)
+            releases.append(p.t)
+            p.wait("release", settings.release_time, brick)
+            p.go("retreat", np.r_[brick.center[:2], z_travel], None, brick)
+            bricks.append(brick)
+    p.go("return", np.r_[supply, start[2]])
+    p.wait("hold", 0.5)
+    poses = np.array([p.moves[0].pose0] + [m.pose1 for m in p.moves])
+    times = np.array([p.moves[0].t0] + [m.t1 for m in p.moves])
+    masses = np.array([plan.brick.mass * b.length / plan.brick.length for b in bricks])  # cut bricks weigh less
+    payload = PayloadSchedule(np.array(picks), np.array(releases), masses, np.tile(p_PoBo_P, (len(picks), 1)))
+    return BuildSequence(
+        plan,
+        settings,
+        courses,
+        bricks,
+        p.moves,
+        stop_and_go_path(poses, times),
+        payload,
+        np.array(picks),
+        np.array(releases),
+        beads,
+        supply,
+        p_PoBo_P,
+    )
