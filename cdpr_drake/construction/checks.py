@@ -166,7 +166,7 @@ def check_build(robot: CableRobot, seq: BuildSequence, rate_hz: float = 100.0) -
         bottoms = cc[:, 2] - ch[:, 2]
         max_top = np.array([tops[: int(m)].max() if m else -np.inf for m in laid_count[on]])
         for low in np.flatnonzero(bottoms < max_top + 0.005):
-            j, sample, m = int(low), int(on[low]), int(laid_count[on[low]])
+            j, at, m = int(low), int(on[low]), int(laid_count[on[low]])
             near = np.flatnonzero(
                 np.linalg.norm(centres[:m, :2] - cc[j, :2], axis=1) < reach[:m] + np.linalg.norm(ch[j, :2])
             )
@@ -178,7 +178,7 @@ def check_build(robot: CableRobot, seq: BuildSequence, rate_hz: float = 100.0) -
                 clearance = min(clearance, gap)
                 if gap < -1e-6:
                     problems.append(
-                        f"{seq.move_at(t[sample]).label}: t = {t[sample]:.3f} s: the carried brick dips "
+                        f"{seq.move_at(t[at]).label}: t = {t[at]:.3f} s: the carried brick dips "
                         f"{-1e3 * gap:.2f} mm into a laid brick"
                     )
                     break
