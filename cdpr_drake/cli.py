@@ -238,13 +238,35 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, config, out: str) -> dict:
+    from cdpr_drake import build_job
+    from cdpr_drake.construction import load_plan
+    from cdpr_drake.progress import ProgressBar
+
+    plan = load_plan(plan_file or build_job.default_plan_path())
+    if layers is not None and layers < 1:
+        raise CdprError(f"--layers: expected at least 1, got {layers}")
+    print(f"planning the build of '{plan.name}' ({plan_file or 'the default plan'}) and checking every move ...")
+    bar = ProgressBar(f"build {plan.name}")
+    report = build_job.run_build(robot, plan, out, layers, config, progress=bar)
+    bar.close()
+    print(build_job.summary(report, out))
+    return report
+
+
+@_command("build")
+def _build(args: argparse.Namespace) -> int:
+    report = _run_build(
+        _robot(args), args.plan, args.layers, _load_config(args.config) if args.config else None, args.out
+    )
+    return 0 if all(report["targets"].values()) or not args.strict else 1
+
+
 @_command("demo")
 def _demo(args: argparse.Namespace) -> int:
-    from cdpr_drake.trajectory import default_trajectory
-
     robot = _robot(args)
     print(robot_summary(robot) + "\n")
-    run_simulation(robot, default_trajectory(robot), "task", _load_config(None), args.out)
+    _run_build(robot, None, None, None, args.out)
     return 0
 
 
@@ -556,7 +578,21 @@ def _parser() -> argparse.ArgumentParser:
         "cdpr-drake export --robot seed --out seed.sdf",
     )
     exp.add_argument("--out", required=True, help="the .sdf file to write")
-    demo = add("demo", "Run the main job on the built-in defaults.", "cdpr-drake demo --out results/demo")
+    bld = add(
+        "build",
+        "Lay a building plan's bricks and mortar in simulation: plan, check, simulate, report.",
+        "cdpr-drake build --plan examples/plan_house.yaml --layers 2 --out results/build",
+    )
+    bld.add_argument("--plan", help="building plan YAML (default: examples/plan_house.yaml, a small house)")
+    bld.add_argument("--layers", type=int, default=None, help="number of layers (default: the plan's, else 2)")
+    bld.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")
+    bld.add_argument("--strict", action="store_true", help="exit 1 when a target (1 mm, 1 deg, no slack) is missed")
+    bld.add_argument("--out", default="results/build", help="output folder")
+    demo = add(
+        "demo",
+        "Run the main job on the built-in defaults: build the default house plan.",
+        "cdpr-drake demo --out results/demo",
+    )
     demo.add_argument("--out", default="results/demo", help="output folder")
     return parser
 

@@ -38,8 +38,13 @@ def plan_feedforward(
     rate_hz: float = 200.0,
     enabled: bool = True,
     payload_mass: float | PayloadSchedule = 0.0,
+    tension_margin: float = 0.0,
 ) -> FeedforwardPlan:
-    """The feed-forward of ``traj`` (with a fixed payload or a schedule); zeros when ``enabled`` is False."""
+    """The feed-forward of ``traj`` (with a fixed payload or a schedule); zeros when ``enabled`` is False.
+
+    Tensions are planned within [f_min + tension_margin, f_max - tension_margin] (N)
+    where that is feasible, within [f_min, f_max] where it is not.
+    """
     t, poses, twists, acc, _, rates, accel, _ = sample_motion(robot, traj, space, rate_hz)
     n = robot.n_cables
     if not enabled:
@@ -47,6 +52,17 @@ def plan_feedforward(
         return FeedforwardPlan(zero, zero, 1.0)
     wrench = motion_wrench(robot, t, poses, twists, acc, payload_mass)
     qp = tension_distribution(robot, poses, wrench, method="qp", compute_violation=False)
+    if tension_margin > 0:
+        inner = tension_distribution(
+            robot,
+            poses,
+            wrench,
+            method="qp",
+            f_min=robot.f_min + tension_margin,
+            f_max=np.maximum(robot.f_max - tension_margin, robot.f_min + tension_margin),
+            compute_violation=False,
+        )
+        qp.tensions[inner.feasible] = inner.tensions[inner.feasible]
     f = qp.tensions.copy()
     bad = ~qp.feasible
     if bad.any():

@@ -160,3 +160,80 @@ def workspace_meshcat(result, robot: CableRobot, meshcat, path: str = "/workspac
     cloud.mutable_rgbs()[:] = (255 * plt.get_cmap("viridis")(scale)[:, :3].T).astype(np.uint8)
     cell = min(a[1] - a[0] for a in result.axes if a.size > 1)
     meshcat.SetObject(path, cloud, point_size=0.6 * cell)
+
+
+def build_figures(result, out_dir: str) -> list[str]:
+    """Top views of every layer (planned footprints, laid bricks coloured by placement error) and the errors."""
+    from matplotlib.collections import PolyCollection
+
+    seq = result.sequence
+    bricks = seq.bricks
+    err_mm = 1e3 * result.position_errors
+    yaw_deg = np.degrees(result.yaw_errors)
+    layers = len(seq.courses)
+    fig, axs = plt.subplots(1, layers, figsize=(6.5 * layers, 5), squeeze=False)
+    vmax = max(float(np.nanmax(err_mm)) if np.isfinite(err_mm).any() else 0.0, 1e-3)
+    for layer, ax in enumerate(axs[0]):
+        idx = [k for k, b in enumerate(bricks) if b.layer == layer]
+        planned = [bricks[k].footprint() for k in idx]
+        ax.add_collection(PolyCollection(planned, facecolors="none", edgecolors="0.6", linewidths=0.8, linestyles=":"))
+        laid = []
+        for k in idx:
+            b = bricks[k]
+            if np.isfinite(result.placed_pose[k, 0]):
+                moved = type(b)(
+                    b.layer,
+                    b.index,
+                    b.wall,
+                    b.segment,
+                    result.placed_pose[k, :3],
+                    result.placed_pose[k, 3],
+                    b.length,
+                    b.width,
+                    b.height,
+                )
+                laid.append((moved.footprint(), err_mm[k]))
+        if laid:
+            pc = PolyCollection(
+                [p for p, _ in laid],
+                array=np.array([e for _, e in laid]),
+                cmap="viridis",
+                edgecolors="k",
+                linewidths=0.4,
+            )
+            pc.set_clim(0, vmax)
+            ax.add_collection(pc)
+        cut = [bricks[k] for k in idx if bricks[k].length < seq.plan.brick.length - 1e-9]
+        for b in cut:
+            ax.text(*b.center[:2], "c", ha="center", va="center", fontsize=6, color="w")
+        ax.plot(*seq.supply, "ks", ms=8, label="supply")
+        ax.set_title(f"layer {layer + 1}: {len(idx)} bricks ({len(cut)} cut, 'c')")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.legend(loc="lower left", fontsize=7)
+    if laid:
+        fig.colorbar(pc, ax=axs[0].tolist(), shrink=0.8, label="placement error (mm)")
+    fig.suptitle(f"{seq.plan.name}: laid bricks over the plan (dotted)")
+    paths = [_save(fig, os.path.join(out_dir, "build_layers.png"))]
+
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    order = np.arange(len(bricks))
+    colors = np.array([b.layer for b in bricks])
+    a1.scatter(order, err_mm, c=colors, cmap="coolwarm", s=14)
+    a1.axhline(1.0, color="r", lw=1, ls="--", label="target 1 mm")
+    a1.set_ylabel("position error (mm)")
+    a1.set_yscale("log")
+    a1.legend(fontsize=7)
+    a1.grid(alpha=0.3)
+    a2.scatter(order, yaw_deg, c=colors, cmap="coolwarm", s=14)
+    a2.axhline(1.0, color="r", lw=1, ls="--", label="target 1 deg")
+    a2.set_ylabel("yaw error (deg)")
+    a2.set_yscale("log")
+    a2.set_xlabel("brick, in laying order (colour: layer)")
+    a2.legend(fontsize=7)
+    a2.grid(alpha=0.3)
+    a1.set_title(f"{seq.plan.name}: where each brick was laid, against the plan")
+    paths.append(_save(fig, os.path.join(out_dir, "placement_errors.png")))
+    return paths

@@ -31,6 +31,8 @@ class SimulationConfig:
         accuracy: target accuracy of error-controlled integrators.
         kp, ki, kd: spool-angle PID gains (N m/rad, N m/(rad s), N m s/rad).
         feedforward: add the planned tension, inertia and friction torques.
+        tension_margin: the feed-forward plans tensions within [f_min + margin,
+            f_max - margin] (N), leaving room for the loop's tension errors.
         ea_error: the plant's cable stiffness is (1 + ea_error) times the controller's.
         coulomb_friction: the plant's spools have Coulomb friction.
         encoder_counts: encoder counts per spool turn (0: exact angles).
@@ -48,6 +50,7 @@ class SimulationConfig:
     ki: float = 5.0
     kd: float = 0.002
     feedforward: bool = True
+    tension_margin: float = 0.0
     ea_error: float = 0.10
     coulomb_friction: bool = True
     encoder_counts: int = 4096
@@ -73,6 +76,8 @@ class SimulationConfig:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and value >= 0 and value < float("inf")):
                 raise ConfigError(f"{name}: must be a non-negative number, got {value!r}")
+        if not (isinstance(self.tension_margin, int | float) and 0 <= self.tension_margin < float("inf")):
+            raise ConfigError(f"tension_margin: must be a non-negative number of newtons, got {self.tension_margin!r}")
         if self.integrator not in INTEGRATORS:
             raise ConfigError(f"integrator: unknown {self.integrator!r}; choose one of {', '.join(INTEGRATORS)}")
         if not -0.9 < self.ea_error < 10:

@@ -7,7 +7,7 @@ name: small_house
 brick: {length: 0.040, width: 0.019, height: 0.012}
 mortar_joint: 0.002
 layers: 2
-supply: [0.215, 0.0]          # the feeder beside the house; it turns each brick to its wall's heading
+supply: [0.19, 0.0]           # the feeder beside the house (its table 40 mm high turns each brick to its wall)
 walls:
   - name: outer
     points: [[-0.1365, -0.0945], [0.1365, -0.0945], [0.1365, 0.0945], [-0.1365, 0.0945]]

@@ -40,6 +40,7 @@ class BuildSettings:
     """How the robot builds (SI units)."""
 
     tool_length: float = 0.070  # platform bottom face to the gripper's jaws (a held brick's top)
+    feeder_height: float = 0.040  # the feeder table's top, where it presents bricks (m above the floor)
     clearance: float = 0.015  # carried brick's bottom above the course being laid, while travelling
     approach_height: float = 0.010  # the last part of a descent, taken slowly
     speed: float = 0.30  # peak speed of a move (m/s)
@@ -140,7 +141,8 @@ def check_reachable(robot: CableRobot, plan: BuildingPlan, settings: BuildSettin
     """Raises PlanError naming the wall and point the robot cannot place a brick at (or the supply).
 
     Checks, for every layer, the placing pose over each wall point and over
-    samples every half brick between points, and the travel pose above: the
+    samples every half brick between points, and the travel pose above (and
+    the picking and travel poses over the supply): the
     platform inside the frame, cable lengths within limits, and tensions in
     [f_min, f_max] holding it and a brick against gravity.
     """
@@ -148,8 +150,10 @@ def check_reachable(robot: CableRobot, plan: BuildingPlan, settings: BuildSettin
     from cdpr_drake.workspace import capacity_margin, pose_inside_frame
 
     ch, h = plan.course_height, plan.brick.height
-    heights = [platform_z(robot, settings, layer * ch + h) for layer in range(plan.layers)]
-    heights.append(platform_z(robot, settings, (plan.layers - 1) * ch + 2 * h + settings.clearance))
+    z_pick = platform_z(robot, settings, settings.feeder_height + h)
+    z_travel = max(platform_z(robot, settings, (plan.layers - 1) * ch + 2 * h + settings.clearance), z_pick)
+    z_travel += settings.clearance if z_travel == z_pick else 0.0
+    heights = [platform_z(robot, settings, layer * ch + h) for layer in range(plan.layers)] + [z_travel]
 
     def reachable(xy: np.ndarray) -> tuple[bool, float]:
         poses = np.array([[xy[0], xy[1], z, 0.0, 0.0, 0.0] for z in heights])
@@ -179,6 +183,7 @@ def check_reachable(robot: CableRobot, plan: BuildingPlan, settings: BuildSettin
                         f"{name} between points {seg.index} and {k1}, at ({p[0]:.4f}, {p[1]:.4f}) m, is outside "
                         f"the robot '{robot.name}''s reachable workspace (platform at z = {z:.4f} m)"
                     )
+    heights[:] = [z_pick, z_travel]
     ok, z = reachable(supply)
     if not ok:
         raise PlanError(
@@ -233,15 +238,17 @@ def plan_build(
     _check_supply_clear(plan, courses, supply)
     check_reachable(robot, plan, settings, supply)
     h, j = plan.brick.height, plan.mortar_joint
-    z_pick = platform_z(robot, settings, h)  # jaws on the top of a brick standing on the feeder table
+    z_pick = platform_z(robot, settings, settings.feeder_height + h)  # jaws on a brick on the feeder table
     p_PoBo_P = np.array([0.0, 0.0, robot.platform_box[0][2] - settings.tool_length - h / 2])
 
-    start = np.r_[supply, platform_z(robot, settings, 2 * h + settings.clearance), 0.0, 0.0, 0.0]
+    start = np.r_[supply, max(platform_z(robot, settings, 2 * h + settings.clearance), z_pick + settings.clearance)]
+    start = np.r_[start, 0.0, 0.0, 0.0]
     p = _Planner(start, settings)
     picks, releases, beads, bricks = [], [], [], []
     for course in courses:
         top = course.z_bottom + h  # the course's top once laid
-        z_travel = platform_z(robot, settings, top + h + settings.clearance)
+        # The carried brick clears the course being laid, and leaves the feeder table upwards.
+        z_travel = max(platform_z(robot, settings, top + h + settings.clearance), z_pick + settings.clearance)
         above_supply = np.r_[supply, z_travel]
         if course.layer > 0:  # the mortar bed on the course below
             below = courses[course.layer - 1]

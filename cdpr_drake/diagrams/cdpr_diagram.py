@@ -19,6 +19,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,6 +42,7 @@ from cdpr_drake.errors import CdprError
 from cdpr_drake.faults import FaultSchedule
 from cdpr_drake.feedforward import FeedforwardPlan, plan_feedforward
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
+from cdpr_drake.payload import PayloadSchedule
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
 from cdpr_drake.systems import (
@@ -187,8 +189,9 @@ def build_diagram(
     space: str | None = None,
     meshcat=None,
     record: bool = False,
-    payload_mass: float = 0.0,
+    payload_mass: float | PayloadSchedule = 0.0,
     faults: FaultSchedule | None = None,
+    extra_systems: Callable[[DiagramBuilder, ClosedLoop], None] | None = None,
 ) -> CdprDiagram:
     """Builds the simulation diagram of ``robot`` following ``trajectory``.
 
@@ -200,13 +203,27 @@ def build_diagram(
         space: "task" or "cable"; inferred from the rows when None.
         meshcat: a pydrake Meshcat to draw in (None: no drawing).
         record: record the drawing for :meth:`Meshcat.StaticHtml`.
+        payload_mass: a payload (kg) carried throughout, part of the plant's
+            platform; or a :class:`PayloadSchedule`, which only the feed-forward
+            knows: whoever runs the diagram changes the platform's inertia in
+            the context as payloads are picked and released (as
+            :func:`cdpr_drake.diagrams.build.simulate_build` does).
         faults: faults to inject; adds the fault monitor and the supervisor.
+        extra_systems: called with the builder and the closed loop's parts
+            before the diagram is built, to add systems of one's own.
     """
     config = config or SimulationConfig()
     space = _infer_space(robot, trajectory, space)
     if faults is not None:
         faults.check(robot.n_cables)
-    ff = plan_feedforward(robot, trajectory, space, enabled=config.feedforward, payload_mass=payload_mass)
+    ff = plan_feedforward(
+        robot,
+        trajectory,
+        space,
+        enabled=config.feedforward,
+        payload_mass=payload_mass,
+        tension_margin=config.tension_margin,
+    )
     builder = DiagramBuilder()
     source = builder.AddNamedSystem("trajectory", TrajectorySource(trajectory, output_derivative_order=1))
     ff_tensions = builder.AddNamedSystem("feedforward_tensions", TrajectorySource(ff.tensions))
@@ -221,10 +238,12 @@ def build_diagram(
         ff_torques.get_output_port(),
         meshcat=meshcat,
         record=record,
-        payload_mass=payload_mass,
+        payload_mass=0.0 if isinstance(payload_mass, PayloadSchedule) else payload_mass,
         faults=faults,
     )
     parts.systems["trajectory"] = source
+    if extra_systems is not None:
+        extra_systems(builder, parts)
     diagram = builder.Build()
     diagram.set_name(f"cdpr_{robot.name}")
     return CdprDiagram(

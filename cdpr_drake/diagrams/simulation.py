@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.framework import Context
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common import Quaternion_wxyz_to_rpy
@@ -82,15 +84,19 @@ def slack_events(tensions: np.ndarray) -> int:
     return int(np.sum(slack[1:] & ~slack[:-1])) + int(np.sum(slack[0]))
 
 
+def _nearest(t: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """Index (Q,) of the sample of sorted times t (T,) nearest each query time."""
+    k = np.clip(np.searchsorted(t, query), 1, max(t.size - 1, 1))
+    if t.size < 2:
+        return np.zeros(query.size, dtype=int)
+    return np.where(np.abs(t[k - 1] - query) <= np.abs(t[k] - query), k - 1, k)
+
+
 def compute_metrics(log: SimulationLog, parts: CdprDiagram, wall: float) -> dict:
     dp = np.linalg.norm(log.actual_pose[:, :3] - log.planned_pose[:, :3], axis=1)
     da = rotation_error(log.actual_pose[:, 3:], log.planned_pose[:, 3:])
     sim = float(log.t[-1] - log.t[0]) if log.t.size else 0.0
-    de = np.linalg.norm(
-        log.estimated_pose[:, :3]
-        - np.array([log.actual_pose[np.argmin(np.abs(log.t - te))][:3] for te in log.t_estimate]),
-        axis=1,
-    )
+    de = np.linalg.norm(log.estimated_pose[:, :3] - log.actual_pose[_nearest(log.t, log.t_estimate), :3], axis=1)
     cfg = parts.config
     return {
         "robot": parts.robot.name,
@@ -134,11 +140,19 @@ def _simulator(parts: CdprDiagram) -> Simulator:
     return simulator
 
 
-def run(parts: CdprDiagram, t_final: float | None = None, progress=None, chunks: int = 50) -> SimulationLog:
+def run(
+    parts: CdprDiagram,
+    t_final: float | None = None,
+    progress=None,
+    chunks: int = 50,
+    events: Sequence[tuple[float, Callable[[Context], None]]] = (),
+) -> SimulationLog:
     """Simulates a built diagram to ``t_final`` (default: the trajectory's end plus 0.5 s).
 
-    Ctrl-C stops the run early; the log then holds everything up to the
-    interruption and ``interrupted`` is True.
+    ``events`` are (time, callback) pairs: the simulation stops at each time
+    and calls callback(root context), which may change parameters (a payload
+    picked up, say) before it goes on. Ctrl-C stops the run early; the log
+    then holds everything up to the interruption and ``interrupted`` is True.
     """
     traj = parts.trajectory
     t_end = traj.end_time() + 0.5 if t_final is None else float(t_final)
@@ -149,11 +163,19 @@ def run(parts: CdprDiagram, t_final: float | None = None, progress=None, chunks:
     wall0 = time.perf_counter()
     simulator.Initialize()
     interrupted = False
+    t0 = traj.start_time()
+    stops: list[tuple[float, Callable[[Context], None] | None]] = [
+        (t0 + (t_end - t0) * k / chunks, None) for k in range(1, chunks + 1)
+    ]
+    stops += [(float(t), fn) for t, fn in events if t0 < t <= t_end]
+    stops.sort(key=lambda stop: stop[0])
     try:
-        for k in range(1, chunks + 1):
-            simulator.AdvanceTo(traj.start_time() + (t_end - traj.start_time()) * k / chunks)
-            if progress:
-                progress(k / chunks)
+        for t_stop, callback in stops:
+            simulator.AdvanceTo(t_stop)
+            if callback is not None:
+                callback(context)
+            elif progress:
+                progress((t_stop - t0) / (t_end - t0))
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - wall0

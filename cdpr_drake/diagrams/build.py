@@ -1,0 +1,216 @@
+"""Simulating a build: the cable robot's diagram follows the build sequence, picking and laying bricks.
+
+The diagram is :func:`build_diagram` on the sequence's whole trajectory,
+its feed-forward planned with the payload schedule. The simulation stops at
+every pick and release:
+  * pick: the gripper closes on the brick the feeder presents (at the supply,
+    turned to its wall's heading, on the feeder table), wherever the
+    simulated platform then is, so a pick error carries into the placement;
+    the platform body's spatial inertia in the plant's context becomes the
+    platform's plus the brick's;
+  * release: the brick is laid where the simulated platform holds it,
+    X_WB = X_WP X_PB; the platform's inertia is its own again.
+Laid bricks, the carried brick and the mortar beads are drawn in Meshcat
+(and into the recording), so placement errors show where they are.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.tree import SpatialInertia
+
+from cdpr_drake.construction.sequence import BuildSequence
+from cdpr_drake.diagrams.cdpr_diagram import build_diagram
+from cdpr_drake.diagrams.simulation import SimulationLog, run
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.systems.bricks import (
+    BRICK_RGBA,
+    FEEDER_RGBA,
+    MORTAR_RGBA,
+    CarriedBrickVisualizer,
+    Gripper,
+    add_box,
+    box_pose,
+    brick_path,
+)
+
+BUILD_TENSION_MARGIN = 1.0  # N: the default feed-forward plans tensions >= f_min + 1 N (see docs/construction.md)
+BUILD_VISUAL_FPS = 10.0  # a build lasts minutes: 10 frames a second keeps the recording to tens of MB
+
+
+@dataclass
+class BuildResult:
+    """A simulated build: where each brick was laid (in the sequence's order) and the run's log."""
+
+    sequence: BuildSequence
+    log: SimulationLog
+    placed_pose: np.ndarray  # (K, 4) [x, y, z, yaw] of each laid brick (m, rad); NaN if never released
+    planned_pose: np.ndarray  # (K, 4)
+    wall_seconds: float
+    report: dict = field(default_factory=dict)
+
+    @property
+    def position_errors(self) -> np.ndarray:
+        return np.linalg.norm(self.placed_pose[:, :3] - self.planned_pose[:, :3], axis=1)
+
+    @property
+    def yaw_errors(self) -> np.ndarray:
+        """|yaw_sim - yaw_plan| modulo a half turn (a brick turned by pi is the same brick), rad."""
+        d = self.placed_pose[:, 3] - self.planned_pose[:, 3]
+        return np.abs((d + np.pi / 2) % np.pi - np.pi / 2)
+
+
+def _brick_inertia(mass: float, size: np.ndarray, X_PB: RigidTransform) -> SpatialInertia:
+    """A solid brick's spatial inertia about Po, expressed in P."""
+    M_BBo_B = SpatialInertia.SolidBoxWithMass(mass, *size)
+    return M_BBo_B.ReExpress(X_PB.rotation()).Shift(-X_PB.translation())
+
+
+def simulate_build(
+    robot: CableRobot,
+    sequence: BuildSequence,
+    config: SimulationConfig | None = None,
+    *,
+    meshcat=None,
+    record: bool = False,
+    progress=None,
+) -> BuildResult:
+    """Runs the build in the Drake diagram and returns where each brick was laid (see the module docstring)."""
+    import dataclasses
+
+    config = config or SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
+    if meshcat is not None and config.visual_fps > BUILD_VISUAL_FPS:
+        config = dataclasses.replace(config, visual_fps=BUILD_VISUAL_FPS)
+    wall0 = time.perf_counter()
+    gripper = Gripper()
+    plan = sequence.plan
+
+    def add_drawing(builder, parts):
+        plant = parts.plant_parts.plant
+        viz = builder.AddNamedSystem(
+            "carried_brick_visualizer",
+            CarriedBrickVisualizer(meshcat, gripper, plant.num_multibody_states(), config.visual_fps, record),
+        )
+        builder.Connect(plant.get_state_output_port(), viz.GetInputPort("plant_state"))
+
+    parts = build_diagram(
+        robot,
+        sequence.trajectory,
+        config,
+        space="task",
+        meshcat=meshcat,
+        record=record,
+        payload_mass=sequence.payload,
+        extra_systems=add_drawing if meshcat is not None else None,
+    )
+    parts.extra["record"] = record
+    plant, platform = parts.plant, parts.plant_parts.platform
+    M_platform = platform.default_spatial_inertia()
+    K = len(sequence.bricks)
+    planned = np.array([[*b.center, b.yaw] for b in sequence.bricks]).reshape(-1, 4)
+    placed = np.full((K, 4), np.nan)
+    held: dict[int, RigidTransform] = {}
+    h = plan.brick.height
+
+    if meshcat is not None:
+        feeder = np.r_[sequence.supply, -0.002]
+        add_box(
+            meshcat,
+            "/build/feeder",
+            [2 * plan.brick.length, 2 * plan.brick.length, 0.004],
+            box_pose(feeder, 0.0),
+            FEEDER_RGBA,
+            None,
+        )
+        for bead in sequence.beads:
+            mid = (bead.run.p_start + bead.run.p_end) / 2
+            u = bead.run.segment.direction
+            add_box(
+                meshcat,
+                f"/build/mortar/layer{bead.layer}/{id(bead) % 100000:05d}",
+                [bead.run.length, 0.6 * plan.brick.width, bead.thickness],
+                box_pose(np.r_[mid, bead.z_bottom + bead.thickness / 2], float(np.arctan2(u[1], u[0]))),
+                MORTAR_RGBA,
+                bead.t_end if record else None,
+            )
+
+    def pick(k: int):
+        def callback(context):
+            brick = sequence.bricks[k]
+            plant_context = plant.GetMyMutableContextFromRoot(context)
+            X_WP = plant.EvalBodyPoseInWorld(plant_context, platform)
+            X_WB_feeder = box_pose(np.r_[sequence.supply, sequence.settings.feeder_height + h / 2], brick.yaw)
+            X_PB = X_WP.inverse() @ X_WB_feeder
+            held[k] = X_PB
+            mass = float(sequence.payload.mass[k])
+            size = np.array([brick.length, brick.width, brick.height])
+            M = M_platform.Shift(np.zeros(3))  # a copy
+            M += _brick_inertia(mass, size, X_PB)
+            platform.SetSpatialInertiaInBodyFrame(plant_context, M)
+            gripper.size, gripper.X_PB = size, X_PB
+
+        return callback
+
+    def release(k: int):
+        def callback(context):
+            brick = sequence.bricks[k]
+            plant_context = plant.GetMyMutableContextFromRoot(context)
+            X_WB = plant.EvalBodyPoseInWorld(plant_context, platform) @ held[k]
+            rpy = RollPitchYaw(X_WB.rotation())
+            placed[k] = np.r_[X_WB.translation(), rpy.yaw_angle()]
+            platform.SetSpatialInertiaInBodyFrame(plant_context, M_platform)
+            gripper.size, gripper.X_PB = None, None
+            if meshcat is not None:
+                add_box(
+                    meshcat,
+                    brick_path(brick.layer, brick.index),
+                    [brick.length, brick.width, brick.height],
+                    X_WB,
+                    BRICK_RGBA,
+                    context.get_time() if record else None,
+                )
+
+        return callback
+
+    events = [(float(t), pick(k)) for k, t in enumerate(sequence.pick_times)]
+    events += [(float(t), release(k)) for k, t in enumerate(sequence.release_times)]
+    log = run(parts, progress=progress, chunks=max(50, int(sequence.duration)), events=events)
+    return BuildResult(sequence, log, placed, planned, time.perf_counter() - wall0)
+
+
+def build_report(result: BuildResult) -> dict:
+    """The numbers of build_report.json (SI units)."""
+    seq, log = result.sequence, result.log
+    done = np.isfinite(result.placed_pose[:, 0])
+    err, yaw_err = result.position_errors[done], result.yaw_errors[done]
+    m = log.metrics
+    per_layer = [sum(1 for b in c.bricks) for c in seq.courses]
+    placed_per_layer = [int(np.sum(done & np.array([b.layer == c.layer for b in seq.bricks]))) for c in seq.courses]
+    return {
+        "plan": seq.plan.name,
+        "robot": m["robot"],
+        "layers": len(seq.courses),
+        "bricks_planned": len(seq.bricks),
+        "bricks_placed": int(done.sum()),
+        "bricks_per_layer": per_layer,
+        "bricks_placed_per_layer": placed_per_layer,
+        "cut_bricks": int(sum(1 for b in seq.bricks if b.length < seq.plan.brick.length - 1e-9)),
+        "mortar_length_m": seq.mortar_length,
+        "placement_error_rms_m": float(np.sqrt(np.mean(err**2))) if err.size else None,
+        "placement_error_max_m": float(err.max()) if err.size else None,
+        "yaw_error_max_rad": float(yaw_err.max()) if yaw_err.size else None,
+        "slack_events": m["slack_events"],
+        "min_tension_n": m["min_tension_n"],
+        "max_tension_n": m["max_tension_n"],
+        "tracking_error_rms_m": m["rms_position_error_m"],
+        "tracking_error_max_m": m["max_position_error_m"],
+        "sim_seconds": m["sim_seconds"],
+        "wall_seconds": result.wall_seconds,
+        "sim_seconds_per_wall_second": m["sim_seconds"] / result.wall_seconds if result.wall_seconds > 0 else None,
+        "interrupted": log.interrupted,
+    }
