@@ -176,13 +176,20 @@ def _runs(extent: tuple[float, float], gaps: list[tuple[float, float]]) -> list[
 
 
 def _fill(a: float, b: float, phase: float, module: float, joint: float) -> list[tuple[float, float]]:
-    """Bricks [(s0, s1)] filling [a, b] with head joints centred on phase + k module."""
-    k0 = np.ceil((a - phase) / module)
-    joints = phase + module * np.arange(k0, np.floor((b - phase) / module) + 1)
-    joints = joints[(joints - joint / 2 > a + TOLERANCE) & (joints + joint / 2 < b - TOLERANCE)]
+    """Bricks [(s0, s1)] filling [a, b] with head joints centred on phase + k module.
+
+    A joint that straddles an end of the run shortens the brick next to it
+    (the end joint grows by less than half a joint) rather than leaving a
+    sliver; no brick is longer than module - joint.
+    """
+    k0 = np.ceil((a - joint / 2 - phase) / module)
+    joints = phase + module * np.arange(k0, np.floor((b + joint / 2 - phase) / module) + 1)
+    joints = joints[(joints > a - joint / 2) & (joints < b + joint / 2)]
     starts = np.r_[a, joints + joint / 2]
     ends = np.r_[joints - joint / 2, b]
-    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+    starts, ends = np.maximum(starts, a), np.minimum(ends, b)
+    keep = ends - starts > TOLERANCE
+    return list(zip(starts[keep].tolist(), ends[keep].tolist(), strict=True))
 
 
 def _best_phase(plan: BuildingPlan, runs: dict[int, list[tuple[float, float]]], classic: float) -> tuple[float, float]:
@@ -317,8 +324,8 @@ def unsupported(upper: list[Brick], lower: list[Brick], joint: float, samples: i
     """Indices of ``upper`` bricks not resting on ``lower`` (bricks and the mortar joints between them).
 
     A brick rests if every point of a ``samples`` x 3 grid on its footprint
-    lies on a lower brick, each grown by half a joint (the mortar filling the
-    head joints).
+    lies on a lower brick, each grown by half a joint all round (the mortar
+    filling the head joints and the butt joints at corners).
     """
     out = []
     for k, b in enumerate(upper):
@@ -333,7 +340,7 @@ def unsupported(upper: list[Brick], lower: list[Brick], joint: float, samples: i
             cd, sd = np.cos(d.yaw), np.sin(d.yaw)
             rel = pts - d.center[:2]
             x, y = rel @ np.array([cd, sd]), rel @ np.array([-sd, cd])
-            covered |= (np.abs(x) <= d.length / 2 + joint / 2 + 1e-9) & (np.abs(y) <= d.width / 2 + 1e-9)
+            covered |= (np.abs(x) <= d.length / 2 + joint / 2 + 1e-9) & (np.abs(y) <= d.width / 2 + joint / 2 + 1e-9)
         if not covered.all():
             out.append(k)
     return out

@@ -127,12 +127,12 @@ def simulate_build(
             FEEDER_RGBA,
             None,
         )
-        for bead in sequence.beads:
+        for k, bead in enumerate(sequence.beads):
             mid = (bead.run.p_start + bead.run.p_end) / 2
             u = bead.run.segment.direction
             add_box(
                 meshcat,
-                f"/build/mortar/layer{bead.layer}/{id(bead) % 100000:05d}",
+                f"/build/mortar/layer{bead.layer + 1}/{k:03d}",
                 [bead.run.length, 0.6 * plan.brick.width, bead.thickness],
                 box_pose(np.r_[mid, bead.z_bottom + bead.thickness / 2], float(np.arctan2(u[1], u[0]))),
                 MORTAR_RGBA,

@@ -34,7 +34,8 @@ class Gripper:
 
 
 def brick_path(layer: int, index: int) -> str:
-    return f"/build/bricks/layer{layer}/{index:03d}"
+    """Where a laid brick is drawn: layers counted from 1, as in bricks.csv."""
+    return f"/build/bricks/layer{layer + 1}/{index:03d}"
 
 
 class CarriedBrickVisualizer(LeafSystem):
