@@ -159,6 +159,16 @@ def _extents(
     return (-ext[0], seg.length + ext[1]), sorted(gaps)
 
 
+def _junction_points(plan: BuildingPlan, ends: list[_Ends], i: int, parity: int) -> list[float]:
+    """Where (m along segment i) runs of this parity end against another wall: corners and T junctions."""
+    (a, b), _ = _extents(plan, ends, i, parity)
+    w, j = plan.brick.width, plan.mortar_joint
+    points = [x for x, e in ((a, 0), (b, 1)) if ends[i].kind[e] != "free"]
+    if parity == 1:
+        points += [d + s * (w / 2 + j) for d in ends[i].tees for s in (-1, 1)]
+    return points
+
+
 def _runs(extent: tuple[float, float], gaps: list[tuple[float, float]]) -> list[tuple[float, float]]:
     pieces = [extent]
     for g0, g1 in gaps:
@@ -192,32 +202,43 @@ def _fill(a: float, b: float, phase: float, module: float, joint: float) -> list
     return list(zip(starts[keep].tolist(), ends[keep].tolist(), strict=True))
 
 
-def _best_phase(plan: BuildingPlan, runs: dict[int, list[tuple[float, float]]], classic: float) -> tuple[float, float]:
-    """The grid phase with no cut below a quarter brick, the fewest cuts, nearest the classic phase.
+def _best_phase(
+    plan: BuildingPlan,
+    runs: dict[int, list[tuple[float, float]]],
+    classic: float,
+    junctions: dict[int, list[float]],
+) -> tuple[float, float]:
+    """The grid phase for one segment's runs (per parity): masons' preferences, in order.
 
-    Returns (phase, shortest brick length); if no phase avoids short cuts, the
-    one with the longest shortest brick.
+    No cut shorter than a quarter brick; then the fewest cut bricks against a
+    corner or T junction (cuts belong at openings and free ends); then the
+    fewest cuts; then the phase nearest the classic one (a whole brick at the
+    corner that runs through). Returns (phase, shortest brick length); if no
+    phase avoids short cuts, the one with the longest shortest brick.
     """
     module, joint, L = plan.module, plan.mortar_joint, plan.brick.length
     min_cut = MIN_CUT_FRACTION * L
-    best: tuple = (False, -np.inf, np.inf, np.inf)
+    best: tuple = (False, -np.inf, -np.inf, -np.inf)
     best_phase, best_shortest = classic % module, -np.inf
     for phase in np.r_[classic, classic + np.arange(1, 96) * module / 96] % module:
-        lengths = np.array(
-            [
-                s1 - s0
-                for parity, pieces in runs.items()
-                for a, b in pieces
-                for s0, s1 in _fill(a, b, phase + parity * module / 2, module, joint)
-            ]
-        )
+        bricks = [
+            (s0, s1, parity)
+            for parity, pieces in runs.items()
+            for a, b in pieces
+            for s0, s1 in _fill(a, b, phase + parity * module / 2, module, joint)
+        ]
+        lengths = np.array([s1 - s0 for s0, s1, _ in bricks])
         shortest = float(lengths.min())
         acceptable = shortest >= min_cut - 1e-9
-        cuts = int(np.sum(lengths < L - 1e-9))
+        cut = lengths < L - 1e-9
+        at_junction = sum(
+            1
+            for (s0, s1, parity), c in zip(bricks, cut, strict=True)
+            if c and any(min(abs(s0 - x), abs(s1 - x)) < 1e-7 for x in junctions[parity])
+        )
         offset = abs((phase - classic + module / 2) % module - module / 2)
-        # Lexicographic: acceptable, then fewest cuts (or longest shortest if none is acceptable), then nearest.
-        key = (acceptable, -cuts if acceptable else shortest, -offset, 0)
-        if key[:3] > best[:3]:
+        key = (acceptable, -at_junction if acceptable else shortest, -int(cut.sum()), -offset)
+        if key > best:
             best, best_phase, best_shortest = key, float(phase), shortest
     return best_phase, best_shortest
 
@@ -251,7 +272,8 @@ def lay_bricks(plan: BuildingPlan, layers: int | None = None) -> list[Course]:
         p_first = next((p for p in parities if _extents(plan, ends, i, p)[0][0] < 0), 0)
         start = pieces[i][p_first][0][0]
         classic = start + brick.length + joint / 2 - p_first * plan.module / 2
-        phases[i], shortest = _best_phase(plan, pieces[i], classic)
+        junctions = {p: _junction_points(plan, ends, i, p) for p in parities}
+        phases[i], shortest = _best_phase(plan, pieces[i], classic, junctions)
         if shortest < MIN_CUT_FRACTION * brick.length - 1e-9:
             raise PlanError(
                 f"{seg.label}: its length {seg.length:.4f} m and openings leave a cut brick of {shortest:.4f} m "
