@@ -121,13 +121,18 @@ def summary(report: dict, out: str) -> str:
         return "met" if ok else "MISSED"
 
     state = "INTERRUPTED: the results hold what was built before the interruption\n" if report["interrupted"] else ""
+
+    def mm_or_dash(value) -> str:
+        return "-" if value is None else f"{value * mm:.3f} mm"
+
+    yaw = "-" if report["yaw_error_max_rad"] is None else f"{np.degrees(report['yaw_error_max_rad']):.3f} deg"
     return (
         f"{state}built '{report['plan']}' with robot '{report['robot']}': {report['bricks_placed']} of "
         f"{report['bricks_planned']} bricks in {report['layers']} layers {report['bricks_per_layer']} "
         f"({report['cut_bricks']} cut), {report['mortar_length_m']:.3f} m of mortar bead\n"
-        f"  placement error: RMS {report['placement_error_rms_m'] * mm:.3f} mm, max "
-        f"{report['placement_error_max_m'] * mm:.3f} mm ({mark(t['placement_within_1mm'])}: <= 1 mm); yaw max "
-        f"{np.degrees(report['yaw_error_max_rad']):.3f} deg ({mark(t['yaw_within_1deg'])}: <= 1 deg)\n"
+        f"  placement error: RMS {mm_or_dash(report['placement_error_rms_m'])}, max "
+        f"{mm_or_dash(report['placement_error_max_m'])} ({mark(t['placement_within_1mm'])}: <= 1 mm); yaw max "
+        f"{yaw} ({mark(t['yaw_within_1deg'])}: <= 1 deg)\n"
         f"  tensions {report['min_tension_n']:.2f} .. {report['max_tension_n']:.2f} N "
         f"({mark(t['tensions_within_limits'])}: within limits), slack events {report['slack_events']} "
         f"({mark(t['no_slack'])}: none)\n"

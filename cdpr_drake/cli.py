@@ -259,6 +259,8 @@ def _build(args: argparse.Namespace) -> int:
     report = _run_build(
         _robot(args), args.plan, args.layers, _load_config(args.config) if args.config else None, args.out
     )
+    if report["interrupted"]:
+        return 130
     return 0 if all(report["targets"].values()) or not args.strict else 1
 
 

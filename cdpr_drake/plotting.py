@@ -89,7 +89,7 @@ def time_series(
     ax.set_title(title)
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7, ncol=2, loc="best")
+        ax.legend(fontsize=7, ncol=2, loc="upper right" if t.size > 20000 else "best")
     return _save(fig, path)
 
 

@@ -245,3 +245,48 @@ def test_segment_box_intersection():
         np.array([[0.0, 0.015, -1.0]]), np.array([[0.0, 0.015, 1.0]]), centre, [np.pi / 2], half
     )
     assert turned[0, 0]
+
+
+# -------------------------------------------------------------------- DXF
+def test_a_dxf_drawing_gives_the_same_house_as_the_yaml_plan(tmp_path, house):
+    ezdxf = pytest.importorskip("ezdxf", reason="ezdxf (the 'dxf' extra) is not installed")
+    doc = ezdxf.new()
+    doc.header["$INSUNITS"] = 4  # millimetres
+    msp = doc.modelspace()
+    outer, inner = house.walls
+    msp.add_lwpolyline(1e3 * outer.points, close=True, dxfattribs={"layer": "WALLS"})
+    msp.add_line(*(1e3 * inner.points), dxfattribs={"layer": "WALLS"})
+    door = outer.openings[0]
+    msp.add_line((1e3 * (outer.points[0, 0] + door.start), 1e3 * outer.points[0, 1]),
+                 (1e3 * (outer.points[0, 0] + door.start + door.width), 1e3 * outer.points[0, 1]),
+                 dxfattribs={"layer": "DOORS"})  # fmt: skip
+    msp.add_text("not a wall", dxfattribs={"layer": "WALLS"})
+    doc.saveas(tmp_path / "house.dxf")
+    (tmp_path / "plan.yaml").write_text(
+        "brick: {length: 0.040, width: 0.019, height: 0.012}\nmortar_joint: 0.002\n"
+        "dxf: {file: house.dxf, wall_layer: WALLS, door_layer: DOORS}\n"
+    )
+    drawn = load_plan(str(tmp_path / "plan.yaml"))
+    a, b = lay_bricks(house), lay_bricks(drawn)
+    for ca, cb in zip(a, b, strict=True):
+        assert_allclose(
+            sorted(map(tuple, (x.center for x in ca.bricks))), sorted(map(tuple, (x.center for x in cb.bricks)))
+        )
+
+
+def test_dxf_errors_name_the_problem(tmp_path):
+    ezdxf = pytest.importorskip("ezdxf", reason="ezdxf (the 'dxf' extra) is not installed")
+    doc = ezdxf.new()
+    doc.header["$INSUNITS"] = 0  # unitless
+    doc.modelspace().add_line((0, 0), (100, 0))
+    doc.modelspace().add_line((0, 50), (30, 50), dxfattribs={"layer": "DOORS"})
+    doc.saveas(tmp_path / "wall.dxf")
+    base = {"brick": BRICK, "mortar_joint": J}
+    with pytest.raises(PlanError, match="does not say its units"):
+        plan_from_dict({**base, "dxf": {"file": "wall.dxf"}}, "p", str(tmp_path))
+    with pytest.raises(
+        PlanError, match=r"door 0 \(layer DOORS\): from \[0.0, 0.05\] to \[0.03, 0.05\] m lies on no wall"
+    ):
+        plan_from_dict({**base, "dxf": {"file": "wall.dxf", "units": "mm"}}, "p", str(tmp_path))
+    with pytest.raises(PlanError, match="cannot be read"):
+        plan_from_dict({**base, "dxf": {"file": "missing.dxf"}}, "p", str(tmp_path))

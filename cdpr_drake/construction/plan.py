@@ -13,6 +13,9 @@ Schema (YAML, safe loader; SI units: m, kg)::
         closed: true
         openings: [{start: 0.05, width: 0.05}]   # along the wall from its first point
 
+or, instead of (or besides) ``walls``, a drawing: ``dxf: {file: house.dxf,
+wall_layer: WALLS, door_layer: DOORS, units: mm}`` (see :mod:`.dxf`).
+
 The floor plane is the frame's z = 0 plane, in the world frame W. Walls
 meet at right angles: L corners (a polyline's vertex, or two walls' ends)
 and T junctions (a wall's end on another wall's side). A plan is checked on
@@ -21,6 +24,7 @@ loading: every error names the wall and the point.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,7 +34,7 @@ from cdpr_drake.errors import PlanError
 BRICK_DENSITY = 1900.0  # kg/m^3, fired clay
 TOLERANCE = 1e-6  # m: points closer than this are the same point
 
-_TOP_KEYS = {"name", "brick", "mortar_joint", "layers", "supply", "walls"}
+_TOP_KEYS = {"name", "brick", "mortar_joint", "layers", "supply", "walls", "dxf"}
 _BRICK_KEYS = {"length", "width", "height", "mass"}
 _WALL_KEYS = {"name", "points", "closed", "openings"}
 _OPENING_KEYS = {"start", "width"}
@@ -187,9 +191,21 @@ def _merge_collinear(pts: np.ndarray, closed: bool, where: str) -> np.ndarray:
     return pts[keep]
 
 
-def plan_from_dict(data, source: str = "plan") -> BuildingPlan:
-    """Builds and validates a plan from the schema's mapping; errors name ``source`` and the item."""
-    data = _mapping(data, _TOP_KEYS, source, ("brick", "mortar_joint", "walls"))
+def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingPlan:
+    """Builds and validates a plan from the schema's mapping; errors name ``source`` and the item.
+
+    ``base_dir`` is where a ``dxf`` drawing's file name is relative to.
+    """
+    data = _mapping(data, _TOP_KEYS, source, ("brick", "mortar_joint"))
+    if "dxf" in data:
+        from cdpr_drake.construction.dxf import walls_from_dxf
+
+        data = {
+            **data,
+            "walls": list(data.get("walls") or []) + walls_from_dxf(data["dxf"], base_dir, f"{source}: dxf"),
+        }
+    elif "walls" not in data:
+        raise PlanError(f"{source}: missing field 'walls' (or 'dxf', a drawing of them)")
     b = _mapping(data["brick"], _BRICK_KEYS, f"{source}: brick", ("length", "width", "height"))
     dims = [_number(b[k], f"{source}: brick {k}") for k in ("length", "width", "height")]
     mass = _number(b["mass"], f"{source}: brick mass") if "mass" in b else BRICK_DENSITY * float(np.prod(dims))
@@ -246,7 +262,7 @@ def load_plan(path: str) -> BuildingPlan:
         raise PlanError(f"{path}: cannot be read ({e.strerror})") from None
     except yaml.YAMLError as e:
         raise PlanError(f"{path}: is not valid YAML ({type(e).__name__})") from None
-    return plan_from_dict(data, path)
+    return plan_from_dict(data, path, os.path.dirname(os.path.abspath(path)))
 
 
 # ---------------------------------------------------------------- geometry

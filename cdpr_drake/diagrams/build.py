@@ -94,7 +94,15 @@ def simulate_build(
         plant = parts.plant_parts.plant
         viz = builder.AddNamedSystem(
             "carried_brick_visualizer",
-            CarriedBrickVisualizer(meshcat, gripper, plant.num_multibody_states(), config.visual_fps, record),
+            CarriedBrickVisualizer(
+                meshcat,
+                gripper,
+                plant.num_multibody_states(),
+                config.visual_fps,
+                record,
+                sequence.settings.tool_length,
+                np.array([0.0, 0.0, robot.platform_box[0][2]]),
+            ),
         )
         builder.Connect(plant.get_state_output_port(), viz.GetInputPort("plant_state"))
 

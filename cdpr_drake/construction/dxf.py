@@ -1,0 +1,107 @@
+"""Walls and doors from a DXF drawing (read with ezdxf, the optional ``dxf`` extra).
+
+A plan YAML names the drawing instead of (or besides) listing walls::
+
+    dxf: {file: house.dxf, wall_layer: WALLS, door_layer: DOORS, units: mm}
+
+Walls are the LWPOLYLINE, POLYLINE and LINE entities on ``wall_layer``
+(every layer when it is omitted, except ``door_layer``): their centre lines,
+closed when the polyline is. Doors are LINE entities on ``door_layer`` drawn
+along a wall's centre line: each becomes an opening of its length on that
+wall. Coordinates are scaled to metres by ``units`` (mm, cm, m, in) or, when
+``units`` is omitted, by the drawing's $INSUNITS header.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from cdpr_drake.errors import PlanError
+
+UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "in": 0.0254}
+_INSUNITS = {1: 0.0254, 4: 1e-3, 5: 1e-2, 6: 1.0}  # DXF $INSUNITS codes: inch, mm, cm, m
+_KEYS = {"file", "wall_layer", "door_layer", "units"}
+
+
+def _scale(doc, units, where: str) -> float:
+    if units is not None:
+        if units not in UNITS:
+            raise PlanError(f"{where}: units: expected one of {', '.join(UNITS)}, got {units!r}")
+        return UNITS[units]
+    code = doc.header.get("$INSUNITS", 0)
+    if code not in _INSUNITS:
+        raise PlanError(
+            f"{where}: the drawing does not say its units ($INSUNITS = {code}); give units: mm, cm, m or in"
+        )
+    return _INSUNITS[code]
+
+
+def walls_from_dxf(spec: dict, base_dir: str = ".", where: str = "dxf") -> list[dict]:
+    """The walls (as plan-schema mappings, metres) of the drawing that ``spec`` names."""
+    if not isinstance(spec, dict) or "file" not in spec:
+        raise PlanError(f"{where}: expected a mapping with 'file' (and wall_layer, door_layer, units)")
+    unknown = sorted(set(map(str, spec)) - _KEYS)
+    if unknown:
+        raise PlanError(f"{where}: field '{unknown[0]}': unknown field (expected one of {', '.join(sorted(_KEYS))})")
+    try:
+        import ezdxf
+        from ezdxf.entities import Line, LWPolyline, Polyline
+    except ImportError:
+        raise PlanError(f"{where}: reading DXF needs ezdxf: pip install 'cdpr-drake[dxf]'") from None
+    path = os.path.join(base_dir, str(spec["file"]))
+    try:
+        doc = ezdxf.readfile(path)
+    except OSError:
+        raise PlanError(f"{where}: {path}: cannot be read") from None
+    except ezdxf.DXFError as error:
+        raise PlanError(f"{where}: {path}: is not a valid DXF file ({type(error).__name__})") from None
+    scale = _scale(doc, spec.get("units"), where)
+    wall_layer, door_layer = spec.get("wall_layer"), spec.get("door_layer", "DOORS")
+    walls: list[dict] = []
+    doors: list[np.ndarray] = []
+    for e in doc.modelspace():
+        layer, kind = e.dxf.layer, e.dxftype()
+        if layer == door_layer:
+            if isinstance(e, Line):
+                doors.append(scale * np.array([[e.dxf.start[0], e.dxf.start[1]], [e.dxf.end[0], e.dxf.end[1]]]))
+            continue
+        if wall_layer is not None and layer != wall_layer:
+            continue
+        if isinstance(e, LWPolyline):
+            pts, closed = [tuple(p) for p in e.get_points("xy")], bool(e.closed)
+        elif isinstance(e, Polyline):
+            pts, closed = [(v.dxf.location[0], v.dxf.location[1]) for v in e.vertices], bool(e.is_closed)
+        elif isinstance(e, Line):
+            pts, closed = [(e.dxf.start[0], e.dxf.start[1]), (e.dxf.end[0], e.dxf.end[1])], False
+        else:
+            continue
+        walls.append(
+            {"points": (scale * np.array(pts, float)).tolist(), "closed": closed, "name": f"{kind} {len(walls)}"}
+        )
+    if not walls:
+        raise PlanError(f"{where}: {path}: no LWPOLYLINE, POLYLINE or LINE on layer {wall_layer or '(any)'}")
+    for k, door in enumerate(doors):
+        _add_door(walls, door, f"{where}: door {k} (layer {door_layer})")
+    return walls
+
+
+def _add_door(walls: list[dict], door: np.ndarray, where: str) -> None:
+    """Adds the opening a door line marks to the wall whose centre line it lies on."""
+    for wall in walls:
+        pts = np.array(wall["points"])
+        if wall["closed"]:
+            pts = np.vstack([pts, pts[:1]])
+        start = 0.0
+        for p0, p1 in zip(pts[:-1], pts[1:], strict=True):
+            d = p1 - p0
+            length = float(np.linalg.norm(d))
+            u = d / length
+            s = (door - p0) @ u
+            off = np.abs((door - p0) @ np.array([-u[1], u[0]]))
+            if np.all(off < 1e-6) and np.all(s >= -1e-9) and np.all(s <= length + 1e-9):
+                wall.setdefault("openings", []).append({"start": start + float(s.min()), "width": float(np.ptp(s))})
+                return
+            start += length
+    raise PlanError(f"{where}: from {door[0].round(4).tolist()} to {door[1].round(4).tolist()} m lies on no wall")
