@@ -11,12 +11,12 @@ import pytest
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def _screenshot(html: str, png: str, profile: str) -> None:
+def _screenshot(html: str, png: str, profile: str, budget_ms: int = 8000) -> None:
     subprocess.run(
         [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
          "--use-angle=swiftshader", "--disable-quic", "--no-first-run", "--disable-background-networking",
          "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}", "--window-size=1000,700",
-         "--virtual-time-budget=8000", f"--screenshot={png}", f"file://{html}"],
+         f"--virtual-time-budget={budget_ms}", f"--screenshot={png}", f"file://{html}"],
         check=True, capture_output=True, timeout=120,
     )  # fmt: skip
 
@@ -53,3 +53,42 @@ def test_recording_shows_frame_platform_and_cables(tmp_path):
     assert platform.sum() > 300, "no platform drawn"
     assert cables.sum() > 300, "no cables drawn"
     assert grey.sum() > 2000, "no frame drawn"
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium not installed (Debian package 'chromium')")
+def test_build_recording_shows_laid_bricks_and_hides_future_mortar(tmp_path):
+    import matplotlib.image
+
+    from cdpr_drake import CableRobot
+    from cdpr_drake.build_job import run_build
+    from cdpr_drake.construction import plan_from_dict
+
+    plan = plan_from_dict(
+        {
+            "brick": {"length": 0.04, "width": 0.019, "height": 0.012},
+            "mortar_joint": 0.002,
+            "supply": [0.19, 0.0],
+            "walls": [{"points": [[-0.04, 0.0], [0.04, 0.0]]}],
+        }
+    )
+    report = run_build(CableRobot.preset("seed"), plan, str(tmp_path))
+    assert report["bricks_placed"] == 5
+    shots = {}
+    for budget in (8000, 18000):
+        png = str(tmp_path / f"shot_{budget}.png")
+        _screenshot(str(tmp_path / "recording.html"), png, str(tmp_path / f"profile_{budget}"), budget)
+        shots[budget] = matplotlib.image.imread(png)[..., :3]
+
+    def count(rgb):
+        r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+        bricks = (r > 0.45) & (r - g > 0.25) & (g < 0.4) & (b < 0.3)
+        mortar = (r > 0.7) & (g > 0.65) & (b > 0.45) & (r - b > 0.15)  # sandy: not the page, frame or platform
+        return int(bricks.sum()), int(mortar.sum())
+
+    # The page plays the recording from its start. About 6 s in, the first bricks are laid (brick
+    # red) and the mortar bead, traced from 10.8 to 14.5 s before the second course, is not shown
+    # yet; about 16 s in it is.
+    early, later = count(shots[8000]), count(shots[18000])
+    assert early[0] > 50, "no laid brick drawn"
+    assert early[1] < 5, "mortar drawn before its pass"
+    assert later[1] > 10, "no mortar bead drawn after its pass"

@@ -126,16 +126,13 @@ def simulate_build(
     h = plan.brick.height
 
     if meshcat is not None:
-        feeder = np.r_[sequence.supply, -0.002]
-        add_box(
-            meshcat,
-            "/build/feeder",
-            [2 * plan.brick.length, 2 * plan.brick.length, 0.004],
-            box_pose(feeder, 0.0),
-            FEEDER_RGBA,
-            None,
-        )
-        for k, bead in enumerate(sequence.beads):
+        table = sequence.settings.feeder_height
+        size = [1.5 * plan.brick.length, 1.5 * plan.brick.length, table]
+        add_box(meshcat, "/build/feeder", size, box_pose(np.r_[sequence.supply, table / 2], 0.0), FEEDER_RGBA, None)
+
+    def bead_done(k: int):
+        def callback(context):
+            bead = sequence.beads[k]
             mid = (bead.run.p_start + bead.run.p_end) / 2
             u = bead.run.segment.direction
             add_box(
@@ -144,8 +141,10 @@ def simulate_build(
                 [bead.run.length, 0.6 * plan.brick.width, bead.thickness],
                 box_pose(np.r_[mid, bead.z_bottom + bead.thickness / 2], float(np.arctan2(u[1], u[0]))),
                 MORTAR_RGBA,
-                bead.t_end if record else None,
+                context.get_time() if record else None,
             )
+
+        return callback
 
     def pick(k: int):
         def callback(context):
@@ -187,6 +186,8 @@ def simulate_build(
 
     events = [(float(t), pick(k)) for k, t in enumerate(sequence.pick_times)]
     events += [(float(t), release(k)) for k, t in enumerate(sequence.release_times)]
+    if meshcat is not None:  # a bead is drawn once traced (created while recording, so hidden before)
+        events += [(float(b.t_end), bead_done(k)) for k, b in enumerate(sequence.beads)]
     log = run(parts, progress=progress, chunks=max(50, int(sequence.duration)), events=events)
     return BuildResult(sequence, log, placed, planned, time.perf_counter() - wall0)
 

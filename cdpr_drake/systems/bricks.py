@@ -20,7 +20,7 @@ from pydrake.systems.framework import LeafSystem
 from cdpr_drake.cable_model import _quat_to_R
 
 BRICK_RGBA = (0.72, 0.3, 0.2, 1.0)
-MORTAR_RGBA = (0.78, 0.78, 0.74, 1.0)
+MORTAR_RGBA = (0.86, 0.80, 0.62, 1.0)  # sandy, told apart from the aluminium frame
 FEEDER_RGBA = (0.35, 0.35, 0.38, 1.0)
 TOOL_RGBA = (0.25, 0.25, 0.28, 1.0)
 CARRIED_PATH = "/build/carried"
