@@ -101,16 +101,10 @@ def inertial_wrench(
     """
     x = as_pose_array(pose)
     a = np.asarray(acceleration, float)
-    w = np.zeros(3) if twist is None else np.asarray(twist, float)[3:]
+    twist6 = np.zeros(6) if twist is None else np.asarray(twist, float)
     if a.shape != (6,) or not np.all(np.isfinite(a)):
         raise StaticsError("acceleration: expected 6 finite numbers [a_WPo; alpha_WP]")
-    R = rotation_matrices(x[3:])
-    r = R @ robot.p_PoPcm_P
-    I_W = R @ robot.I_PPcm_P @ R.T
-    a_cm = a[:3] + np.cross(a[3:], r) + np.cross(w, np.cross(w, r))
-    F = robot.mass * a_cm
-    tau_cm = I_W @ a[3:] + np.cross(w, I_W @ w)
-    return -np.r_[F, tau_cm + np.cross(r, F)]
+    return inertial_wrenches(robot, x[None], a[None], twist6[None])[0]
 
 
 def inertial_wrenches(

@@ -133,3 +133,18 @@ def test_acceleration_changes_the_tensions():
 def test_unknown_method_is_rejected():
     with pytest.raises(StaticsError, match="method"):
         tension_distribution(SEED, SEED.home_pose, method="magic")
+
+
+def test_qp_keeps_a_solution_already_in_equilibrium_near_a_bound():
+    seed = SEED
+    # Found building the default house: Clarabel's solution had one cable 5e-5 N above f_min and
+    # three on it; the polish took all four as active, too few free cables were left to restore
+    # equilibrium, and this feasible pose was reported infeasible (slack).
+    pose = np.array([-0.1365, 0.083, 0.1152, 0.0, 0.0, 0.0])
+    wrench = np.array([0.0, 0.0, -2.458, 0.0, 0.0, 0.0])
+    for method in ("qp", "linprog"):
+        result = tension_distribution(seed, pose, wrench, method=method)
+        assert result.feasible, method
+        A = structure_matrix(seed, pose)
+        assert_allclose(A @ result.tensions + wrench, 0.0, atol=1e-9)
+        assert np.all(result.tensions >= seed.f_min) and np.all(result.tensions <= seed.f_max)
