@@ -290,3 +290,12 @@ def test_dxf_errors_name_the_problem(tmp_path):
         plan_from_dict({**base, "dxf": {"file": "wall.dxf", "units": "mm"}}, "p", str(tmp_path))
     with pytest.raises(PlanError, match="cannot be read"):
         plan_from_dict({**base, "dxf": {"file": "missing.dxf"}}, "p", str(tmp_path))
+
+
+def test_a_wall_ending_in_a_door_is_refused():
+    square = {"points": [[0, 0], [0.25, 0], [0.25, 0.25], [0, 0.25]], "closed": True}
+    walls = [{**square, "openings": [{"start": 0.1, "width": 0.03}]}, {"points": [[0.125, 0], [0.125, 0.25]]}]
+    with pytest.raises(
+        PlanError, match=r"wall 1 ends at \(0.1250, 0.0000\) m less than 0.0215 m from wall 0 opening 0"
+    ):
+        lay_bricks(plan(walls))

@@ -165,3 +165,49 @@ def test_the_checker_never_passes_a_move_that_the_simulator_slackens(direction, 
     report = check_trajectory(robot, traj, rate_hz=1000.0)
     if report.ok:
         assert run(build_diagram(robot, traj)).metrics["slack_events"] == 0
+
+
+# ---------------------------------------------------------------- the bond
+@st.composite
+def house_plan(draw):
+    """A rectangle of any size, maybe an inner wall (two T junctions), maybe a door, maybe turned a quarter."""
+    from cdpr_drake.construction import plan_from_dict
+
+    A, B = draw(st.floats(0.09, 0.4)), draw(st.floats(0.09, 0.3))
+    walls = [{"points": [[0, 0], [A, 0], [A, B], [0, B]], "closed": True}]
+    if A > 0.14 and draw(st.booleans()):
+        walls[0]["openings"] = [{"start": draw(st.floats(0.04, A - 0.09)), "width": draw(st.floats(0.01, 0.05))}]
+    if A > 0.11 and draw(st.booleans()):
+        x = draw(st.floats(0.05, A - 0.05))
+        walls.append({"points": [[x, 0], [x, B]]})
+    if draw(st.booleans()):  # walls along y first: the other corner rule
+        for w in walls:
+            w["points"] = [[y, x] for x, y in w["points"]]
+    return plan_from_dict({"brick": {"length": 0.04, "width": 0.019, "height": 0.012}, "mortar_joint": 0.002,
+                           "walls": walls})  # fmt: skip
+
+
+@SETTINGS
+@given(house_plan())
+def test_any_house_is_laid_in_a_sound_bond_or_refused_clearly(make_plan):
+    from cdpr_drake.construction import lay_bricks
+    from cdpr_drake.construction.layout import head_joints, overlapping_pairs, unsupported
+    from cdpr_drake.errors import PlanError
+
+    try:
+        plan = make_plan
+        courses = lay_bricks(plan, layers=3)
+    except PlanError as e:  # a door too near a junction, say: one line naming the wall
+        assert "\n" not in str(e) and ("wall" in str(e) or "segment" in str(e))
+        return
+    L = plan.brick.length
+    for c in courses:
+        assert overlapping_pairs(c.bricks) == []
+        lengths = np.array([b.length for b in c.bricks])
+        assert np.all(lengths <= L + 1e-9) and np.all(lengths >= L / 4 - 1e-9)
+    for lower, upper in zip(courses[:-1], courses[1:], strict=True):
+        assert unsupported(upper.bricks, lower.bricks, plan.mortar_joint) == []
+        for seg in plan.segments:
+            j1, j2 = head_joints(lower, seg, plan.mortar_joint), head_joints(upper, seg, plan.mortar_joint)
+            if j1.size and j2.size:
+                assert np.abs(j2[:, None] - j1[None, :]).min() >= L / 4 - 1e-9

@@ -247,8 +247,9 @@ def lay_bricks(plan: BuildingPlan, layers: int | None = None) -> list[Course]:
     """The courses of ``plan`` (``layers`` of them, default the plan's), bricks in laying order.
 
     Raises PlanError naming the segment when a run cannot be filled without
-    a brick shorter than a quarter brick, or when bricks would overlap (two
-    T junctions face to face, say).
+    a brick shorter than a quarter brick, when a wall ends in another's
+    opening, when bricks would overlap (two T junctions face to face, say)
+    or when a brick would not rest on the course below.
     """
     layers = plan.layers if layers is None else int(layers)
     if layers < 1:
@@ -256,6 +257,7 @@ def lay_bricks(plan: BuildingPlan, layers: int | None = None) -> list[Course]:
     brick, joint = plan.brick, plan.mortar_joint
     ends = _junctions(plan)
     segs = plan.segments
+    _check_stems_clear_of_openings(plan, ends)
     parities = (0, 1) if layers > 1 else (0,)
     pieces: dict[int, dict[int, list[tuple[float, float]]]] = {}
     phases: dict[int, float] = {}
@@ -307,6 +309,13 @@ def lay_bricks(plan: BuildingPlan, layers: int | None = None) -> list[Course]:
                         )
                     )
         courses.append(Course(layer, bricks, runs, z_bottom))
+        loose = unsupported(bricks, courses[-2].bricks, joint) if layer else []
+        if loose:
+            b = bricks[loose[0]]
+            raise PlanError(
+                f"layer {layer + 1}: a brick of wall {b.wall} segment {b.segment} at ({b.center[0]:.4f}, "
+                f"{b.center[1]:.4f}) m would not rest on the course below: an opening too near a junction"
+            )
         clash = overlapping_pairs(bricks)
         if clash:
             one, two = bricks[clash[0][0]], bricks[clash[0][1]]
@@ -315,6 +324,25 @@ def lay_bricks(plan: BuildingPlan, layers: int | None = None) -> list[Course]:
                 f"{two.segment} overlap near ({one.center[0]:.4f}, {one.center[1]:.4f}) m: junctions too close together"
             )
     return courses
+
+
+def _check_stems_clear_of_openings(plan: BuildingPlan, ends: list[_Ends]) -> None:
+    """A wall may not end in, or within w/2 + j + L/4 of, an opening of the wall it meets."""
+    for i, e in enumerate(ends):
+        for k in (0, 1):
+            if e.kind[k] != "stem":
+                continue
+            host = plan.segments[e.partner[k]]
+            p = plan.segments[i].p0 if k == 0 else plan.segments[i].p1
+            d = host.start + float((p - host.p0) @ host.direction)
+            # The through wall's gap for the stem, and a quarter brick, must clear the opening.
+            margin = plan.brick.width / 2 + plan.mortar_joint + MIN_CUT_FRACTION * plan.brick.length
+            for n, op in enumerate(plan.walls[host.wall].openings):
+                if op.start - margin < d < op.start + op.width + margin:
+                    raise PlanError(
+                        f"wall {plan.segments[i].wall} ends at ({p[0]:.4f}, {p[1]:.4f}) m less than {margin:.4f} m "
+                        f"from wall {host.wall} opening {n} (start {op.start} m, width {op.width} m): move one of them"
+                    )
 
 
 # ----------------------------------------------------------------- checks
@@ -346,8 +374,9 @@ def unsupported(upper: list[Brick], lower: list[Brick], joint: float, samples: i
     """Indices of ``upper`` bricks not resting on ``lower`` (bricks and the mortar joints between them).
 
     A brick rests if every point of a ``samples`` x 3 grid on its footprint
-    lies on a lower brick, each grown by half a joint all round (the mortar
-    filling the head joints and the butt joints at corners).
+    lies on a lower brick, each grown by a joint all round: the mortar fills
+    the head joints and the butt joints at corners, which are one joint wide,
+    or up to two where a run's end shortened the brick beside it.
     """
     out = []
     for k, b in enumerate(upper):
@@ -362,7 +391,7 @@ def unsupported(upper: list[Brick], lower: list[Brick], joint: float, samples: i
             cd, sd = np.cos(d.yaw), np.sin(d.yaw)
             rel = pts - d.center[:2]
             x, y = rel @ np.array([cd, sd]), rel @ np.array([-sd, cd])
-            covered |= (np.abs(x) <= d.length / 2 + joint / 2 + 1e-9) & (np.abs(y) <= d.width / 2 + joint / 2 + 1e-9)
+            covered |= (np.abs(x) <= d.length / 2 + joint + 1e-9) & (np.abs(y) <= d.width / 2 + joint + 1e-9)
         if not covered.all():
             out.append(k)
     return out
