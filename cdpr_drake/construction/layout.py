@@ -311,10 +311,10 @@ def lay_bricks(plan: BuildingPlan, layers: int | None = None) -> list[Course]:
         courses.append(Course(layer, bricks, runs, z_bottom))
         loose = unsupported(bricks, courses[-2].bricks, joint) if layer else []
         if loose:
-            b = bricks[loose[0]]
+            bad = bricks[loose[0]]
             raise PlanError(
-                f"layer {layer + 1}: a brick of wall {b.wall} segment {b.segment} at ({b.center[0]:.4f}, "
-                f"{b.center[1]:.4f}) m would not rest on the course below: an opening too near a junction"
+                f"layer {layer + 1}: a brick of wall {bad.wall} segment {bad.segment} at ({bad.center[0]:.4f}, "
+                f"{bad.center[1]:.4f}) m would not rest on the course below: an opening too near a junction"
             )
         clash = overlapping_pairs(bricks)
         if clash:
