@@ -90,13 +90,24 @@ def _mutations(text: str, rng: np.random.Generator, count: int):
         yield "".join(chars)
 
 
-@pytest.mark.parametrize("kind", ["robot", "waypoints", "calibration"])
+@pytest.mark.parametrize("kind", ["robot", "waypoints", "calibration", "plan"])
 def test_malformed_files_give_a_clean_error(tmp_path, kind):
     from cdpr_drake.calibration import read_calibration_csv
+    from cdpr_drake.construction import lay_bricks, load_plan
+    from cdpr_drake.construction.sequence import BuildSettings, check_reachable, default_supply
     from cdpr_drake.waypoints import load_waypoints
 
     robot = CableRobot.preset("seed")
-    if kind == "robot":
+    if kind == "plan":
+        text = open("examples/plan_house.yaml").read()
+
+        def load(path):
+            plan = load_plan(path)
+            courses = lay_bricks(plan)
+            supply = default_supply(plan, courses) if plan.supply is None else plan.supply
+            check_reachable(robot, plan, BuildSettings(), supply)
+
+    elif kind == "robot":
         text, load = robot.to_yaml(), CableRobot.from_yaml
     elif kind == "waypoints":
         text, load = open("examples/waypoints_tour.yaml").read(), load_waypoints
