@@ -130,6 +130,14 @@ def platform_z(robot: CableRobot, settings: BuildSettings, z_jaws: float) -> flo
     return float(z_jaws + settings.tool_length - robot.platform_box[0][2])
 
 
+def travel_z(robot: CableRobot, plan: BuildingPlan, settings: BuildSettings, layer: int) -> float:
+    """The platform's height (m) while laying ``layer`` (from 0) travels: the carried brick's bottom
+    ``clearance`` above the course's top, and above the feeder's brick when it leaves the feeder."""
+    h = plan.brick.height
+    over_course = platform_z(robot, settings, layer * plan.course_height + 2 * h + settings.clearance)
+    return max(over_course, platform_z(robot, settings, settings.feeder_height + h) + settings.clearance)
+
+
 def default_supply(plan: BuildingPlan, courses: list[Course]) -> np.ndarray:
     """Beside the house on +x: four brick lengths past its easternmost brick, at the house's mid y."""
     corners = np.vstack([b.footprint() for c in courses for b in c.bricks])
@@ -151,8 +159,7 @@ def check_reachable(robot: CableRobot, plan: BuildingPlan, settings: BuildSettin
 
     ch, h = plan.course_height, plan.brick.height
     z_pick = platform_z(robot, settings, settings.feeder_height + h)
-    z_travel = max(platform_z(robot, settings, (plan.layers - 1) * ch + 2 * h + settings.clearance), z_pick)
-    z_travel += settings.clearance if z_travel == z_pick else 0.0
+    z_travel = travel_z(robot, plan, settings, plan.layers - 1)
     heights = [platform_z(robot, settings, layer * ch + h) for layer in range(plan.layers)] + [z_travel]
 
     def reachable(xy: np.ndarray) -> tuple[bool, float]:
@@ -241,14 +248,11 @@ def plan_build(
     z_pick = platform_z(robot, settings, settings.feeder_height + h)  # jaws on a brick on the feeder table
     p_PoBo_P = np.array([0.0, 0.0, robot.platform_box[0][2] - settings.tool_length - h / 2])
 
-    start = np.r_[supply, max(platform_z(robot, settings, 2 * h + settings.clearance), z_pick + settings.clearance)]
-    start = np.r_[start, 0.0, 0.0, 0.0]
+    start = np.r_[supply, travel_z(robot, plan, settings, 0), 0.0, 0.0, 0.0]
     p = _Planner(start, settings)
     picks, releases, beads, bricks = [], [], [], []
     for course in courses:
-        top = course.z_bottom + h  # the course's top once laid
-        # The carried brick clears the course being laid, and leaves the feeder table upwards.
-        z_travel = max(platform_z(robot, settings, top + h + settings.clearance), z_pick + settings.clearance)
+        z_travel = travel_z(robot, plan, settings, course.layer)
         above_supply = np.r_[supply, z_travel]
         if course.layer > 0:  # the mortar bed on the course below
             below = courses[course.layer - 1]
