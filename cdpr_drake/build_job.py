@@ -103,7 +103,6 @@ def run_build(
         ),
         "all_bricks_placed": report["bricks_placed"] == report["bricks_planned"],
     }
-    result.report = report
     write_text_atomic(os.path.join(out, "bricks.csv"), bricks_csv(result))
     write_json_atomic(os.path.join(out, "build_report.json"), report)
     write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())

@@ -22,7 +22,7 @@ with the brick's mass carried.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
@@ -105,7 +105,6 @@ class BuildSequence:
     beads: list[Bead]
     supply: np.ndarray  # (2,) m
     p_PoBo_P: np.ndarray  # (3,) a held brick's centre in P
-    extra: dict = field(default_factory=dict)
 
     @property
     def duration(self) -> float:

@@ -17,7 +17,7 @@ Laid bricks, the carried brick and the mortar beads are drawn in Meshcat
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -52,7 +52,6 @@ class BuildResult:
     placed_pose: np.ndarray  # (K, 4) [x, y, z, yaw] of each laid brick (m, rad); NaN if never released
     planned_pose: np.ndarray  # (K, 4)
     wall_seconds: float
-    report: dict = field(default_factory=dict)
 
     @property
     def position_errors(self) -> np.ndarray:
