@@ -1,12 +1,24 @@
-"""Kinematics benchmark: FK speed (cold, warm, scipy baseline), FK accuracy, batch IK.
+"""Kinematics benchmark: FK correctness on every robot, FK speed (cold, warm, tail, scipy baseline), batch IK.
 
-Run: .venv/bin/python benchmarks/bench_kinematics.py [--accuracy-poses N]
-Prints one table, all figures measured in this run on the same poses.
+Run: .venv/bin/python benchmarks/bench_kinematics.py [--accuracy-poses N] [--random-robots N]
+
+Robots: the presets, every CASPR model in ../shared/reference/caspr (skipped
+with the reason when absent), and random robots (cdpr_drake.random_robot:
+6 to 12 cables, spatial and suspended, frames of 0.5 to 20 m, a quarter with
+pulleys). Poses: random, where the robot holds its platform against gravity
+(workspace.sample_poses), |roll|, |pitch|, |yaw| <= 20 deg.
+
+A pose is wrong when, for n >= 7 cables, FK's pose is more than 1e-9 m or
+1e-9 rad from the original, and for n = 6 (several assembly modes) when its
+lengths are off by more than fk_tolerance. A flag is wrong when
+``converged`` disagrees with whether the pose has the lengths.
 """
 
 from __future__ import annotations
 
 import argparse
+import glob
+import os
 import time
 
 import numpy as np
@@ -14,47 +26,92 @@ from scipy.optimize import least_squares
 
 from cdpr_drake import CableRobot, forward_kinematics, inverse_kinematics
 from cdpr_drake import _kernels as K
+from cdpr_drake.kinematics import fk_tolerance
 from cdpr_drake.pose import rotation_error
-from cdpr_drake.workspace import sample_poses
+from cdpr_drake.presets import caspr_reference_dir
+from cdpr_drake.random_robot import random_robot
+from cdpr_drake.workspace import WorkspaceError, sample_poses
+
+MAX_ANGLE = np.deg2rad(20)
 
 
-def _median_us(fn, items) -> float:
+def _times_us(fn, items) -> np.ndarray:
     times = []
     for item in items:
         t0 = time.perf_counter()
         fn(item)
         times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e6)
+    return np.array(times) * 1e6
 
 
-def fk_speed(robot: CableRobot, poses: np.ndarray) -> dict:
-    count = poses.shape[0]
+def robots(count: int, rng: np.random.Generator) -> dict[str, CableRobot]:
+    out = {name: CableRobot.preset(name) for name in ("seed", "seed_crossed")}
+    folder = caspr_reference_dir()
+    models = sorted(glob.glob(os.path.join(folder, "*", "*_bodies.xml")))
+    if not models:
+        print(f"skipping the CASPR models and ipanema2: none found in {folder}")
+    else:
+        out["ipanema2"] = CableRobot.preset("ipanema2")
+    for bodies in models:
+        cables = bodies.replace("_bodies.xml", "_cables.xml")
+        out["caspr:" + os.path.basename(os.path.dirname(bodies))] = CableRobot.from_caspr(bodies, cables)
+    made = drawn = 0
+    while made < count:
+        kind = ("spatial", "suspended")[drawn % 2]
+        n = int(rng.integers(6, 13))
+        size = float(np.exp(rng.uniform(np.log(0.5), np.log(20.0))))
+        robot = random_robot(rng, n, size, kind, pulleys=drawn % 4 == 0)
+        drawn += 1
+        try:  # a draw whose platform cannot be held anywhere is no test: draw again, and say so
+            sample_poses(robot, 1, np.random.default_rng(0), max_angle=MAX_ANGLE)
+        except WorkspaceError:
+            continue
+        out[f"random{made:02d} {kind[:4]} n={n} {size:.1f}m{' pulleys' if drawn % 4 == 1 else ''}"] = robot
+        made += 1
+    print(f"random robots: {made} of {drawn} draws hold their platform somewhere (the others are not tested)")
+    return out
+
+
+def accuracy(robot: CableRobot, poses: np.ndarray) -> dict:
+    lengths = inverse_kinematics(robot, poses)
+    result = forward_kinematics(robot, lengths)
+    dp = np.linalg.norm(result.pose[:, :3] - poses[:, :3], axis=1)
+    da = rotation_error(result.pose[:, 3:], poses[:, 3:])
+    has_lengths = np.sqrt(np.mean((inverse_kinematics(robot, result.pose) - lengths) ** 2, axis=1)) <= fk_tolerance(
+        robot
+    )
+    wrong = ~has_lengths if robot.n_cables == 6 else (dp > 1e-9) | (da > 1e-9)
+    return dict(
+        wrong=int(wrong.sum()),
+        flags=int(np.sum(result.converged != has_lengths)),
+        worst_p=float(dp.max()) if robot.n_cables > 6 else float("nan"),
+        worst_a=float(da.max()) if robot.n_cables > 6 else float("nan"),
+        starts=int(result.starts.max()),
+    )
+
+
+def speed(robot: CableRobot, poses: np.ndarray) -> dict:
     lengths = inverse_kinematics(robot, poses)
     forward_kinematics(robot, lengths[0])  # compile / warm caches
-    cold = _median_us(lambda l: forward_kinematics(robot, l), lengths)
-    # Warm: each solve starts from the previous pose of a smooth path (1 mm, 0.1 deg steps).
-    t = np.linspace(0, 1, count)[:, None]
-    step = np.r_[np.full(3, 1e-3), np.full(3, np.deg2rad(0.1))] * (count - 1)
-    path = robot.home_pose + (t - 0.5) * step * 0.2
+    cold = _times_us(lambda l: forward_kinematics(robot, l), lengths)
+    # Warm: each solve starts from the previous pose of a smooth path (0.1 % of the frame, 0.1 deg a step).
+    t = np.linspace(-0.5, 0.5, poses.shape[0])[:, None]
+    scale = float(np.linalg.norm(robot.frame_box[1] - robot.frame_box[0]))
+    step = np.r_[np.full(3, 1e-3 * scale), np.full(3, np.deg2rad(0.1))] * (poses.shape[0] - 1) * 0.2
+    path = poses[0] + t * step
     path_lengths = inverse_kinematics(robot, path)
     pairs = list(zip(path_lengths[1:], path[:-1], strict=True))
-    warm = _median_us(lambda lp: forward_kinematics(robot, lp[0], initial_guess=lp[1]), pairs)
+    warm = _times_us(lambda lp: forward_kinematics(robot, lp[0], initial_guess=lp[1]), pairs)
+    return dict(cold=cold, warm=warm)
 
-    def scipy_solve(l):
+
+def scipy_baseline(robot: CableRobot, poses: np.ndarray) -> float:
+    def solve(l):
         x0 = np.zeros(6)
         K.pott_box_centre(robot.frame_anchors, robot.platform_anchors, l, x0)
         return least_squares(lambda x: inverse_kinematics(robot, x) - l, x0, method="lm", xtol=1e-15, ftol=1e-15)
 
-    baseline = _median_us(scipy_solve, lengths[: max(20, count // 10)])
-    return dict(cold=cold, warm=warm, baseline=baseline)
-
-
-def fk_accuracy(robot: CableRobot, poses: np.ndarray) -> dict:
-    result = forward_kinematics(robot, inverse_kinematics(robot, poses))
-    dp = np.linalg.norm(result.pose[:, :3] - poses[:, :3], axis=1)
-    da = rotation_error(result.pose[:, 3:], poses[:, 3:])
-    wrong = int(np.sum((dp > 1e-9) | (da > 1e-9) | ~result.converged))
-    return dict(worst_p=float(dp.max()), worst_a=float(da.max()), wrong=wrong)
+    return float(np.median(_times_us(solve, inverse_kinematics(robot, poses))))
 
 
 def ik_throughput(robot: CableRobot, count: int, rng: np.random.Generator, repeats: int = 5) -> float:
@@ -73,34 +130,54 @@ def ik_throughput(robot: CableRobot, count: int, rng: np.random.Generator, repea
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--accuracy-poses", type=int, default=10_000)
-    parser.add_argument("--speed-poses", type=int, default=2_000)
+    parser.add_argument("--speed-poses", type=int, default=1_000)
+    parser.add_argument("--random-robots", type=int, default=24)
     parser.add_argument("--ik-poses", type=int, default=1_000_000)
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    presets = ["seed", "seed_crossed", "ipanema2"]
-    robots = {}
-    for name in presets:
+    print(
+        f"{'robot':<40}{'n':>3}{'poses':>7}{'wrong':>6}{'flags':>6}{'worst dp m':>11}{'worst da':>10}"
+        f"{'starts':>7}{'cold us':>8}{'p99.9':>7}{'max':>7}{'warm us':>8}"
+    )
+    all_cold, all_warm, totals = [], [], np.zeros(3, int)
+    for name, robot in robots(args.random_robots, rng).items():
         try:
-            robots[name] = CableRobot.preset(name)
-        except Exception as e:  # ipanema2 needs ../shared
-            print(f"skipping {name}: {e}")
-    print(
-        f"{'robot':<14}{'FK cold us':>11}{'FK warm us':>11}{'scipy lm us':>12}{'speed-up':>9}"
-        f"{'worst dp m':>12}{'worst da rad':>13}{'wrong':>7}{'IK Mposes/s':>13}"
-    )
-    for name, robot in robots.items():
-        poses = sample_poses(robot, args.accuracy_poses, rng, max_angle=np.deg2rad(15))
-        s = fk_speed(robot, poses[: args.speed_poses])
-        a = fk_accuracy(robot, poses)
-        ik = ik_throughput(robot, args.ik_poses, rng) / 1e6
+            poses = sample_poses(robot, args.accuracy_poses, rng, max_angle=MAX_ANGLE)
+        except WorkspaceError as e:
+            print(f"{name:<40} skipped: {e}")
+            continue
+        a = accuracy(robot, poses)
+        s = speed(robot, poses[: args.speed_poses])
+        all_cold.append(s["cold"])
+        all_warm.append(s["warm"])
+        totals += [poses.shape[0], a["wrong"], a["flags"]]
         print(
-            f"{name:<14}{s['cold']:11.1f}{s['warm']:11.1f}{s['baseline']:12.0f}{s['baseline'] / s['cold']:8.0f}x"
-            f"{a['worst_p']:12.1e}{a['worst_a']:13.1e}{a['wrong']:7d}{ik:13.1f}"
+            f"{name:<40}{robot.n_cables:3d}{poses.shape[0]:7d}{a['wrong']:6d}{a['flags']:6d}{a['worst_p']:11.1e}"
+            f"{a['worst_a']:10.1e}{a['starts']:7d}{np.median(s['cold']):8.1f}{np.percentile(s['cold'], 99.9):7.0f}"
+            f"{s['cold'].max():7.0f}{np.median(s['warm']):8.1f}"
         )
+    cold, warm = np.concatenate(all_cold), np.concatenate(all_warm)
     print(
-        f"(FK accuracy over {args.accuracy_poses} random poses per robot, |roll|,|pitch|,|yaw| <= 15 deg; "
-        f"FK times are medians over {args.speed_poses} solves; IK over {args.ik_poses} poses, median of 5)"
+        f"\nall {len(all_cold)} robots, {totals[0]} poses: {totals[1]} wrong poses, {totals[2]} wrong flags; "
+        f"cold solve median {np.median(cold):.1f} us, 99.9th percentile {np.percentile(cold, 99.9):.0f} us, "
+        f"max {cold.max():.0f} us ({cold.size} single solves); warm median {np.median(warm):.1f} us"
     )
+    print(
+        "(wrong: n >= 7 more than 1e-9 m / rad from the original pose, n = 6 not a pose with the lengths; "
+        "'starts' is the most Levenberg-Marquardt starts one cold solve used; times are single calls "
+        "through the Python API)"
+    )
+
+    print(f"\n{'robot':<14}{'FK cold us':>11}{'scipy lm us':>12}{'speed-up':>9}{'IK Mposes/s':>13}")
+    for name in ("seed", "seed_crossed"):
+        robot = CableRobot.preset(name)
+        poses = sample_poses(robot, 200, rng, max_angle=np.deg2rad(15))
+        lengths = inverse_kinematics(robot, poses)
+        cold = float(np.median(_times_us(lambda l, r=robot: forward_kinematics(r, l), lengths)))
+        base = scipy_baseline(robot, poses)
+        ik = ik_throughput(robot, args.ik_poses, rng) / 1e6
+        print(f"{name:<14}{cold:11.1f}{base:12.0f}{base / cold:8.0f}x{ik:13.1f}")
+    print(f"(scipy: least_squares 'lm' from Pott's box centre, median of 200; IK over {args.ik_poses} poses, median of 5)")
 
 
 if __name__ == "__main__":

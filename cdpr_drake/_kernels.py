@@ -218,20 +218,12 @@ def _cost(U, S, r, k, lm, p, R, l, n, b):
 
 @njit(**_JIT)
 def pott_box_centre(U, S, lm, out):
-    """Centre of the intersection of the boxes |p - U_i|_inf <= l_i + |S_i| (Pott).
-
-    Writes the centre into out[0:3]; returns False if the intersection is empty.
-    """
-    ok = True
+    """Centre of Pott's box intersection (see :func:`pott_box`) into out[0:3]; False if it is empty."""
+    lo = np.empty(3)
+    hi = np.empty(3)
+    ok = pott_box(U, S, lm, lo, hi)
     for a in range(3):
-        lo, hi = -1e300, 1e300
-        for i in range(U.shape[0]):
-            rad = lm[i] + math.sqrt(S[i, 0] ** 2 + S[i, 1] ** 2 + S[i, 2] ** 2)
-            lo = max(lo, U[i, a] - rad)
-            hi = min(hi, U[i, a] + rad)
-        if lo > hi:
-            ok = False
-        out[a] = 0.5 * (lo + hi)
+        out[a] = 0.5 * (lo[a] + hi[a])
     return ok
 
 
@@ -263,6 +255,7 @@ def fk_solve(U, S, r, k, lm, x0, max_iter, step_tol, out):
     nu = 2.0
     status = FK_MAX_ITERATIONS
     it = 0
+    resets = 0
     while it < max_iter:
         it += 1
         jacobian_from_geometry(nv, b, J)
@@ -315,40 +308,175 @@ def fk_solve(U, S, r, k, lm, x0, max_iter, step_tol, out):
         step = 0.0
         for a in range(6):
             step += dx[a] * dx[a]
-        if math.sqrt(step) < step_tol or cost == 0.0:
+        if cost == 0.0:
             status = FK_CONVERGED
             break
+        if math.sqrt(step) < step_tol:
+            if lam < 1e-3:
+                status = FK_CONVERGED
+                break
+            # A small step under a large damping is small because of lam, not because x is done:
+            # converged only if the (nearly) undamped Gauss-Newton step is small too.
+            for a in range(6):
+                for c in range(6):
+                    Hd[a, c] = H[a, c]
+                Hd[a, a] += 1e-12 * (H[a, a] + 1e-12)
+            if not _cholesky_solve6(Hd, g, dx):
+                status = FK_CONVERGED
+                break
+            step = 0.0
+            for a in range(6):
+                step += dx[a] * dx[a]
+            if math.sqrt(step) < step_tol or resets == 3:  # (a step rounding cannot verify: done)
+                status = FK_CONVERGED
+                break
+            lam = 1e-6  # far from done: let the next steps be Gauss-Newton's
+            resets += 1
     out[0], out[1], out[2] = p[0], p[1], p[2]
     R_to_rpy(R, out)
     return status, it, math.sqrt(cost / m)
 
 
-@njit(**_JIT)
-def fk_cold(U, S, r, k, lm, rpy0, max_iter, step_tol, out):
-    """FK from Pott's box centre with orientation rpy0; status FK_EMPTY_BOX if no pose."""
-    x0 = np.empty(6)
-    ok = pott_box_centre(U, S, lm, x0)
-    x0[3], x0[4], x0[5] = rpy0[0], rpy0[1], rpy0[2]
-    if not ok:
-        out[:] = x0
-        return FK_EMPTY_BOX, 0, math.nan
-    return fk_solve(U, S, r, k, lm, x0, max_iter, step_tol, out)
+# Orientations (roll, pitch, yaw offsets from the first start's, rad) of the
+# restarts: each is tried at every start position before the next one.
+_START_RPY = np.deg2rad(
+    np.array(
+        [
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 30.0],
+            [0.0, 0.0, -30.0],
+            [30.0, 0.0, 0.0],
+            [-30.0, 0.0, 0.0],
+            [0.0, 30.0, 0.0],
+            [0.0, -30.0, 0.0],
+            [0.0, 0.0, 90.0],
+            [0.0, 0.0, -90.0],
+            [0.0, 0.0, 180.0],
+        ]
+    )
+)
 
 
 @njit(**_JIT)
-def fk_batch(U, S, r, k, lms, x0s, cold, track, rpy0, max_iter, step_tol, out, status, iters, res):
-    """FK over rows of lms (N, n). cold: start at Pott's box; track: warm-start
-    row j from row j-1's solution (row 0 from x0s[0] or the box)."""
+def pott_box(U, S, lm, lo, hi):
+    """The intersection [lo, hi] of the boxes |p - U_i|_inf <= l_i + |S_i| (Pott); False if empty."""
+    ok = True
+    for a in range(3):
+        lo[a], hi[a] = -1e300, 1e300
+        for i in range(U.shape[0]):
+            rad = lm[i] + math.sqrt(S[i, 0] ** 2 + S[i, 1] ** 2 + S[i, 2] ** 2)
+            lo[a] = max(lo[a], U[i, a] - rad)
+            hi[a] = min(hi[a], U[i, a] + rad)
+        if lo[a] > hi[a]:
+            ok = False
+    return ok
+
+
+@njit(**_JIT)
+def _start_position(q, upper, lo, hi, z_top, x0):
+    """Start position q (0..8) of the global search in Pott's box [lo, hi], written into x0[0:3].
+
+    q = 0 is the centre of the region searched, q = 1..8 the centres of its
+    octants. The region is the part of the box below the highest frame anchor
+    (z <= z_top), or with ``upper`` the part above it; a box wholly above
+    z_top is searched whole.
+    """
+    zlo, zhi = lo[2], min(hi[2], z_top)
+    if upper:
+        zlo, zhi = max(lo[2], z_top), hi[2]
+    elif zlo > zhi:
+        zhi = hi[2]
+    if q == 0:
+        f0 = f1 = f2 = 0.5
+    else:
+        q -= 1
+        f0 = 0.25 + 0.5 * (q & 1)
+        f1 = 0.25 + 0.5 * ((q >> 1) & 1)
+        f2 = 0.25 + 0.5 * ((q >> 2) & 1)
+    x0[0] = lo[0] + f0 * (hi[0] - lo[0])
+    x0[1] = lo[1] + f1 * (hi[1] - lo[1])
+    x0[2] = zlo + f2 * (zhi - zlo)
+
+
+@njit(**_JIT)
+def fk_global(U, S, r, k, lm, rpy0, z_top, max_starts, max_iter, step_tol, tol, out):
+    """Cold FK, global in practice: Levenberg-Marquardt from up to ``max_starts`` starts in Pott's box.
+
+    Starts are deterministic (:func:`_start_position`): the 9 positions below
+    the highest frame anchor (a platform above every anchor cannot be held
+    against gravity) with orientation rpy0, then with each offset of
+    _START_RPY in turn; then the same above the highest anchor. The search stops at the first pose whose RMS
+    residual is <= tol (a pose with these lengths) and otherwise keeps the
+    best. Writes the pose into out[0:6]; returns (status, iterations, rms
+    residual, starts used); status FK_EMPTY_BOX if no pose can have the lengths.
+    """
+    lo = np.empty(3)
+    hi = np.empty(3)
     x0 = np.empty(6)
+    trial = np.empty(6)
+    if not pott_box(U, S, lm, lo, hi):
+        for a in range(3):
+            out[a] = 0.5 * (lo[a] + hi[a])
+            out[3 + a] = rpy0[a]
+        return FK_EMPTY_BOX, 0, math.nan, 0
+    per_region = 9 * _START_RPY.shape[0]
+    regions = 2 if hi[2] > z_top and lo[2] < z_top else 1
+    best_status, best_res, total = FK_MAX_ITERATIONS, math.inf, 0
+    starts = 0
+    for s in range(min(max_starts, regions * per_region)):
+        _start_position(s % 9, s >= per_region, lo, hi, z_top, x0)
+        o = (s % per_region) // 9
+        for a in range(3):
+            x0[3 + a] = rpy0[a] + _START_RPY[o, a]
+        st, it, rr = fk_solve(U, S, r, k, lm, x0, max_iter, step_tol, trial)
+        starts += 1
+        total += it
+        if rr < best_res:
+            best_status, best_res = st, rr
+            out[:] = trial
+        if best_res <= tol:
+            break
+    return best_status, total, best_res, starts
+
+
+@njit(**_JIT)
+def fk_warm(U, S, r, k, lm, x0, fallback, rpy0, z_top, max_starts, max_iter, step_tol, tol, out):
+    """FK warm-started from x0 (6,); with ``fallback`` a solve whose residual is above tol is
+    redone by :func:`fk_global` and the better fit kept (a consistent pose before all).
+
+    Same outputs as :func:`fk_global`.
+    """
+    st, it, rr = fk_solve(U, S, r, k, lm, x0, max_iter, step_tol, out)
+    ns = 1
+    if fallback and not rr <= tol:
+        trial = np.empty(6)
+        st2, it2, rr2, ns2 = fk_global(U, S, r, k, lm, rpy0, z_top, max_starts, max_iter, step_tol, tol, trial)
+        it += it2
+        ns += ns2
+        if st2 != FK_EMPTY_BOX and (rr2 <= tol or rr2 < rr):
+            st, rr = st2, rr2
+            out[:] = trial
+    return st, it, rr, ns
+
+
+@njit(**_JIT)
+def fk_batch(
+    U, S, r, k, lms, x0s, cold, track, fallback, rpy0, z_top, max_starts, max_iter, step_tol, tol, out, status, iters, res, starts
+):
+    """FK over rows of lms (N, n); per row: status, iterations, rms residual, starts.
+
+    cold: the global search (:func:`fk_global`) from Pott's box; otherwise
+    :func:`fk_warm` from x0s[j]; track: row j > 0 warm-starts from row j - 1's solution.
+    """
     for j in range(lms.shape[0]):
-        if track and j > 0:
-            x0[:] = out[j - 1]
-            st, it, rr = fk_solve(U, S, r, k, lms[j], x0, max_iter, step_tol, out[j])
-        elif cold:
-            st, it, rr = fk_cold(U, S, r, k, lms[j], rpy0, max_iter, step_tol, out[j])
+        if cold and not (track and j > 0):
+            st, it, rr, ns = fk_global(U, S, r, k, lms[j], rpy0, z_top, max_starts, max_iter, step_tol, tol, out[j])
         else:
-            st, it, rr = fk_solve(U, S, r, k, lms[j], x0s[j], max_iter, step_tol, out[j])
-        status[j], iters[j], res[j] = st, it, rr
+            x0 = out[j - 1].copy() if (track and j > 0) else x0s[j]
+            st, it, rr, ns = fk_warm(
+                U, S, r, k, lms[j], x0, fallback, rpy0, z_top, max_starts, max_iter, step_tol, tol, out[j]
+            )
+        status[j], iters[j], res[j], starts[j] = st, it, rr, ns
 
 
 @njit(**_JIT)

@@ -12,6 +12,7 @@ Conventions (see docs/conventions.md):
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +24,10 @@ from cdpr_drake.robot import CableRobot
 
 _PARALLEL_MIN = 20_000  # batches at least this large use every core
 _FK_STEP_TOL = 1e-11  # m or rad: LM stops once its step is this small
-_FK_CONSISTENT_TOL = 1e-9  # m RMS: above this, lengths are called inconsistent
+_FK_CONSISTENT_REL = 1e-9  # of the frame diagonal: above this RMS residual, no pose has the lengths
+# The most Levenberg-Marquardt starts of one global (cold) solve: every start below the highest
+# frame anchor (9 positions x 10 orientations); 180 searches above it too (no gravity).
+FK_MAX_STARTS = 90
 
 
 def _arrays(robot: CableRobot):
@@ -95,11 +99,14 @@ class FKResult:
     """Forward kinematics of one set of cable lengths.
 
     Attributes:
-        pose: (6,) the pose found (the least-squares pose if lengths are inconsistent).
+        pose: (6,) the pose found (the best least-squares pose when no pose has the lengths).
         residual: RMS of l(pose) - lengths (m).
-        converged: the solver converged; False also when no pose can have the lengths.
-        iterations: Levenberg-Marquardt iterations.
+        converged: the pose has the given lengths: RMS residual <= :func:`fk_tolerance`
+            (about 1e-9 of the frame's diagonal). False for inconsistent lengths
+            and for a solve that did not find the pose; ``message`` says which.
+        iterations: Levenberg-Marquardt iterations, over all starts.
         message: what happened, in words.
+        starts: Levenberg-Marquardt starts used (1 when the first one succeeded).
     """
 
     pose: np.ndarray
@@ -107,47 +114,88 @@ class FKResult:
     converged: bool
     iterations: int
     message: str
+    starts: int = 1
 
 
 @dataclass(frozen=True)
 class FKBatchResult:
-    """Forward kinematics of (N, n) lengths: arrays of FKResult's fields."""
+    """Forward kinematics of (N, n) lengths: arrays of FKResult's fields (see :class:`FKResult`)."""
 
     pose: np.ndarray  # (N, 6)
-    residual: np.ndarray  # (N,)
-    converged: np.ndarray  # (N,) bool
+    residual: np.ndarray  # (N,) m RMS
+    converged: np.ndarray  # (N,) bool: residual <= fk_tolerance(robot)
     iterations: np.ndarray  # (N,) int
+    starts: np.ndarray  # (N,) int
 
     def __len__(self) -> int:
         return self.pose.shape[0]
+
+
+def frame_diagonal(robot: CableRobot) -> float:
+    """The diagonal (m) of the bounding box of the frame anchors and the frame box: the robot's size."""
+    points = np.vstack([robot.frame_anchors, robot.frame_box])
+    return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+
+
+def fk_tolerance(robot: CableRobot) -> float:
+    """The RMS length residual (m) under which FK calls a pose consistent: 1e-9 of :func:`frame_diagonal`.
+
+    Double precision reaches about 1e-15 of it, so the bound is loose for a
+    pose that has the lengths and tight for one that does not.
+    """
+    return _FK_CONSISTENT_REL * frame_diagonal(robot)
+
+
+@dataclass(frozen=True)
+class _FKConstants:
+    arrays: tuple
+    rpy_home: np.ndarray
+    z_top: float
+    tol: float
+
+
+_CONSTANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _fk_constants(robot: CableRobot) -> _FKConstants:
+    """What every FK solve of ``robot`` passes the kernel (robots are immutable: computed once)."""
+    c = _CONSTANTS.get(robot)
+    if c is None:
+        c = _FKConstants(
+            _arrays(robot),
+            np.ascontiguousarray(robot.home_pose[3:]),
+            float(robot.frame_anchors[:, 2].max()),
+            fk_tolerance(robot),
+        )
+        _CONSTANTS[robot] = c
+    return c
 
 
 def _validate_lengths(robot: CableRobot, lengths) -> np.ndarray:
     lm = np.asarray(lengths, dtype=float)
     if lm.shape[-1:] != (robot.n_cables,) or lm.ndim > 2:
         raise KinematicsError(f"lengths: expected shape ({robot.n_cables},) or (N, {robot.n_cables}), got {lm.shape}")
-    if not np.all(np.isfinite(lm)):
-        raise KinematicsError("lengths: contains a non-finite number")
-    if np.any(lm < 0):
+    if not (lm >= 0).all() or not np.isfinite(lm).all():  # also catches NaN
+        if not np.isfinite(lm).all():
+            raise KinematicsError("lengths: contains a non-finite number")
         raise KinematicsError("lengths: cable lengths must not be negative")
     return lm
 
 
-def _message(status: int, residual: float) -> str:
+def _message(status: int, residual: float, tol: float, starts: int) -> str:
     if status == K.FK_EMPTY_BOX:
         return "no pose has these lengths: the bounding boxes |p - U_i| <= l_i + |S_i| do not intersect"
+    if residual <= tol:
+        return "converged"
     if status == K.FK_MAX_ITERATIONS:
-        return f"not converged within the iteration limit (RMS residual {residual:.3g} m)"
-    if residual > _FK_CONSISTENT_TOL:
-        return f"least-squares pose: the lengths are inconsistent (RMS residual {residual:.3g} m)"
-    return "converged"
-
-
-# Extra starting orientations tried, cold, when the box start ends in a local
-# minimum (rare; costs nothing when the first start succeeds).
-_RETRY_RPY = np.deg2rad(
-    [[0, 0, 20], [0, 0, -20], [20, 0, 0], [-20, 0, 0], [0, 20, 0], [0, -20, 0], [0, 0, 45], [0, 0, -45]]
-).astype(float)
+        return (
+            f"not converged: the solve did not find a pose with these lengths within the iteration limit "
+            f"({starts} starts, best RMS residual {residual:.3g} m)"
+        )
+    return (
+        f"inconsistent lengths: no pose found has them; least-squares pose with RMS residual {residual:.3g} m "
+        f"(tolerance {tol:.3g} m, {starts} starts)"
+    )
 
 
 def forward_kinematics(
@@ -156,7 +204,9 @@ def forward_kinematics(
     initial_guess: PoseLike | None = None,
     *,
     track: bool = False,
+    fallback: bool = True,
     max_iterations: int = 100,
+    max_starts: int = FK_MAX_STARTS,
 ):
     """The pose that has the given cable lengths (paper eq. 3), by Levenberg-Marquardt.
 
@@ -164,20 +214,43 @@ def forward_kinematics(
         robot: the robot.
         lengths: (n,) cable lengths, or (N, n) for a batch (m).
         initial_guess: a pose (6,) or RigidTransform (or (N, 6) for a batch) to
-            warm-start from (tracking). Without one, each solve starts at the
-            centre of the intersection of the boxes |p - U_i| <= l_i + |S_i|
-            (Pott's real-time method) with zero orientation.
+            warm-start from (tracking). Without one the solve is global in
+            practice: it starts at the centre of the intersection of the boxes
+            |p - U_i| <= l_i + |S_i| (Pott's real-time method) below the
+            highest frame anchor, at the home orientation, and restarts from
+            the box's octants and other orientations (deterministic, at most
+            ``max_starts``) until a start reaches a pose with the lengths.
+            Lengths that no pose has cost every start (about 2 ms).
         track: for a batch along a path, start each row from the previous
-            row's solution (row 0 from ``initial_guess`` or the box).
-        max_iterations: the iteration limit of one solve.
+            row's solution (row 0 from ``initial_guess`` or the global search).
+        fallback: a warm solve that does not reach a pose with the lengths is
+            redone by the global search and the better fit kept. False keeps
+            the least-squares pose nearest the guess (the one a robot reaches
+            continuously from there).
+        max_iterations: the iteration limit of one start.
+        max_starts: the most starts of one global search.
 
     Returns:
-        FKResult for (n,) lengths, FKBatchResult for (N, n). Inconsistent
-        lengths give the least-squares pose and its residual; lengths that no
-        pose can have give converged=False and a message.
+        FKResult for (n,) lengths, FKBatchResult for (N, n). ``converged`` is
+        True only when the pose has the lengths (RMS residual <= :func:`fk_tolerance`);
+        otherwise the pose is the best least-squares pose found.
     """
     lm = _validate_lengths(robot, lengths)
-    batch = np.ascontiguousarray(np.atleast_2d(lm))
+    if max_iterations < 1 or max_starts < 1:
+        raise KinematicsError("max_iterations and max_starts must be at least 1")
+    c = _fk_constants(robot)
+    settings = (c.rpy_home, c.z_top, int(max_starts), int(max_iterations), _FK_STEP_TOL, c.tol)
+    if lm.ndim == 1:  # one solve: the kernels directly (the batch path costs tens of us more)
+        out = np.empty(6)
+        lm = np.ascontiguousarray(lm)
+        if initial_guess is None:
+            st, it, rr, ns = K.fk_global(*c.arrays, lm, *settings, out)
+        else:
+            guess = np.ascontiguousarray(as_pose_array(initial_guess, "initial_guess").reshape(6), dtype=float)
+            st, it, rr, ns = K.fk_warm(*c.arrays, lm, guess, fallback, *settings, out)
+        ok = st != K.FK_EMPTY_BOX and rr <= c.tol
+        return FKResult(out, float(rr), bool(ok), int(it), _message(int(st), float(rr), c.tol, int(ns)), int(ns))
+    batch = np.ascontiguousarray(lm)
     N = batch.shape[0]
     cold = initial_guess is None
     x0s = np.zeros((N, 6))
@@ -188,64 +261,7 @@ def forward_kinematics(
     status = np.empty(N, dtype=np.int64)
     iters = np.empty(N, dtype=np.int64)
     res = np.empty(N)
-    rpy0 = np.zeros(3)
-    args = (*_arrays(robot),)
-    if track and not cold:
-        # Row 0 from the guess, then each row from the previous solution.
-        K.fk_batch(
-            *args,
-            batch[:1],
-            x0s[:1],
-            False,
-            False,
-            rpy0,
-            max_iterations,
-            _FK_STEP_TOL,
-            out[:1],
-            status[:1],
-            iters[:1],
-            res[:1],
-        )
-        if N > 1:
-            x0s[1] = out[0]
-            K.fk_batch(
-                *args,
-                batch[1:],
-                x0s[1:],
-                False,
-                True,
-                rpy0,
-                max_iterations,
-                _FK_STEP_TOL,
-                out[1:],
-                status[1:],
-                iters[1:],
-                res[1:],
-            )
-    else:
-        K.fk_batch(*args, batch, x0s, cold, track, rpy0, max_iterations, _FK_STEP_TOL, out, status, iters, res)
-    if cold:
-        _retry_local_minima(robot, batch, out, status, iters, res, max_iterations)
-    if lm.ndim == 1:
-        return FKResult(
-            out[0],
-            float(res[0]),
-            bool(status[0] == K.FK_CONVERGED),
-            int(iters[0]),
-            _message(int(status[0]), float(res[0])),
-        )
-    return FKBatchResult(out, res, status == K.FK_CONVERGED, iters)
-
-
-def _retry_local_minima(robot, batch, out, status, iters, res, max_iterations) -> None:
-    """Restarts cold solves that stopped with a large residual from other orientations."""
-    suspect = np.flatnonzero((status != K.FK_EMPTY_BOX) & ~(res <= _FK_CONSISTENT_TOL))
-    pose = np.empty(6)
-    for j in suspect:
-        for rpy0 in _RETRY_RPY:
-            st, it, rr = K.fk_cold(*_arrays(robot), batch[j], rpy0, max_iterations, _FK_STEP_TOL, pose)
-            iters[j] += it
-            if rr < res[j] and st != K.FK_EMPTY_BOX:
-                out[j], status[j], res[j] = pose, st, rr
-            if res[j] <= _FK_CONSISTENT_TOL:
-                break
+    starts = np.empty(N, dtype=np.int64)
+    K.fk_batch(*c.arrays, batch, x0s, cold, track, fallback, *settings, out, status, iters, res, starts)
+    converged = (status != K.FK_EMPTY_BOX) & (res <= c.tol)
+    return FKBatchResult(out, res, converged, iters, starts)

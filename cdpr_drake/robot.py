@@ -178,7 +178,13 @@ class CableRobot:
             set_(self, "platform_box", np.array([lo - pad, hi + pad]))
         set_(self, "platform_box", _as_array("platform_box", self.platform_box, (2, 3)))
         if self.frame_box is None:
-            set_(self, "frame_box", np.array([U.min(axis=0), U.max(axis=0)]))
+            # The anchors' box, grown to hold the platform at home (a suspended
+            # robot's anchors alone give a box of no height).
+            points = U
+            if self.home_pose is not None:
+                home = _as_array("home_pose", self.home_pose, (6,))
+                points = np.vstack([U, home[:3] + self.platform_box])
+            set_(self, "frame_box", np.array([points.min(axis=0), points.max(axis=0)]))
         set_(self, "frame_box", _as_array("frame_box", self.frame_box, (2, 3)))
         for name in ("platform_box", "frame_box"):
             box = getattr(self, name)

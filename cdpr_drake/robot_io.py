@@ -262,8 +262,23 @@ def robot_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = N
             p_PoPcm_P=p_com,
             I_PPcm_P=I,
             home_pose=home,
+            frame_box=_caspr_frame_box(np.array(U), home),
             cable_names=names,
             name=link.get("name", os.path.basename(bodies_xml)),
         )
     except RobotModelError as e:
         raise RobotFileError(f"{cables_xml}: {e}") from None
+
+
+def _caspr_frame_box(U: np.ndarray, home: np.ndarray) -> np.ndarray | None:
+    """The frame box of a CASPR model: the anchors' box, down to the floor for a suspended robot.
+
+    CASPR's base frame stands on the floor (z = 0); a robot whose frame anchors
+    all lie above its home pose hangs its platform anywhere down to there.
+    Other robots keep the default box (:class:`CableRobot`).
+    """
+    if U.ndim != 2 or U.shape[1] != 3 or not np.all(U[:, 2] > home[2]):
+        return None
+    lo, hi = U.min(axis=0), U.max(axis=0)
+    lo[2] = min(0.0, home[2])
+    return np.array([lo, hi])

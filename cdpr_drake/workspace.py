@@ -151,6 +151,29 @@ def pose_inside_frame(robot: CableRobot, poses: np.ndarray) -> np.ndarray:
     return np.all((p >= robot.frame_box[0]) & (p <= robot.frame_box[1]), axis=(1, 2))
 
 
+def clear_of_pulleys(robot: CableRobot, poses: np.ndarray) -> np.ndarray:
+    """True where every platform anchor B_i lies at least one pulley radius outside its pulley, per pose (N, 6).
+
+    Inside (or touching) the pulley's circle the cable has no tangent point and
+    its length is not a smooth function of the pose: such a pose is not one the
+    cable can reach. Point anchors (radius 0) always pass.
+    """
+    from cdpr_drake.pose import rotation_matrices
+
+    poses = np.atleast_2d(poses)
+    r = robot.pulley_radii
+    if not np.any(r > 0):
+        return np.ones(poses.shape[0], dtype=bool)
+    k = robot.pulley_axes
+    B = poses[:, None, :3] + np.einsum("nij,kj->nki", rotation_matrices(poses[:, 3:]), robot.platform_anchors)
+    v = B - robot.frame_anchors  # (N, n, 3) from the cable's entry point U_i
+    along = np.einsum("nki,ki->nk", v, k)
+    radial = np.linalg.norm(v - along[..., None] * k, axis=2)
+    # distance from B to the pulley's centre, in the pulley's plane through B
+    d = np.hypot(radial - r, along)
+    return np.all((r <= 0) | (d >= 2 * r), axis=1)
+
+
 def compute_workspace(
     robot: CableRobot,
     resolution: int | tuple[int, int, int] = 30,
@@ -268,7 +291,8 @@ def sample_poses(
 
     Positions are uniform in the frame box and angles uniform in
     [-max_angle, max_angle]; a pose is kept when the cables hold the platform
-    against gravity with capacity margin > ``margin`` and its lengths are in limits.
+    against gravity with capacity margin > ``margin``, its lengths are in limits
+    and every platform anchor is clear of its pulley (:func:`clear_of_pulleys`).
     """
     # Draw positions from the bounding box of the home-orientation workspace (a coarse grid).
     coarse = compute_workspace(robot, 16, criteria=("wrench_feasible", "inside_frame"))
@@ -284,7 +308,7 @@ def sample_poses(
         trial = np.c_[rng.uniform(lo, hi, (4 * count, 3)), rng.uniform(-max_angle, max_angle, (4 * count, 3))]
         trial += np.r_[np.zeros(3), robot.home_pose[3:]]
         m, _ = capacity_margin(robot, trial)
-        ok = (m > margin) & pose_inside_frame(robot, trial)
+        ok = (m > margin) & pose_inside_frame(robot, trial) & clear_of_pulleys(robot, trial)
         lengths = inverse_kinematics(robot, trial)
         ok &= np.all((lengths >= robot.length_min) & (lengths <= robot.length_max), axis=1)
         kept.append(trial[ok])

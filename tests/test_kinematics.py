@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import glob
+import os
+
 import numpy as np
 import pytest
 from conftest import random_poses, random_robot
@@ -9,6 +12,8 @@ from numpy.testing import assert_allclose
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
+from cdpr_drake.kinematics import FK_MAX_STARTS, fk_tolerance
+from cdpr_drake.workspace import sample_poses
 from cdpr_drake import (
     CableRobot,
     KinematicsError,
@@ -194,9 +199,10 @@ def test_fk_inconsistent_lengths_give_least_squares_pose():
     lengths = inverse_kinematics(SEED, SEED.home_pose)
     lengths[0] += 1e-3  # one cable 1 mm too long: no pose fits exactly
     result = forward_kinematics(SEED, lengths)
-    assert result.converged
+    assert not result.converged  # no pose has these lengths: the flag says so
     assert 1e-5 < result.residual < 1e-3
     assert "inconsistent" in result.message
+    assert result.starts == FK_MAX_STARTS  # every start was tried before giving up
     # The least-squares pose is a stationary point: J^T r = 0.
     r = inverse_kinematics(SEED, result.pose) - lengths
     assert np.linalg.norm(jacobian(SEED, result.pose).T @ r) < 1e-12
@@ -227,3 +233,58 @@ def test_fk_rejects_bad_lengths(bad, match):
 def test_ik_rejects_bad_poses(bad, match):
     with pytest.raises(KinematicsError, match=match):
         inverse_kinematics(SEED, bad)
+
+
+def test_fk_flags_one_cable_a_centimetre_long_as_inconsistent():
+    x = np.array([0.03, -0.02, 0.13, 0.1, -0.1, 0.15])
+    lengths = inverse_kinematics(SEED, x)
+    lengths[3] += 0.01
+    cold = forward_kinematics(SEED, lengths)
+    warm = forward_kinematics(SEED, lengths, initial_guess=x)
+    batch = forward_kinematics(SEED, np.vstack([lengths, inverse_kinematics(SEED, x)]))
+    assert not cold.converged and not warm.converged
+    assert cold.residual > 1e-3 and "inconsistent" in cold.message
+    np.testing.assert_array_equal(batch.converged, [False, True])
+
+
+def test_fk_tolerance_scales_with_the_frame():
+    # 1e-9 of the frame's diagonal: 0.87 m on the seed robot.
+    assert_allclose(fk_tolerance(SEED), 1e-9 * np.linalg.norm([0.660, 0.480, 0.300]), rtol=0.05)
+
+
+def test_fk_of_a_suspended_robot_stays_below_the_anchors(caspr_dir):
+    # CoGiRo (anchors near z = 5.4 m): the cold solve used to return the pose mirrored above the frame.
+    robot = CableRobot.from_caspr(
+        os.path.join(caspr_dir, "CoGiRo", "CoGiRo_bodies.xml"), os.path.join(caspr_dir, "CoGiRo", "CoGiRo_cables.xml")
+    )
+    rng = np.random.default_rng(0)
+    poses = np.c_[
+        rng.uniform(-2, 2, (200, 2)), 5.4 - rng.uniform(1, 4, 200), rng.uniform(-1, 1, (200, 3)) * np.deg2rad(10)
+    ]
+    result = forward_kinematics(robot, inverse_kinematics(robot, poses))
+    assert result.converged.all()
+    assert_allclose(result.pose[:, :3], poses[:, :3], atol=1e-9)
+    assert np.max(rotation_error(result.pose[:, 3:], poses[:, 3:])) < 1e-9
+
+
+def _caspr_models(folder: str):
+    for name in sorted(os.listdir(folder)):
+        bodies = glob.glob(os.path.join(folder, name, "*_bodies.xml"))
+        if bodies:
+            yield name, CableRobot.from_caspr(bodies[0], bodies[0].replace("_bodies.xml", "_cables.xml"))
+
+
+def test_fk_round_trip_and_flag_on_every_caspr_model(caspr_dir):
+    count = 0
+    for name, robot in _caspr_models(caspr_dir):
+        poses = sample_poses(robot, 300, np.random.default_rng(1), max_angle=np.deg2rad(20))
+        lengths = inverse_kinematics(robot, poses)
+        result = forward_kinematics(robot, lengths)
+        assert result.converged.all(), name
+        residual = np.sqrt(np.mean((inverse_kinematics(robot, result.pose) - lengths) ** 2, axis=1))
+        assert residual.max() <= fk_tolerance(robot), name
+        if robot.n_cables > 6:  # six cables can have several poses (assembly modes)
+            assert_allclose(result.pose[:, :3], poses[:, :3], atol=1e-9, err_msg=name)
+            assert np.max(rotation_error(result.pose[:, 3:], poses[:, 3:])) < 1e-9, name
+        count += 1
+    assert count == 10  # the ten models of ../shared/reference/caspr

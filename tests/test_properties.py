@@ -5,11 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import random_robot
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from cdpr_drake import CableRobot, CdprError, forward_kinematics, inverse_kinematics, jacobian, structure_matrix
+from cdpr_drake.kinematics import fk_tolerance, frame_diagonal
 from cdpr_drake.pose import rotation_error
+from cdpr_drake.random_robot import random_robot as random_robot_of
+from cdpr_drake.workspace import WorkspaceError, sample_poses
 from cdpr_drake.statics import tension_distribution
 
 # derandomize: CI runs exactly the examples a developer ran (a fresh clone has no example database).
@@ -32,6 +35,39 @@ def test_fk_of_ik_returns_the_pose(case):
     result = forward_kinematics(robot, inverse_kinematics(robot, pose), initial_guess=pose + 1e-3)
     assert np.abs(result.pose[:3] - pose[:3]).max() < 1e-9
     assert rotation_error(result.pose[3:], pose[3:]) < 1e-9
+
+
+@st.composite
+def any_robot_and_poses(draw):
+    """A random robot of either kind, 6 to 12 cables, 0.5 to 20 m, and poses where it holds its platform."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**31)))
+    kind = draw(st.sampled_from(["spatial", "suspended"]))
+    size = float(np.exp(draw(st.floats(np.log(0.5), np.log(20.0)))))
+    robot = random_robot_of(rng, draw(st.integers(6, 12)), size, kind, pulleys=draw(st.booleans()))
+    try:
+        poses = sample_poses(robot, 25, rng, max_angle=np.deg2rad(20))
+    except WorkspaceError:
+        assume(False)  # a draw that can hold its platform nowhere is no test case
+    return robot, poses
+
+
+@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+@given(any_robot_and_poses())
+def test_cold_fk_returns_the_pose_and_an_honest_flag_on_any_robot(case):
+    robot, poses = case
+    lengths = inverse_kinematics(robot, poses)
+    result = forward_kinematics(robot, lengths)
+    assert result.converged.all()
+    residual = np.sqrt(np.mean((inverse_kinematics(robot, result.pose) - lengths) ** 2, axis=1))
+    assert residual.max() <= fk_tolerance(robot)
+    if robot.n_cables > 6:  # the pose itself; six cables may have another assembly mode
+        assert np.abs(result.pose[:, :3] - poses[:, :3]).max() < 1e-9
+        assert rotation_error(result.pose[:, 3:], poses[:, 3:]).max() < 1e-9
+    # Inconsistent lengths (one cable 1 % of the frame longer) are flagged, never called converged.
+    bad = lengths[0].copy()
+    bad[0] += 0.01 * frame_diagonal(robot)
+    if robot.n_cables > 6:
+        assert not forward_kinematics(robot, bad).converged
 
 
 @SETTINGS

@@ -107,7 +107,7 @@ class CdprDiagram:
         encoder_context = encoder.GetMyMutableContextFromRoot(context)
         encoder_context.SetDiscreteState(encoder.initial_state(theta0))
         estimator = self.systems["estimator"]
-        estimator.GetMyMutableContextFromRoot(context).SetDiscreteState(pose0)
+        estimator.GetMyMutableContextFromRoot(context).SetDiscreteState(0, pose0)
         if "fault_monitor" in self.systems:
             monitor = self.systems["fault_monitor"]
             monitor.GetMyMutableContextFromRoot(context).SetDiscreteState(
