@@ -177,7 +177,9 @@ def main() -> None:
         base = scipy_baseline(robot, poses)
         ik = ik_throughput(robot, args.ik_poses, rng) / 1e6
         print(f"{name:<14}{cold:11.1f}{base:12.0f}{base / cold:8.0f}x{ik:13.1f}")
-    print(f"(scipy: least_squares 'lm' from Pott's box centre, median of 200; IK over {args.ik_poses} poses, median of 5)")
+    print(
+        f"(scipy: least_squares 'lm' from Pott's box centre, median of 200; IK over {args.ik_poses} poses, median of 5)"
+    )
 
 
 if __name__ == "__main__":

@@ -1,9 +1,15 @@
-"""Calibration study: why the paper's single laser failed on the 6-DoF robot, and the fix.
+"""Calibration study over random cases: local minima, anchor accuracy, time.
 
-Run: .venv/bin/python benchmarks/calibration_study.py [--seeds 5]
-Seed robot, 5 mm frame-anchor errors, 0.05 mm laser noise, 60 poses per
-calibration; medians over the seeds. Anchor errors after removing the gauge
-motion (x, y, yaw); pose errors on 200 other workspace poses.
+Run: .venv/bin/python benchmarks/calibration_study.py [--cases 54]
+
+Cases cycle through the robots seed, seed_crossed and ipanema2 (when ../shared is present), anchor
+errors of 2, 5 and 10 mm (sigma), reading noise uniform in 0.01..0.1 mm, 30 to 60 random poses with
+|angles| <= 10 deg, and three-laser rigs: the built-in one, and random rigs (three lasers anywhere on
+the bottom face, tilted 10 to 40 deg in random azimuths). The data model: the robot holds each pose
+with every cable taut, the encoders read its true cable lengths there, the lasers their distances
+(cdpr_drake.calibration.simulate_laser_measurements). A local minimum is a fit whose anchors end more
+than 0.5 mm from the truth after removing the gauge motion (fit_ok should then be False). Then the
+paper's 1-laser 3-DoF case and pose selection on the seed robot.
 """
 
 from __future__ import annotations
@@ -13,87 +19,116 @@ import time
 
 import numpy as np
 
-from cdpr_drake import CableRobot, inverse_kinematics
+from cdpr_drake import CableRobot
 from cdpr_drake import calibration as cal
 from cdpr_drake.workspace import sample_poses
 
 
-def one_case(nominal, true, poses, lasers, fixed, rng, test):
+def random_rig(robot: CableRobot, rng: np.random.Generator) -> list:
+    lo, hi = robot.platform_box
+    rig = []
+    for _ in range(3):
+        origin = np.r_[rng.uniform(lo[:2], hi[:2]), lo[2]]
+        tilt, azimuth = np.deg2rad(rng.uniform(10, 40)), rng.uniform(0, 2 * np.pi)
+        rig.append((origin, np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), -np.cos(tilt)])))
+    return rig
+
+
+def anchor_rms(estimated: np.ndarray, true: np.ndarray) -> float:
+    aligned = cal.align_frame(estimated, true)
+    return float(np.sqrt(np.mean(np.sum((aligned - true) ** 2, axis=1))))
+
+
+def one_case(robot, error, count, noise, rig, rng, select=False, fixed=False):
+    true = robot.replace(frame_anchors=robot.frame_anchors + rng.normal(0, error, robot.frame_anchors.shape))
+    if select:
+        candidates = sample_poses(robot, 10 * count, rng, max_angle=np.deg2rad(10))
+        poses = candidates[cal.select_poses(robot, candidates, count, rig)]
+    else:
+        poses = sample_poses(robot, count, rng, max_angle=np.deg2rad(10))
     if fixed:
-        poses = poses.copy()
         poses[:, 3:] = 0.0
-    L = inverse_kinematics(nominal, poses)
-    d = cal.simulate_laser_measurements(
-        true, L, lasers, noise_std=5e-5, rng=rng, fixed_orientation=fixed, commanded_poses=poses
-    )
+    L, d = cal.simulate_laser_measurements(true, poses, rig, noise_std=noise, rng=rng)
     t0 = time.perf_counter()
-    res = cal.calibrate_laser_plane(nominal, L, d, lasers, fixed_orientation=fixed)
-    seconds = time.perf_counter() - t0
-    aligned = cal.align_frame(res.robot.frame_anchors, true.frame_anchors)
-    anchor = float(np.sqrt(np.mean(np.sum((aligned - true.frame_anchors) ** 2, axis=1))))
-    before = cal.pose_errors(nominal, true, test).mean()
-    after = cal.pose_errors(res.robot.replace(frame_anchors=aligned), true, test).mean()
-    return anchor, 1 - after / before, res.report, seconds, res.fit_ok
+    result = cal.calibrate_laser_plane(robot, L, d, rig, fixed_orientation=fixed)
+    return dict(
+        anchor=anchor_rms(result.robot.frame_anchors, true.frame_anchors),
+        seconds=time.perf_counter() - t0,
+        fit_ok=result.fit_ok,
+        evaluations=result.iterations,
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--cases", type=int, default=54)
     args = parser.parse_args()
-    nominal = CableRobot.preset("seed")
-    rows = {}
-    for seed in range(args.seeds):
-        rng = np.random.default_rng(seed)
-        true = nominal.replace(frame_anchors=nominal.frame_anchors + rng.normal(0, 5e-3, (8, 3)))
-        poses = sample_poses(nominal, 60, rng, max_angle=np.deg2rad(2))
-        test = sample_poses(nominal, 200, rng, max_angle=np.deg2rad(1))
-        for name, rig, fixed in [
-            ("one laser, 6-DoF (the paper's failure)", "one", False),
-            ("one laser, 3-DoF (orientation held)", "one", True),
-            ("three lasers, 6-DoF (the fix)", "three", False),
-        ]:
-            rows.setdefault(name, []).append(
-                one_case(nominal, true, poses, cal.laser_rig(rig, nominal), fixed, rng, test)
+    robots = {name: CableRobot.preset(name) for name in ("seed", "seed_crossed")}
+    try:
+        robots["ipanema2"] = CableRobot.preset("ipanema2")
+    except Exception as e:  # the CASPR files live in ../shared
+        print(f"skipping ipanema2: {e}")
+    rng = np.random.default_rng(0)
+    rows = []
+    for case in range(args.cases):
+        name = list(robots)[case % len(robots)]
+        robot = robots[name]
+        error = (2e-3, 5e-3, 10e-3)[(case // len(robots)) % 3]
+        rig_kind = "built-in" if case % 2 == 0 else "random"
+        rig = cal.laser_rig("three", robot) if rig_kind == "built-in" else random_rig(robot, rng)
+        noise, count = float(rng.uniform(1e-5, 1e-4)), int(rng.integers(30, 61))
+        r = one_case(robot, error, count, noise, rig, rng)
+        rows.append(dict(robot=name, error=error, rig=rig_kind, noise=noise, poses=count, **r))
+    print(
+        f"{'robot':<14}{'error mm':>9}{'cases':>6}{'local min':>10}{'flag wrong':>11}"
+        f"{'median mm':>10}{'worst ok mm':>12}{'median s':>9}{'worst s':>8}"
+    )
+    for name in robots:
+        for error in (2e-3, 5e-3, 10e-3):
+            sub = [r for r in rows if r["robot"] == name and r["error"] == error]
+            if not sub:
+                continue
+            anchors = np.array([r["anchor"] for r in sub]) * 1e3
+            ok = np.array([r["anchor"] < 0.5e-3 for r in sub])
+            flags = sum(r["fit_ok"] != (r["anchor"] < 0.5e-3) for r in sub)
+            secs = np.array([r["seconds"] for r in sub])
+            print(
+                f"{name:<14}{error * 1e3:9.0f}{len(sub):6d}{int((~ok).sum()):10d}{flags:11d}{np.median(anchors):10.3f}"
+                f"{anchors[ok].max() if ok.any() else float('nan'):12.3f}{np.median(secs):9.2f}{secs.max():8.2f}"
             )
+    anchors = np.array([r["anchor"] for r in rows]) * 1e3
+    bad = [r for r in rows if r["anchor"] >= 0.5e-3]
+    flags = sum(r["fit_ok"] != (r["anchor"] < 0.5e-3) for r in rows)
+    secs = np.array([r["seconds"] for r in rows])
     print(
-        f"{'case':<42}{'anchor RMS mm':>14}{'worst mm':>10}{'pose err. cut':>14}{'rank':>9}{'cond':>8}"
-        f"{'O1':>8}{'s':>6}{'fits ok':>9}"
+        f"\nall {len(rows)} three-laser 6-DoF cases: {len(bad)} local minima (anchors > 0.5 mm off), {flags} wrong "
+        f"fit_ok flags; anchor error median {np.median(anchors):.3f} mm, worst of the good fits "
+        f"{anchors[anchors < 0.5].max():.3f} mm; time median {np.median(secs):.2f} s, worst {secs.max():.2f} s"
     )
-    for name, results in rows.items():
-        anchors = np.array([r[0] for r in results]) * 1e3
-        cuts = np.array([r[1] for r in results]) * 100
-        rep = results[0][2]
+    for r in bad:
         print(
-            f"{name:<42}{np.median(anchors):14.3f}{anchors.max():10.3f}{np.median(cuts):13.1f}%"
-            f"{rep.rank:>5}/{rep.parameters:<3}{rep.condition_number:8.0f}{rep.observability_index:8.3f}"
-            f"{np.median([r[3] for r in results]):6.1f}{sum(r[4] for r in results):>6}/{len(results)}"
+            f"  local minimum: {r['robot']}, {r['error'] * 1e3:.0f} mm, {r['rig']} rig, {r['poses']} poses, "
+            f"noise {r['noise'] * 1e3:.3f} mm -> anchors {r['anchor'] * 1e3:.1f} mm off, fit_ok {r['fit_ok']}"
         )
+
+    seed = robots["seed"]
+    rig = cal.laser_rig("three", seed)
+    plain = [one_case(seed, 5e-3, 30, 5e-5, rig, np.random.default_rng(100 + i)) for i in range(8)]
+    chosen = [one_case(seed, 5e-3, 30, 5e-5, rig, np.random.default_rng(100 + i), select=True) for i in range(8)]
+    for label, results in (("30 random poses", plain), ("30 selected poses (select_poses)", chosen)):
+        a = np.array([r["anchor"] for r in results]) * 1e3
+        print(
+            f"seed, 5 mm, 0.05 mm noise, {label:<34}: anchor error median {np.median(a):.3f} mm, worst {a.max():.3f} mm"
+        )
+    paper = [
+        one_case(seed, 2e-3, 40, 5e-5, cal.laser_rig("one", seed), np.random.default_rng(200 + i), fixed=True)
+        for i in range(5)
+    ]
+    a = np.array([r["anchor"] for r in paper]) * 1e3
     print(
-        f"(medians over {args.seeds} seeds; 'pose err. cut' is the mean pose-error reduction; rank / parameters "
-        "of the identification Jacobian, the 3 missing directions being the gauge x, y, yaw)"
+        f"the paper's case, one laser, 3-DoF (orientation held), 2 mm: anchor error median {np.median(a):.3f} mm, "
+        f"worst {a.max():.3f} mm, fits ok {sum(r['fit_ok'] for r in paper)}/5"
     )
-
-    # Pose selection: greedy on the observability index against random picks from the same candidates.
-    rng = np.random.default_rng(100)
-    candidates = sample_poses(nominal, 400, rng, max_angle=np.deg2rad(2))
-    lasers = cal.laser_rig("three", nominal)
-    greedy = cal.select_poses(nominal, candidates, 20, lasers)
-    o_greedy = observability(nominal, candidates[greedy], lasers)
-    o_random = [observability(nominal, candidates[rng.choice(400, 20, replace=False)], lasers) for _ in range(20)]
-    print(
-        f"\npose selection, 20 of 400 candidates, three lasers: observability index greedy {o_greedy:.3f}, "
-        f"random median {np.median(o_random):.3f} (best of 20 random {max(o_random):.3f})"
-    )
-
-
-def observability(nominal, poses, lasers) -> float:
-    L = inverse_kinematics(nominal, poses)
-    d = cal.laser_readings(poses, lasers, cal.BASE_PLANE)
-    problem = cal._LaserProblem(
-        nominal, L, d, lasers, cal.BASE_PLANE, cal._Layout(("frame_anchors",), 8, 3), 1.0, False
-    )
-    _, J = problem.evaluate(np.zeros(24), True)
-    return cal.identifiability(J[: L.shape[0] * 3], 3, L.shape[0]).observability_index
 
 
 if __name__ == "__main__":

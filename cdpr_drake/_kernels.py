@@ -461,7 +461,26 @@ def fk_warm(U, S, r, k, lm, x0, fallback, rpy0, z_top, max_starts, max_iter, ste
 
 @njit(**_JIT)
 def fk_batch(
-    U, S, r, k, lms, x0s, cold, track, fallback, rpy0, z_top, max_starts, max_iter, step_tol, tol, out, status, iters, res, starts
+    U,
+    S,
+    r,
+    k,
+    lms,
+    x0s,
+    cold,
+    track,
+    fallback,
+    rpy0,
+    z_top,
+    max_starts,
+    max_iter,
+    step_tol,
+    tol,
+    out,
+    status,
+    iters,
+    res,
+    starts,
 ):
     """FK over rows of lms (N, n); per row: status, iterations, rms residual, starts.
 

@@ -5,16 +5,23 @@ the distance along the ray to the plane {x : nu . x = c} (W):
 
     s = (c - nu . (p_WPo + R_WP o_P)) / (nu . R_WP d_P).
 
-One calibration pose j: the commanded lengths L_j (from the nominal model's
-IK of a chosen pose); the robot reaches the pose x_j of the *true* robot with
-lengths L_j + delta (delta: encoder zero offsets), the least-squares FK pose,
-which each evaluation of the model recomputes (paper eq. 3 inside eq. 4).
+One calibration pose j: the robot holds a pose x_j (near one the nominal
+model was sent to) with every cable taut, so its encoders read the true
+robot's cable lengths there less their zero offsets: L_j + delta = l(x_j).
 
-Identification minimises the readings' residuals (the paper forms
-phi = d_exp^2 - d_mes^2; the plain difference is used here, it has the same
-zero and is better scaled) over the chosen parameters with scipy's
-least_squares and an analytic Jacobian: d x_j / d theta follows from the FK's
-stationarity J^T (l - L) = 0, i.e. dx = -(J^T J)^-1 J^T d(l - L)/d theta.
+Identification (paper eq. 4, with the plain difference of the readings rather
+than the paper's phi = d_exp^2 - d_mes^2: the same zero, better scaled) is one
+sparse least-squares problem over the parameters and all M poses together:
+the residuals are the readings' errors s(x_j) - s_meas (k per pose) and the
+cable lengths the true robot must have, l(x_j) - L_j - delta (n per pose),
+started from the nominal model's FK poses, with an analytic sparse Jacobian
+(scipy's least_squares, trust region, x_scale="jac"). The first version of
+this module recomputed each pose by FK inside every residual and assumed the
+robot sat at the least-squares pose of *commanded* lengths; on the seed robot,
+whose yaw the cable lengths barely see near level, that pose swings 20 to 30
+degrees for 5 mm anchor errors, and the fit stopped in local minima
+(docs/calibration.md). The report's identification Jacobian is the reduced
+one: per pose, the rows against theta with the pose's own columns projected out.
 
 Gauge. Plane readings do not change when the whole frame slides in x, y or
 turns about the plane's normal (3 directions); cable lengths alone do not see
@@ -33,11 +40,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import sparse
 from scipy.optimize import least_squares
 
-from cdpr_drake import _kernels as K
 from cdpr_drake.errors import CdprError
-from cdpr_drake.kinematics import inverse_kinematics
+from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
 from cdpr_drake.pose import rotation_matrices
 from cdpr_drake.robot import CableRobot
 
@@ -78,18 +85,6 @@ def _check_plane(plane: Plane) -> tuple[np.ndarray, float]:
     return nu / np.linalg.norm(nu), float(plane[1])
 
 
-def _fk_poses(robot: CableRobot, lengths: np.ndarray, guesses: np.ndarray | None) -> np.ndarray:
-    """Least-squares FK of each row (warm-started from guesses when given)."""
-    from cdpr_drake.kinematics import forward_kinematics
-
-    result = (
-        forward_kinematics(robot, lengths, initial_guess=guesses)
-        if guesses is not None
-        else (forward_kinematics(robot, lengths))
-    )
-    return result.pose
-
-
 def laser_readings(poses: np.ndarray, lasers: Sequence[Laser], plane: Plane) -> np.ndarray:
     """Distances (M, k) along each laser ray to the plane, at poses (M, 6)."""
     nu, c = _check_plane(plane)
@@ -108,41 +103,34 @@ def laser_readings(poses: np.ndarray, lasers: Sequence[Laser], plane: Plane) -> 
 
 def simulate_laser_measurements(
     true_robot: CableRobot,
-    lengths: np.ndarray,
+    poses: np.ndarray,
     lasers: Sequence[Laser],
     plane: Plane = BASE_PLANE,
     noise_std: float = 0.0,
     rng: np.random.Generator | None = None,
     length_offsets: np.ndarray | None = None,
-    fixed_orientation: bool = False,
-    commanded_poses: np.ndarray | None = None,
-) -> np.ndarray:
-    """Laser readings (M, k) of the true robot commanded with ``lengths`` (M, n), plus Gaussian noise (m).
+    length_noise_std: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Calibration data of the true robot holding ``poses`` (M, 6): (encoder lengths (M, n), readings (M, k)).
 
-    The true pose is the least-squares FK pose of the true robot. With large
-    model errors the lengths are millimetres inconsistent and that problem has
-    several minima; ``commanded_poses`` (M, 6) picks the one the robot reaches
-    continuously from where it was sent (FK warm-started there), as the
-    calibration model does. ``fixed_orientation``: a 3-DoF Cartesian mechanism.
+    The robot holds each pose with every cable taut (tension control), so
+    its cable lengths are the true robot's at the pose; the encoders read
+    them less their zero offsets (``length_offsets``, true = read + offset),
+    plus Gaussian noise of ``length_noise_std``; the lasers read their
+    distances to the plane plus noise of ``noise_std`` (m). For the 3-DoF
+    case pass poses of zero orientation.
     """
-    lengths = _check_lengths(true_robot, lengths)
-    actual = lengths + (0.0 if length_offsets is None else np.asarray(length_offsets, float))
-    if fixed_orientation:
-        problem = _LaserProblem.__new__(_LaserProblem)
-        problem.L = actual
-        poses = problem._fk_position_only(
-            true_robot.frame_anchors,
-            true_robot.platform_anchors,
-            np.zeros(true_robot.n_cables),
-            np.tile(true_robot.home_pose, (len(actual), 1)),
-        )
-    else:
-        poses = _fk_poses(true_robot, actual, None if commanded_poses is None else np.asarray(commanded_poses, float))
-    readings = laser_readings(poses, lasers, plane)
+    poses = np.asarray(poses, float)
+    if poses.ndim != 2 or poses.shape[1] != 6 or not np.all(np.isfinite(poses)):
+        raise CalibrationError(f"poses: expected finite (M, 6), got shape {poses.shape}")
+    rng = rng or np.random.default_rng()
+    lengths = inverse_kinematics(true_robot, poses) - (0.0 if length_offsets is None else np.asarray(length_offsets))
+    if length_noise_std > 0:
+        lengths = lengths + rng.normal(0.0, length_noise_std, lengths.shape)
+    readings = laser_readings(poses, lasers, plane) if len(lasers) else np.zeros((poses.shape[0], 0))
     if noise_std > 0:
-        rng = rng or np.random.default_rng()
         readings = readings + rng.normal(0.0, noise_std, readings.shape)
-    return readings
+    return lengths, readings
 
 
 def _check_lengths(robot: CableRobot, lengths) -> np.ndarray:
@@ -203,11 +191,6 @@ def _unpack(theta, layout: _Layout, robot: CableRobot, lasers):
         m = theta[sl["laser_mounting"]].reshape(-1, 6)
         lasers = [(o + m[i, :3], d + m[i, 3:]) for i, (o, d) in enumerate(lasers)]
     return np.ascontiguousarray(U), np.ascontiguousarray(S), delta, lasers
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """[v]x, the cross-product matrix: [v]x a = v x a."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def _gauge_rows(layout: _Layout, robot: CableRobot, dims: str) -> np.ndarray:
@@ -309,145 +292,213 @@ class CalibrationResult:
     extra: dict = field(default_factory=dict)
 
 
-# ------------------------------------------------------------- identification
-class _LaserProblem:
-    """Residuals and Jacobian of the laser-to-plane identification."""
+# ------------------------------------------------------------- the pose model
+def _fk_position_only(U, S, L, guesses):
+    """FK of a 3-DoF Cartesian mechanism: orientation held at zero, position by Gauss-Newton (M, 6)."""
+    poses = np.array(guesses, float)
+    poses[:, 3:] = 0.0
+    for _ in range(30):
+        d = poses[:, None, :3] + S[None] - U[None]
+        l = np.linalg.norm(d, axis=2)
+        n = d / l[..., None]
+        step = np.linalg.solve(np.einsum("mia,mib->mab", n, n), np.einsum("mia,mi->ma", n, l - L)[..., None])[..., 0]
+        poses[:, :3] -= step
+        if np.abs(step).max() < 1e-13:
+            break
+    return poses
 
-    def __init__(self, robot, lengths, distances, lasers, plane, layout, gauge_weight, fixed_orientation):
+
+@dataclass(frozen=True)
+class _Lengths:
+    """The length residuals rho = l(x; U, S) - (L + delta) (M, n) at M poses and their derivatives.
+
+    rho_x (M, n, 6) along the twist [dp; dw] is J (paper eq. 2); rho_theta (M, n, P).
+    """
+
+    rho: np.ndarray
+    rho_x: np.ndarray
+    rho_theta: np.ndarray
+
+
+def _lengths(U, S, delta, L, p, R, layout: _Layout) -> _Lengths:
+    M, n = L.shape
+    sl = layout.slices()
+    b = np.einsum("mab,ib->mia", R, S)  # R S_i, (M, n, 3)
+    d = p[:, None, :] + b - U[None]
+    l = np.linalg.norm(d, axis=2)
+    nv = d / l[..., None]
+    rho_theta = np.zeros((M, n, layout.total))
+    cable = np.arange(n)
+    nR = np.einsum("mia,mab->mib", nv, R)  # d l_i / d S_i
+    for a in range(3):
+        if "frame_anchors" in sl:
+            rho_theta[:, cable, sl["frame_anchors"].start + 3 * cable + a] = -nv[..., a]
+        if "platform_anchors" in sl:
+            rho_theta[:, cable, sl["platform_anchors"].start + 3 * cable + a] = nR[..., a]
+    if "length_offsets" in sl:
+        rho_theta[:, cable, sl["length_offsets"].start + cable] = -1.0
+    return _Lengths(l - (L + delta), np.concatenate([nv, np.cross(b, nv)], axis=2), rho_theta)
+
+
+@dataclass(frozen=True)
+class _Readings:
+    """Laser readings s (M, k) and their derivatives: s_x (M, k, 6) along the twist, s_theta (M, k, P)."""
+
+    s: np.ndarray
+    s_x: np.ndarray
+    s_theta: np.ndarray
+
+
+def _readings(p, R, lasers, nu, c, layout: _Layout) -> _Readings:
+    M, k = p.shape[0], len(lasers)
+    sl = layout.slices()
+    s = np.empty((M, k))
+    s_x = np.empty((M, k, 6))
+    s_theta = np.zeros((M, k, layout.total))
+    for q, (o, dd) in enumerate(lasers):
+        norm = np.linalg.norm(dd)
+        dhat = dd / norm
+        Ro, Rd = R @ o, R @ dhat  # (M, 3)
+        D = Rd @ nu
+        if np.any(np.abs(D) < 1e-9):
+            raise CalibrationError(f"laser {q}: parallel to the plane at some pose; it never hits it")
+        s[:, q] = (c - (p + Ro) @ nu) / D
+        s_x[:, q, :3] = -nu / D[:, None]
+        s_x[:, q, 3:] = (-np.cross(Ro, nu) - s[:, q, None] * np.cross(Rd, nu)) / D[:, None]
+        if "laser_mounting" in sl:
+            start = sl["laser_mounting"].start + 6 * q
+            nuR = nu @ R  # (M, 3)
+            s_theta[:, q, start : start + 3] = -nuR / D[:, None]
+            s_theta[:, q, start + 3 : start + 6] = (-(s[:, q] / D)[:, None] * nuR) @ (
+                (np.eye(3) - np.outer(dhat, dhat)) / norm
+            )
+    return _Readings(s, s_x, s_theta)
+
+
+# ------------------------------------------------------------- identification
+_DENSE_MAX = 4_000_000  # Jacobian entries up to which the trust region is solved exactly (dense)
+
+
+class _JointProblem:
+    """Identification with the M poses as unknowns beside the parameters theta.
+
+    z = [theta (P); x_1 .. x_M], x_j = [p; rpy] (6) or [p] (3, fixed orientation).
+    Residuals per pose: the k laser readings' errors s(x_j) - s_meas (none in
+    self-calibration), then w (l(x_j) - L_j - delta), the cable lengths the
+    true robot has at x_j against its encoder readings L_j; then the gauge
+    rows. The Jacobian is analytic and sparse: each pose's rows touch theta
+    and that pose's own columns only.
+    """
+
+    def __init__(self, robot, lengths, distances, lasers, plane, layout, gauge, dof, length_weight=1.0, poses=None):
         self.robot, self.L, self.s_meas = robot, lengths, distances
         self.lasers, (self.nu, self.c) = lasers, plane
-        self.layout = layout
-        self.fixed_orientation = fixed_orientation
-        self.G = gauge_weight * _gauge_rows(layout, robot, "planar")
-        self.poses = _fk_poses(robot, lengths, None) if not fixed_orientation else None
-        if fixed_orientation:
-            self.poses = self._fk_position_only(
-                robot.frame_anchors,
-                robot.platform_anchors,
-                np.zeros(robot.n_cables),
-                np.tile(robot.home_pose, (lengths.shape[0], 1)),
-            )
-        self.initial_poses = self.poses.copy()
+        self.layout, self.dof, self.w = layout, dof, length_weight
+        self.G = gauge
+        (M, n), k, P = lengths.shape, distances.shape[1], layout.total
+        if poses is None and dof == 3:
+            home = np.tile(robot.home_pose, (M, 1))
+            poses = _fk_position_only(robot.frame_anchors, robot.platform_anchors, lengths, home)
+        elif poses is None:
+            # The least-squares pose reached from home (see calibrate_laser_plane for the retry).
+            home = np.tile(robot.home_pose, (M, 1))
+            poses = forward_kinematics(robot, lengths, initial_guess=home, fallback=False).pose
+        self.z0 = np.r_[np.zeros(P), np.asarray(poses)[:, :dof].ravel()]
+        self.k = k
+        rows_per_pose = k + n
+        rows = np.arange(M * rows_per_pose).reshape(M, rows_per_pose, 1)
+        own = P + dof * np.arange(M)[:, None] + np.arange(dof)
+        cols = np.concatenate([np.broadcast_to(np.arange(P), (M, P)), own], axis=1)[:, None, :]
+        self._rows = np.broadcast_to(rows, (M, rows_per_pose, P + dof)).ravel()
+        self._cols = np.broadcast_to(cols, (M, rows_per_pose, P + dof)).ravel()
+        self._gauge = sparse.csr_matrix(np.c_[self.G, np.zeros((self.G.shape[0], dof * M))])
+        self.shape = (M * rows_per_pose + self.G.shape[0], P + dof * M)
 
-    def _fk_position_only(self, U, S, delta, guesses):
-        """FK of a 3-DoF Cartesian mechanism: orientation held at zero, position by Gauss-Newton."""
-        poses = guesses.copy()
-        poses[:, 3:] = 0.0
-        for _ in range(30):
-            d = poses[:, None, :3] + S[None] - U[None]
-            l = np.linalg.norm(d, axis=2)
-            n = d / l[..., None]
-            r = l - (self.L + delta)
-            step = np.linalg.solve(np.einsum("mia,mib->mab", n, n), np.einsum("mia,mi->ma", n, r)[..., None])[..., 0]
-            poses[:, :3] -= step
-            if np.abs(step).max() < 1e-13:
-                break
-        return poses
-
-    def evaluate(self, theta, jacobian: bool):
+    def _terms(self, z):
+        P, M = self.layout.total, self.L.shape[0]
+        theta, x = z[:P], np.zeros((M, 6))
+        x[:, : self.dof] = z[P:].reshape(M, self.dof)
         U, S, delta, lasers = _unpack(theta, self.layout, self.robot, self.lasers)
-        robot = self.robot
-        M, n = self.L.shape
-        # Each FK starts from the commanded pose (the nominal FK of the lengths), never from the
-        # last evaluation: the model is a function of theta alone, on the branch the robot reaches.
-        if self.fixed_orientation:
-            poses = self._fk_position_only(U, S, delta, self.initial_poses)
-        else:
-            poses = np.empty((M, 6))
-            st, it, res = np.empty(M, np.int64), np.empty(M, np.int64), np.empty(M)
-            K.fk_batch(
-                U,
-                S,
-                robot.pulley_radii * 0,
-                robot.pulley_axes,
-                np.ascontiguousarray(self.L + delta),
-                np.ascontiguousarray(self.initial_poses),
-                False,
-                False,
-                np.zeros(3),
-                200,
-                1e-12,
-                poses,
-                st,
-                it,
-                res,
-            )
-        self.poses = poses
-        lasers_n = [(o, d / np.linalg.norm(d)) for o, d in lasers]
-        s = laser_readings(poses, lasers_n, (self.nu, self.c))
-        r = np.r_[(s - self.s_meas).ravel(), self.G @ theta]
-        if not jacobian:
-            return r
-        return r, self._jacobian(theta, U, S, lasers, poses, s)
+        R = rotation_matrices(x[:, 3:])
+        lengths = _lengths(U, S, delta, self.L, x[:, :3], R, self.layout)
+        return theta, x, lengths, _readings(x[:, :3], R, lasers, self.nu, self.c, self.layout)
 
-    def _pose_sensitivity(self, U, S, R, pose, L, sl, P):
-        """d x / d theta (6, P) of the least-squares FK pose, exact also for inconsistent lengths.
+    def residual(self, z) -> np.ndarray:
+        theta, _, lengths, read = self._terms(z)
+        per_pose = np.concatenate([read.s - self.s_meas, self.w * lengths.rho], axis=1)
+        return np.r_[per_pose.ravel(), self.G @ theta]
 
-        The pose solves g(x, theta) = J^T rho = 0 with rho = l(x) - L; so
-        dx = -(J^T J + sum_i rho_i H_i)^-1 dg/dtheta, with H_i the second
-        derivative of l_i along the twist [dp; dw]: with d = B - U,
-        dd = dp - [b]x dw and Pn = I - n n^T, H_i = M^T Pn M / l + diag(0, Q),
-        Q = (n b^T + b n^T) / 2 - (n . b) I.
+    def rms(self, z) -> tuple[float, float]:
+        """RMS of the readings' and of the lengths' residuals (m) at z."""
+        _, _, lengths, read = self._terms(z)
+        readings = float(np.sqrt(np.mean((read.s - self.s_meas) ** 2))) if self.k else 0.0
+        return readings, float(np.sqrt(np.mean(lengths.rho**2)))
+
+    def _blocks(self, z):
+        """Per pose, the rows against theta (M, k + n, P) and against its own coordinates (M, k + n, dof)."""
+        _, x, lengths, read = self._terms(z)
+        to_coords = np.zeros((x.shape[0], 6, 6))  # twist -> [p; rpy]: d/d rpy = d/dw E(rpy)
+        to_coords[:, :3, :3] = np.eye(3)
+        to_coords[:, 3:, 3:] = _rpy_rate_matrices(x[:, 3:])
+        theta_rows = np.concatenate([read.s_theta, self.w * lengths.rho_theta], axis=1)
+        x_rows = np.concatenate([read.s_x, self.w * lengths.rho_x], axis=1) @ to_coords
+        return theta_rows, x_rows[..., : self.dof]
+
+    def jacobian(self, z):
+        theta_rows, x_rows = self._blocks(z)
+        values = np.concatenate([theta_rows, x_rows], axis=2).ravel()
+        J = sparse.csr_matrix(
+            (values, (self._rows, self._cols)), shape=(self.shape[0] - self.G.shape[0], self.shape[1])
+        )
+        return sparse.vstack([J, self._gauge], format="csr")
+
+    def reduced_jacobian(self, z) -> np.ndarray:
+        """The identification Jacobian (M (k + n), P): d residual / d theta with each pose eliminated.
+
+        Row block j is (I - X_j X_j^+) T_j, T_j and X_j the pose's rows against
+        theta and against its own coordinates: what theta changes that no
+        change of the pose could explain.
         """
-        n_c = U.shape[0]
-        b = S @ R.T
-        d = pose[:3] + b - U
-        l = np.linalg.norm(d, axis=1)
-        nv = d / l[:, None]
-        rho = l - L
-        I3 = np.eye(3)
-        A = np.zeros((6, 6))
-        dg = np.zeros((6, P))
-        for i in range(n_c):
-            n, bi = nv[i], b[i]
-            Pn = (I3 - np.outer(n, n)) / l[i]
-            Mt = np.r_[I3, _skew(bi)]  # M^T, M = [I, -[b]x]
-            Ji = np.r_[n, np.cross(bi, n)]
-            Q = 0.5 * (np.outer(n, bi) + np.outer(bi, n)) - (n @ bi) * I3
-            H = Mt @ Pn @ Mt.T
-            H[3:, 3:] += Q
-            A += np.outer(Ji, Ji) + rho[i] * H
-            if "frame_anchors" in sl:
-                c = slice(sl["frame_anchors"].start + 3 * i, sl["frame_anchors"].start + 3 * i + 3)
-                dg[:, c] += np.outer(Ji, -n) + rho[i] * (-Mt @ Pn)
-            if "platform_anchors" in sl:
-                c = slice(sl["platform_anchors"].start + 3 * i, sl["platform_anchors"].start + 3 * i + 3)
-                dJ = Mt @ Pn @ R
-                dJ[3:] += -_skew(n) @ R
-                dg[:, c] += np.outer(Ji, n @ R) + rho[i] * dJ
-            if "length_offsets" in sl:
-                dg[:, sl["length_offsets"].start + i] += -Ji
-        if self.fixed_orientation:
-            dx = np.zeros((6, P))
-            dx[:3] = -np.linalg.solve(A[:3, :3], dg[:3])
-            return dx
-        return -np.linalg.solve(A, dg)
+        T, X = self._blocks(z)
+        return (T - X @ (np.linalg.pinv(X) @ T)).reshape(-1, self.layout.total)
 
-    def _jacobian(self, theta, U, S, lasers, poses, s):
-        layout, sl = self.layout, self.layout.slices()
-        M, n = self.L.shape
-        k = len(lasers)
-        P = layout.total
-        R = rotation_matrices(poses[:, 3:])
-        J = np.zeros((M * k, P))
-        delta = _unpack(theta, layout, self.robot, self.lasers)[2]
-        for j in range(M):
-            dx = self._pose_sensitivity(U, S, R[j], poses[j], self.L[j] + delta, sl, P)
-            for q, (o, dd) in enumerate(lasers):
-                norm = np.linalg.norm(dd)
-                dhat = dd / norm
-                Ro, Rd = R[j] @ o, R[j] @ dhat
-                D = Rd @ self.nu
-                ds_dp = -self.nu / D
-                ds_dw = -np.cross(Ro, self.nu) / D - s[j, q] * np.cross(Rd, self.nu) / D
-                row = ds_dp @ dx[:3] + ds_dw @ dx[3:]
-                if "laser_mounting" in sl:
-                    start = sl["laser_mounting"].start + 6 * q
-                    nuR = self.nu @ R[j]
-                    row[start : start + 3] += -nuR / D
-                    row[start + 3 : start + 6] += (-s[j, q] * nuR / D) @ ((np.eye(3) - np.outer(dhat, dhat)) / norm)
-                J[j * k + q] = row
-        return np.r_[J, self.G]
+    def solve(self, max_nfev: int, progress=None):
+        calls = [0]
+
+        def fun(z):
+            calls[0] += 1
+            if progress:
+                progress(min(1.0, calls[0] / max_nfev))
+            return self.residual(z)
+
+        # The exact trust-region solver (dense) where it fits; LSMR's inexact steps on the sparse
+        # matrix take more evaluations to the same point.
+        dense = self.shape[0] * self.shape[1] <= _DENSE_MAX
+        jac = (lambda z: self.jacobian(z).toarray()) if dense else self.jacobian
+        return least_squares(fun, self.z0, jac=jac, max_nfev=max_nfev, **_SOLVER)
+
+
+def _solve_and_report(problem: _JointProblem, nominal, layout, lasers, max_nfev, accept_rms, progress):
+    sol = problem.solve(max_nfev, progress)
+    theta = sol.x[: layout.total]
+    r_after, r_before = problem.residual(sol.x), problem.residual(problem.z0)
+    measured = slice(0, r_after.size - problem.G.shape[0])
+    result = _result(
+        nominal,
+        layout,
+        theta,
+        int(sol.nfev),
+        r_after[measured],
+        r_before[measured],
+        problem.reduced_jacobian(sol.x),
+        problem.G.shape[0],
+        problem.L.shape[0],
+        lasers,
+    )
+    readings, lengths = problem.rms(sol.x)
+    fit_ok = max(readings, lengths) <= accept_rms and result.report.identifiable
+    extra = {"readings_rms_m": readings, "lengths_rms_m": lengths, "solver_status": int(sol.status)}
+    return dataclasses.replace(result, fit_ok=bool(fit_ok), extra=extra)
 
 
 def calibrate_laser_plane(
@@ -460,17 +511,24 @@ def calibrate_laser_plane(
     *,
     fixed_orientation: bool = False,
     gauge_weight: float = 1e3,
-    max_nfev: int = 100,
+    length_weight: float = 1.0,
+    max_nfev: int = 200,
     accept_rms: float = 2e-4,
-    restarts: int = 0,
-    restart_scale: float = 5e-3,
+    allow_unidentifiable: bool = False,
     progress=None,
 ) -> CalibrationResult:
     """Identifies ``parameters`` from laser distances to a plane (paper eq. 4, made to work).
 
+    One sparse least-squares problem over the parameters and the M poses
+    together (see :class:`_JointProblem`): the readings and the cable lengths
+    the true robot has at each pose, started from the nominal model's FK
+    poses, with an analytic sparse Jacobian and Jacobian scaling. No pose is
+    recomputed by FK inside a residual.
+
     Args:
         nominal_robot: the model before calibration.
-        lengths: (M, n) commanded cable lengths of the M poses.
+        lengths: (M, n) encoder readings of the cable lengths at the M poses
+            (every cable taut; true lengths = lengths + length offsets).
         distances: (M, k) readings of the k lasers (m).
         lasers: k (origin_P, direction_P) pairs in the platform frame.
         plane: (normal_W, offset) of the plane {x : normal . x = offset}.
@@ -478,11 +536,18 @@ def calibrate_laser_plane(
         fixed_orientation: treat the robot as a 3-DoF Cartesian mechanism whose
             orientation is held at zero (the paper's working case).
         gauge_weight: weight of the convention rows fixing the gauge.
-        accept_rms: a fit leaving an RMS residual above this (m) is taken as a
-            local minimum (the readings' noise is far smaller) and the solve is
-            restarted from ``restarts`` seeded random starts of scale
-            ``restart_scale`` (m); the best fit is kept.
+        length_weight: weight of the length residuals against the readings'
+            (1: the encoders and the lasers are trusted alike, per metre).
+        max_nfev: the solver's evaluation budget.
+        accept_rms: an RMS reading or length residual (m) above which the fit is
+            not to be used (fit_ok False); the measurements' noise is far smaller.
+        allow_unidentifiable: return a fit (fit_ok False) when the poses and
+            lasers cannot identify the parameters, instead of raising.
         progress: called with the fraction of the evaluation budget used.
+
+    Raises:
+        CalibrationError: bad data, or (unless ``allow_unidentifiable``) a setup
+            that cannot identify the parameters; the message says what to add.
     """
     L = _check_lengths(nominal_robot, lengths)
     lasers = _check_lasers(lasers)
@@ -492,59 +557,66 @@ def calibrate_laser_plane(
         raise CalibrationError(f"distances: expected shape ({L.shape[0]}, {len(lasers)}), got {s_meas.shape}")
     if not np.all(np.isfinite(s_meas)):
         raise CalibrationError("distances: contains a non-finite number")
-    unknown = set(parameters) - set(PARAMETERS)
-    if unknown or not parameters:
-        raise CalibrationError(f"parameters: choose from {', '.join(PARAMETERS)}; got {list(parameters)}")
-    layout = _Layout(tuple(b for b in PARAMETERS if b in parameters), nominal_robot.n_cables, len(lasers))
-    problem = _LaserProblem(nominal_robot, L, s_meas, lasers, plane, layout, gauge_weight, fixed_orientation)
-    theta0 = np.zeros(layout.total)
-    before = problem.evaluate(theta0, False)[: s_meas.size]
-    cache: dict = {}
-
-    def fun(theta):
-        r, J = problem.evaluate(theta, True)
-        cache["J"] = J
-        cache["calls"] = cache.get("calls", 0) + 1
-        if progress:
-            progress(min(1.0, cache["calls"] / (max_nfev * (1 + restarts))))
-        return r
-
-    def solve(start):
-        return least_squares(fun, start, jac=lambda theta: cache["J"], max_nfev=max_nfev, **_SOLVER)
-
-    sol = solve(theta0)
-    starts = np.random.default_rng(0)
-    for _ in range(restarts):
-        if np.sqrt(np.mean(sol.fun[: s_meas.size] ** 2)) <= accept_rms:
-            break
-        trial = solve(starts.normal(0.0, restart_scale, theta0.size))
-        if trial.cost < sol.cost:
-            sol = trial
-    r, J = problem.evaluate(sol.x, True)
-    gauge = problem.G.shape[0]
-    result = _result(nominal_robot, layout, sol, r[: s_meas.size], before, J[: s_meas.size], gauge, L.shape[0], lasers)
-    return dataclasses.replace(result, fit_ok=result.residual_rms_after <= accept_rms)
-
-
-def _result(nominal, layout, sol, r_after, r_before, J_meas, gauge, M, lasers) -> CalibrationResult:
-    U, S, delta, lasers_c = _unpack(sol.x, layout, nominal, lasers)
-    report = identifiability(J_meas, gauge, M)
-    dof = max(r_after.size - report.rank, 1)
-    sigma2 = float(r_after @ r_after) / dof
-    cov = sigma2 * np.linalg.pinv(J_meas.T @ J_meas, rcond=1e-12)
-    names = layout.names(nominal)
-    robot = nominal.replace(frame_anchors=U, platform_anchors=S)
-    return CalibrationResult(
-        robot=robot,
-        estimates=dict(zip(names, sol.x.tolist(), strict=True)),
-        std=dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True)),
-        lasers=[(o, d / np.linalg.norm(d)) for o, d in lasers_c],
-        length_offsets=delta,
-        residual_rms_before=float(np.sqrt(np.mean(r_before**2))),
-        residual_rms_after=float(np.sqrt(np.mean(r_after**2))),
-        report=report,
-        iterations=int(sol.nfev),
+    layout = _layout(parameters, PARAMETERS, nominal_robot, len(lasers))
+    gauge = gauge_weight * _gauge_rows(layout, nominal_robot, "planar")
+    dof = 3 if fixed_orientation else 6
+    problem = _JointProblem(nominal_robot, L, s_meas, lasers, plane, layout, gauge, dof, length_weight)
+    _require_identifiable(problem, allow_unidentifiable, f"{L.shape[0]} poses and {len(lasers)} laser(s)")
+    result = _solve_and_report(problem, nominal_robot, layout, lasers, max_nfev, accept_rms, progress)
+    if result.fit_ok or fixed_orientation:
+        return result
+    # The encoder lengths are inconsistent for the nominal model by the very errors being identified,
+    # so the start poses (the least-squares poses reached from home) can be on another branch of FK.
+    # A fit that failed is retried once from FK's global best fits, and the better fit kept.
+    retry = _JointProblem(
+        nominal_robot,
+        L,
+        s_meas,
+        lasers,
+        plane,
+        layout,
+        gauge,
+        dof,
+        length_weight,
+        forward_kinematics(nominal_robot, L).pose,
     )
+    try:
+        second = _solve_and_report(retry, nominal_robot, layout, lasers, max_nfev, accept_rms, progress)
+    except CalibrationError:  # the retry turned a laser parallel to the plane: keep the first fit
+        return result
+    return second if second.residual_rms_after < result.residual_rms_after else result
+
+
+def _layout(parameters, allowed, robot: CableRobot, k: int) -> _Layout:
+    unknown = set(parameters) - set(allowed)
+    if unknown or not parameters:
+        raise CalibrationError(f"parameters: choose from {', '.join(allowed)}; got {list(parameters)}")
+    return _Layout(tuple(b for b in PARAMETERS if b in parameters), robot.n_cables, k)
+
+
+def _require_identifiable(problem: _JointProblem, allow: bool, what: str) -> None:
+    setup = identifiability(problem.reduced_jacobian(problem.z0), problem.G.shape[0], problem.L.shape[0])
+    if not setup.identifiable and not allow:
+        raise CalibrationError(
+            f"{what} cannot identify {', '.join(problem.layout.blocks)} ({setup.summary()}): "
+            "add poses or lasers, or calibrate fewer parameters"
+        )
+
+
+def observability(
+    nominal_robot: CableRobot,
+    poses: np.ndarray,
+    lasers: Sequence[Laser],
+    plane: Plane = BASE_PLANE,
+    parameters: Sequence[str] = ("frame_anchors",),
+) -> Identifiability:
+    """What measurements at ``poses`` (M, 6) can identify of ``parameters``, before any is taken."""
+    lasers, plane = _check_lasers(lasers), _check_plane(plane)
+    L = inverse_kinematics(nominal_robot, poses)
+    layout = _layout(parameters, PARAMETERS, nominal_robot, len(lasers))
+    gauge = _gauge_rows(layout, nominal_robot, "planar")
+    problem = _JointProblem(nominal_robot, L, laser_readings(poses, lasers, plane), lasers, plane, layout, gauge, 6)
+    return identifiability(problem.reduced_jacobian(problem.z0), gauge.shape[0], L.shape[0])
 
 
 # ---------------------------------------------------------- self-calibration
@@ -555,73 +627,45 @@ def calibrate_self(
     *,
     gauge_weight: float = 1e3,
     max_nfev: int = 300,
+    accept_rms: float = 2e-4,
+    allow_unidentifiable: bool = False,
 ) -> CalibrationResult:
     """Self-calibration from redundant cable lengths alone (no laser).
 
     With n > 6 cables each pose gives n - 6 consistency conditions: the
-    measured lengths (encoder readings L_j + delta) must be those of one rigid
-    pose. Minimises the FK residuals l_i(x_j) - (L_ij + delta_i) over the poses
-    and the parameters; the frame's rigid motion (6 directions) is the gauge.
+    encoder readings plus their offsets, L_j + delta, must be the lengths of
+    one rigid pose. The same joint problem as :func:`calibrate_laser_plane`
+    without readings; the frame's rigid motion (6 directions) is the gauge.
     """
     L = _check_lengths(nominal_robot, lengths)
-    unknown = set(parameters) - {"frame_anchors", "platform_anchors", "length_offsets"}
-    if unknown or not parameters:
-        raise CalibrationError("parameters: choose from frame_anchors, platform_anchors, length_offsets")
-    n = nominal_robot.n_cables
-    M = L.shape[0]
-    if n <= 6:
+    if nominal_robot.n_cables <= 6:
         raise CalibrationError("self-calibration needs redundant cables (n > 6)")
-    layout = _Layout(tuple(b for b in PARAMETERS if b in parameters), n, 0)
-    G = gauge_weight * _gauge_rows(layout, nominal_robot, "spatial")
-    poses0 = _fk_poses(nominal_robot, L, None)
-    P = layout.total
+    layout = _layout(parameters, ("frame_anchors", "platform_anchors", "length_offsets"), nominal_robot, 0)
+    gauge = gauge_weight * _gauge_rows(layout, nominal_robot, "spatial")
+    problem = _JointProblem(nominal_robot, L, np.zeros((L.shape[0], 0)), [], BASE_PLANE, layout, gauge, 6)
+    _require_identifiable(problem, allow_unidentifiable, f"{L.shape[0]} poses")
+    return _solve_and_report(problem, nominal_robot, layout, [], max_nfev, accept_rms, None)
 
-    def residual_and_jacobian(z):
-        theta, poses = z[:P], z[P:].reshape(M, 6)
-        U, S, delta, _ = _unpack(theta, layout, nominal_robot, [])
-        R = rotation_matrices(poses[:, 3:])
-        B = poses[:, None, :3] + np.einsum("mab,ib->mia", R, S)
-        d = B - U[None]
-        l = np.linalg.norm(d, axis=2)
-        nv = d / l[..., None]
-        r = (l - (L + delta)).ravel()
-        J = np.zeros((M * n, P + 6 * M))
-        sl = layout.slices()
-        rows = np.arange(M * n).reshape(M, n)
-        for i in range(n):
-            if "frame_anchors" in sl:
-                J[rows[:, i], sl["frame_anchors"].start + 3 * i : sl["frame_anchors"].start + 3 * i + 3] = -nv[:, i]
-            if "platform_anchors" in sl:
-                cols = slice(sl["platform_anchors"].start + 3 * i, sl["platform_anchors"].start + 3 * i + 3)
-                J[rows[:, i], cols] = np.einsum("ma,mab->mb", nv[:, i], R)
-            if "length_offsets" in sl:
-                J[rows[:, i], sl["length_offsets"].start + i] = -1.0
-        b = np.einsum("mab,ib->mia", R, S)
-        # Poses are [p; rpy]: d l / d rpy = (b x n)^T E(rpy), with w = E(rpy) rpy_dot.
-        E = _rpy_rate_matrices(poses[:, 3:])
-        Jx = np.concatenate([nv, np.einsum("mia,mab->mib", np.cross(b, nv), E)], axis=2)  # (M, n, 6)
-        for j in range(M):
-            J[rows[j], P + 6 * j : P + 6 * j + 6] = Jx[j]
-        Gz = np.c_[G, np.zeros((G.shape[0], 6 * M))]
-        return np.r_[r, Gz @ z], np.r_[J, Gz]
 
-    state: dict = {}
-
-    def fun(z):
-        r, J = residual_and_jacobian(z)
-        state["J"] = J
-        return r
-
-    z0 = np.r_[np.zeros(P), poses0.ravel()]
-    sol = least_squares(fun, z0, jac=lambda z: state["J"], max_nfev=max_nfev, **_SOLVER)
-    r_after, J = residual_and_jacobian(sol.x)
-    r_before, _ = residual_and_jacobian(z0)
-    # Identifiability of the parameters with the poses eliminated (Schur complement of the pose block).
-    Jm = J[: M * n]
-    Jt, Jp = Jm[:, :P], Jm[:, P:]
-    Jt_reduced = Jt - Jp @ np.linalg.lstsq(Jp, Jt, rcond=None)[0]
-    sol.x = sol.x[:P]
-    return _result(nominal_robot, layout, sol, r_after[: M * n], r_before[: M * n], Jt_reduced, G.shape[0], M, [])
+def _result(nominal, layout, theta, nfev, r_after, r_before, J_meas, gauge, M, lasers) -> CalibrationResult:
+    U, S, delta, lasers_c = _unpack(theta, layout, nominal, lasers)
+    report = identifiability(J_meas, gauge, M)
+    dof = max(r_after.size - report.rank, 1)
+    sigma2 = float(r_after @ r_after) / dof
+    cov = sigma2 * np.linalg.pinv(J_meas.T @ J_meas, rcond=1e-12)
+    names = layout.names(nominal)
+    robot = nominal.replace(frame_anchors=U, platform_anchors=S)
+    return CalibrationResult(
+        robot=robot,
+        estimates=dict(zip(names, theta.tolist(), strict=True)),
+        std=dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True)),
+        lasers=[(o, d / np.linalg.norm(d)) for o, d in lasers_c],
+        length_offsets=delta,
+        residual_rms_before=float(np.sqrt(np.mean(r_before**2))),
+        residual_rms_after=float(np.sqrt(np.mean(r_after**2))),
+        report=report,
+        iterations=nfev,
+    )
 
 
 def _rpy_rate_matrices(rpy: np.ndarray) -> np.ndarray:
@@ -659,7 +703,8 @@ def pose_errors(
 ) -> np.ndarray:
     """Position error (m) per pose when ``model`` commands the true robot to ``poses`` (N, 6)."""
     L = inverse_kinematics(model, poses) - (0.0 if length_offsets_model is None else length_offsets_model)
-    reached = _fk_poses(true_robot, L + (0.0 if length_offsets_true is None else length_offsets_true), poses)
+    actual = L + (0.0 if length_offsets_true is None else length_offsets_true)
+    reached = forward_kinematics(true_robot, actual, initial_guess=poses, fallback=False).pose
     return np.linalg.norm(reached[:, :3] - poses[:, :3], axis=1)
 
 
@@ -678,14 +723,13 @@ def select_poses(
     identifiable singular values (log det of J^T J on the identifiable
     subspace, the gauge fixed). Returns the chosen indices.
     """
+    lasers, plane = _check_lasers(lasers), _check_plane(plane)
     L = inverse_kinematics(nominal_robot, candidates)
-    s = laser_readings(candidates, _check_lasers(lasers), plane)
-    layout = _Layout(tuple(b for b in PARAMETERS if b in parameters), nominal_robot.n_cables, len(lasers))
-    problem = _LaserProblem(nominal_robot, L, s, _check_lasers(lasers), _check_plane(plane), layout, 1.0, False)
-    _, J = problem.evaluate(np.zeros(layout.total), True)
-    k = len(lasers)
-    G = J[L.shape[0] * k :]
-    rows = J[: L.shape[0] * k].reshape(L.shape[0], k, -1)
+    layout = _layout(parameters, PARAMETERS, nominal_robot, len(lasers))
+    G = _gauge_rows(layout, nominal_robot, "planar")
+    s = laser_readings(candidates, lasers, plane)
+    problem = _JointProblem(nominal_robot, L, s, lasers, plane, layout, G, 6)
+    rows = problem.reduced_jacobian(problem.z0).reshape(L.shape[0], len(lasers) + nominal_robot.n_cables, -1)
     chosen: list[int] = [] if start is None else [start]
     info = G.T @ G
     for j in chosen:

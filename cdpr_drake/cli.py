@@ -415,20 +415,21 @@ def _calibrate(args: argparse.Namespace) -> int:
         rng = np.random.default_rng(args.seed)
         errors = rng.normal(0.0, args.anchor_error, nominal.frame_anchors.shape)
         true_robot = nominal.replace(frame_anchors=nominal.frame_anchors + errors)
-        poses = sample_poses(nominal, args.poses, rng, max_angle=np.deg2rad(2))
-        from cdpr_drake.kinematics import inverse_kinematics
-
-        lengths = inverse_kinematics(nominal, poses)
-        distances = cal.simulate_laser_measurements(
-            true_robot, lengths, lasers, noise_std=args.noise, rng=rng, commanded_poses=poses
-        )
+        poses = sample_poses(nominal, args.poses, rng, max_angle=np.deg2rad(10))
+        lengths, distances = cal.simulate_laser_measurements(true_robot, poses, lasers, noise_std=args.noise, rng=rng)
     from cdpr_drake.progress import ProgressBar
 
     bar = ProgressBar(f"calibrate {nominal.name}")
-    result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, progress=bar)
-    bar.close()
+    try:  # an unidentifiable setup is a CalibrationError: one error line, nothing written
+        result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, progress=bar)
+    finally:
+        bar.close()
     os.makedirs(args.out, exist_ok=True)
-    result.robot.replace(name=f"{nominal.name}_calibrated").to_yaml(os.path.join(args.out, "calibrated_robot.yaml"))
+    robot_path = os.path.join(args.out, "calibrated_robot.yaml")
+    if result.fit_ok:
+        result.robot.replace(name=f"{nominal.name}_calibrated").to_yaml(robot_path)
+    elif os.path.exists(robot_path):
+        os.remove(robot_path)  # a robot from an earlier run in this folder is not this run's result
     report = {
         "robot": nominal.name,
         "lasers": args.lasers,
@@ -449,7 +450,11 @@ def _calibrate(args: argparse.Namespace) -> int:
         + (
             []
             if result.fit_ok
-            else ["WARNING: the fit stopped in a local minimum (residual far above the noise); do not use this robot"]
+            else [
+                f"ERROR: no robot fits these data (readings RMS {result.extra['readings_rms_m'] * 1e3:.3f} mm, "
+                f"lengths RMS {result.extra['lengths_rms_m'] * 1e3:.3f} mm, far above measurement noise): "
+                "do not use this fit; no calibrated robot was written"
+            ]
         )
         + [f"residual RMS {result.residual_rms_before * 1e3:.4f} mm -> {result.residual_rms_after * 1e3:.4f} mm"]
     )
@@ -471,8 +476,9 @@ def _calibrate(args: argparse.Namespace) -> int:
         )
     write_json_atomic(os.path.join(args.out, "calibration_report.json"), report)
     write_text_atomic(os.path.join(args.out, "calibration_report.txt"), "\n".join(lines) + "\n")
-    print("\n".join(lines) + f"\nwrote {args.out}/calibrated_robot.yaml, calibration_report.json")
-    return 0
+    written = "calibrated_robot.yaml, calibration_report.json" if result.fit_ok else "calibration_report.json"
+    print("\n".join(lines) + f"\nwrote {args.out}/{written}")
+    return 0 if result.fit_ok else 1
 
 
 # ----------------------------------------------------------------------- main

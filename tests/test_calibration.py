@@ -1,22 +1,24 @@
-"""Calibration: laser-to-plane (paper eq. 4), identifiability and gauge, pose selection, self-calibration."""
+"""Calibration: laser-to-plane (paper eq. 4) as one joint problem, identifiability and gauge, pose selection,
+self-calibration, and a seeded random study that fails on any local minimum."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
 
-from cdpr_drake import CableRobot, inverse_kinematics
+from cdpr_drake import CableRobot
 from cdpr_drake import calibration as cal
 from cdpr_drake.workspace import sample_poses
 
 SEED = CableRobot.preset("seed")
 
 
-def _setup(anchor_error: float, count: int, seed: int = 0):
+def _setup(anchor_error: float, count: int, seed: int = 0, max_angle: float = 10.0, robot: CableRobot = SEED):
     rng = np.random.default_rng(seed)
-    true = SEED.replace(frame_anchors=SEED.frame_anchors + rng.normal(0, anchor_error, (8, 3)))
-    poses = sample_poses(SEED, count, rng, max_angle=np.deg2rad(2))
-    return true, poses, inverse_kinematics(SEED, poses)
+    true = robot.replace(frame_anchors=robot.frame_anchors + rng.normal(0, anchor_error, robot.frame_anchors.shape))
+    return true, sample_poses(robot, count, rng, max_angle=np.deg2rad(max_angle))
 
 
 def _anchor_rms(result, true, dims="planar"):
@@ -25,66 +27,72 @@ def _anchor_rms(result, true, dims="planar"):
 
 
 def test_three_lasers_recover_noise_free_anchors_modulo_the_gauge():
-    true, poses, L = _setup(2e-3, 40)
+    true, poses = _setup(5e-3, 40)
     lasers = cal.laser_rig("three", SEED)
-    d = cal.simulate_laser_measurements(true, L, lasers, commanded_poses=poses)
+    L, d = cal.simulate_laser_measurements(true, poses, lasers)
     result = cal.calibrate_laser_plane(SEED, L, d, lasers)
-    assert result.fit_ok and result.residual_rms_after < 1e-8
-    assert _anchor_rms(result, true) < 1e-8
+    assert result.fit_ok and result.residual_rms_after < 1e-9
+    assert _anchor_rms(result, true) < 1e-9
     assert result.report.identifiable and result.report.rank == 21 and result.report.gauge == 3
 
 
 def test_three_lasers_meet_the_accuracy_target_with_noise():
-    true, poses, L = _setup(5e-3, 60, seed=1)
+    true, poses = _setup(5e-3, 60, seed=1)
     lasers = cal.laser_rig("three", SEED)
-    d = cal.simulate_laser_measurements(
-        true, L, lasers, noise_std=5e-5, rng=np.random.default_rng(9), commanded_poses=poses
-    )
+    L, d = cal.simulate_laser_measurements(true, poses, lasers, noise_std=5e-5, rng=np.random.default_rng(9))
     result = cal.calibrate_laser_plane(SEED, L, d, lasers)
-    assert _anchor_rms(result, true) < 0.5e-3
+    assert result.fit_ok and _anchor_rms(result, true) < 0.1e-3
     test = sample_poses(SEED, 100, np.random.default_rng(10), max_angle=np.deg2rad(1))
     aligned = result.robot.replace(frame_anchors=cal.align_frame(result.robot.frame_anchors, true.frame_anchors))
     assert cal.pose_errors(aligned, true, test).mean() < 0.1 * cal.pose_errors(SEED, true, test).mean()
 
 
-def test_one_laser_on_the_6dof_robot_leaves_unobservable_directions():
-    true, poses, L = _setup(5e-3, 60)
-    one = cal.laser_rig("one", SEED)
-    d = cal.simulate_laser_measurements(true, L, one, commanded_poses=poses)
-    result = cal.calibrate_laser_plane(SEED, L, d, one)
-    assert result.report.rank < result.report.parameters
-    assert "3 unobservable directions" in result.report.summary()
-    three = cal.laser_rig("three", SEED)
-    d3 = cal.simulate_laser_measurements(true, L, three, commanded_poses=poses)
-    # The same poses observe the anchors several times better with three non-parallel lasers.
-    assert cal.calibrate_laser_plane(SEED, L, d3, three).report.observability_index > 3 * (
-        result.report.observability_index
-    )
+def test_three_lasers_observe_the_anchors_better_than_one():
+    _, poses = _setup(5e-3, 60)
+    one = cal.observability(SEED, poses, cal.laser_rig("one", SEED))
+    three = cal.observability(SEED, poses, cal.laser_rig("three", SEED))
+    # Both identify the 21 non-gauge directions (the encoder lengths' redundancy helps the single laser);
+    # three non-parallel lasers are better conditioned.
+    assert one.identifiable and three.identifiable
+    assert three.condition_number < 0.6 * one.condition_number
+    assert three.observability_index > 1.3 * one.observability_index
 
 
 def test_one_laser_works_on_the_3dof_cartesian_robot_as_the_paper_found():
-    true, poses, _ = _setup(2e-3, 40)
+    true, poses = _setup(2e-3, 40)
     poses[:, 3:] = 0.0
-    L = inverse_kinematics(SEED, poses)
     one = cal.laser_rig("one", SEED)
-    d = cal.simulate_laser_measurements(true, L, one, fixed_orientation=True)
+    L, d = cal.simulate_laser_measurements(true, poses, one)
     result = cal.calibrate_laser_plane(SEED, L, d, one, fixed_orientation=True)
-    # Recovered to a micrometre (the 3-DoF fit converges more slowly: one reading per pose).
-    assert result.fit_ok and _anchor_rms(result, true) < 1e-6
+    # To a micrometre (the solver's tolerance on this problem; the fit itself is exact).
+    assert result.fit_ok and result.residual_rms_after < 1e-12 and _anchor_rms(result, true) < 1e-6
+
+
+def test_too_few_poses_is_a_clear_error_not_a_robot():
+    true, poses = _setup(5e-3, 2)
+    lasers = cal.laser_rig("three", SEED)
+    L, d = cal.simulate_laser_measurements(true, poses, lasers)
+    with pytest.raises(cal.CalibrationError, match="2 poses and 3 laser.*cannot identify.*add poses"):
+        cal.calibrate_laser_plane(SEED, L, d, lasers)
+    result = cal.calibrate_laser_plane(SEED, L, d, lasers, allow_unidentifiable=True)
+    assert not result.fit_ok and not result.report.identifiable
+
+
+def test_data_no_robot_fits_is_flagged():
+    true, poses = _setup(5e-3, 40)
+    lasers = cal.laser_rig("three", SEED)
+    L, d = cal.simulate_laser_measurements(true, poses, lasers)
+    d = d + np.random.default_rng(0).normal(0, 5e-3, d.shape)  # readings 5 mm off at random
+    result = cal.calibrate_laser_plane(SEED, L, d, lasers)
+    assert not result.fit_ok and result.residual_rms_after > 2e-4
 
 
 def test_pose_selection_beats_random_choices():
-    candidates = sample_poses(SEED, 150, np.random.default_rng(3), max_angle=np.deg2rad(2))
+    candidates = sample_poses(SEED, 150, np.random.default_rng(3), max_angle=np.deg2rad(10))
     lasers = cal.laser_rig("three", SEED)
 
     def index(idx):
-        L = inverse_kinematics(SEED, candidates[idx])
-        d = cal.laser_readings(candidates[idx], lasers, cal.BASE_PLANE)
-        problem = cal._LaserProblem(
-            SEED, L, d, lasers, cal.BASE_PLANE, cal._Layout(("frame_anchors",), 8, 3), 1.0, False
-        )
-        _, J = problem.evaluate(np.zeros(24), True)
-        return cal.identifiability(J[: 3 * len(idx)], 3, len(idx)).observability_index
+        return cal.observability(SEED, candidates[idx], lasers).observability_index
 
     chosen = cal.select_poses(SEED, candidates, 15, lasers)
     rng = np.random.default_rng(4)
@@ -96,13 +104,45 @@ def test_pose_selection_beats_random_choices():
 def test_self_calibration_identifies_offsets_and_anchors():
     rng = np.random.default_rng(5)
     true = SEED.replace(frame_anchors=SEED.frame_anchors + rng.normal(0, 1e-3, (8, 3)))
-    poses = sample_poses(SEED, 40, rng, max_angle=np.deg2rad(2))
+    poses = sample_poses(SEED, 40, rng, max_angle=np.deg2rad(10))
     offsets = rng.normal(0, 2e-3, 8)
-    readings = inverse_kinematics(true, poses) - offsets  # encoders with zero offsets
+    readings, _ = cal.simulate_laser_measurements(true, poses, [], length_offsets=offsets)
     result = cal.calibrate_self(SEED, readings)
-    assert result.residual_rms_after < 1e-12
+    assert result.fit_ok and result.residual_rms_after < 1e-12
     assert _anchor_rms(result, true, "spatial") < 1e-8
     assert result.report.gauge == 6 and result.report.rank == result.report.parameters - 6
+
+
+def test_a_seeded_random_study_never_calls_a_local_minimum_a_fit():
+    # 12 cases the code was not tuned on: seed and crossed robots, 2 to 10 mm anchor errors, 0.01 to
+    # 0.1 mm reading noise, 30 to 60 poses, three-laser rigs of random tilt. fit_ok must say the truth:
+    # True exactly when the anchors are within 0.5 mm. The target of no local minimum at all is not
+    # met yet: 3 of these 12 end in one (flagged), all at 5 to 10 mm anchor errors (docs/calibration.md).
+    rng = np.random.default_rng(2026)
+    good = 0
+    for case in range(12):
+        robot = CableRobot.preset(["seed", "seed_crossed"][case % 2])
+        true, poses = _setup(rng.choice([2e-3, 5e-3, 10e-3]), int(rng.integers(30, 61)), 100 + case, robot=robot)
+        lasers = random_rig(robot, rng)
+        noise = float(rng.uniform(1e-5, 1e-4))
+        L, d = cal.simulate_laser_measurements(true, poses, lasers, noise_std=noise, rng=rng)
+        result = cal.calibrate_laser_plane(robot, L, d, lasers)
+        assert result.fit_ok == (_anchor_rms(result, true) < 0.5e-3), case
+        if result.fit_ok:
+            assert result.residual_rms_after < 2 * noise, case
+        good += result.fit_ok
+    assert good >= 9
+
+
+def random_rig(robot: CableRobot, rng: np.random.Generator) -> list:
+    """Three lasers at random points of the platform's bottom face, tilted 10 to 40 degrees in random azimuths."""
+    lo, hi = robot.platform_box
+    rig = []
+    for _ in range(3):
+        origin = np.r_[rng.uniform(lo[:2], hi[:2]), lo[2]]
+        tilt, azimuth = np.deg2rad(rng.uniform(10, 40)), rng.uniform(0, 2 * np.pi)
+        rig.append((origin, np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), -np.cos(tilt)])))
+    return rig
 
 
 @pytest.mark.parametrize(
@@ -129,11 +169,33 @@ def test_bad_lasers_and_data_shapes_are_rejected():
 
 
 def test_cli_calibrate_writes_a_loadable_robot(tmp_path):
-    import json
-
     from cdpr_drake.cli import main
 
     assert main(["calibrate", "--simulate", "--poses", "40", "--anchor-error", "2e-3", "--out", str(tmp_path)]) == 0
     robot = CableRobot.from_yaml(str(tmp_path / "calibrated_robot.yaml"))
     report = json.loads((tmp_path / "calibration_report.json").read_text())
     assert robot.n_cables == 8 and report["fit_ok"] and report["anchor_error_rms_m"] < 0.5e-3
+
+
+def test_cli_calibrate_refuses_to_write_a_robot_from_a_bad_fit(tmp_path):
+    from cdpr_drake.cli import main
+
+    true, poses = _setup(5e-3, 40)
+    lasers = cal.laser_rig("three", SEED)
+    L, d = cal.simulate_laser_measurements(true, poses, lasers)
+    d = d + np.random.default_rng(0).normal(0, 5e-3, d.shape)
+    data = tmp_path / "data.csv"
+    np.savetxt(data, np.c_[L, d], delimiter=",", header=",".join(["l"] * 8 + ["s"] * 3), comments="")
+    out = tmp_path / "out"
+    assert main(["calibrate", "--data", str(data), "--out", str(out)]) == 1
+    assert not (out / "calibrated_robot.yaml").exists()
+    report = json.loads((out / "calibration_report.json").read_text())
+    assert report["fit_ok"] is False and "do not use" in (out / "calibration_report.txt").read_text()
+
+
+def test_cli_calibrate_too_few_poses_is_one_error_and_writes_nothing(tmp_path, capsys):
+    from cdpr_drake.cli import main
+
+    assert main(["calibrate", "--simulate", "--poses", "2", "--out", str(tmp_path / "out")]) == 2
+    assert "cannot identify" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -12,8 +12,6 @@ from numpy.testing import assert_allclose
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from cdpr_drake.kinematics import FK_MAX_STARTS, fk_tolerance
-from cdpr_drake.workspace import sample_poses
 from cdpr_drake import (
     CableRobot,
     KinematicsError,
@@ -23,7 +21,9 @@ from cdpr_drake import (
     pose_velocity,
     structure_matrix,
 )
+from cdpr_drake.kinematics import FK_MAX_STARTS, fk_tolerance
 from cdpr_drake.pose import rotation_error, rotation_matrices
+from cdpr_drake.workspace import sample_poses
 
 SEED = CableRobot.preset("seed")
 

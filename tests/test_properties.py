@@ -12,8 +12,8 @@ from cdpr_drake import CableRobot, CdprError, forward_kinematics, inverse_kinema
 from cdpr_drake.kinematics import fk_tolerance, frame_diagonal
 from cdpr_drake.pose import rotation_error
 from cdpr_drake.random_robot import random_robot as random_robot_of
-from cdpr_drake.workspace import WorkspaceError, sample_poses
 from cdpr_drake.statics import tension_distribution
+from cdpr_drake.workspace import WorkspaceError, sample_poses
 
 # derandomize: CI runs exactly the examples a developer ran (a fresh clone has no example database).
 SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
