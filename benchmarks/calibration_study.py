@@ -39,7 +39,7 @@ def anchor_rms(estimated: np.ndarray, true: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((aligned - true) ** 2, axis=1))))
 
 
-def one_case(robot, error, count, noise, rig, rng, select=False, fixed=False):
+def one_case(robot, error, count, noise, rig, rng, select=False, fixed=False, commanded_start=True):
     true = robot.replace(frame_anchors=robot.frame_anchors + rng.normal(0, error, robot.frame_anchors.shape))
     if select:
         candidates = sample_poses(robot, 10 * count, rng, max_angle=np.deg2rad(10))
@@ -48,9 +48,14 @@ def one_case(robot, error, count, noise, rig, rng, select=False, fixed=False):
         poses = sample_poses(robot, count, rng, max_angle=np.deg2rad(10))
     if fixed:
         poses[:, 3:] = 0.0
-    L, d = cal.simulate_laser_measurements(true, poses, rig, noise_std=noise, rng=rng)
+    # The robot holds poses near those it was sent to: off by the anchor error and 2 deg (sigma).
+    held = poses + np.c_[rng.normal(0, error, (len(poses), 3)), rng.normal(0, np.deg2rad(2), (len(poses), 3))]
+    if fixed:
+        held[:, 3:] = 0.0
+    L, d = cal.simulate_laser_measurements(true, held, rig, noise_std=noise, rng=rng)
     t0 = time.perf_counter()
-    result = cal.calibrate_laser_plane(robot, L, d, rig, fixed_orientation=fixed)
+    start = poses if commanded_start else None
+    result = cal.calibrate_laser_plane(robot, L, d, rig, fixed_orientation=fixed, initial_poses=start)
     return dict(
         anchor=anchor_rms(result.robot.frame_anchors, true.frame_anchors),
         seconds=time.perf_counter() - t0,
@@ -68,17 +73,25 @@ def main() -> None:
         robots["ipanema2"] = CableRobot.preset("ipanema2")
     except Exception as e:  # the CASPR files live in ../shared
         print(f"skipping ipanema2: {e}")
+    for commanded_start in (True, False):
+        study(robots, args.cases, commanded_start)
+    tail(robots)
+
+
+def study(robots: dict, cases: int, commanded_start: bool) -> None:
     rng = np.random.default_rng(0)
     rows = []
-    for case in range(args.cases):
+    for case in range(cases):
         name = list(robots)[case % len(robots)]
         robot = robots[name]
         error = (2e-3, 5e-3, 10e-3)[(case // len(robots)) % 3]
         rig_kind = "built-in" if case % 2 == 0 else "random"
         rig = cal.laser_rig("three", robot) if rig_kind == "built-in" else random_rig(robot, rng)
         noise, count = float(rng.uniform(1e-5, 1e-4)), int(rng.integers(30, 61))
-        r = one_case(robot, error, count, noise, rig, rng)
+        r = one_case(robot, error, count, noise, rig, rng, commanded_start=commanded_start)
         rows.append(dict(robot=name, error=error, rig=rig_kind, noise=noise, poses=count, **r))
+    start = "the commanded poses" if commanded_start else "the nominal FK poses (no commanded poses given)"
+    print(f"\nthree lasers, 6-DoF, started from {start}:")
     print(
         f"{'robot':<14}{'error mm':>9}{'cases':>6}{'local min':>10}{'flag wrong':>11}"
         f"{'median mm':>10}{'worst ok mm':>12}{'median s':>9}{'worst s':>8}"
@@ -97,13 +110,15 @@ def main() -> None:
                 f"{anchors[ok].max() if ok.any() else float('nan'):12.3f}{np.median(secs):9.2f}{secs.max():8.2f}"
             )
     anchors = np.array([r["anchor"] for r in rows]) * 1e3
+    good = anchors[anchors < 0.5]
+    worst_good = good.max() if good.size else float("nan")
     bad = [r for r in rows if r["anchor"] >= 0.5e-3]
     flags = sum(r["fit_ok"] != (r["anchor"] < 0.5e-3) for r in rows)
     secs = np.array([r["seconds"] for r in rows])
     print(
         f"\nall {len(rows)} three-laser 6-DoF cases: {len(bad)} local minima (anchors > 0.5 mm off), {flags} wrong "
         f"fit_ok flags; anchor error median {np.median(anchors):.3f} mm, worst of the good fits "
-        f"{anchors[anchors < 0.5].max():.3f} mm; time median {np.median(secs):.2f} s, worst {secs.max():.2f} s"
+        f"{worst_good:.3f} mm; time median {np.median(secs):.2f} s, worst {secs.max():.2f} s"
     )
     for r in bad:
         print(
@@ -111,6 +126,9 @@ def main() -> None:
             f"noise {r['noise'] * 1e3:.3f} mm -> anchors {r['anchor'] * 1e3:.1f} mm off, fit_ok {r['fit_ok']}"
         )
 
+
+def tail(robots: dict) -> None:
+    print()
     seed = robots["seed"]
     rig = cal.laser_rig("three", seed)
     plain = [one_case(seed, 5e-3, 30, 5e-5, rig, np.random.default_rng(100 + i)) for i in range(8)]

@@ -511,10 +511,11 @@ def calibrate_laser_plane(
     *,
     fixed_orientation: bool = False,
     gauge_weight: float = 1e3,
-    length_weight: float = 1.0,
+    length_weight: float = 10.0,
     max_nfev: int = 200,
     accept_rms: float = 2e-4,
     allow_unidentifiable: bool = False,
+    initial_poses: np.ndarray | None = None,
     progress=None,
 ) -> CalibrationResult:
     """Identifies ``parameters`` from laser distances to a plane (paper eq. 4, made to work).
@@ -543,6 +544,11 @@ def calibrate_laser_plane(
             not to be used (fit_ok False); the measurements' noise is far smaller.
         allow_unidentifiable: return a fit (fit_ok False) when the poses and
             lasers cannot identify the parameters, instead of raising.
+        initial_poses: (M, 6) where the robot was sent (the commanded poses):
+            the start. Without them each pose starts at the nominal model's
+            least-squares FK pose reached from home, which the lengths'
+            inconsistency (the errors being identified) can put on another
+            branch: give them when you have them (docs/calibration.md).
         progress: called with the fraction of the evaluation budget used.
 
     Raises:
@@ -550,6 +556,10 @@ def calibrate_laser_plane(
             that cannot identify the parameters; the message says what to add.
     """
     L = _check_lengths(nominal_robot, lengths)
+    if initial_poses is not None:
+        initial_poses = np.asarray(initial_poses, float)
+        if initial_poses.shape != (L.shape[0], 6) or not np.all(np.isfinite(initial_poses)):
+            raise CalibrationError(f"initial_poses: expected finite ({L.shape[0]}, 6), got {initial_poses.shape}")
     lasers = _check_lasers(lasers)
     plane = _check_plane(plane)
     s_meas = np.asarray(distances, float)
@@ -560,10 +570,10 @@ def calibrate_laser_plane(
     layout = _layout(parameters, PARAMETERS, nominal_robot, len(lasers))
     gauge = gauge_weight * _gauge_rows(layout, nominal_robot, "planar")
     dof = 3 if fixed_orientation else 6
-    problem = _JointProblem(nominal_robot, L, s_meas, lasers, plane, layout, gauge, dof, length_weight)
+    problem = _JointProblem(nominal_robot, L, s_meas, lasers, plane, layout, gauge, dof, length_weight, initial_poses)
     _require_identifiable(problem, allow_unidentifiable, f"{L.shape[0]} poses and {len(lasers)} laser(s)")
     result = _solve_and_report(problem, nominal_robot, layout, lasers, max_nfev, accept_rms, progress)
-    if result.fit_ok or fixed_orientation:
+    if result.fit_ok or fixed_orientation or initial_poses is not None:
         return result
     # The encoder lengths are inconsistent for the nominal model by the very errors being identified,
     # so the start poses (the least-squares poses reached from home) can be on another branch of FK.
@@ -765,24 +775,32 @@ def laser_rig(name: str, robot: CableRobot) -> list[Laser]:
     raise CalibrationError(f"laser rig: unknown {name!r}; choose one or three")
 
 
-def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.ndarray, np.ndarray]:
-    """Reads (lengths (M, n), distances (M, k)) from a CSV: a header line, then n lengths and k distances a row (m)."""
+def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Reads (lengths (M, n), distances (M, k), commanded poses (M, 6) or None) from a CSV (m, deg).
+
+    A header line, then a row per pose: the n encoder lengths and the k laser
+    distances, optionally followed by the commanded pose x, y, z (m), roll,
+    pitch, yaw (deg), the start of the calibration (recommended: see
+    :func:`calibrate_laser_plane`).
+    """
     try:
         with open(path, encoding="utf-8") as f:
             header = f.readline()
             rows = [line for line in f if line.strip()]
     except OSError as e:
         raise CalibrationError(f"{path}: cannot be read ({e.strerror})") from None
+    except UnicodeDecodeError:
+        raise CalibrationError(f"{path}: not UTF-8 text") from None
     expected = robot.n_cables + lasers
     if not header.strip():
         raise CalibrationError(f"{path}: empty file; expected a header and rows of {expected} numbers")
     data = []
     for number, line in enumerate(rows, start=2):
         cells = line.strip().split(",")
-        if len(cells) != expected:
+        if len(cells) not in (expected, expected + 6) or (data and len(cells) != len(data[0])):
             raise CalibrationError(
                 f"{path}: line {number}: expected {expected} columns ({robot.n_cables} lengths, "
-                f"{lasers} distances), got {len(cells)}"
+                f"{lasers} distances), or {expected + 6} with the commanded pose, got {len(cells)}"
             )
         try:
             values = [float(c) for c in cells]
@@ -794,4 +812,7 @@ def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.
     if len(data) < 2:
         raise CalibrationError(f"{path}: needs at least two rows of data")
     array = np.array(data)
-    return array[:, : robot.n_cables], array[:, robot.n_cables :]
+    poses = None
+    if array.shape[1] == expected + 6:
+        poses = np.c_[array[:, expected : expected + 3], np.deg2rad(array[:, expected + 3 :])]
+    return array[:, : robot.n_cables], array[:, robot.n_cables : expected], poses

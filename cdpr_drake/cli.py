@@ -410,18 +410,25 @@ def _calibrate(args: argparse.Namespace) -> int:
     lasers = cal.laser_rig(args.lasers, nominal)
     true_robot = None
     if args.data:
-        lengths, distances = cal.read_calibration_csv(args.data, nominal, len(lasers))
+        lengths, distances, commanded = cal.read_calibration_csv(args.data, nominal, len(lasers))
     else:
         rng = np.random.default_rng(args.seed)
         errors = rng.normal(0.0, args.anchor_error, nominal.frame_anchors.shape)
         true_robot = nominal.replace(frame_anchors=nominal.frame_anchors + errors)
-        poses = sample_poses(nominal, args.poses, rng, max_angle=np.deg2rad(10))
-        lengths, distances = cal.simulate_laser_measurements(true_robot, poses, lasers, noise_std=args.noise, rng=rng)
+        commanded = sample_poses(nominal, args.poses, rng, max_angle=np.deg2rad(10))
+        # The robot holds poses near those it was sent to: off by the anchor error and 2 deg (sigma).
+        held = (
+            commanded
+            + np.c_[
+                rng.normal(0.0, args.anchor_error, (args.poses, 3)), rng.normal(0.0, np.deg2rad(2), (args.poses, 3))
+            ]
+        )
+        lengths, distances = cal.simulate_laser_measurements(true_robot, held, lasers, noise_std=args.noise, rng=rng)
     from cdpr_drake.progress import ProgressBar
 
     bar = ProgressBar(f"calibrate {nominal.name}")
     try:  # an unidentifiable setup is a CalibrationError: one error line, nothing written
-        result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, progress=bar)
+        result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, initial_poses=commanded, progress=bar)
     finally:
         bar.close()
     os.makedirs(args.out, exist_ok=True)
@@ -565,7 +572,11 @@ def _parser() -> argparse.ArgumentParser:
         "cdpr-drake calibrate --simulate --lasers three --noise 5e-5 --out results/calibration",
     )
     source = cal.add_mutually_exclusive_group(required=True)
-    source.add_argument("--data", help="CSV: a header, then per pose n commanded lengths and k distances (m)")
+    source.add_argument(
+        "--data",
+        help="CSV: a header, then per pose n encoder lengths and k distances (m), optionally the commanded "
+        "pose x, y, z (m), roll, pitch, yaw (deg)",
+    )
     source.add_argument("--simulate", action="store_true", help="simulate a true robot with anchor errors")
     cal.add_argument("--lasers", choices=["one", "three"], default="three", help="laser rig (default three)")
     cal.add_argument("--poses", type=int, default=60, help="simulated poses (default 60)")
