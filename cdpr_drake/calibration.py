@@ -794,7 +794,7 @@ def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.
     expected = robot.n_cables + lasers
     if not header.strip():
         raise CalibrationError(f"{path}: empty file; expected a header and rows of {expected} numbers")
-    data = []
+    data: list[list[float]] = []
     for number, line in enumerate(rows, start=2):
         cells = line.strip().split(",")
         if len(cells) not in (expected, expected + 6) or (data and len(cells) != len(data[0])):

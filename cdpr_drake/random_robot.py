@@ -52,9 +52,6 @@ def random_robot(
     S[:, 2] = corners[corner, 2] * platform[2] / 2
     mass = 2.0 * size**2
     weight = mass * float(np.linalg.norm(GRAVITY_W))
-    kwargs = {}
-    if pulleys:
-        kwargs = dict(pulley_radii=np.full(n_cables, 0.01 * size), pulley_axes=np.tile([0.0, 0.0, 1.0], (n_cables, 1)))
     z_home = 0.5 * extent[2] if kind == "spatial" else 0.4 * extent[2]
     return CableRobot(
         U,
@@ -67,5 +64,6 @@ def random_robot(
         platform_box=[-platform / 2, platform / 2],
         home_pose=[0.0, 0.0, z_home, 0.0, 0.0, 0.0],
         name=f"random_{kind}_{n_cables}",
-        **kwargs,
+        pulley_radii=0.01 * size if pulleys else 0.0,
+        pulley_axes=np.tile([0.0, 0.0, 1.0], (n_cables, 1)),
     )
