@@ -246,7 +246,9 @@ def forward_kinematics(
         if initial_guess is None:
             st, it, rr, ns = K.fk_global(*c.arrays, lm, *settings, out)
         else:
-            guess = np.ascontiguousarray(as_pose_array(initial_guess, "initial_guess").reshape(6), dtype=float)
+            guess = as_pose_array(initial_guess, "initial_guess")
+            if guess.shape != (6,) or not guess.flags.c_contiguous:
+                guess = np.ascontiguousarray(guess.reshape(6))
             st, it, rr, ns = K.fk_warm(*c.arrays, lm, guess, fallback, *settings, out)
         ok = st != K.FK_EMPTY_BOX and rr <= c.tol
         return FKResult(out, float(rr), bool(ok), int(it), _message(int(st), float(rr), c.tol, int(ns)), int(ns))

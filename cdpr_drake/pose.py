@@ -39,6 +39,10 @@ def as_pose_array(pose: PoseLike, name: str = "pose") -> np.ndarray:
     Raises:
         KinematicsError: wrong shape or a non-finite entry.
     """
+    if type(pose) is np.ndarray and pose.dtype == np.float64 and pose.shape == (6,):  # the hot path
+        if not np.isfinite(pose).all():
+            raise KinematicsError(f"{name}: contains a non-finite number")
+        return pose
     if isinstance(pose, RigidTransform):
         return pose_from_rigid_transform(pose)
     if isinstance(pose, (list, tuple)) and pose and isinstance(pose[0], RigidTransform):

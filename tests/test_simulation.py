@@ -114,8 +114,10 @@ def test_short_move_tracks_within_the_targets():
         "time_step_s",
     ):
         assert key in m
-    # The FK estimator follows the simulated platform (0.15 mm RMS: its input lags a 1 ms encoder sample).
+    # The FK estimator follows the simulated platform (0.15 mm RMS: its input lags a 1 ms encoder sample),
+    # on its branch: no warm solve needed the global fallback.
     assert m["rms_estimator_error_m"] < 0.3e-3
+    assert m["estimator_cold_restarts"] == 0
 
 
 def test_the_papers_cable_space_cubic_goes_slack_and_the_task_space_line_does_not():

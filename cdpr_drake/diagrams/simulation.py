@@ -205,6 +205,10 @@ def run(
         graphviz=parts.diagram.GetGraphvizString(max_depth=2),
     )
     log.metrics = compute_metrics(log, parts, wall)
+    # Warm FK solves the estimator had to redo globally (its state, read at the end of the run).
+    estimator = parts.systems["estimator"]
+    restarts = estimator.GetOutputPort("cold_restarts").Eval(estimator.GetMyContextFromRoot(context))
+    log.metrics["estimator_cold_restarts"] = int(restarts[0])
     faults = parts.extra.get("faults")
     if faults is not None:
         log.metrics.update(fault_metrics(parts, logs, log, faults))
