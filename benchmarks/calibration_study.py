@@ -24,16 +24,6 @@ from cdpr_drake import calibration as cal
 from cdpr_drake.workspace import sample_poses
 
 
-def random_rig(robot: CableRobot, rng: np.random.Generator) -> list:
-    lo, hi = robot.platform_box
-    rig = []
-    for _ in range(3):
-        origin = np.r_[rng.uniform(lo[:2], hi[:2]), lo[2]]
-        tilt, azimuth = np.deg2rad(rng.uniform(10, 40)), rng.uniform(0, 2 * np.pi)
-        rig.append((origin, np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), -np.cos(tilt)])))
-    return rig
-
-
 def anchor_rms(estimated: np.ndarray, true: np.ndarray) -> float:
     aligned = cal.align_frame(estimated, true)
     return float(np.sqrt(np.mean(np.sum((aligned - true) ** 2, axis=1))))
@@ -86,7 +76,7 @@ def study(robots: dict, cases: int, commanded_start: bool) -> None:
         robot = robots[name]
         error = (2e-3, 5e-3, 10e-3)[(case // len(robots)) % 3]
         rig_kind = "built-in" if case % 2 == 0 else "random"
-        rig = cal.laser_rig("three", robot) if rig_kind == "built-in" else random_rig(robot, rng)
+        rig = cal.laser_rig("three", robot) if rig_kind == "built-in" else cal.random_laser_rig(robot, rng)
         noise, count = float(rng.uniform(1e-5, 1e-4)), int(rng.integers(30, 61))
         r = one_case(robot, error, count, noise, rig, rng, commanded_start=commanded_start)
         rows.append(dict(robot=name, error=error, rig=rig_kind, noise=noise, poses=count, **r))

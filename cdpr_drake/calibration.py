@@ -775,6 +775,20 @@ def laser_rig(name: str, robot: CableRobot) -> list[Laser]:
     raise CalibrationError(f"laser rig: unknown {name!r}; choose one or three")
 
 
+def random_laser_rig(
+    robot: CableRobot, rng: np.random.Generator, count: int = 3, tilt_deg: tuple[float, float] = (10.0, 40.0)
+) -> list[Laser]:
+    """``count`` lasers at random points of the platform's bottom face, tilted from straight down by
+    ``tilt_deg`` (uniform) in random azimuths: rigs the code was not designed around, for studies."""
+    lo, hi = robot.platform_box
+    rig = []
+    for _ in range(count):
+        origin = np.r_[rng.uniform(lo[:2], hi[:2]), lo[2]]
+        tilt, azimuth = np.deg2rad(rng.uniform(*tilt_deg)), rng.uniform(0, 2 * np.pi)
+        rig.append((origin, np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), -np.cos(tilt)])))
+    return rig
+
+
 def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Reads (lengths (M, n), distances (M, k), commanded poses (M, 6) or None) from a CSV (m, deg).
 

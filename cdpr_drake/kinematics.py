@@ -175,9 +175,9 @@ def _validate_lengths(robot: CableRobot, lengths) -> np.ndarray:
     lm = np.asarray(lengths, dtype=float)
     if lm.shape[-1:] != (robot.n_cables,) or lm.ndim > 2:
         raise KinematicsError(f"lengths: expected shape ({robot.n_cables},) or (N, {robot.n_cables}), got {lm.shape}")
-    if not (lm >= 0).all() or not np.isfinite(lm).all():  # also catches NaN
-        if not np.isfinite(lm).all():
-            raise KinematicsError("lengths: contains a non-finite number")
+    if not np.isfinite(lm).all():
+        raise KinematicsError("lengths: contains a non-finite number")
+    if (lm < 0).any():
         raise KinematicsError("lengths: cable lengths must not be negative")
     return lm
 

@@ -118,7 +118,7 @@ def _random_case(rng: np.random.Generator, case: int):
     robot = CableRobot.preset(["seed", "seed_crossed"][case % 2])
     error = float(rng.choice([2e-3, 5e-3, 10e-3]))
     true, commanded = _setup(error, int(rng.integers(30, 61)), 100 + case, robot=robot)
-    lasers = random_rig(robot, rng)
+    lasers = cal.random_laser_rig(robot, rng)
     noise = float(rng.uniform(1e-5, 1e-4))
     M = commanded.shape[0]
     # The robot holds poses near those it was sent to: off by the anchor error and 2 deg (sigma).
@@ -149,17 +149,6 @@ def test_without_commanded_poses_fit_ok_tells_a_local_minimum_from_a_fit():
         assert result.fit_ok == (_anchor_rms(result, true) < 0.5e-3), case
         good += result.fit_ok
     assert good >= 4
-
-
-def random_rig(robot: CableRobot, rng: np.random.Generator) -> list:
-    """Three lasers at random points of the platform's bottom face, tilted 10 to 40 degrees in random azimuths."""
-    lo, hi = robot.platform_box
-    rig = []
-    for _ in range(3):
-        origin = np.r_[rng.uniform(lo[:2], hi[:2]), lo[2]]
-        tilt, azimuth = np.deg2rad(rng.uniform(10, 40)), rng.uniform(0, 2 * np.pi)
-        rig.append((origin, np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), -np.cos(tilt)])))
-    return rig
 
 
 @pytest.mark.parametrize(
