@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import sparse
@@ -272,11 +272,15 @@ class CalibrationResult:
         std: {parameter name: standard deviation} from the residual and (J^T J)^+.
         lasers: the (calibrated) lasers.
         length_offsets: (n,) estimated encoder offsets (m).
-        residual_rms_before, residual_rms_after: RMS measurement residual (m).
+        residual_rms_before, residual_rms_after: RMS of the measurement residuals
+            (readings and weighted lengths) at the start and at the solution (m).
         report: the identifiability of the chosen poses at the solution.
         iterations: function evaluations of the solver.
-        fit_ok: the RMS residual came down to ``accept_rms`` (a larger one means
-            the solver stopped in a local minimum: the result is not to be used).
+        fit_ok: the fit is to be used: identifiable, and the readings' and the
+            lengths' RMS residuals came down to ``accept_rms`` (a larger one means
+            the solver stopped in a local minimum).
+        readings_rms, lengths_rms: RMS residual of the laser readings and of the
+            cable lengths at the solution (m).
     """
 
     robot: CableRobot
@@ -289,7 +293,8 @@ class CalibrationResult:
     report: Identifiability
     iterations: int
     fit_ok: bool = True
-    extra: dict = field(default_factory=dict)
+    readings_rms: float = 0.0
+    lengths_rms: float = 0.0
 
 
 # ------------------------------------------------------------- the pose model
@@ -497,8 +502,7 @@ def _solve_and_report(problem: _JointProblem, nominal, layout, lasers, max_nfev,
     )
     readings, lengths = problem.rms(sol.x)
     fit_ok = max(readings, lengths) <= accept_rms and result.report.identifiable
-    extra = {"readings_rms_m": readings, "lengths_rms_m": lengths, "solver_status": int(sol.status)}
-    return dataclasses.replace(result, fit_ok=bool(fit_ok), extra=extra)
+    return dataclasses.replace(result, fit_ok=bool(fit_ok), readings_rms=readings, lengths_rms=lengths)
 
 
 def calibrate_laser_plane(

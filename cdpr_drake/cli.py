@@ -458,8 +458,8 @@ def _calibrate(args: argparse.Namespace) -> int:
             []
             if result.fit_ok
             else [
-                f"ERROR: no robot fits these data (readings RMS {result.extra['readings_rms_m'] * 1e3:.3f} mm, "
-                f"lengths RMS {result.extra['lengths_rms_m'] * 1e3:.3f} mm, far above measurement noise): "
+                f"ERROR: no robot fits these data (readings RMS {result.readings_rms * 1e3:.3f} mm, "
+                f"lengths RMS {result.lengths_rms * 1e3:.3f} mm, far above measurement noise): "
                 "do not use this fit; no calibrated robot was written"
             ]
         )
