@@ -109,7 +109,9 @@ def sample_motion(robot: CableRobot, traj: PiecewisePolynomial, space: str | Non
         rates = np.array([d1.value(ti).ravel() for ti in t])
         accel = np.array([d2.value(ti).ravel() for ti in t])
         start = forward_kinematics(robot, lengths[0])
-        poses = forward_kinematics(robot, lengths, initial_guess=start.pose, track=True).pose
+        # Cable-space lengths belong to no rigid pose mid-move (that is what this measures): follow the
+        # least-squares pose along the path, never a global restart at every inconsistent sample.
+        poses = forward_kinematics(robot, lengths, initial_guess=start.pose, track=True, fallback=False).pose
         mismatch = np.abs(inverse_kinematics(robot, poses) - lengths).max(axis=1)
         J = jacobian(robot, poses)
         twists = np.array([np.linalg.lstsq(J[j], rates[j], rcond=None)[0] for j in range(t.size)])

@@ -52,7 +52,9 @@ def _planned(parts: CdprDiagram, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
         return values[:, :6], inverse_kinematics(parts.robot, values[:, :6])
     start = forward_kinematics(parts.robot, values[0])
-    return forward_kinematics(parts.robot, values, initial_guess=start.pose, track=True).pose, values
+    # Cable-space lengths are inconsistent mid-move: follow the least-squares pose along the path.
+    poses = forward_kinematics(parts.robot, values, initial_guess=start.pose, track=True, fallback=False).pose
+    return poses, values
 
 
 def tensions_from_states(
