@@ -4,7 +4,10 @@ Writes into the output folder:
   * ``recording.html``: the Meshcat recording (open it in a browser, no server needed);
   * ``bricks.csv``: per brick ``layer, index, x_plan, y_plan, z_plan, yaw_plan, x_sim, y_sim,
     z_sim, yaw_sim`` (m, rad; layers from 1, index in laying order within the layer);
-  * ``build_report.json``: counts, mortar length, placement errors, tensions, slack events, times;
+  * ``build_report.json``: counts, mortar length, placement errors, tensions, slack events, times,
+    ``violations`` (the robot's limits the run broke, in words) and ``interrupted``; strict JSON, where
+    ``null`` means "not defined": no brick was laid (errors), or no carried brick came near anything
+    (clearance);
   * plots: ``build_layers.png``, ``placement_errors.png``, and the simulation's own
     (``tensions.png``, ``tracking_error.png``, ``fig10_cable_lengths.png``, ``fig11_xyz_predicted_actual.png``).
 """
@@ -16,6 +19,7 @@ import time
 
 import numpy as np
 
+from cdpr_drake import interrupts
 from cdpr_drake.construction.checks import BuildCheck, check_build
 from cdpr_drake.construction.plan import BuildingPlan
 from cdpr_drake.construction.sequence import BuildSequence, BuildSettings, plan_build
@@ -51,10 +55,12 @@ def plan_and_check(
     sequence = plan_build(robot, plan, settings, layers)
     check = check_build(robot, sequence)
     if not check.ok:
-        shown = check.problems[:8]
-        more = f"\n  ... and {len(check.problems) - 8} more" if len(check.problems) > 8 else ""
+        count = len(check.problems)
+        more = f" (and {count - 3} more)" if count > 3 else ""
         raise PlanError(
-            f"the build of '{plan.name}' is not feasible for robot '{robot.name}':\n  " + "\n  ".join(shown) + more
+            f"the build of '{plan.name}' is not feasible for robot '{robot.name}': {count} problem(s): "
+            + "; ".join(check.problems[:3])
+            + more
         )
     return sequence, check
 
@@ -68,22 +74,35 @@ def run_build(
     meshcat=None,
     progress=None,
 ) -> dict:
-    """Plans, checks and simulates the build of ``plan``; writes the results into ``out``; returns the report."""
-    from pydrake.geometry import Meshcat, MeshcatParams
+    """Plans, checks and simulates the build of ``plan``; writes the results into ``out``; returns the report.
 
-    from cdpr_drake import plotting
-    from cdpr_drake.diagrams.build import build_report, simulate_build
-    from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+    ``build_report.json`` is written last (and an older one removed first), so
+    a folder holding one holds the whole set; ``interrupted`` in it is true when
+    the run was stopped early or a signal came while the files were written.
+    """
+    from cdpr_drake.diagrams.build import simulate_build
 
     wall0 = time.perf_counter()
     sequence, check = plan_and_check(robot, plan, layers)
     t_plan = time.perf_counter() - wall0
     if meshcat is None:
-        params = MeshcatParams()
-        params.host = "localhost"
-        meshcat = Meshcat(params)
+        from cdpr_drake.systems.visualization import make_meshcat
+
+        meshcat = make_meshcat()
     result = simulate_build(robot, sequence, config, meshcat=meshcat, record=True, progress=progress)
+    with interrupts.deferred():  # a signal now waits until the set is written (the report last)
+        return _write_results(robot, sequence, check, result, out, meshcat, t_plan, wall0)
+
+
+def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, wall0: float) -> dict:
+    from cdpr_drake import plotting
+    from cdpr_drake.diagrams.build import build_report
+    from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+
     os.makedirs(out, exist_ok=True)
+    report_path = os.path.join(out, "build_report.json")
+    if os.path.exists(report_path):
+        os.remove(report_path)  # an earlier run's report must not describe this run's files
     report = build_report(result)
     report["planning_seconds"] = t_plan
     report["wall_seconds"] = time.perf_counter() - wall0  # planning, checking, simulating (with drawing)
@@ -103,12 +122,30 @@ def run_build(
         ),
         "all_bricks_placed": report["bricks_placed"] == report["bricks_planned"],
     }
+    report["violations"] = violations(report, robot)
     write_text_atomic(os.path.join(out, "bricks.csv"), bricks_csv(result))
-    write_json_atomic(os.path.join(out, "build_report.json"), report)
     write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
     plotting.build_figures(result, out)
-    plotting.simulation_figures(result.log, robot, out)
+    # One part per brick: from its pick to the next brick's (the mortar pass before a course included).
+    t_end = float(result.log.t[-1])
+    picks = sequence.pick_times[1:]
+    edges = np.r_[sequence.trajectory.start_time(), picks[picks < t_end], np.nextafter(t_end, np.inf)]
+    plotting.simulation_figures(result.log, robot, out, segments=edges, part_name="brick")
+    report["interrupted"] = bool(report["interrupted"] or interrupts.received() is not None)
+    write_json_atomic(report_path, report)  # last: its presence says the set is complete
     return report
+
+
+def violations(report: dict, robot: CableRobot) -> list[str]:
+    """What in a build report breaks the robot's limits (slack, tensions out of range), in words."""
+    out = []
+    if report["slack_events"]:
+        out.append(f"{report['slack_events']} slack events")
+    if report["min_tension_n"] < float(robot.f_min.min()):
+        out.append(f"tension down to {report['min_tension_n']:.2f} N, below f_min {robot.f_min.min():g} N")
+    if report["max_tension_n"] > float(robot.f_max.max()):
+        out.append(f"tension up to {report['max_tension_n']:.2f} N, above f_max {robot.f_max.max():g} N")
+    return out
 
 
 def summary(report: dict, out: str) -> str:
@@ -119,24 +156,35 @@ def summary(report: dict, out: str) -> str:
     def mark(ok: bool) -> str:
         return "met" if ok else "MISSED"
 
-    state = "INTERRUPTED: the results hold what was built before the interruption\n" if report["interrupted"] else ""
-
     def mm_or_dash(value) -> str:
         return "-" if value is None else f"{value * mm:.3f} mm"
 
     yaw = "-" if report["yaw_error_max_rad"] is None else f"{np.degrees(report['yaw_error_max_rad']):.3f} deg"
+    if report["interrupted"]:
+        built = (
+            f"INTERRUPTED after {report['sim_seconds']:.1f} s simulated: the results hold what was laid until then\n"
+            f"laid {report['bricks_placed']} of the {report['bricks_planned']} planned bricks of '{report['plan']}' "
+            f"with robot '{report['robot']}' ({report['bricks_placed_per_layer']} per layer), "
+            f"{report['mortar_laid_m']:.3f} of {report['mortar_length_m']:.3f} m of mortar bead\n"
+        )
+    else:
+        built = (
+            f"built '{report['plan']}' with robot '{report['robot']}': {report['bricks_placed']} of "
+            f"{report['bricks_planned']} bricks in {report['layers']} layers {report['bricks_per_layer']} "
+            f"({report['cut_bricks']} cut), {report['mortar_length_m']:.3f} m of mortar bead\n"
+        )
+    rate = report["sim_seconds_per_wall_second"]
+    broken = report.get("violations") or []
+    verdict = f"  LIMITS VIOLATED: {'; '.join(broken)}\n" if broken else ""
     return (
-        f"{state}built '{report['plan']}' with robot '{report['robot']}': {report['bricks_placed']} of "
-        f"{report['bricks_planned']} bricks in {report['layers']} layers {report['bricks_per_layer']} "
-        f"({report['cut_bricks']} cut), {report['mortar_length_m']:.3f} m of mortar bead\n"
-        f"  placement error: RMS {mm_or_dash(report['placement_error_rms_m'])}, max "
+        built + verdict + f"  placement error: RMS {mm_or_dash(report['placement_error_rms_m'])}, max "
         f"{mm_or_dash(report['placement_error_max_m'])} ({mark(t['placement_within_1mm'])}: <= 1 mm); yaw max "
         f"{yaw} ({mark(t['yaw_within_1deg'])}: <= 1 deg)\n"
         f"  tensions {report['min_tension_n']:.2f} .. {report['max_tension_n']:.2f} N "
         f"({mark(t['tensions_within_limits'])}: within limits), slack events {report['slack_events']} "
         f"({mark(t['no_slack'])}: none)\n"
         f"  simulated {report['sim_seconds']:.1f} s in {report['wall_seconds']:.1f} s wall "
-        f"({report['sim_seconds_per_wall_second']:.1f} simulated s per wall s while simulating, with drawing)\n"
+        f"({'-' if rate is None else f'{rate:.1f}'} simulated s per wall s while simulating, with drawing)\n"
         f"  wrote {out}/recording.html, bricks.csv, build_report.json, build_layers.png, placement_errors.png, "
         "tensions.png, tracking_error.png, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png"
     )

@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from cdpr_drake.errors import CdprError
+from cdpr_drake.io_utils import check_output_file, check_output_folder
 from cdpr_drake.robot import CableRobot
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
@@ -76,58 +77,80 @@ def _info(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------- simulate
 def _load_config(path: str | None):
-    from cdpr_drake.sim_config import SimulationConfig, config_from_dict
+    from cdpr_drake.sim_config import SimulationConfig, load_config
 
-    if path is None:
-        return SimulationConfig()
-    import yaml
+    return SimulationConfig() if path is None else load_config(path)
 
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
-    except (OSError, yaml.YAMLError) as e:
-        raise CdprError(f"{path}: cannot be read as YAML ({type(e).__name__})") from None
-    return config_from_dict(data or {}, path)
+
+def simulation_violations(metrics: dict, robot: CableRobot) -> list[str]:
+    """What in a run's metrics breaks the robot's limits, in words: a slack cable, or a tension above f_max.
+
+    A dip below f_min (the planning minimum, kept for a margin against slack)
+    while the cables stay taut is not a violation; the summary notes it.
+    """
+    out = []
+    if metrics["slack_events"]:
+        out.append(f"{metrics['slack_events']} slack events (a cable went slack)")
+    if metrics["max_tension_n"] > float(robot.f_max.max()):
+        out.append(f"tension up to {metrics['max_tension_n']:.2f} N, above f_max {robot.f_max.max():g} N")
+    return out
 
 
 def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: bool = False, faults=None) -> dict:
-    """Simulates, then writes metrics.json, the plots, diagram.dot and recording.html into ``out``."""
+    """Simulates, then writes the plots, diagram.dot, recording.html and (last) metrics.json into ``out``.
+
+    ``metrics.json`` is written last and an older one removed first: a folder
+    holding one holds the whole set. Its ``interrupted`` is true when the run was
+    stopped early or a signal came while the files were written; ``violations``
+    lists the robot's limits the run broke. ``live`` prints the Meshcat URL
+    before the run (the scene is served while it runs).
+    """
     import os
 
-    from pydrake.geometry import Meshcat, MeshcatParams
-
-    from cdpr_drake import plotting
+    from cdpr_drake import interrupts, plotting
     from cdpr_drake.diagrams import build_diagram, run
     from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
     from cdpr_drake.progress import ProgressBar
 
-    params = MeshcatParams()
-    params.host = "localhost"
-    meshcat = Meshcat(params)
+    meshcat = _meshcat("localhost")
     if live:
-        print(f"Meshcat: open {meshcat.web_url()} in a browser")
+        print(f"Meshcat: open {meshcat.web_url()} in a browser", flush=True)
     parts = build_diagram(robot, traj, config, space=space, meshcat=meshcat, record=True, faults=faults)
     parts.extra["record"] = True
     bar = ProgressBar(f"simulate {robot.name}")
-    log = run(parts, progress=bar)
-    bar.close()
-    os.makedirs(out, exist_ok=True)
-    write_json_atomic(os.path.join(out, "metrics.json"), log.metrics)
-    write_text_atomic(os.path.join(out, "diagram.dot"), log.graphviz)
-    write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
-    plotting.simulation_figures(log, robot, out)
-    m = log.metrics
-    state = "INTERRUPTED: logs kept up to the interruption\n" if log.interrupted else ""
+    try:
+        log = run(parts, progress=bar)
+    finally:
+        bar.close()
+    with interrupts.deferred():
+        metrics_path = os.path.join(out, "metrics.json")
+        if os.path.exists(metrics_path):
+            os.remove(metrics_path)
+        write_text_atomic(os.path.join(out, "diagram.dot"), log.graphviz)
+        write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
+        plotting.simulation_figures(log, robot, out)
+        m = dict(log.metrics)
+        m["violations"] = simulation_violations(m, robot)
+        m["interrupted"] = bool(log.interrupted or interrupts.received() is not None)
+        write_json_atomic(metrics_path, m)
+    state = "INTERRUPTED: the files hold the run up to the interruption\n" if m["interrupted"] else ""
+    verdict = f"  LIMITS VIOLATED: {'; '.join(m['violations'])}\n" if m["violations"] else ""
+    if not m["slack_events"] and m["min_tension_n"] < float(robot.f_min.min()):
+        verdict += (
+            f"  note: the lowest tension, {m['min_tension_n']:.2f} N, dipped below the planning minimum f_min "
+            f"{robot.f_min.min():g} N (the cables stayed taut)\n"
+        )
     mm = 1e3
     print(
         f"{state}simulated {m['sim_seconds']:.2f} s of '{robot.name}' ({m['space']} space) "
         f"in {m['wall_seconds']:.1f} s (real-time factor {m['realtime_factor']:.1f} with drawing and recording, "
-        f"{m['integrator']} at {m['time_step_s'] * mm:g} ms)\n"
+        f"{m['integrator']} at {m['time_step_s'] * mm:g} ms)\n{verdict}"
         f"  position error: RMS {m['rms_position_error_m'] * mm:.3f} mm, "
         f"max {m['max_position_error_m'] * mm:.3f} mm\n"
         f"  orientation error: RMS {m['rms_orientation_error_rad']:.2e} rad, "
         f"max {m['max_orientation_error_rad']:.2e} rad\n"
-        f"  tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N, slack events {m['slack_events']}\n"
+        f"  tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N "
+        f"(limits {robot.f_min.min():g} .. {robot.f_max.max():g} N), slack events {m['slack_events']}\n"
         f"  wrote {out}/metrics.json, recording.html, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png, "
         "tensions.png, tracking_error.png, diagram.dot"
     )
@@ -139,9 +162,27 @@ def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: 
         stop = m["supervisor_stopped_at_s"]
         stopped = f"stopped (holding) at {stop:.3f} s" if stop is not None else "no stop"
         print(f"  supervisor: {stopped}; final speed {m['final_state']['speed_mps'] * 1e3:.2f} mm/s")
-    if live and sys.stdin.isatty():
-        input("Meshcat is still serving the scene; press Enter to quit. ")
+    if live and not m["interrupted"]:
+        _serve(meshcat)
     return m
+
+
+def _meshcat(host: str):
+    from cdpr_drake.systems.visualization import make_meshcat
+
+    return make_meshcat(host)
+
+
+def _serve(meshcat) -> None:
+    """Keeps the Meshcat server up until Ctrl-C (or SIGTERM, SIGHUP), terminal or not."""
+    import time
+
+    print(f"Meshcat is serving the scene at {meshcat.web_url()}; press Ctrl-C to stop", flush=True)
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
 
 
 @_command("simulate")
@@ -149,6 +190,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from cdpr_drake.trajectory import default_trajectory
     from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
+    check_output_folder(args.out)
     config = _load_config(args.config)
     if args.waypoints:
         plan = load_waypoints(args.waypoints)
@@ -159,8 +201,23 @@ def _simulate(args: argparse.Namespace) -> int:
         traj, space = default_trajectory(robot), "task"
     if args.no_feedforward:
         config = config.replace(feedforward=False)
-    faults = _parse_faults(args.fault, robot) if args.fault else None
-    run_simulation(robot, traj, space, config, args.out, live=args.meshcat, faults=faults)
+    faults = None
+    if args.fault:
+        faults = _parse_faults(args.fault, robot)
+        faults.check(robot.n_cables, t_end=traj.end_time() + 0.5)
+    m = run_simulation(robot, traj, space, config, args.out, live=args.meshcat, faults=faults)
+    return _exit_status(m["interrupted"], bool(m["violations"]), args.allow_violations)
+
+
+def _exit_status(interrupted: bool, violated: bool, allowed: bool) -> int:
+    """128 + signal when interrupted; 1 when the result broke the robot's limits (unless allowed); else 0."""
+    from cdpr_drake import interrupts
+
+    if interrupted:
+        return interrupts.exit_code()
+    if violated and not allowed:
+        print("exit status 1: the result breaks the robot's limits (--allow-violations accepts it)", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -181,7 +238,10 @@ def _parse_faults(specs: list[str], robot: CableRobot):
             values = [float(time_s)] + ([float(parts[3])] if len(parts) == 4 else [])
         except ValueError:
             raise CdprError(f"--fault {spec!r}: TIME and VALUE must be numbers") from None
-        faults.append(Fault(kind, index, *values))
+        try:
+            faults.append(Fault(kind, index, *values))
+        except CdprError as e:
+            raise CdprError(f"--fault {spec!r}: {e}") from None
     schedule = FaultSchedule(tuple(faults))
     schedule.check(robot.n_cables)
     return schedule
@@ -191,17 +251,15 @@ def _parse_faults(specs: list[str], robot: CableRobot):
 def _teleop(args: argparse.Namespace) -> int:
     import time
 
-    from pydrake.geometry import Meshcat, MeshcatParams
-
-    from cdpr_drake.diagrams.simulation import _simulator
+    from cdpr_drake.diagrams import make_simulator
     from cdpr_drake.diagrams.teleop import build_teleop_diagram
 
     robot = _robot(args)
-    params = MeshcatParams()
-    params.host = args.host
-    meshcat = Meshcat(params)
+    if not 0 <= args.duration <= 1e6:
+        raise CdprError(f"--duration: expected 0 .. 1e6 s, got {args.duration:g}")
+    meshcat = _meshcat(args.host)
     parts = build_teleop_diagram(robot, meshcat)
-    simulator = _simulator(parts)
+    simulator = make_simulator(parts)
     simulator.set_target_realtime_rate(1.0)
     meshcat.AddButton("Stop teleop")
     print(
@@ -229,6 +287,7 @@ def _export(args: argparse.Namespace) -> int:
     from cdpr_drake.io_utils import write_text_atomic
     from cdpr_drake.sdformat import robot_to_sdformat
 
+    check_output_file(args.out)
     robot = _robot(args)
     write_text_atomic(args.out, robot_to_sdformat(robot))
     print(
@@ -241,15 +300,19 @@ def _export(args: argparse.Namespace) -> int:
 def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, config, out: str) -> dict:
     from cdpr_drake import build_job
     from cdpr_drake.construction import load_plan
+    from cdpr_drake.construction.plan import MAX_LAYERS
     from cdpr_drake.progress import ProgressBar
 
+    check_output_folder(out)
+    if layers is not None and not 1 <= layers <= MAX_LAYERS:
+        raise CdprError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
     plan = load_plan(plan_file or build_job.default_plan_path())
-    if layers is not None and layers < 1:
-        raise CdprError(f"--layers: expected at least 1, got {layers}")
     print(f"planning the build of '{plan.name}' ({plan_file or 'the default plan'}) and checking every move ...")
     bar = ProgressBar(f"build {plan.name}")
-    report = build_job.run_build(robot, plan, out, layers, config, progress=bar)
-    bar.close()
+    try:
+        report = build_job.run_build(robot, plan, out, layers, config, progress=bar)
+    finally:
+        bar.close()
     print(build_job.summary(report, out))
     return report
 
@@ -259,17 +322,20 @@ def _build(args: argparse.Namespace) -> int:
     report = _run_build(
         _robot(args), args.plan, args.layers, _load_config(args.config) if args.config else None, args.out
     )
-    if report["interrupted"]:
-        return 130
-    return 0 if all(report["targets"].values()) or not args.strict else 1
+    missed = [name for name, ok in report["targets"].items() if not ok]
+    if missed and not report["interrupted"]:
+        print(f"targets missed: {', '.join(missed)}", file=sys.stderr)
+    return _exit_status(report["interrupted"], bool(missed), args.allow_violations)
 
 
 @_command("demo")
 def _demo(args: argparse.Namespace) -> int:
+    check_output_folder(args.out)
     robot = _robot(args)
     print(robot_summary(robot) + "\n")
-    _run_build(robot, None, None, None, args.out)
-    return 0
+    report = _run_build(robot, None, None, None, args.out)
+    missed = [name for name, ok in report["targets"].items() if not ok]
+    return _exit_status(report["interrupted"], bool(missed), False)
 
 
 # ------------------------------------------------------------------ workspace
@@ -293,33 +359,39 @@ def _workspace(args: argparse.Namespace) -> int:
     from cdpr_drake.progress import ProgressBar
     from cdpr_drake.workspace import compute_workspace, wrench_box
 
+    check_output_folder(args.out)
     robot = _robot(args)
     orientations = np.deg2rad(np.array([_floats(o, 3, "--orientation") for o in args.orientation or ["0,0,0"]]))
+    if np.any(np.abs(orientations) > 2 * np.pi):
+        raise CdprError("--orientation: angles beyond +-360 deg")
+    if len(orientations) > 1000:
+        raise CdprError(f"--orientation: {len(orientations)} orientations, more than 1000")
     if args.resolution < 2 or args.resolution > 400:
         raise CdprError(f"--resolution: expected 2..400 cells per axis, got {args.resolution}")
+    for name in ("force", "torque"):
+        value = getattr(args, name)
+        if not 0 <= value <= 1e8:
+            raise CdprError(f"--{name}: expected a half-width in 0 .. 1e8, got {value:g}")
     bar = ProgressBar(f"workspace {robot.name}")
     t0 = time.perf_counter()
-    result = compute_workspace(
-        robot,
-        args.resolution,
-        orientations=orientations,
-        wrench_half_widths=wrench_box(args.force, args.torque),
-        progress=bar,
-    )
-    bar.close()
-    os.makedirs(args.out, exist_ok=True)
+    try:
+        result = compute_workspace(
+            robot,
+            args.resolution,
+            orientations=orientations,
+            wrench_half_widths=wrench_box(args.force, args.torque),
+            progress=bar,
+        )
+    finally:
+        bar.close()
     summary = {"robot": robot.name, **result.summary(), "wall_seconds": time.perf_counter() - t0}
     write_json_atomic(os.path.join(args.out, "workspace.json"), summary)
     plotting.workspace_slices(result, robot, os.path.join(args.out, "workspace_slices.png"))
     plotting.workspace_3d(result, robot, os.path.join(args.out, "workspace_3d.png"))
-    from pydrake.geometry import Meshcat, MeshcatParams
-
     from cdpr_drake.io_utils import write_text_atomic
     from cdpr_drake.systems.visualization import frame_the_robot
 
-    params = MeshcatParams()
-    params.host = "localhost"
-    meshcat = Meshcat(params)
+    meshcat = _meshcat("localhost")
     frame_the_robot(meshcat, robot)
     plotting.workspace_meshcat(result, robot, meshcat)
     write_text_atomic(os.path.join(args.out, "workspace.html"), meshcat.StaticHtml())
@@ -331,6 +403,13 @@ def _workspace(args: argparse.Namespace) -> int:
         f"median condition number {summary['condition_number_median']}\n  wrote {args.out}/workspace.json, "
         "workspace_slices.png, workspace_3d.png, workspace.html (Meshcat point cloud)"
     )
+    if not result.mask.any():
+        print(
+            f"warning: the workspace is empty: at no grid point can '{robot.name}' hold the platform at "
+            f"{'these orientations' if len(orientations) > 1 else 'this orientation'} against the wrench box "
+            "(try a smaller angle, --force or --torque)",
+            file=sys.stderr,
+        )
     return 0
 
 
@@ -355,11 +434,15 @@ def _trajectory(args: argparse.Namespace) -> int:
     from cdpr_drake.trajectory_check import check_trajectory
     from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
+    check_output_folder(args.out)
+    for name in ("v_max", "a_max"):
+        value = getattr(args, name)
+        if value is not None and not 0 < value <= 1e6:
+            raise CdprError(f"--{name.replace('_', '-')}: expected a limit in (0, 1e6], got {value:g}")
     plan = load_waypoints(args.waypoints)
     robot = CableRobot.load(args.robot if args.robot != "seed" or plan.robot is None else plan.robot)
     traj, space = build_trajectory(robot, plan, mode=args.mode, space=args.space)
     report = check_trajectory(robot, traj, space, rate_hz=args.rate, v_max=args.v_max, a_max=args.a_max)
-    os.makedirs(args.out, exist_ok=True)
     write_cable_csv(os.path.join(args.out, "cable_trajectory.csv"), robot, report.times, report.lengths, report.rates)
     summary = {
         "robot": robot.name,
@@ -394,7 +477,7 @@ def _trajectory(args: argparse.Namespace) -> int:
         f"wrote {args.out}/cable_trajectory.csv ({report.times.size} rows at {args.rate:g} Hz), "
         "trajectory_check.json, cable_lengths.png, platform_xyz.png"
     )
-    return 0 if report.ok or not args.strict else 1
+    return _exit_status(False, not report.ok, args.allow_violations)
 
 
 # ------------------------------------------------------------------ calibrate
@@ -406,6 +489,13 @@ def _calibrate(args: argparse.Namespace) -> int:
     from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
     from cdpr_drake.workspace import sample_poses
 
+    check_output_folder(args.out)
+    for name, lo, hi in (("poses", 1, 100_000), ("seed", 0, 2**63 - 1)):
+        if not lo <= getattr(args, name) <= hi:
+            raise CdprError(f"--{name}: expected {lo} .. {hi}, got {getattr(args, name)}")
+    for name in ("anchor_error", "noise"):
+        if not 0 <= getattr(args, name) <= 1.0:
+            raise CdprError(f"--{name.replace('_', '-')}: expected 0 .. 1 m, got {getattr(args, name):g}")
     nominal = _robot(args)
     lasers = cal.laser_rig(args.lasers, nominal)
     true_robot = None
@@ -431,7 +521,6 @@ def _calibrate(args: argparse.Namespace) -> int:
         result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, initial_poses=commanded, progress=bar)
     finally:
         bar.close()
-    os.makedirs(args.out, exist_ok=True)
     robot_path = os.path.join(args.out, "calibrated_robot.yaml")
     if result.fit_ok:
         result.robot.replace(name=f"{nominal.name}_calibrated").to_yaml(robot_path)
@@ -511,7 +600,8 @@ def _parser() -> argparse.ArgumentParser:
             default="seed",
             help="a preset (seed, seed_crossed, ipanema2) or a robot YAML file (default: seed)",
         )
-        p.add_argument("--verbose", action="store_true", help="show tracebacks of errors")
+        # SUPPRESS: without it the subcommand's default would undo "cdpr-drake --verbose CMD".
+        p.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors")
         return p
 
     add(
@@ -545,7 +635,9 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument("--rate", type=float, default=100.0, help="CSV sample rate, Hz (default 100)")
     tr.add_argument("--v-max", type=float, default=None, help="winch cable speed limit, m/s")
     tr.add_argument("--a-max", type=float, default=None, help="winch cable acceleration limit, m/s^2")
-    tr.add_argument("--strict", action="store_true", help="exit 1 when the check finds a violation")
+    tr.add_argument(
+        "--allow-violations", action="store_true", help="exit 0 even when the check finds a violation (default: 1)"
+    )
     tr.add_argument("--out", default="results/trajectory", help="output folder")
     sim = add(
         "simulate",
@@ -564,7 +656,14 @@ def _parser() -> argparse.ArgumentParser:
         help="inject a fault (cable_break, winch_saturation N m, encoder_slip rad, encoder_noise rad); "
         "repeatable, e.g. --fault cable_break:top_pp:1.5",
     )
-    sim.add_argument("--meshcat", action="store_true", help="print the Meshcat URL and keep serving after the run")
+    sim.add_argument(
+        "--allow-violations",
+        action="store_true",
+        help="exit 0 even when a cable slackens or a tension leaves its limits (default: exit 1)",
+    )
+    sim.add_argument(
+        "--meshcat", action="store_true", help="print the Meshcat URL and keep serving after the run until Ctrl-C"
+    )
     sim.add_argument("--out", default="results/simulate", help="output folder")
     cal = add(
         "calibrate",
@@ -605,7 +704,11 @@ def _parser() -> argparse.ArgumentParser:
     bld.add_argument("--plan", help="building plan YAML (default: examples/plan_house.yaml, a small house)")
     bld.add_argument("--layers", type=int, default=None, help="number of layers (default: the plan's, else 2)")
     bld.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")
-    bld.add_argument("--strict", action="store_true", help="exit 1 when a target (1 mm, 1 deg, no slack) is missed")
+    bld.add_argument(
+        "--allow-violations",
+        action="store_true",
+        help="exit 0 even when a target (1 mm, 1 deg, no slack, tensions within limits) is missed (default: 1)",
+    )
     bld.add_argument("--out", default="results/build", help="output folder")
     demo = add(
         "demo",
@@ -617,18 +720,55 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``cdpr-drake`` console script."""
+    """Entry point of the ``cdpr-drake`` console script.
+
+    Exit status: 0 done; 1 the result breaks the robot's limits or misses its
+    targets (see ``--allow-violations``), or a calibration found no fit; 2 bad
+    input (one ``error:`` line); 3 an internal error (a bug: ``--verbose``
+    shows its traceback); 128 + N stopped by signal N (130 Ctrl-C, 143 SIGTERM,
+    129 SIGHUP), with what was computed so far written and marked interrupted.
+    """
+    import signal
+    import threading
+    import traceback
+    import warnings
+
+    from cdpr_drake import interrupts
+
     args = _parser().parse_args(argv)
+    verbose = getattr(args, "verbose", False)
+    previous = {s: signal.getsignal(s) for s in interrupts.SIGNALS}
+    interrupts.install()
     try:
-        return _COMMANDS[args.command](args)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            status = _COMMANDS[args.command](args)
+        for message in dict.fromkeys(str(w.message).splitlines()[0] for w in caught if str(w.message)):
+            print(f"warning: {message}", file=sys.stderr)
+        return status
     except CdprError as e:
-        if args.verbose:
-            raise
+        if verbose:
+            traceback.print_exc()
         print(f"error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return 130
+        interrupts.note_keyboard_interrupt()
+        name = signal.Signals(interrupts.received() or signal.SIGINT).name
+        print(f"error: interrupted ({name}) before a complete set of results was written", file=sys.stderr)
+        return interrupts.exit_code()
+    except Exception as e:  # noqa: BLE001 - a bug: one line, the traceback on request
+        if verbose:
+            traceback.print_exc()
+        print(
+            f"error: internal error ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
+            "this is a bug, please report it with the output of --verbose",
+            file=sys.stderr,
+        )
+        return 3
+    finally:
+        if threading.current_thread() is threading.main_thread():
+            for s, handler in previous.items():
+                signal.signal(s, handler)
 
 
 if __name__ == "__main__":

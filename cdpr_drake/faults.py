@@ -17,9 +17,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cdpr_drake import validation
 from cdpr_drake.errors import CdprError
 
 KINDS = ("cable_break", "winch_saturation", "encoder_slip", "encoder_noise")
+
+VALUE_RANGES: dict[str, tuple[float, float, str]] = {
+    "cable_break": (0.0, 0.0, ""),
+    "winch_saturation": (0.0, 1e6, "N m"),  # the torque the winch can still give
+    "encoder_slip": (-1e4, 1e4, "rad"),
+    "encoder_noise": (0.0, 100.0, "rad"),
+}
+"""The range of each kind's ``value``: finite, and 0 for a break (it has none)."""
 
 
 class FaultError(CdprError, ValueError):
@@ -38,10 +47,12 @@ class Fault:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise FaultError(f"fault kind {self.kind!r} unknown; choose one of {', '.join(KINDS)}")
-        if not (np.isfinite(self.time) and self.time >= 0):
-            raise FaultError(f"fault {self.kind}: time must be finite and >= 0, got {self.time}")
-        if self.kind in ("winch_saturation", "encoder_noise") and not self.value > 0:
-            raise FaultError(f"fault {self.kind}: value must be positive, got {self.value}")
+        validation.integer(self.cable, f"fault {self.kind}: cable", FaultError, 0, 10_000)
+        validation.number(self.time, f"fault {self.kind}: time", FaultError, 0.0, 1e6, "s")
+        lo, hi, unit = VALUE_RANGES[self.kind]
+        value = validation.number(self.value, f"fault {self.kind}: value", FaultError, lo, hi, unit)
+        if self.kind != "cable_break" and value == 0:
+            raise FaultError(f"fault {self.kind}: value 0 {unit} is no fault; give its size")
 
 
 @dataclass(frozen=True)
@@ -50,10 +61,15 @@ class FaultSchedule:
 
     faults: tuple[Fault, ...] = field(default_factory=tuple)
 
-    def check(self, n_cables: int) -> None:
+    def check(self, n_cables: int, t_end: float | None = None) -> None:
+        """Raises FaultError for a fault on a cable the robot lacks, or (given ``t_end``) after the run ends."""
         for f in self.faults:
             if not 0 <= f.cable < n_cables:
                 raise FaultError(f"fault {f.kind}: cable {f.cable} does not exist (the robot has {n_cables})")
+            if t_end is not None and f.time >= t_end:
+                raise FaultError(
+                    f"fault {f.kind} at {f.time:g} s: the run ends at {t_end:g} s, so it could never happen"
+                )
 
     def times(self, kind: str, n: int) -> np.ndarray:
         """(n,) the time each cable's fault of ``kind`` starts (inf: never)."""

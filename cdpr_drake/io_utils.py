@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from typing import Any
+
+import numpy as np
+
+from cdpr_drake.errors import CdprError
 
 
 def write_text_atomic(path: str, text: str) -> None:
@@ -23,7 +28,7 @@ def write_bytes_atomic(path: str, data: bytes) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
+        os.chmod(tmp, file_mode())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -32,11 +37,75 @@ def write_bytes_atomic(path: str, data: bytes) -> None:
 
 
 def write_json_atomic(path: str, data: Any) -> None:
-    """Writes ``data`` as indented JSON, atomically."""
-    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+    """Writes ``data`` as indented, strict JSON, atomically.
+
+    NaN and infinities are not JSON: they are written as ``null`` (each
+    writer's documentation says what null means for its fields).
+    """
+    write_text_atomic(path, json.dumps(finite_or_none(data), indent=2, allow_nan=False) + "\n")
 
 
-def _umask() -> int:
+def finite_or_none(data: Any) -> Any:
+    """``data`` with every NaN or infinite float (numpy's included) replaced by None, recursively."""
+    if isinstance(data, dict):
+        return {k: finite_or_none(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [finite_or_none(v) for v in data]
+    if isinstance(data, np.ndarray):
+        return finite_or_none(data.tolist())
+    if isinstance(data, np.bool_):
+        return bool(data)
+    if isinstance(data, np.integer):
+        return int(data)
+    if isinstance(data, float | np.floating):
+        return float(data) if math.isfinite(data) else None
+    return data
+
+
+class OutputError(CdprError, OSError):
+    """An output location cannot be written."""
+
+
+def check_output_folder(path: str) -> str:
+    """Makes sure ``path`` is a writable folder, or can be made one, before any work; returns it.
+
+    Nothing is created: a folder that does not exist yet is made by the first
+    file written into it. Raises OutputError naming the path and what is wrong:
+    a file is in the way, or the folder (or the nearest existing parent) cannot
+    be written.
+    """
+    if not path:
+        raise OutputError("--out: an empty folder name")
+    existing = os.path.abspath(path)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        where = "is a file" if existing == os.path.abspath(path) else f"lies under {existing}, a file"
+        raise OutputError(f"{path}: {where}, not a folder; give --out a folder")
+    if existing == os.path.abspath(path):
+        try:
+            fd, probe = tempfile.mkstemp(dir=path, prefix=".tmp-probe-")
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as e:
+            raise OutputError(f"{path}: cannot write there ({e.strerror or type(e).__name__})") from None
+    elif not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputError(f"{path}: cannot be made: {existing} is not writable")
+    return path
+
+
+def check_output_file(path: str) -> str:
+    """Makes sure the file ``path`` can be written (its folder exists or can be made, and is writable)."""
+    if not path or path.endswith(os.sep) or os.path.isdir(path):
+        raise OutputError(f"{path or '--out'}: is a folder; give --out a file name such as robot.sdf")
+    check_output_folder(os.path.dirname(os.path.abspath(path)))
+    if os.path.exists(path) and not os.access(path, os.W_OK):
+        raise OutputError(f"{path}: exists and is read-only")
+    return path
+
+
+def file_mode() -> int:
+    """The permissions a plain new file gets under the process's umask (mkstemp's are 0600)."""
     mask = os.umask(0)
     os.umask(mask)
-    return mask
+    return 0o666 & ~mask

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from collections.abc import Sequence
 
 import matplotlib
@@ -11,16 +12,48 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from cdpr_drake.io_utils import file_mode  # noqa: E402
 from cdpr_drake.robot import CableRobot  # noqa: E402
 
 
 def _save(fig, path: str) -> str:
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    os.replace(tmp, path)
+    """Saves through a uniquely named temporary file and a rename: two writers never share a name."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        os.chmod(tmp, file_mode())
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
     return path
+
+
+def segment_reduce(t: np.ndarray, values: np.ndarray, edges: np.ndarray, how: str = "max") -> np.ndarray:
+    """Per segment [edges[k], edges[k+1]) the max, min or RMS over time of ``values`` (T, k) -> (K, k).
+
+    A segment without samples gets NaN.
+    """
+    values = np.atleast_2d(np.asarray(values, float).T).T
+    idx = np.searchsorted(t, edges[:-1], side="left")
+    end = np.searchsorted(t, edges[1:], side="left")
+    out = np.full((len(idx), values.shape[1]), np.nan)
+    full = end > idx
+    if not full.any():
+        return out
+    starts = idx[full]
+    if how == "rms":
+        csum = np.vstack([np.zeros(values.shape[1]), np.cumsum(values**2, axis=0)])
+        out[full] = np.sqrt((csum[end[full]] - csum[starts]) / (end[full] - starts)[:, None])
+        return out
+    reduce = np.max if how == "max" else np.min
+    for k in np.flatnonzero(full):
+        out[k] = reduce(values[idx[k] : end[k]], axis=0)
+    return out
 
 
 def workspace_slices(result, robot: CableRobot, path: str) -> str:
@@ -93,8 +126,18 @@ def time_series(
     return _save(fig, path)
 
 
-def simulation_figures(log, robot: CableRobot, out_dir: str) -> list[str]:
-    """The paper's Figure 10 (cable lengths) and 11 (platform XYZ, predicted vs actual), tensions, errors."""
+def simulation_figures(
+    log, robot: CableRobot, out_dir: str, segments: np.ndarray | None = None, part_name: str = "part"
+) -> list[str]:
+    """The paper's Figure 10 (cable lengths) and 11 (platform XYZ, predicted vs actual), tensions, errors.
+
+    ``segments``: for a long run made of many moves (a build), the times
+    (K + 1,) that cut it into K parts (one per brick, say): the figures then
+    show, per part, the worst of each quantity (tension band, largest errors)
+    and the first part in full, instead of a wall of lines.
+    """
+    if segments is not None and len(segments) > 2:
+        return _segmented_figures(log, robot, out_dir, np.asarray(segments, float), part_name)
     from cdpr_drake.kinematics import inverse_kinematics
 
     paths = []
@@ -111,16 +154,8 @@ def simulation_figures(log, robot: CableRobot, out_dir: str) -> list[str]:
     paths.append(_save(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
 
     fig, ax = plt.subplots(figsize=(9, 4.8))
-    for k, (axis, color) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)):
-        ax.plot(log.t, log.planned_pose[:, k], "-", color=color, lw=1.4, label=f"{axis} predicted")
-        ax.plot(log.t, log.actual_pose[:, k], "--", color=color, lw=1.8, label=f"{axis} actual")
-        if log.t_estimate.size:
-            ax.plot(log.t_estimate, log.estimated_pose[:, k], ".", color=color, ms=2, label=f"{axis} estimated (FK)")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("platform position (m)")
+    _xyz(ax, log, slice(None))
     ax.set_title(f"{robot.name}: end-effector XYZ, predicted and actual (paper Fig. 11)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=3)
     paths.append(_save(fig, os.path.join(out_dir, "fig11_xyz_predicted_actual.png")))
 
     paths.append(
@@ -144,6 +179,96 @@ def simulation_figures(log, robot: CableRobot, out_dir: str) -> list[str]:
             labels=["error"],
         )
     )
+    return paths
+
+
+def _xyz(ax, log, part: slice) -> None:
+    """Planned, simulated and estimated x, y, z over the samples ``part`` of the log."""
+    t = log.t[part]
+    for k, (axis, color) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)):
+        ax.plot(t, log.planned_pose[part, k], "-", color=color, lw=1.4, label=f"{axis} predicted")
+        ax.plot(t, log.actual_pose[part, k], "--", color=color, lw=1.8, label=f"{axis} actual")
+        if log.t_estimate.size:
+            keep = (log.t_estimate >= t[0]) & (log.t_estimate <= t[-1])
+            ax.plot(
+                log.t_estimate[keep],
+                log.estimated_pose[keep, k],
+                ".",
+                color=color,
+                ms=2,
+                label=f"{axis} estimated (FK)",
+            )
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("platform position (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=3)
+
+
+def _segmented_figures(log, robot: CableRobot, out_dir: str, edges: np.ndarray, part_name: str) -> list[str]:
+    """:func:`simulation_figures` of a long run: per part the worst values, and the first part in full."""
+    from cdpr_drake.kinematics import inverse_kinematics
+
+    paths = []
+    part = np.arange(len(edges) - 1) + 1
+    first = slice(0, max(int(np.searchsorted(log.t, edges[1])), 2))
+    mm = 1e3
+    actual_lengths = inverse_kinematics(robot, log.actual_pose)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7.5))
+    for i, name in enumerate(robot.cable_names):
+        (line,) = a1.plot(log.t[first], log.planned_lengths[first, i], "-", lw=1.4, label=name)
+        a1.plot(log.t[first], actual_lengths[first, i], ":", color=line.get_color(), lw=1.8)
+    a1.set_xlabel("time (s)")
+    a1.set_ylabel("cable length (m)")
+    a1.set_title(f"{robot.name}: {part_name} 1 in full, planned (solid) and simulated (dotted) (paper Fig. 10)")
+    a1.legend(fontsize=7, ncol=4)
+    worst = segment_reduce(log.t, mm * np.abs(actual_lengths - log.planned_lengths), edges, "max")
+    for i, name in enumerate(robot.cable_names):
+        a2.plot(part, worst[:, i], ".-", lw=0.8, ms=3, label=name)
+    a2.set_xlabel(f"{part_name} (of {len(part)})")
+    a2.set_ylabel("max |l_sim - l_plan| (mm)")
+    a2.set_title(f"the worst cable-length error of each {part_name}")
+    for ax in (a1, a2):
+        ax.grid(alpha=0.3)
+    paths.append(_save(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
+
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7.5))
+    _xyz(a1, log, first)
+    a1.set_title(f"{robot.name}: {part_name} 1 in full, end-effector XYZ predicted and actual (paper Fig. 11)")
+    err = segment_reduce(log.t, mm * np.abs(log.actual_pose[:, :3] - log.planned_pose[:, :3]), edges, "max")
+    for k, (axis, color) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)):
+        a2.plot(part, err[:, k], ".-", color=color, lw=0.8, ms=3, label=f"|{axis} actual - {axis} predicted|")
+    a2.set_xlabel(f"{part_name} (of {len(part)})")
+    a2.set_ylabel("max error (mm)")
+    a2.set_title(f"the worst position error of each {part_name}, per axis")
+    a2.grid(alpha=0.3)
+    a2.legend(fontsize=7)
+    paths.append(_save(fig, os.path.join(out_dir, "fig11_xyz_predicted_actual.png")))
+
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    lo = segment_reduce(log.t_tension, log.tensions, edges, "min").min(axis=1)
+    hi = segment_reduce(log.t_tension, log.tensions, edges, "max").max(axis=1)
+    ax.fill_between(part, lo, hi, step="mid", color="tab:blue", alpha=0.25, label="range over all cables")
+    ax.step(part, lo, where="mid", color="tab:blue", lw=1, label="lowest tension")
+    ax.step(part, hi, where="mid", color="tab:orange", lw=1, label="highest tension")
+    ax.axhline(robot.f_min.min(), color="r", ls="--", lw=1, label=f"f_min {robot.f_min.min():g} N")
+    ax.axhline(robot.f_max.max(), color="r", ls=":", lw=1, label=f"f_max {robot.f_max.max():g} N")
+    ax.set_xlabel(f"{part_name} (of {len(part)})")
+    ax.set_ylabel("tension (N)")
+    ax.set_title(f"{robot.name}: lowest and highest cable tension of each {part_name}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=3)
+    paths.append(_save(fig, os.path.join(out_dir, "tensions.png")))
+
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    error = mm * np.linalg.norm(log.actual_pose[:, :3] - log.planned_pose[:, :3], axis=1)
+    ax.plot(part, segment_reduce(log.t, error, edges, "max")[:, 0], ".-", lw=1, label="max")
+    ax.plot(part, segment_reduce(log.t, error, edges, "rms")[:, 0], ".-", lw=1, label="RMS")
+    ax.set_xlabel(f"{part_name} (of {len(part)})")
+    ax.set_ylabel("position error (mm)")
+    ax.set_title(f"{robot.name}: tracking error |p_actual - p_planned| of each {part_name}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    paths.append(_save(fig, os.path.join(out_dir, "tracking_error.png")))
     return paths
 
 
@@ -212,7 +337,9 @@ def build_figures(result, out_dir: str) -> list[str]:
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal")
         ax.autoscale_view()
-        ax.legend(loc="lower left", fontsize=7)
+        ax.margins(0.08)
+        # Below the axes: inside, the legend would cover bricks.
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=7, frameon=False)
     if laid:
         fig.colorbar(pc, ax=axs[0].tolist(), shrink=0.8, label="placement error (mm)")
     fig.suptitle(f"{seq.plan.name}: laid bricks over the plan (dotted)")

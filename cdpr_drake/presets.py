@@ -87,7 +87,10 @@ def seed_crossed() -> CableRobot:
 
 
 def caspr_reference_dir() -> str:
-    """Where the CASPR reference models live: $CDPR_CASPR_DIR or ../shared/reference/caspr."""
+    """Where the full set of CASPR reference models lives (for tests and benchmarks, not shipped).
+
+    $CDPR_CASPR_DIR, else ``../shared/reference/caspr`` beside the checkout.
+    """
     env = os.environ.get("CDPR_CASPR_DIR")
     if env:
         return env
@@ -95,23 +98,16 @@ def caspr_reference_dir() -> str:
     return os.path.normpath(os.path.join(here, "..", "..", "shared", "reference", "caspr"))
 
 
+SHIPPED_CASPR_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "caspr")
+"""CASPR's model files the package ships (BSD 3-Clause, the licence notice beside them)."""
+
+
 def ipanema2() -> CableRobot:
-    """IPAnema 2 (Fraunhofer IPA) read from CASPR's model files.
-
-    The files are not shipped (they are CASPR's, BSD-licensed); they are read from
-    :func:`caspr_reference_dir`.
-    """
-    from cdpr_drake.errors import RobotFileError
-
-    folder = os.path.join(caspr_reference_dir(), "IPAnema_2")
-    bodies = os.path.join(folder, "IPAnema_2_bodies.xml")
-    cables = os.path.join(folder, "IPAnema_2_cables.xml")
-    if not os.path.exists(bodies):
-        raise RobotFileError(
-            f"preset 'ipanema2' needs CASPR's model files, not found in {folder} "
-            "(set CDPR_CASPR_DIR to CASPR's robot model folder)"
-        )
-    robot = CableRobot.from_caspr(bodies, cables)
+    """IPAnema 2 (Fraunhofer IPA) read from CASPR's model files, shipped in ``cdpr_drake/data/caspr``."""
+    folder = os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2")
+    robot = CableRobot.from_caspr(
+        os.path.join(folder, "IPAnema_2_bodies.xml"), os.path.join(folder, "IPAnema_2_cables.xml")
+    )
     return robot.replace(name="ipanema2")
 
 

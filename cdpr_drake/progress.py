@@ -1,40 +1,48 @@
-"""A dependency-free text progress bar for the long commands (to stderr)."""
+"""Progress bars for the long commands: tqdm, on stderr, only on a terminal."""
 
 from __future__ import annotations
 
 import sys
-import time
 from typing import TextIO
+
+from tqdm import tqdm
+
+_STEPS = 1000
 
 
 class ProgressBar:
-    """``bar(fraction)`` redraws ``label [#####.....]  42%  3.1 s`` on one line.
+    """``bar(fraction)`` moves a tqdm bar labelled ``label`` to ``fraction`` (0..1) of the work.
 
     Quiet when the stream is not a terminal unless ``force`` is set, so logs
-    and tests stay clean; ``close()`` ends the line.
+    and tests stay clean. ``close()`` leaves the bar where the work stopped: an
+    interrupted run does not show 100%.
     """
 
-    def __init__(self, label: str, stream: TextIO | None = None, width: int = 30, force: bool = False) -> None:
-        self._label = label
-        self._stream = stream or sys.stderr
-        self._width = width
-        self._start = time.perf_counter()
-        self._enabled = force or getattr(self._stream, "isatty", lambda: False)()
-        self._last = -1.0
+    def __init__(self, label: str, stream: TextIO | None = None, force: bool = False) -> None:
+        stream = stream or sys.stderr
+        enabled = force or getattr(stream, "isatty", lambda: False)()
+        self._bar = tqdm(
+            total=_STEPS,
+            desc=label,
+            file=stream,
+            disable=not enabled,
+            bar_format="{desc} |{bar:30}| {percentage:3.0f}% {elapsed} {postfix}",
+            leave=True,
+        )
+        self._done = 0
 
     def __call__(self, fraction: float, note: str = "") -> None:
-        fraction = min(max(fraction, 0.0), 1.0)
-        if not self._enabled or (fraction - self._last < 0.005 and fraction < 1.0):
-            return
-        self._last = fraction
-        filled = int(round(fraction * self._width))
-        elapsed = time.perf_counter() - self._start
-        bar = "#" * filled + "." * (self._width - filled)
-        self._stream.write(f"\r{self._label} [{bar}] {100 * fraction:3.0f}%  {elapsed:6.1f} s {note}")
-        self._stream.flush()
+        step = int(round(min(max(fraction, 0.0), 1.0) * _STEPS))
+        if step > self._done:
+            self._bar.update(step - self._done)
+            self._done = step
+        if note:
+            self._bar.set_postfix_str(note, refresh=False)
+
+    @property
+    def fraction(self) -> float:
+        """How far the bar got (0..1)."""
+        return self._done / _STEPS
 
     def close(self) -> None:
-        if self._enabled:
-            self(1.0)
-            self._stream.write("\n")
-            self._stream.flush()
+        self._bar.close()

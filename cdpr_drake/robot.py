@@ -17,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from cdpr_drake import validation
 from cdpr_drake.errors import RobotModelError
+from cdpr_drake.validation import MAX_COORDINATE
 
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 """Gravitational acceleration in W (m/s^2)."""
@@ -42,21 +44,39 @@ PER_CABLE_SCALARS = (
 _COINCIDENT_TOL = 1e-9
 
 
-def _as_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """Returns ``value`` as a read-only float array of ``shape``, or raises.
+RANGES: dict[str, tuple[float, float, str]] = {
+    "frame_anchors": (-MAX_COORDINATE, MAX_COORDINATE, "m"),
+    "platform_anchors": (-1e3, 1e3, "m"),
+    "pulley_radii": (0.0, 100.0, "m"),
+    "pulley_axes": (-1e3, 1e3, ""),
+    "f_min": (0.0, 1e8, "N"),
+    "f_max": (0.0, 1e8, "N"),
+    "length_min": (0.0, 1e5, "m"),
+    "length_max": (0.0, 1e5, "m"),
+    "mass": (0.0, 1e6, "kg"),
+    "p_PoPcm_P": (-1e3, 1e3, "m"),
+    "I_PPcm_P": (-1e9, 1e9, "kg m^2"),
+    "frame_box": (-MAX_COORDINATE, MAX_COORDINATE, "m"),
+    "platform_box": (-1e3, 1e3, "m"),
+    "home_pose": (-MAX_COORDINATE, MAX_COORDINATE, ""),
+    "cable_EA": (0.0, 1e12, "N"),
+    "cable_damping": (0.0, 1e9, "N s"),
+    "spool_radius": (0.0, 10.0, "m"),
+    "rotor_inertia": (0.0, 1e6, "kg m^2"),
+    "spool_viscous_friction": (0.0, 1e6, "N m s/rad"),
+    "spool_coulomb_friction": (0.0, 1e6, "N m"),
+    "torque_max": (0.0, 1e9, "N m"),
+}
+"""The physical range [lo, hi] and unit of every numeric field: beyond it a value is a typo, not a robot."""
+
+
+def _as_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
+    """Returns ``value`` as a read-only float array of ``shape`` within :data:`RANGES`, or raises.
 
     A scalar is broadcast to ``shape`` when ``shape`` is a vector shape.
     """
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise RobotModelError(f"field '{name}': expected numbers, got {value!r}") from None
-    if array.ndim == 0 and len(shape) == 1:
-        array = np.full(shape, float(array))
-    if array.shape != shape:
-        raise RobotModelError(f"field '{name}': expected shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise RobotModelError(f"field '{name}': contains a non-finite number")
+    lo, hi, unit = RANGES[name]
+    array = validation.array(value, f"field '{name}'", RobotModelError, shape, lo, hi, unit, broadcast=len(shape) == 1)
     array.setflags(write=False)
     return array
 
@@ -127,10 +147,7 @@ class CableRobot:
     # ------------------------------------------------------------------ set-up
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        U = np.array(self.frame_anchors, dtype=float) if _is_numeric(self.frame_anchors) else None
-        if U is None or U.ndim != 2 or U.shape[1] != 3:
-            shape = None if U is None else U.shape
-            raise RobotModelError(f"field 'frame_anchors': expected shape (n, 3), got {shape}")
+        U = _as_array("frame_anchors", self.frame_anchors, (None, 3))
         n = U.shape[0]
         if n < 6:
             raise RobotModelError(f"field 'frame_anchors': a spatial robot needs at least 6 cables, got {n}")
@@ -206,14 +223,16 @@ class CableRobot:
         set_(self, "home_pose", _as_array("home_pose", self.home_pose, (6,)))
 
         names = [f"cable_{i}" for i in range(n)] if self.cable_names is None else self.cable_names
-        if isinstance(names, str) or len(names) != n:
-            raise RobotModelError(f"field 'cable_names': expected {n} names")
-        names = tuple(str(s) for s in names)
+        if not isinstance(names, list | tuple) or len(names) != n:
+            raise RobotModelError(f"field 'cable_names': expected a list of {n} names, got {validation.short(names)}")
+        names = tuple(validation.string(s, "field 'cable_names'", RobotModelError, 80) for s in names)
         if len(set(names)) != n:
             raise RobotModelError("field 'cable_names': names must be unique")
         set_(self, "cable_names", names)
-        if not isinstance(self.name, str):
-            raise RobotModelError("field 'name': expected a string")
+        validation.string(self.name, "field 'name'", RobotModelError)
+        angles = np.abs(self.home_pose[3:])
+        if np.any(angles > 2 * np.pi):
+            raise RobotModelError(f"field 'home_pose': an angle of {angles.max():.4g} rad is beyond one turn")
 
     # -------------------------------------------------------------- properties
     @property
@@ -284,19 +303,22 @@ class CableRobot:
     @staticmethod
     def load(name_or_file: str) -> CableRobot:
         """A preset by name, or a robot file (``.yaml``/``.yml``)."""
+        import difflib
+        import os
+
+        from cdpr_drake.errors import RobotFileError
         from cdpr_drake.presets import PRESETS
 
         if name_or_file in PRESETS:
             return CableRobot.preset(name_or_file)
+        if not os.path.exists(name_or_file):
+            close = difflib.get_close_matches(name_or_file, list(PRESETS), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise RobotFileError(
+                f"{validation.short(name_or_file)}: no such robot file, and not a preset "
+                f"(the presets are {', '.join(PRESETS)}){hint}"
+            )
         return CableRobot.from_yaml(name_or_file)
-
-
-def _is_numeric(value: Any) -> bool:
-    try:
-        np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        return False
-    return True
 
 
 def _check_distinct_cables(U: np.ndarray, S: np.ndarray) -> None:

@@ -24,6 +24,7 @@ import numpy as np
 import yaml
 from pydrake.math import RollPitchYaw, RotationMatrix
 
+from cdpr_drake import validation
 from cdpr_drake.errors import RobotFileError, RobotModelError
 from cdpr_drake.robot import CableRobot
 
@@ -31,38 +32,14 @@ _FIELDS = {f.name for f in dataclasses.fields(CableRobot)} - {"extra", "home_pos
 _YAML_KEYS = _FIELDS | {"home_pose"}
 
 
-def _read_text(path: str) -> str:
-    try:
-        with open(path, encoding="utf-8") as f:
-            return f.read()
-    except FileNotFoundError:
-        raise RobotFileError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise RobotFileError(f"{path}: cannot be read ({e})") from None
-
-
 def robot_from_yaml(path: str) -> CableRobot:
-    """Reads a robot YAML file (safe loader); see the module docstring."""
-    text = _read_text(path)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        where = getattr(e, "problem_mark", None)
-        line = f" at line {where.line + 1}" if where is not None else ""
-        raise RobotFileError(f"{path}: not valid YAML{line}") from None
-    return robot_from_dict(data, source=path)
+    """Reads a robot YAML file (the strict safe loader of :mod:`cdpr_drake.validation`)."""
+    return robot_from_dict(validation.load_yaml(path, RobotFileError), source=path)
 
 
 def robot_from_dict(data: Any, source: str = "robot") -> CableRobot:
     """Builds a robot from the YAML schema's mapping; errors start with ``source``."""
-    if not isinstance(data, dict):
-        raise RobotFileError(f"{source}: expected a mapping of robot fields, got {type(data).__name__}")
-    unknown = sorted(set(map(str, data)) - _YAML_KEYS)
-    if unknown:
-        raise RobotFileError(f"{source}: field '{unknown[0]}': unknown field")
-    for key in ("frame_anchors", "platform_anchors"):
-        if key not in data:
-            raise RobotFileError(f"{source}: field '{key}': missing")
+    validation.mapping(data, source, RobotFileError, _YAML_KEYS, ("frame_anchors", "platform_anchors"))
     kwargs = dict(data)
     if "home_pose" in kwargs:
         kwargs["home_pose"] = _home_pose_from_yaml(kwargs["home_pose"], source)
@@ -73,15 +50,11 @@ def robot_from_dict(data: Any, source: str = "robot") -> CableRobot:
 
 
 def _home_pose_from_yaml(value: Any, source: str) -> np.ndarray:
-    if not isinstance(value, dict) or set(value) - {"xyz", "rpy_deg"}:
-        raise RobotFileError(f"{source}: field 'home_pose': expected {{xyz: [x, y, z], rpy_deg: [r, p, y]}}")
-    try:
-        xyz = np.array(value.get("xyz", [0, 0, 0]), dtype=float)
-        rpy = np.array(value.get("rpy_deg", [0, 0, 0]), dtype=float)
-    except (TypeError, ValueError):
-        raise RobotFileError(f"{source}: field 'home_pose': expected numbers") from None
-    if xyz.shape != (3,) or rpy.shape != (3,):
-        raise RobotFileError(f"{source}: field 'home_pose': xyz and rpy_deg take 3 numbers each")
+    where = f"{source}: field 'home_pose'"
+    validation.mapping(value, where, RobotFileError, {"xyz", "rpy_deg"})
+    limit = validation.MAX_COORDINATE
+    xyz = validation.array(value.get("xyz", [0, 0, 0]), f"{where} xyz", RobotFileError, (3,), -limit, limit, "m")
+    rpy = validation.array(value.get("rpy_deg", [0, 0, 0]), f"{where} rpy_deg", RobotFileError, (3,), -360, 360, "deg")
     return np.r_[xyz, np.deg2rad(rpy)]
 
 
@@ -117,12 +90,20 @@ def _vector(element: ET.Element | None, tag: str, source: str, size: int = 3) ->
     node = element.find(tag) if element is not None else None
     if node is None or node.text is None:
         raise RobotFileError(f"{source}: element '{tag}': missing")
-    try:
-        v = np.array([float(s) for s in node.text.split()])
-    except ValueError:
-        raise RobotFileError(f"{source}: element '{tag}': expected numbers, got {node.text!r}") from None
+    v = _floats(node.text, f"{source}: element '{tag}'")
     if v.shape != (size,):
         raise RobotFileError(f"{source}: element '{tag}': expected {size} numbers, got {v.size}")
+    return v
+
+
+def _floats(text: str, where: str) -> np.ndarray:
+    """The finite numbers of an XML text, or a one-line error quoting it shortened."""
+    try:
+        v = np.array([float(s) for s in text.split()])
+    except ValueError:
+        raise RobotFileError(f"{where}: expected numbers, got {validation.short(text)}") from None
+    if not np.all(np.isfinite(v)):
+        raise RobotFileError(f"{where}: expected finite numbers, got {validation.short(text)}")
     return v
 
 
@@ -138,11 +119,13 @@ def _number(element: ET.Element | None, tag: str, source: str) -> float:
 
 
 def _parse(path: str) -> ET.Element:
-    _read_text(path)  # uniform errors for missing or unreadable files
+    data = validation.read_bytes(path, RobotFileError)
     try:
-        return ET.parse(path).getroot()
+        return ET.fromstring(data)
     except ET.ParseError as e:
-        raise RobotFileError(f"{path}: not valid XML ({e})") from None
+        raise RobotFileError(f"{path}: not valid XML ({validation.short(str(e), 80)})") from None
+    except (LookupError, ValueError, UnicodeError) as e:  # an unknown or wrong encoding declaration
+        raise RobotFileError(f"{path}: cannot be decoded ({validation.short(str(e), 80)})") from None
 
 
 def _caspr_R(angles: np.ndarray) -> np.ndarray:
@@ -187,15 +170,15 @@ def robot_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = N
         ]
     )
     I = np.triu(I) + np.triu(I, 1).T
-    if inertia_node.get("ref", "com") == "joint":  # parallel-axis shift to the centre of mass
+    ref = inertia_node.get("ref", "com")
+    if ref not in ("com", "joint"):
+        raise RobotFileError(f"{bodies_xml}: inertia ref {validation.short(ref)} is not supported (com or joint)")
+    if ref == "joint":  # parallel-axis shift to the centre of mass
         I = I - mass * (p_com @ p_com * np.eye(3) - np.outer(p_com, p_com))
     q0 = joint.get("q_initial")
     home = np.zeros(6)
     if q0:
-        try:
-            q = np.array([float(s) for s in q0.split()])
-        except ValueError:
-            raise RobotFileError(f"{bodies_xml}: attribute 'q_initial': expected numbers") from None
+        q = _floats(q0, f"{bodies_xml}: attribute 'q_initial'")
         if q.shape != (6,):
             raise RobotFileError(f"{bodies_xml}: attribute 'q_initial': expected 6 numbers")
         home = np.r_[q[:3], RollPitchYaw(RotationMatrix(_caspr_R(q[3:]))).vector()]

@@ -9,27 +9,35 @@ elements and are left out: pair the model with
 
 from __future__ import annotations
 
+from xml.sax.saxutils import escape
+
 import numpy as np
 
 from cdpr_drake.robot import CableRobot
 
 SPOOL_MASS = 0.05  # kg, as in cdpr_drake.diagrams.plant
+_QUOTE = {'"': "&quot;"}
+
+
+def _numbers(values) -> str:
+    return " ".join(f"{v:.9g}" for v in values)
 
 
 def _pose(xyz, rpy=(0.0, 0.0, 0.0)) -> str:
-    return " ".join(f"{v:.9g}" for v in (*xyz, *rpy))
+    """An SDFormat <pose>: x y z roll pitch yaw."""
+    return _numbers((*xyz, *rpy))
 
 
 def _box_visual(name: str, xyz, size, rgba) -> str:
     return (
-        f'<visual name="{name}"><pose>{_pose(xyz)}</pose><geometry><box><size>{_pose(size)[:]}</size></box>'
+        f'<visual name="{name}"><pose>{_pose(xyz)}</pose><geometry><box><size>{_numbers(size)}</size></box>'
         f"</geometry><material><diffuse>{' '.join(map(str, rgba))}</diffuse></material></visual>"
     )
 
 
 def robot_to_sdformat(robot: CableRobot, model_name: str | None = None) -> str:
     """The SDFormat 1.9 text of ``robot``'s frame, platform and spools."""
-    name = model_name or f"cdpr_{robot.name}"
+    name = escape(model_name or f"cdpr_{robot.name}", _QUOTE)
     lo, hi = robot.frame_box
     size = hi - lo
     beam = min(float(size.min()) / 15, 0.1)
@@ -58,7 +66,8 @@ def robot_to_sdformat(robot: CableRobot, model_name: str | None = None) -> str:
         _box_visual("box", (plo + phi) / 2, phi - plo, (0.95, 0.55, 0.15, 1)),
         "</link>",
     ]
-    for i, cable in enumerate(robot.cable_names):
+    for i, cable_name in enumerate(robot.cable_names):
+        cable = escape(cable_name, _QUOTE)  # names are free text (CASPR's have spaces and brackets)
         J = float(robot.rotor_inertia[i])
         rho = float(robot.spool_radius[i])
         parts += [

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from cdpr_drake import validation
 from cdpr_drake.errors import CdprError
 
 INTEGRATORS = ("semi_explicit_euler", "runge_kutta2", "runge_kutta3", "runge_kutta5", "implicit_euler")
@@ -60,30 +61,15 @@ class SimulationConfig:
     visual_fps: float = 30.0
 
     def __post_init__(self) -> None:
-        for name in (
-            "control_period",
-            "time_step",
-            "accuracy",
-            "log_period",
-            "estimator_period",
-            "visual_fps",
-            "velocity_filter_hz",
-        ):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and value > 0 and value < float("inf")):
-                raise ConfigError(f"{name}: must be a positive number, got {value!r}")
-        for name in ("kp", "ki", "kd"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and value >= 0 and value < float("inf")):
-                raise ConfigError(f"{name}: must be a non-negative number, got {value!r}")
-        if not (isinstance(self.tension_margin, int | float) and 0 <= self.tension_margin < float("inf")):
-            raise ConfigError(f"tension_margin: must be a non-negative number of newtons, got {self.tension_margin!r}")
-        if self.integrator not in INTEGRATORS:
-            raise ConfigError(f"integrator: unknown {self.integrator!r}; choose one of {', '.join(INTEGRATORS)}")
-        if not -0.9 < self.ea_error < 10:
-            raise ConfigError(f"ea_error: expected a fraction in (-0.9, 10), got {self.ea_error}")
-        if not isinstance(self.encoder_counts, int) or self.encoder_counts < 0:
-            raise ConfigError(f"encoder_counts: expected a non-negative integer, got {self.encoder_counts!r}")
+        for name, (lo, hi, unit) in _RANGES.items():
+            value = validation.number(
+                getattr(self, name), f"field '{name}'", ConfigError, lo, hi, unit, lo_open=name in _POSITIVE
+            )
+            object.__setattr__(self, name, value)
+        validation.choice(self.integrator, "field 'integrator'", ConfigError, INTEGRATORS)
+        for name in ("feedforward", "coulomb_friction"):
+            validation.boolean(getattr(self, name), f"field '{name}'", ConfigError)
+        validation.integer(self.encoder_counts, "field 'encoder_counts'", ConfigError, 0, 2**32)
 
     def replace(self, **changes) -> SimulationConfig:
         return dataclasses.replace(self, **changes)
@@ -94,12 +80,43 @@ class SimulationConfig:
         return SimulationConfig(ea_error=0.0, coulomb_friction=False, encoder_counts=0)
 
 
+_RANGES: dict[str, tuple[float, float, str]] = {
+    "control_period": (0.0, 1.0, "s"),
+    "time_step": (0.0, 1.0, "s"),
+    "accuracy": (0.0, 1.0, ""),
+    "kp": (0.0, 1e6, "N m/rad"),
+    "ki": (0.0, 1e8, "N m/(rad s)"),
+    "kd": (0.0, 1e4, "N m s/rad"),
+    "tension_margin": (0.0, 1e6, "N"),
+    "ea_error": (-0.9, 10.0, ""),
+    "velocity_filter_hz": (0.0, 1e6, "Hz"),
+    "log_period": (0.0, 10.0, "s"),
+    "estimator_period": (0.0, 10.0, "s"),
+    "visual_fps": (0.0, 1000.0, "Hz"),
+}
+"""The range [lo, hi] and unit of each numeric setting (beyond it a value is a typo)."""
+_POSITIVE = {
+    "control_period",
+    "time_step",
+    "accuracy",
+    "velocity_filter_hz",
+    "log_period",
+    "estimator_period",
+    "visual_fps",
+}
+
+
 def config_from_dict(data: dict, source: str = "config") -> SimulationConfig:
-    """A config from a mapping; unknown keys are an error naming ``source``."""
-    if not isinstance(data, dict):
-        raise ConfigError(f"{source}: expected a mapping of simulation settings")
+    """A config from a mapping; unknown keys and wrong types are errors naming ``source``."""
     known = {f.name for f in dataclasses.fields(SimulationConfig)}
-    unknown = sorted(str(k) for k in set(data) - known)
-    if unknown:
-        raise ConfigError(f"{source}: field '{unknown[0]}': unknown setting")
-    return SimulationConfig(**data)
+    validation.mapping(data, source, ConfigError, known)
+    try:
+        return SimulationConfig(**data)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {e}") from None
+
+
+def load_config(path: str) -> SimulationConfig:
+    """Reads a settings YAML file (the strict safe loader of :mod:`cdpr_drake.validation`); empty: defaults."""
+    data = validation.load_yaml(path, ConfigError)
+    return config_from_dict({} if data is None else data, path)

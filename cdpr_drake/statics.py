@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linprog
 
+from cdpr_drake import validation
 from cdpr_drake.errors import StaticsError
 from cdpr_drake.kinematics import structure_matrix
 from cdpr_drake.pose import PoseLike, as_pose_array, rotation_matrices
@@ -124,6 +125,11 @@ def inertial_wrenches(
     return -np.c_[F, tau_cm + np.cross(r, F)]
 
 
+def _checked(value, name: str, shape, lo: float, hi: float, unit: str = "") -> np.ndarray:
+    """``value`` as a finite array in [lo, hi]; a scalar fills ``shape`` when it is a vector shape."""
+    return validation.array(value, name, StaticsError, shape, lo, hi, unit, broadcast=shape is not None)
+
+
 def _total_wrench(robot, x, wrench, applied_wrench, acceleration, twist, payload_mass, p_payload):
     if wrench is None:
         w = gravity_wrench(robot, x, payload_mass, p_payload)
@@ -134,7 +140,10 @@ def _total_wrench(robot, x, wrench, applied_wrench, acceleration, twist, payload
         if not np.all(np.isfinite(w)):
             raise StaticsError("wrench: contains a non-finite number")
     if applied_wrench is not None:
-        w = w + np.asarray(applied_wrench, float)
+        try:
+            w = w + np.asarray(applied_wrench, float)
+        except ValueError:
+            raise StaticsError(f"applied_wrench: shape {np.shape(applied_wrench)} does not match the poses") from None
     if acceleration is not None:
         if x.ndim > 1:
             raise StaticsError("acceleration: give one pose at a time")
@@ -341,10 +350,19 @@ def tension_distribution(
     if solver not in ("clarabel", "osqp"):
         raise StaticsError(f"solver: unknown '{solver}'; choose clarabel or osqp")
     x = as_pose_array(pose)
-    fmin = robot.f_min if f_min is None else np.broadcast_to(np.asarray(f_min, float), robot.f_min.shape)
-    fmax = robot.f_max if f_max is None else np.broadcast_to(np.asarray(f_max, float), robot.f_max.shape)
-    if np.any(fmin >= fmax) or np.any(fmin < 0):
+    n = (robot.n_cables,)
+    fmin = robot.f_min if f_min is None else _checked(f_min, "f_min", n, 0.0, 1e12, "N")
+    fmax = robot.f_max if f_max is None else _checked(f_max, "f_max", n, 0.0, 1e12, "N")
+    if np.any(fmin >= fmax):
         raise StaticsError("f_min, f_max: need 0 <= f_min < f_max")
+    # Everything reaches Drake's solvers checked: a NaN there aborts the process (no exception).
+    wrench = None if wrench is None else _checked(wrench, "wrench", None, -1e9, 1e9, "N or N m")
+    applied_wrench = None if applied_wrench is None else _checked(applied_wrench, "applied_wrench", None, -1e9, 1e9)
+    acceleration = None if acceleration is None else _checked(acceleration, "acceleration", (6,), -1e6, 1e6)
+    twist = None if twist is None else _checked(twist, "twist", (6,), -1e6, 1e6)
+    payload_mass = validation.number(payload_mass, "payload_mass", StaticsError, 0.0, 1e6, "kg")
+    if p_PoPayload_P is not None:
+        p_PoPayload_P = _checked(p_PoPayload_P, "p_PoPayload_P", (3,), -1e3, 1e3, "m")
     w = _total_wrench(robot, x, wrench, applied_wrench, acceleration, twist, payload_mass, p_PoPayload_P)
     single = x.ndim == 1
     A = structure_matrix(robot, np.atleast_2d(x))  # (N, 6, n)

@@ -25,6 +25,12 @@ from cdpr_drake.robot import CableRobot
 
 MODES = ("stop", "through")
 TIME_SCALINGS = ("cubic", "quintic")
+MAX_TIME = 1e6
+"""The latest waypoint time (s): 11.6 days, longer than any job; beyond it a time is a typo."""
+MAX_SAMPLES = 2e6
+"""The most samples a trajectory is checked or written at (a 2e6-row CSV is about 300 MB)."""
+MIN_DURATION = 1e-3
+"""The shortest time between two waypoints (s): one control period (Drake's splines need it well conditioned)."""
 
 
 @dataclass(frozen=True)
@@ -43,8 +49,8 @@ class Waypoint:
             raise TrajectoryError(f"waypoint {label}: expected one pose")
         if self.mode not in MODES:
             raise TrajectoryError(f"waypoint {label}: mode must be stop or through, got {self.mode!r}")
-        if not np.isfinite(self.time):
-            raise TrajectoryError(f"waypoint {label}: time must be finite")
+        if not (isinstance(self.time, int | float | np.floating) and abs(self.time) <= MAX_TIME):
+            raise TrajectoryError(f"waypoint {label}: time must be a number within +-{MAX_TIME:g} s")
 
     @property
     def label(self) -> str:
@@ -91,8 +97,10 @@ def _check_times(waypoints: Sequence[Waypoint]) -> None:
     if len(waypoints) < 2:
         raise TrajectoryError("a trajectory needs at least two waypoints")
     for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
-        if not b.time > a.time:
-            raise TrajectoryError(f"waypoint {b.label}: its time must be after the previous waypoint's")
+        if not b.time >= a.time + MIN_DURATION:
+            raise TrajectoryError(
+                f"waypoint {b.label}: its time must be at least {MIN_DURATION:g} s after the previous waypoint's"
+            )
 
 
 def _stop_segments(waypoints: Sequence[Waypoint]) -> list[list[int]]:
@@ -261,9 +269,13 @@ def task_to_cable(robot: CableRobot, pose_traj: PiecewisePolynomial, rate_hz: fl
 
 def sample_times(traj: PiecewisePolynomial, rate_hz: float) -> np.ndarray:
     """Times from start to end of ``traj`` at ``rate_hz``, the end time included."""
-    if not rate_hz > 0:
-        raise TrajectoryError(f"rate: must be positive, got {rate_hz}")
+    if not 0 < rate_hz <= 1e6:
+        raise TrajectoryError(f"rate: expected a rate in (0, 1e6] Hz, got {rate_hz:.6g}")
     t0, tf = traj.start_time(), traj.end_time()
+    if (tf - t0) * rate_hz > MAX_SAMPLES:
+        raise TrajectoryError(
+            f"rate: {rate_hz:g} Hz over {tf - t0:.6g} s is more than {MAX_SAMPLES:g} samples; lower the rate"
+        )
     count = int(np.floor((tf - t0) * rate_hz + 1e-9)) + 1
     t = t0 + np.arange(count) / rate_hz
     return t if np.isclose(t[-1], tf) else np.r_[t, tf]

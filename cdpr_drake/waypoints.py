@@ -19,13 +19,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import yaml
 
+from cdpr_drake import validation
 from cdpr_drake.errors import TrajectoryError
-from cdpr_drake.trajectory import MODES, TIME_SCALINGS, Waypoint
+from cdpr_drake.trajectory import MAX_TIME, MIN_DURATION, MODES, TIME_SCALINGS, Waypoint
 
 _TOP_KEYS = {"space", "mode", "time_scaling", "waypoints", "robot"}
 _POINT_KEYS = {"name", "xyz", "rpy_deg", "time", "duration", "mode"}
+MAX_WAYPOINTS = 10_000
 
 
 @dataclass(frozen=True)
@@ -38,85 +39,57 @@ class WaypointPlan:
     robot: str | None = None
 
 
-def _numbers(value, count: int, where: str) -> np.ndarray:
-    try:
-        v = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise TrajectoryError(f"{where}: expected {count} numbers, got {value!r}") from None
-    if v.shape != (count,) or not np.all(np.isfinite(v)):
-        raise TrajectoryError(f"{where}: expected {count} finite numbers, got {value!r}")
-    return v
+_E = TrajectoryError
 
 
 def plan_from_dict(data, source: str = "waypoints") -> WaypointPlan:
     """Builds a plan from the schema's mapping; every error names ``source`` and the item."""
-    if not isinstance(data, dict):
-        raise TrajectoryError(f"{source}: expected a mapping with a 'waypoints' list")
-    unknown = sorted(set(map(str, data)) - _TOP_KEYS)
-    if unknown:
-        raise TrajectoryError(f"{source}: field '{unknown[0]}': unknown field")
-    space = data.get("space", "cable")
-    if space not in ("cable", "task"):
-        raise TrajectoryError(f"{source}: field 'space': expected cable or task, got {space!r}")
-    default_mode = data.get("mode", "stop")
-    if default_mode not in MODES:
-        raise TrajectoryError(f"{source}: field 'mode': expected stop or through, got {default_mode!r}")
-    scaling = data.get("time_scaling", "quintic")
-    if scaling not in TIME_SCALINGS:
-        raise TrajectoryError(f"{source}: field 'time_scaling': expected cubic or quintic, got {scaling!r}")
-    items = data.get("waypoints")
+    validation.mapping(data, source, _E, _TOP_KEYS, ("waypoints",))
+    space = validation.choice(data.get("space", "cable"), f"{source}: field 'space'", _E, ("cable", "task"))
+    default_mode = validation.choice(data.get("mode", "stop"), f"{source}: field 'mode'", _E, MODES)
+    scaling = validation.choice(
+        data.get("time_scaling", "quintic"), f"{source}: field 'time_scaling'", _E, TIME_SCALINGS
+    )
+    items = data["waypoints"]
     if not isinstance(items, list) or len(items) < 2:
-        raise TrajectoryError(f"{source}: field 'waypoints': expected a list of at least two waypoints")
+        raise _E(f"{source}: field 'waypoints': expected a list of at least two waypoints")
+    if len(items) > MAX_WAYPOINTS:
+        raise _E(f"{source}: field 'waypoints': {len(items)} waypoints, more than the {MAX_WAYPOINTS} a file may hold")
     waypoints: list[Waypoint] = []
+    limit = validation.MAX_COORDINATE
     for i, item in enumerate(items):
         where = f"{source}: waypoint {i}"
-        if not isinstance(item, dict):
-            raise TrajectoryError(f"{where}: expected a mapping with xyz (and rpy_deg, time or duration)")
-        bad = sorted(set(map(str, item)) - _POINT_KEYS)
-        if bad:
-            raise TrajectoryError(f"{where}: field '{bad[0]}': unknown field")
-        name = str(item.get("name", i))
+        validation.mapping(item, where, _E, _POINT_KEYS, ("xyz",))
+        name = validation.string(item.get("name", str(i)), f"{where}: field 'name'", _E, 80)
         where = f"{source}: waypoint {name}"
-        if "xyz" not in item:
-            raise TrajectoryError(f"{where}: field 'xyz': missing")
-        xyz = _numbers(item["xyz"], 3, f"{where}: field 'xyz'")
-        rpy = np.deg2rad(_numbers(item.get("rpy_deg", [0, 0, 0]), 3, f"{where}: field 'rpy_deg'"))
+        xyz = validation.array(item["xyz"], f"{where}: field 'xyz'", _E, (3,), -limit, limit, "m")
+        rpy_deg = validation.array(item.get("rpy_deg", [0, 0, 0]), f"{where}: field 'rpy_deg'", _E, (3,), -360, 360)
         if "time" in item and "duration" in item:
-            raise TrajectoryError(f"{where}: give time or duration, not both")
+            raise _E(f"{where}: give time or duration, not both")
         if "time" in item:
-            t = float(_numbers([item["time"]], 1, f"{where}: field 'time'")[0])
+            t = validation.number(item["time"], f"{where}: field 'time'", _E, 0.0, MAX_TIME, "s")
         elif "duration" in item and i > 0:
-            d = float(_numbers([item["duration"]], 1, f"{where}: field 'duration'")[0])
-            if d <= 0:
-                raise TrajectoryError(f"{where}: field 'duration': must be positive")
+            d = validation.number(item["duration"], f"{where}: field 'duration'", _E, MIN_DURATION, MAX_TIME, "s")
             t = waypoints[-1].time + d
+            if t > MAX_TIME:
+                raise _E(f"{where}: ends at {t:.6g} s, after the latest time a plan may reach ({MAX_TIME:g} s)")
         elif i == 0:
             t = 0.0
         else:
-            raise TrajectoryError(f"{where}: needs a time or a duration")
-        if waypoints and t <= waypoints[-1].time:
-            raise TrajectoryError(f"{where}: time {t:g} s is not after the previous waypoint's")
-        mode = item.get("mode", default_mode)
-        if mode not in MODES:
-            raise TrajectoryError(f"{where}: field 'mode': expected stop or through, got {mode!r}")
-        waypoints.append(Waypoint(np.r_[xyz, rpy], t, mode, name))
+            raise _E(f"{where}: needs a time or a duration")
+        if waypoints and t < waypoints[-1].time + MIN_DURATION:
+            raise _E(f"{where}: time {t:g} s is not at least {MIN_DURATION:g} s after the previous waypoint's")
+        mode = validation.choice(item.get("mode", default_mode), f"{where}: field 'mode'", _E, MODES)
+        waypoints.append(Waypoint(np.r_[xyz, np.deg2rad(rpy_deg)], t, mode, name))
     robot = data.get("robot")
-    return WaypointPlan(waypoints, space, scaling, None if robot is None else str(robot))
+    if robot is not None:
+        robot = validation.string(robot, f"{source}: field 'robot'", _E, 4096)
+    return WaypointPlan(waypoints, space, scaling, robot)
 
 
 def load_waypoints(path: str) -> WaypointPlan:
-    """Reads a waypoint YAML file (safe loader)."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
-    except FileNotFoundError:
-        raise TrajectoryError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise TrajectoryError(f"{path}: cannot be read ({e})") from None
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        raise TrajectoryError(f"{path}: not valid YAML{f' at line {mark.line + 1}' if mark else ''}") from None
-    return plan_from_dict(data, source=path)
+    """Reads a waypoint YAML file (the strict safe loader of :mod:`cdpr_drake.validation`)."""
+    return plan_from_dict(validation.load_yaml(path, TrajectoryError), source=path)
 
 
 def build_trajectory(robot, plan: WaypointPlan, mode: str | None = None, space: str | None = None):

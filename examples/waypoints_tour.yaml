@@ -1,6 +1,6 @@
-# A tour of the seed robot's workspace: the platform carries velocity through the
+# A tour of the seed robot's workspace in task space: the platform carries velocity through the
 # interior waypoints (the paper's future work: splines through many points).
-space: cable
+space: task
 mode: through
 waypoints:
   - {name: home, xyz: [0.00, 0.00, 0.15], time: 0.0}

@@ -94,7 +94,7 @@ def test_build_command_writes_the_results(tmp_path):
     plan_file = tmp_path / "short.yaml"
     plan_file.write_text(json.dumps({**SHORT_PLAN, "walls": [{"points": [[-0.04, 0.0], [0.04, 0.0]]}]}))
     out = tmp_path / "out"
-    assert main(["build", "--plan", str(plan_file), "--layers", "2", "--out", str(out), "--strict"]) == 0
+    assert main(["build", "--plan", str(plan_file), "--layers", "2", "--out", str(out)]) == 0
     with open(out / "bricks.csv") as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == CSV_COLUMNS

@@ -160,11 +160,11 @@ def test_bad_plans_are_one_clear_error(walls, message):
 def test_bad_brick_and_file_errors(tmp_path):
     with pytest.raises(PlanError, match="brick width"):
         plan_from_dict({"brick": {**BRICK, "width": 0.05}, "mortar_joint": J, "walls": [{"points": [[0, 0], [1, 0]]}]})
-    with pytest.raises(PlanError, match="missing field 'mortar_joint'"):
+    with pytest.raises(PlanError, match="field 'mortar_joint': missing"):
         plan_from_dict({"brick": BRICK, "walls": []})
     bad = tmp_path / "bad.yaml"
     bad.write_text("brick: [1, 2\n")
-    with pytest.raises(PlanError, match="bad.yaml: is not valid YAML"):
+    with pytest.raises(PlanError, match="bad.yaml: not valid YAML at line 2"):
         load_plan(str(bad))
 
 
@@ -288,7 +288,7 @@ def test_dxf_errors_name_the_problem(tmp_path):
         PlanError, match=r"door 0 \(layer DOORS\): from \[0.0, 0.05\] to \[0.03, 0.05\] m lies on no wall"
     ):
         plan_from_dict({**base, "dxf": {"file": "wall.dxf", "units": "mm"}}, "p", str(tmp_path))
-    with pytest.raises(PlanError, match="cannot be read"):
+    with pytest.raises(PlanError, match="no such file"):
         plan_from_dict({**base, "dxf": {"file": "missing.dxf"}}, "p", str(tmp_path))
 
 

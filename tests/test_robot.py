@@ -54,7 +54,7 @@ def test_crossed_seed_is_better_conditioned():
         (dict(f_min=80.0), "f_min"),
         (dict(mass=-1.0), "mass"),
         (dict(mass=np.nan), "non-finite"),
-        (dict(pulley_radii=-0.01), "pulley_radii.*negative"),
+        (dict(pulley_radii=-0.01), "pulley_radii.*out of range"),
         (
             dict(
                 frame_anchors=np.r_[SEED.frame_anchors[:7], SEED.frame_anchors[:1]],

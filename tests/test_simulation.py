@@ -76,9 +76,9 @@ def test_free_platform_conserves_momentum_while_cables_are_slack():
     config = SimulationConfig(kp=0.0, ki=0.0, kd=0.0, feedforward=False)
     parts = build_diagram(SEED, default_trajectory(SEED, duration=0.5), config)
     parts.plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
-    from cdpr_drake.diagrams.simulation import _simulator
+    from cdpr_drake.diagrams.simulation import make_simulator
 
-    simulator = _simulator(parts)
+    simulator = make_simulator(parts)
     context = simulator.get_mutable_context()
     plant = parts.plant
     plant_context = plant.GetMyMutableContextFromRoot(context)

@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 
 from cdpr_drake import CableRobot
-from cdpr_drake.diagrams.simulation import _poses_from_states, _simulator
+from cdpr_drake.diagrams.simulation import _poses_from_states, make_simulator
 from cdpr_drake.diagrams.teleop import build_teleop_diagram
 
 SEED = CableRobot.preset("seed")
@@ -22,7 +22,7 @@ def test_platform_follows_the_sliders_and_holds_at_an_infeasible_target():
     params.host = "localhost"
     meshcat = Meshcat(params)
     parts = build_teleop_diagram(SEED, meshcat)
-    simulator = _simulator(parts)
+    simulator = make_simulator(parts)
     context = simulator.get_mutable_context()
     meshcat.SetSliderValue("x", 0.05)
     meshcat.SetSliderValue("z", 0.17)

@@ -166,7 +166,7 @@ def test_waypoint_files(tmp_path):
         ({"waypoints": [{"xyz": [0, 0, 0.15]}]}, "at least two"),
         ({"waypoints": [{"xyz": [0, 0, 0.15]}, {"xyz": [0, 0]}]}, "xyz"),
         ({"waypoints": [{"xyz": [0, 0, 0.15]}, {"xyz": [0, 0, 0.1]}]}, "needs a time or a duration"),
-        ({"waypoints": [{"xyz": [0, 0, 0.15], "time": 1}, {"xyz": [0, 0, 0.1], "time": 0.5}]}, "not after"),
+        ({"waypoints": [{"xyz": [0, 0, 0.15], "time": 1}, {"xyz": [0, 0, 0.1], "time": 0.5}]}, "not at least"),
         ({"waypoints": [{"xyz": [0, 0, 0.15]}, {"xyz": [0, 0, 0.1], "duration": 1, "speed": 2}]}, "unknown"),
         ({"space": "joint", "waypoints": []}, "space"),
         ({"waypoints": [{"xyz": [0, 0, float("nan")]}, {"xyz": [0, 0, 0.1], "duration": 1}]}, "finite"),

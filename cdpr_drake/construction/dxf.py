@@ -18,7 +18,13 @@ import os
 
 import numpy as np
 
+from cdpr_drake import validation
 from cdpr_drake.errors import PlanError
+
+MAX_DXF_BYTES = 64 * 2**20
+"""The largest drawing read (bytes)."""
+MAX_POINTS = 100_000
+"""The most wall vertices (or wall entities) a drawing may hold."""
 
 UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "in": 0.0254}
 _INSUNITS = {1: 0.0254, 4: 1e-3, 5: 1e-2, 6: 1.0}  # DXF $INSUNITS codes: inch, mm, cm, m
@@ -27,11 +33,9 @@ _KEYS = {"file", "wall_layer", "door_layer", "units"}
 
 def _scale(doc, units, where: str) -> float:
     if units is not None:
-        if units not in UNITS:
-            raise PlanError(f"{where}: units: expected one of {', '.join(UNITS)}, got {units!r}")
-        return UNITS[units]
+        return UNITS[validation.choice(units, f"{where}: units", PlanError, tuple(UNITS))]
     code = doc.header.get("$INSUNITS", 0)
-    if code not in _INSUNITS:
+    if not isinstance(code, int) or code not in _INSUNITS:
         raise PlanError(
             f"{where}: the drawing does not say its units ($INSUNITS = {code}); give units: mm, cm, m or in"
         )
@@ -40,25 +44,47 @@ def _scale(doc, units, where: str) -> float:
 
 def walls_from_dxf(spec: dict, base_dir: str = ".", where: str = "dxf") -> list[dict]:
     """The walls (as plan-schema mappings, metres) of the drawing that ``spec`` names."""
-    if not isinstance(spec, dict) or "file" not in spec:
-        raise PlanError(f"{where}: expected a mapping with 'file' (and wall_layer, door_layer, units)")
-    unknown = sorted(set(map(str, spec)) - _KEYS)
-    if unknown:
-        raise PlanError(f"{where}: field '{unknown[0]}': unknown field (expected one of {', '.join(sorted(_KEYS))})")
+    validation.mapping(spec, where, PlanError, _KEYS, ("file",))
     try:
         import ezdxf
-        from ezdxf.entities import Line, LWPolyline, Polyline
     except ImportError:
         raise PlanError(f"{where}: reading DXF needs ezdxf: pip install 'cdpr-drake[dxf]'") from None
-    path = os.path.join(base_dir, str(spec["file"]))
+    path = os.path.join(base_dir, validation.string(spec["file"], f"{where}: file", PlanError, 4096))
+    validation.read_bytes(path, PlanError, MAX_DXF_BYTES)  # missing, unreadable or oversized: one clear line
     try:
         doc = ezdxf.readfile(path)
     except OSError:
         raise PlanError(f"{where}: {path}: cannot be read") from None
-    except ezdxf.DXFError as error:
+    except Exception as error:  # noqa: BLE001 - ezdxf raises many kinds (DXFError, ValueError, IndexError ...)
         raise PlanError(f"{where}: {path}: is not a valid DXF file ({type(error).__name__})") from None
     scale = _scale(doc, spec.get("units"), where)
-    wall_layer, door_layer = spec.get("wall_layer"), spec.get("door_layer", "DOORS")
+    wall_layer = spec.get("wall_layer")
+    door_layer = validation.string(spec.get("door_layer", "DOORS"), f"{where}: door_layer", PlanError)
+    if wall_layer is not None:
+        wall_layer = validation.string(wall_layer, f"{where}: wall_layer", PlanError)
+    try:
+        walls, doors = _entities(doc, scale, wall_layer, door_layer)
+    except PlanError as error:
+        raise PlanError(f"{where}: {path}: {error}") from None
+    except Exception as error:  # noqa: BLE001 - a malformed entity fails inside ezdxf when read
+        raise PlanError(f"{where}: {path}: a malformed entity ({type(error).__name__})") from None
+    if not walls:
+        raise PlanError(f"{where}: {path}: no LWPOLYLINE, POLYLINE or LINE on layer {wall_layer or '(any)'}")
+    limit = validation.MAX_COORDINATE
+    for wall in walls:
+        validation.array(wall["points"], f"{where}: {path}: {wall['name']}", PlanError, (None, 2), -limit, limit, "m")
+        if len(wall["points"]) > MAX_POINTS:
+            raise PlanError(f"{where}: {path}: {wall['name']} has more than the {MAX_POINTS} points a plan may hold")
+    for k, door in enumerate(doors):
+        validation.array(door, f"{where}: door {k}", PlanError, (2, 2), -limit, limit, "m")
+        _add_door(walls, door, f"{where}: door {k} (layer {door_layer})")
+    return walls
+
+
+def _entities(doc, scale: float, wall_layer: str | None, door_layer: str) -> tuple[list[dict], list[np.ndarray]]:
+    """The wall polylines (plan-schema mappings, m) and door lines ((2, 2), m) of a drawing's model space."""
+    from ezdxf.entities import Line, LWPolyline, Polyline
+
     walls: list[dict] = []
     doors: list[np.ndarray] = []
     for e in doc.modelspace():
@@ -77,14 +103,12 @@ def walls_from_dxf(spec: dict, base_dir: str = ".", where: str = "dxf") -> list[
             pts, closed = [(e.dxf.start[0], e.dxf.start[1]), (e.dxf.end[0], e.dxf.end[1])], False
         else:
             continue
-        walls.append(
-            {"points": (scale * np.array(pts, float)).tolist(), "closed": closed, "name": f"{kind} {len(walls)}"}
-        )
-    if not walls:
-        raise PlanError(f"{where}: {path}: no LWPOLYLINE, POLYLINE or LINE on layer {wall_layer or '(any)'}")
-    for k, door in enumerate(doors):
-        _add_door(walls, door, f"{where}: door {k} (layer {door_layer})")
-    return walls
+        with np.errstate(over="ignore", invalid="ignore"):
+            points = scale * np.array(pts, float)
+        walls.append({"points": points.tolist(), "closed": closed, "name": f"{kind} {len(walls)}"})
+        if len(walls) > MAX_POINTS:
+            raise PlanError(f"more than {MAX_POINTS} wall entities; not a plan this program builds")
+    return walls, doors
 
 
 def _add_door(walls: list[dict], door: np.ndarray, where: str) -> None:
@@ -97,6 +121,8 @@ def _add_door(walls: list[dict], door: np.ndarray, where: str) -> None:
         for p0, p1 in zip(pts[:-1], pts[1:], strict=True):
             d = p1 - p0
             length = float(np.linalg.norm(d))
+            if length < 1e-12:
+                continue  # a repeated point: the plan's own check names it
             u = d / length
             s = (door - p0) @ u
             off = np.abs((door - p0) @ np.array([-u[1], u[0]]))

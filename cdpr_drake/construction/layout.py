@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cdpr_drake.construction.plan import TOLERANCE, BuildingPlan, Segment, point_on_segment
+from cdpr_drake.construction.plan import TOLERANCE, BuildingPlan, Segment, neighbours, point_on_segment
 from cdpr_drake.errors import PlanError
 
 MIN_CUT_FRACTION = 0.25  # shortest cut brick, as a fraction of a full brick
@@ -110,11 +110,11 @@ class _Ends:
 def _junctions(plan: BuildingPlan) -> list[_Ends]:
     segs = plan.segments
     out = [_Ends(["free", "free"], [-1, -1], []) for _ in segs]
+    near = neighbours(segs)
     for i, s in enumerate(segs):
         for e, p in enumerate((s.p0, s.p1)):
-            for j, t in enumerate(segs):
-                if j == i:
-                    continue
+            for j in near[i].tolist():
+                t = segs[j]
                 if min(np.linalg.norm(p - t.p0), np.linalg.norm(p - t.p1)) <= TOLERANCE:
                     out[i].kind[e], out[i].partner[e] = "corner", j
                     break

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cdpr_drake import validation
 from cdpr_drake.errors import PlanError
 
 BRICK_DENSITY = 1900.0  # kg/m^3, fired clay
@@ -138,35 +139,27 @@ class BuildingPlan:
 
 
 # ----------------------------------------------------------------- parsing
-def _number(value, where: str, positive: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise PlanError(f"{where}: expected a number, got {value!r}")
-    v = float(value)
-    if not np.isfinite(v) or (positive and v <= 0) or v < 0:
-        raise PlanError(f"{where}: expected a {'positive' if positive else 'non-negative'} number, got {value!r}")
-    return v
+MAX_LAYERS = 200
+"""The most layers a plan may have (a 200-course wall is a tower; beyond it a number is a typo)."""
+MAX_POINTS = 100_000
+"""The most wall points a plan (or its drawing) may have."""
+MAX_BRICKS = 200_000
+"""The most bricks a plan may need, all layers together (the build plans, checks and simulates each)."""
+
+
+def _number(value, where: str, positive: bool = True, hi: float = 10.0, unit: str = "m") -> float:
+    return validation.number(value, where, PlanError, 0.0, hi, unit, lo_open=positive)
 
 
 def _mapping(value, keys: set[str], where: str, required: tuple[str, ...]) -> dict:
-    if not isinstance(value, dict):
-        raise PlanError(f"{where}: expected a mapping with {', '.join(required)}")
-    unknown = sorted(set(map(str, value)) - keys)
-    if unknown:
-        raise PlanError(f"{where}: field '{unknown[0]}': unknown field (expected one of {', '.join(sorted(keys))})")
-    for key in required:
-        if key not in value:
-            raise PlanError(f"{where}: missing field '{key}'")
-    return value
+    return validation.mapping(value, where, PlanError, keys, required)
 
 
 def _points(value, where: str) -> np.ndarray:
-    try:
-        pts = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise PlanError(f"{where}: expected a list of [x, y] points (m)") from None
-    if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
-        raise PlanError(f"{where}: expected a list of [x, y] points (m), got {value!r}")
-    return pts
+    limit = validation.MAX_COORDINATE
+    if isinstance(value, list) and len(value) > MAX_POINTS:
+        raise PlanError(f"{where}: {len(value)} points, more than the {MAX_POINTS} a plan may hold")
+    return validation.array(value, f"{where} (a list of [x, y] points)", PlanError, (None, 2), -limit, limit, "m")
 
 
 def _merge_collinear(pts: np.ndarray, closed: bool, where: str) -> np.ndarray:
@@ -208,26 +201,28 @@ def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingP
         raise PlanError(f"{source}: missing field 'walls' (or 'dxf', a drawing of them)")
     b = _mapping(data["brick"], _BRICK_KEYS, f"{source}: brick", ("length", "width", "height"))
     dims = [_number(b[k], f"{source}: brick {k}") for k in ("length", "width", "height")]
-    mass = _number(b["mass"], f"{source}: brick mass") if "mass" in b else BRICK_DENSITY * float(np.prod(dims))
+    mass = (
+        _number(b["mass"], f"{source}: brick mass", hi=1e4, unit="kg")
+        if "mass" in b
+        else BRICK_DENSITY * float(np.prod(dims))
+    )
     brick = BrickSize(dims[0], dims[1], dims[2], mass)
     if brick.width > brick.length:
         raise PlanError(f"{source}: brick width {brick.width} m is larger than its length {brick.length} m")
     joint = _number(data["mortar_joint"], f"{source}: mortar_joint", positive=False)
-    layers = data.get("layers", 2)
-    if isinstance(layers, bool) or not isinstance(layers, int) or layers < 1:
-        raise PlanError(f"{source}: layers: expected a whole number >= 1, got {layers!r}")
+    layers = validation.integer(data.get("layers", 2), f"{source}: layers", PlanError, 1, MAX_LAYERS)
     supply = None
     if data.get("supply") is not None:
         supply = _points([data["supply"]], f"{source}: supply")[0]
     if not isinstance(data["walls"], list) or not data["walls"]:
         raise PlanError(f"{source}: walls: expected a non-empty list of walls")
+    if len(data["walls"]) > MAX_POINTS:
+        raise PlanError(f"{source}: walls: {len(data['walls'])} walls, more than the {MAX_POINTS} a plan may hold")
     walls = []
     for w, wd in enumerate(data["walls"]):
         where = f"{source}: wall {w}"
         wd = _mapping(wd, _WALL_KEYS, where, ("points",))
-        closed = wd.get("closed", False)
-        if not isinstance(closed, bool):
-            raise PlanError(f"{where}: closed: expected true or false, got {closed!r}")
+        closed = validation.boolean(wd.get("closed", False), f"{where}: closed", PlanError)
         pts = _points(wd["points"], f"{where}: points")
         if len(pts) < (3 if closed else 2):
             raise PlanError(
@@ -242,26 +237,21 @@ def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingP
             od = _mapping(od, _OPENING_KEYS, f"{where} opening {k}", ("start", "width"))
             openings.append(
                 Opening(
-                    _number(od["start"], f"{where} opening {k}: start", positive=False),
-                    _number(od["width"], f"{where} opening {k}: width"),
+                    _number(od["start"], f"{where} opening {k}: start", positive=False, hi=1e5),
+                    _number(od["width"], f"{where} opening {k}: width", hi=1e5),
                 )
             )
-        name = str(wd.get("name", f"wall {w}"))
+        name = validation.string(wd.get("name", f"wall {w}"), f"{where}: name", PlanError)
         walls.append(Wall(pts, closed, tuple(sorted(openings, key=lambda o: o.start)), name))
-    return BuildingPlan(brick, joint, tuple(walls), layers, supply, str(data.get("name", source)))
+    if sum(len(w.points) for w in walls) > MAX_POINTS:
+        raise PlanError(f"{source}: walls: more than the {MAX_POINTS} points a plan may hold")
+    name = validation.string(data.get("name", source), f"{source}: name", PlanError)
+    return BuildingPlan(brick, joint, tuple(walls), layers, supply, name)
 
 
 def load_plan(path: str) -> BuildingPlan:
     """Reads a plan YAML file (see the module docstring for the schema)."""
-    import yaml
-
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
-    except OSError as e:
-        raise PlanError(f"{path}: cannot be read ({e.strerror})") from None
-    except yaml.YAMLError as e:
-        raise PlanError(f"{path}: is not valid YAML ({type(e).__name__})") from None
+    data = validation.load_yaml(path, PlanError)
     return plan_from_dict(data, path, os.path.dirname(os.path.abspath(path)))
 
 
@@ -303,6 +293,30 @@ def _contact(a: Segment, b: Segment) -> np.ndarray | None:
     return None
 
 
+def neighbours(segs: tuple[Segment, ...] | list[Segment], tol: float = TOLERANCE) -> list[np.ndarray]:
+    """Per segment, the indices (ascending) of the other segments whose bounding boxes touch its own.
+
+    A sweep over x-sorted boxes: O(n log n + pairs), so plans of tens of
+    thousands of segments are checked in seconds, not compared pair by pair.
+    """
+    if not segs:
+        return []
+    p0 = np.array([s.p0 for s in segs])
+    p1 = np.array([s.p1 for s in segs])
+    lo, hi = np.minimum(p0, p1) - tol, np.maximum(p0, p1) + tol
+    order = np.argsort(lo[:, 0], kind="stable")
+    lo_sorted = lo[order, 0]
+    out: list[list[int]] = [[] for _ in segs]
+    for rank, i in enumerate(order):
+        stop = int(np.searchsorted(lo_sorted, hi[i, 0], side="right"))
+        js = order[rank + 1 : stop]
+        js = js[(lo[js, 1] <= hi[i, 1]) & (hi[js, 1] >= lo[i, 1])]
+        for j in js:
+            out[i].append(int(j))
+            out[int(j)].append(int(i))
+    return [np.array(sorted(x), dtype=int) for x in out]
+
+
 def _is_end(p: np.ndarray, seg: Segment) -> bool:
     return bool(min(np.linalg.norm(p - seg.p0), np.linalg.norm(p - seg.p1)) <= TOLERANCE)
 
@@ -316,6 +330,14 @@ def validate_geometry(plan: BuildingPlan) -> None:
     brick = plan.brick
     if plan.mortar_joint >= brick.length / 2:
         raise PlanError(f"mortar_joint {plan.mortar_joint} m: must be well below half a brick ({brick.length / 2} m)")
+    validation.integer(plan.layers, "layers", PlanError, 1, MAX_LAYERS)
+    length = sum(seg.length for seg in plan.segments)
+    bricks = length / plan.module * plan.layers
+    if bricks > MAX_BRICKS:
+        raise PlanError(
+            f"the plan needs about {bricks:.3g} bricks ({length:.4g} m of wall in {plan.layers} layers), "
+            f"more than the {MAX_BRICKS} one build may lay"
+        )
     segs = plan.segments
     for seg in segs:
         if seg.length < brick.length:
@@ -323,8 +345,9 @@ def validate_geometry(plan: BuildingPlan) -> None:
                 f"{seg.label} from {_xy(seg.p0)} to {_xy(seg.p1)} is {seg.length:.4f} m long, "
                 f"shorter than a brick ({brick.length} m)"
             )
+    near = neighbours(segs)
     for i, a in enumerate(segs):
-        for b in segs[i + 1 :]:
+        for b in (segs[j] for j in near[i] if j > i):
             p = _contact(a, b)
             if p is None:
                 continue
@@ -354,9 +377,15 @@ def validate_geometry(plan: BuildingPlan) -> None:
 
 def _check_junction_degree(plan: BuildingPlan) -> None:
     """At most two segment ends may meet at a point (an L); a T is an end on another segment's side."""
+    from scipy.spatial import cKDTree
+
     ends = [(s, s.p0) for s in plan.segments] + [(s, s.p1) for s in plan.segments]
-    for _, p in ends:
-        meeting = [t for t, q in ends if np.linalg.norm(q - p) <= TOLERANCE]
+    points = np.array([p for _, p in ends])
+    tree = cKDTree(points)
+    counts = tree.query_ball_point(points, TOLERANCE, return_length=True)
+    for k in np.flatnonzero(counts > 2)[:1]:
+        p = points[k]
+        meeting = [ends[m][0] for m in tree.query_ball_point(p, TOLERANCE)]
         if len(meeting) > 2:
             raise PlanError(
                 f"{len(meeting)} wall ends meet at {_xy(p)} ({', '.join(t.label for t in meeting)}): "
@@ -366,8 +395,11 @@ def _check_junction_degree(plan: BuildingPlan) -> None:
 
 def _check_openings(plan: BuildingPlan) -> None:
     margin = plan.brick.length
+    by_wall: dict[int, list[Segment]] = {}
+    for seg in plan.segments:
+        by_wall.setdefault(seg.wall, []).append(seg)
     for wi, wall in enumerate(plan.walls):
-        segs = [s for s in plan.segments if s.wall == wi]
+        segs = by_wall.get(wi, [])
         last_end = -np.inf
         for k, op in enumerate(wall.openings):
             where = f"wall {wi} opening {k} (start {op.start} m, width {op.width} m)"

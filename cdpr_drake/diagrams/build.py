@@ -209,6 +209,7 @@ def build_report(result: BuildResult) -> dict:
         "bricks_placed_per_layer": placed_per_layer,
         "cut_bricks": int(sum(1 for b in seq.bricks if b.length < seq.plan.brick.length - 1e-9)),
         "mortar_length_m": seq.mortar_length,
+        "mortar_laid_m": float(sum(b.run.length for b in seq.beads if b.t_end <= log.t[-1] + 1e-9)),
         "placement_error_rms_m": float(np.sqrt(np.mean(err**2))) if err.size else None,
         "placement_error_max_m": float(err.max()) if err.size else None,
         "yaw_error_max_rad": float(yaw_err.max()) if yaw_err.size else None,

@@ -126,7 +126,8 @@ def compute_metrics(log: SimulationLog, parts: CdprDiagram, wall: float) -> dict
     }
 
 
-def _simulator(parts: CdprDiagram) -> Simulator:
+def make_simulator(parts: CdprDiagram) -> Simulator:
+    """A Drake Simulator of ``parts.diagram`` set up by its config (integrator, step, accuracy), at t = 0."""
     cfg = parts.config
     simulator = Simulator(parts.diagram)
     ApplySimulatorConfig(
@@ -158,7 +159,7 @@ def run(
     """
     traj = parts.trajectory
     t_end = traj.end_time() + 0.5 if t_final is None else float(t_final)
-    simulator = _simulator(parts)
+    simulator = make_simulator(parts)
     context = simulator.get_mutable_context()
     if parts.visualizer is not None and parts.extra.get("record"):
         parts.visualizer.StartRecording()
@@ -230,6 +231,7 @@ def fault_metrics(parts: CdprDiagram, logs: dict, log: SimulationLog, faults) ->
         for i in range(n)
         if np.isfinite(times[r, i])
     ]
+    detected.sort(key=lambda d: d["time_s"])
     from cdpr_drake.workspace import cable_failure_margins
 
     injected = []
@@ -281,9 +283,11 @@ def simulate(
     faults=None,
 ) -> SimulationLog:
     """Builds the diagram (:func:`build_diagram`) and runs it; returns the logs with their metrics."""
+    if faults is not None:
+        faults.check(robot.n_cables, trajectory.end_time() + 0.5 if t_final is None else float(t_final))
     parts = build_diagram(robot, trajectory, config, space=space, meshcat=meshcat, record=record, faults=faults)
     parts.extra["record"] = record
     return run(parts, t_final, progress)
 
 
-__all__ = ["SimulationLog", "compute_metrics", "run", "simulate", "slack_events"]
+__all__ = ["SimulationLog", "compute_metrics", "make_simulator", "run", "simulate", "slack_events"]

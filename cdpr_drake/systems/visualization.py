@@ -13,6 +13,23 @@ from cdpr_drake.robot import CableRobot
 SLACK_RGBA = (0.55, 0.55, 0.55, 0.6)
 
 
+def make_meshcat(host: str = "localhost") -> Meshcat:
+    """A Meshcat server on ``host`` without Drake's "listening" log line.
+
+    The commands print the URL themselves, and only when the server will be
+    there to open (``simulate --meshcat``, ``teleop``); a server made only to
+    record a scene into an HTML file stays quiet.
+    """
+    import logging
+
+    from pydrake.geometry import MeshcatParams
+
+    logging.getLogger("drake").setLevel(logging.WARNING)
+    params = MeshcatParams()
+    params.host = host
+    return Meshcat(params)
+
+
 def tension_color(tension: float, f_min: float, f_max: float) -> tuple[float, float, float, float]:
     """Blue at f_min through green to red at f_max; grey when slack (0 N)."""
     if tension <= 0.0:
