@@ -73,17 +73,19 @@ def run_build(
     config=None,
     meshcat=None,
     progress=None,
+    planned: tuple[BuildSequence, BuildCheck] | None = None,
 ) -> dict:
     """Plans, checks and simulates the build of ``plan``; writes the results into ``out``; returns the report.
 
     ``build_report.json`` is written last (and an older one removed first), so
     a folder holding one holds the whole set; ``interrupted`` in it is true when
     the run was stopped early or a signal came while the files were written.
+    ``planned``: the result of :func:`plan_and_check`, if the caller has it.
     """
     from cdpr_drake.diagrams.build import simulate_build
 
     wall0 = time.perf_counter()
-    sequence, check = plan_and_check(robot, plan, layers)
+    sequence, check = plan_and_check(robot, plan, layers) if planned is None else planned
     t_plan = time.perf_counter() - wall0
     if meshcat is None:
         from cdpr_drake.systems.visualization import make_meshcat

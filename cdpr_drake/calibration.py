@@ -793,6 +793,10 @@ def random_laser_rig(
     return rig
 
 
+MAX_CSV_ROWS = 100_000
+"""The most poses a calibration data file may hold."""
+
+
 def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Reads (lengths (M, n), distances (M, k), commanded poses (M, 6) or None) from a CSV (m, deg).
 
@@ -801,14 +805,13 @@ def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.
     pitch, yaw (deg), the start of the calibration (recommended: see
     :func:`calibrate_laser_plane`).
     """
-    try:
-        with open(path, encoding="utf-8") as f:
-            header = f.readline()
-            rows = [line for line in f if line.strip()]
-    except OSError as e:
-        raise CalibrationError(f"{path}: cannot be read ({e.strerror})") from None
-    except UnicodeDecodeError:
-        raise CalibrationError(f"{path}: not UTF-8 text") from None
+    from cdpr_drake import validation
+
+    lines = validation.read_text(path, CalibrationError).splitlines()
+    header = lines[0] if lines else ""
+    rows = [line for line in lines[1:] if line.strip()]
+    if len(rows) > MAX_CSV_ROWS:
+        raise CalibrationError(f"{path}: {len(rows)} rows, more than the {MAX_CSV_ROWS} a calibration reads")
     expected = robot.n_cables + lasers
     if not header.strip():
         raise CalibrationError(f"{path}: empty file; expected a header and rows of {expected} numbers")
@@ -823,9 +826,11 @@ def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.
         try:
             values = [float(c) for c in cells]
         except ValueError:
-            raise CalibrationError(f"{path}: line {number}: not a number in {line.strip()!r}") from None
+            raise CalibrationError(f"{path}: line {number}: not a number in {validation.short(line.strip())}") from None
         if not np.all(np.isfinite(values)):
             raise CalibrationError(f"{path}: line {number}: contains NaN or infinity")
+        if np.any(np.abs(values) > validation.MAX_COORDINATE):
+            raise CalibrationError(f"{path}: line {number}: a value beyond {validation.MAX_COORDINATE:g} (m or deg)")
         data.append(values)
     if len(data) < 2:
         raise CalibrationError(f"{path}: needs at least two rows of data")

@@ -16,6 +16,7 @@ import numpy as np
 from cdpr_drake.errors import CdprError
 from cdpr_drake.io_utils import check_output_file, check_output_folder
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.validation import short
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
 
@@ -113,10 +114,10 @@ def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: 
     from cdpr_drake.progress import ProgressBar
 
     meshcat = _meshcat("localhost")
-    if live:
-        print(f"Meshcat: open {meshcat.web_url()} in a browser", flush=True)
     parts = build_diagram(robot, traj, config, space=space, meshcat=meshcat, record=True, faults=faults)
     parts.extra["record"] = True
+    if live:
+        print(f"Meshcat: open {meshcat.web_url()} in a browser (simulating now)", flush=True)
     bar = ProgressBar(f"simulate {robot.name}")
     try:
         log = run(parts, progress=bar)
@@ -228,20 +229,20 @@ def _parse_faults(specs: list[str], robot: CableRobot):
     for spec in specs:
         parts = spec.split(":")
         if len(parts) not in (3, 4):
-            raise CdprError(f"--fault {spec!r}: expected KIND:CABLE:TIME[:VALUE], e.g. cable_break:top_pp:1.5")
+            raise CdprError(f"--fault {short(spec)}: expected KIND:CABLE:TIME[:VALUE], e.g. cable_break:top_pp:1.5")
         kind, cable, time_s = parts[:3]
         names = list(robot.cable_names)
         index = names.index(cable) if cable in names else (int(cable) if cable.isdigit() else -1)
         if not 0 <= index < robot.n_cables:
-            raise CdprError(f"--fault {spec!r}: no cable {cable!r}; the cables are {', '.join(names)}")
+            raise CdprError(f"--fault {short(spec)}: no cable {short(cable)}; the cables are {', '.join(names)}")
         try:
             values = [float(time_s)] + ([float(parts[3])] if len(parts) == 4 else [])
         except ValueError:
-            raise CdprError(f"--fault {spec!r}: TIME and VALUE must be numbers") from None
+            raise CdprError(f"--fault {short(spec)}: TIME and VALUE must be numbers") from None
         try:
             faults.append(Fault(kind, index, *values))
         except CdprError as e:
-            raise CdprError(f"--fault {spec!r}: {e}") from None
+            raise CdprError(f"--fault {short(spec)}: {e}") from None
     schedule = FaultSchedule(tuple(faults))
     schedule.check(robot.n_cables)
     return schedule
@@ -308,9 +309,23 @@ def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, con
         raise CdprError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
     plan = load_plan(plan_file or build_job.default_plan_path())
     print(f"planning the build of '{plan.name}' ({plan_file or 'the default plan'}) and checking every move ...")
+    planned = build_job.plan_and_check(robot, plan, layers)
+    sequence = planned[0]
     bar = ProgressBar(f"build {plan.name}")
+    started: list[bool] = []
+
+    def progress(fraction: float, note: str = "") -> None:
+        if not started:  # the first report comes once the simulator runs
+            started.append(True)
+            print(
+                f"simulating the build: {len(sequence.bricks)} bricks, {sequence.duration:.1f} s of robot time "
+                "(Ctrl-C stops it and keeps what was laid)",
+                flush=True,
+            )
+        bar(fraction, note)
+
     try:
-        report = build_job.run_build(robot, plan, out, layers, config, progress=bar)
+        report = build_job.run_build(robot, plan, out, layers, config, progress=progress, planned=planned)
     finally:
         bar.close()
     print(build_job.summary(report, out))
@@ -343,9 +358,9 @@ def _floats(text: str, count: int, what: str) -> np.ndarray:
     try:
         values = np.array([float(v) for v in text.split(",")])
     except ValueError:
-        raise CdprError(f"{what}: expected {count} comma-separated numbers, got {text!r}") from None
+        raise CdprError(f"{what}: expected {count} comma-separated numbers, got {short(text)}") from None
     if values.shape != (count,) or not np.all(np.isfinite(values)):
-        raise CdprError(f"{what}: expected {count} comma-separated finite numbers, got {text!r}")
+        raise CdprError(f"{what}: expected {count} comma-separated finite numbers, got {short(text)}")
     return values
 
 
@@ -612,7 +627,7 @@ def _parser() -> argparse.ArgumentParser:
     ws = add(
         "workspace",
         "Compute the wrench-feasible workspace; write plots and a JSON summary.",
-        "cdpr-drake workspace --robot seed --orientation 0,0,5 --force 1 --out results/ws",
+        "cdpr-drake workspace --robot seed_crossed --orientation 0,0,5 --out results/ws",
     )
     ws.add_argument(
         "--orientation",

@@ -153,7 +153,9 @@ def robot_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = N
     joint = _child(link, "joint", bodies_xml)
     jtype = joint.get("type")
     if jtype != "SPATIAL_EULER_XYZ":
-        raise RobotFileError(f"{bodies_xml}: joint type {jtype!r} is not supported (SPATIAL_EULER_XYZ only)")
+        raise RobotFileError(
+            f"{bodies_xml}: joint type {validation.short(jtype)} is not supported (SPATIAL_EULER_XYZ only)"
+        )
     physical = link.find("physical")
     mass = _number(physical, "mass", bodies_xml)
     p_com = _vector(physical, "com_location", bodies_xml)
@@ -187,7 +189,10 @@ def robot_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = N
     set_id = cable_set or root.get("default_cable_set")
     sets = {str(s.get("id")): s for s in root.findall("cable_set")}
     if set_id is None or set_id not in sets:
-        raise RobotFileError(f"{cables_xml}: cable set {set_id!r} not found; the file has {sorted(sets)}")
+        raise RobotFileError(
+            f"{cables_xml}: cable set {validation.short(set_id)} not found; "
+            f"the file has {validation.short(sorted(sets))}"
+        )
     U: list[np.ndarray] = []
     S: list[np.ndarray] = []
     radii: list[float] = []
@@ -199,12 +204,14 @@ def robot_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = N
         if not isinstance(cable.tag, str):
             continue
         name = cable.get("name", str(len(names)))
-        where = f"{cables_xml}: cable {name!r}"
+        where = f"{cables_xml}: cable {validation.short(name)}"
         if cable.tag != "cable_ideal":
-            raise RobotFileError(f"{where}: cable type {cable.tag!r} is not supported (cable_ideal only)")
+            raise RobotFileError(
+                f"{where}: cable type {validation.short(cable.tag)} is not supported (cable_ideal only)"
+            )
         reference = cable.get("attachment_reference", "joint")
         if reference not in ("joint", "com"):
-            raise RobotFileError(f"{where}: attachment_reference {reference!r} is not supported")
+            raise RobotFileError(f"{where}: attachment_reference {validation.short(reference)} is not supported")
         props = _child(cable, "properties", where)
         fmin.append(_number(props, "force_min", where))
         fmax.append(_number(props, "force_max", where))
@@ -223,7 +230,9 @@ def robot_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = N
                 elif link_num == "1":
                     s = loc + p_com if reference == "com" else loc
                 else:
-                    raise RobotFileError(f"{where}: attachment to link {link_num!r}: single-link robots only")
+                    raise RobotFileError(
+                        f"{where}: attachment to link {validation.short(link_num)}: single-link robots only"
+                    )
         if u is None or s is None:
             raise RobotFileError(f"{where}: needs one frame and one platform attachment")
         U.append(u)

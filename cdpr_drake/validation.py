@@ -12,6 +12,7 @@ shortened by :func:`short`.
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
 import re
@@ -154,8 +155,9 @@ def parse_yaml(text: str, source: str, error: type[CdprError]) -> Any:
     Raises ``error`` whose message starts with ``source`` for any YAML the
     loader refuses or cannot parse.
     """
-    loader = _StrictLoader(text)
+    loader = None
     try:
+        loader = _StrictLoader(text)  # its reader refuses control characters at once
         data = loader.get_single_data()
     except _Refused as e:
         raise error(f"{source}: {e}") from None
@@ -167,7 +169,8 @@ def parse_yaml(text: str, source: str, error: type[CdprError]) -> Any:
     except (RecursionError, MemoryError):
         raise error(f"{source}: too deeply nested or too large to read") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     _check_size(data, source, error)
     return data
 
@@ -200,7 +203,14 @@ def mapping(
     unknown = sorted(set(value) - set(keys))
     if unknown:
         name = unknown[0] if len(unknown[0]) <= 40 else unknown[0][:37] + "..."
-        raise error(f"{where}: field '{name}': unknown field (expected one of {', '.join(sorted(keys))})")
+        close = difflib.get_close_matches(unknown[0], sorted(keys), n=1)
+        if close:
+            hint = f"did you mean '{close[0]}'?"
+        elif len(keys) <= 8:
+            hint = f"expected one of {', '.join(sorted(keys))}"
+        else:
+            hint = "see the schema in the documentation"
+        raise error(f"{where}: field '{name}': unknown field ({hint})")
     for key in required:
         if key not in value:
             raise error(f"{where}: field '{key}': missing")

@@ -74,3 +74,13 @@ def test_supervisor_holds_when_the_remaining_cables_can():
     ).metrics
     assert m["faults_injected"][0]["static_hold_feasible"] is True and m["supervisor_action"] == "hold"
     assert m["final_state"]["speed_mps"] < 5e-3
+
+
+@pytest.mark.parametrize("cable, value", [(0, 0.05), (3, -0.2), (6, 1.0)])
+def test_an_encoder_slip_raises_no_alarm_on_other_cables_and_alarms_come_in_time_order(cable, value):
+    m = _run(Fault("encoder_slip", cable, 1.2, value))
+    detected = m["faults_detected"]
+    assert [d["time_s"] for d in detected] == sorted(d["time_s"] for d in detected)
+    assert detected[0]["kind"] == "encoder_slip" and detected[0]["cable"] == SEED.cable_names[cable]
+    others = [d for d in detected if d["cable"] != SEED.cable_names[cable]]
+    assert not others, others

@@ -14,6 +14,7 @@ wall. Coordinates are scaled to metres by ``units`` (mm, cm, m, in) or, when
 
 from __future__ import annotations
 
+import logging
 import os
 
 import numpy as np
@@ -51,6 +52,7 @@ def walls_from_dxf(spec: dict, base_dir: str = ".", where: str = "dxf") -> list[
         raise PlanError(f"{where}: reading DXF needs ezdxf: pip install 'cdpr-drake[dxf]'") from None
     path = os.path.join(base_dir, validation.string(spec["file"], f"{where}: file", PlanError, 4096))
     validation.read_bytes(path, PlanError, MAX_DXF_BYTES)  # missing, unreadable or oversized: one clear line
+    logging.getLogger("ezdxf").setLevel(logging.ERROR)  # its notes on a broken file precede our one error line
     try:
         doc = ezdxf.readfile(path)
     except OSError:

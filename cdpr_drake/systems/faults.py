@@ -25,7 +25,6 @@ SATURATION_SAMPLES = 20  # ... for 20 samples: the winch cannot follow
 NOISE_RAD = 2e-3  # RMS jitter of the reading about the planned motion ...
 NOISE_SAMPLES = 30  # ... for 30 samples
 CORRECTION_TAU = 0.02  # s, filter on the tension correction
-ISOLATION_S = 1.0  # s after an encoder slip, the other rules' alarms are its consequences (see FaultMonitor)
 JITTER_TAU = 0.05  # s, filter on the jitter variance
 
 
@@ -59,11 +58,13 @@ class FaultMonitor(LeafSystem):
         (the controller asks twice the planned tension), for 20 samples;
       * encoder_noise: RMS of d_i (slips excluded) > 2 mrad for 30 samples.
 
-    Isolation: a slipped encoder makes the controller move its spool to a wrong
-    angle, which slackens or overloads cables and shakes the others; those
-    alarms are the slip's consequences, not faults. So after an encoder_slip on
-    cable j the other rules are silenced on cable j for the rest of the run
-    and on every cable for 1 s (:data:`ISOLATION_S`).
+    Isolation: a slipped encoder makes the controller hold its spool at a wrong
+    angle, which slackens or overloads cables and shakes the others for as long
+    as the reading stays wrong; those alarms are the slip's consequences, not
+    faults. So once an encoder_slip is detected the other rules are silenced on
+    every cable for the rest of the run (until the encoder is homed again, which
+    this model does not do; the supervisor has stopped the robot by then). A
+    second, independent fault after a slip therefore goes unreported.
 
     Input ports: torque (n), feedforward_torque (n), feedforward_tensions (n),
     measured_spool_state (2n), desired_spool_state (2n).
@@ -132,14 +133,11 @@ class FaultMonitor(LeafSystem):
             "encoder_slip": slip,
             "encoder_noise": counters[2] >= NOISE_SAMPLES,
         }
-        slip_row = times[KINDS.index("encoder_slip")]
-        slipped = np.isfinite(slip_row) | slip
-        first_slip = np.min(np.where(np.isfinite(slip_row), slip_row, t), initial=np.inf, where=slipped)
-        explained = slipped | (slipped.any() and t - first_slip < ISOLATION_S)
+        explained = bool(np.isfinite(times[KINDS.index("encoder_slip")]).any() or slip.any())
         for row, kind in enumerate(KINDS):
             new = detected[kind] & ~np.isfinite(times[row])
-            if kind != "encoder_slip":
-                new &= ~explained
+            if kind != "encoder_slip" and explained:
+                new[:] = False
             times[row] = np.where(new, t, times[row])
         s[6 * n : 10 * n] = times.ravel()
         discrete_state.set_value(self._x, s)

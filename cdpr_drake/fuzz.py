@@ -1,0 +1,257 @@
+"""Hostile inputs for the file loaders: the project's fuzz tests and ``benchmarks/fuzz_loaders.py``.
+
+:func:`variants` turns one valid file (bytes) into malformed ones: random
+byte flips, insertions (non-UTF-8 bytes and NULs among them), deletions and
+truncations; a scalar replaced by a hostile value (a 400-digit integer, 1e400,
+NaN, a boolean where a number goes, a string where a boolean goes, a huge or
+negative magnitude, an empty list, a mapping); and, for YAML, whole hostile
+documents (alias bombs, nesting 500 deep, duplicate keys, Python tags).
+:func:`run_loader` feeds one variant to a loader and classifies the outcome.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdpr_drake.errors import CdprError
+
+HOSTILE_SCALARS = (
+    "1" + "0" * 400,
+    "-" + "9" * 330,
+    "1e400",
+    "-1e308",
+    "1e300",
+    ".nan",
+    ".inf",
+    "-.inf",
+    "true",
+    "false",
+    '"false"',
+    '"0.1"',
+    "null",
+    "[]",
+    "{}",
+    "[1, 2]",
+    "0",
+    "-1",
+    "1e-300",
+    "0x7fffffffffffffff",
+    "~",
+    "!!binary AAAA",
+    "'" + "x" * 5000 + "'",
+    "*undefined",
+)
+
+_YAML_BOMB = (
+    b'a: &a ["x","x","x","x","x","x","x","x","x"]\nb: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a]\n'
+    b"c: &c [*b,*b,*b,*b,*b,*b,*b,*b,*b]\nd: &d [*c,*c,*c,*c,*c,*c,*c,*c,*c]\n"
+    b"e: &e [*d,*d,*d,*d,*d,*d,*d,*d,*d]\nf: &f [*e,*e,*e,*e,*e,*e,*e,*e,*e]\n"
+    b"g: &g [*f,*f,*f,*f,*f,*f,*f,*f,*f]\nh: [*g,*g,*g,*g,*g,*g,*g,*g,*g]\n"
+)
+
+_YAML_DOCUMENTS = (
+    _YAML_BOMB,
+    b"a: " + b"[" * 500 + b"]" * 500 + b"\n",
+    b"a: " + b"{b: " * 500 + b"1" + b"}" * 500 + b"\n",
+    b"!!python/object/apply:os.system ['echo pwned']\n",
+    b"a: !!python/name:os.system\n",
+    b"",
+    b"\xef\xbb\xbf",
+    b"\xff\xfe\x00a\x00:\x00",
+    b"--- 1\n--- 2\n",
+    b"- 1\n- 2\n",
+    b"just a string\n",
+    b"a: 1\na: 2\n",
+    b"\x00\x00\x00",
+)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One variant's fate: ``kind`` is "ok", "error" (a clean CdprError), "bad_message", "crash" or "hang"."""
+
+    kind: str
+    detail: str
+    seconds: float
+
+
+def variants(seed: bytes, rng: np.random.Generator, count: int, yaml: bool = False) -> Iterator[tuple[str, bytes]]:
+    """``count`` (description, bytes) variants of the valid file ``seed``."""
+    documents = _YAML_DOCUMENTS if yaml else ()
+    for k in range(count):
+        r = rng.random()
+        if k < len(documents):
+            yield f"document {k}", documents[k]
+        elif r < 0.45:
+            yield _replace_scalar(seed, rng)
+        elif r < 0.6:
+            yield _duplicate_line(seed, rng) if yaml else _flip(seed, rng)
+        elif r < 0.75:
+            yield _flip(seed, rng)
+        elif r < 0.85:
+            yield _insert(seed, rng)
+        elif r < 0.93:
+            cut = int(rng.integers(0, max(len(seed), 1)))
+            yield f"truncated at byte {cut}", seed[:cut]
+        else:
+            a = int(rng.integers(0, max(len(seed), 1)))
+            b = min(len(seed), a + int(rng.integers(1, 200)))
+            yield f"bytes {a}..{b} deleted", seed[:a] + seed[b:]
+
+
+_SCALAR = re.compile(rb"(?<![\w.])(-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?|true|false)(?![\w.])")
+
+
+def _replace_scalar(seed: bytes, rng: np.random.Generator) -> tuple[str, bytes]:
+    matches = list(_SCALAR.finditer(seed))
+    if not matches:
+        return _flip(seed, rng)
+    m = matches[int(rng.integers(len(matches)))]
+    value = HOSTILE_SCALARS[int(rng.integers(len(HOSTILE_SCALARS)))].encode()
+    return f"scalar at byte {m.start()} -> {value[:20]!r}", seed[: m.start()] + value + seed[m.end() :]
+
+
+def _duplicate_line(seed: bytes, rng: np.random.Generator) -> tuple[str, bytes]:
+    lines = seed.split(b"\n")
+    keyed = [i for i, line in enumerate(lines) if re.match(rb"^\s*[A-Za-z_]+:", line)]
+    if not keyed:
+        return _flip(seed, rng)
+    i = keyed[int(rng.integers(len(keyed)))]
+    return f"line {i + 1} repeated", b"\n".join(lines[: i + 1] + [lines[i]] + lines[i + 1 :])
+
+
+def _flip(seed: bytes, rng: np.random.Generator) -> tuple[str, bytes]:
+    data = bytearray(seed)
+    for _ in range(int(rng.integers(1, 6))):
+        if data:
+            data[int(rng.integers(len(data)))] = int(rng.integers(256))
+    return "bytes flipped", bytes(data)
+
+
+def _insert(seed: bytes, rng: np.random.Generator) -> tuple[str, bytes]:
+    at = int(rng.integers(0, len(seed) + 1))
+    junk = bytes(rng.choice([0x00, 0xFF, 0xFE, 0xC3, 0x80, 0x0A, 0x7B, 0x5B, 0x22, 0x26], int(rng.integers(1, 8))))
+    return f"bytes {junk!r} inserted at {at}", seed[:at] + junk + seed[at:]
+
+
+def run_loader(load: Callable[[str], object], path: str, data: bytes, timeout: float = 20.0) -> Outcome:
+    """Writes ``data`` to ``path``, calls ``load(path)`` and classifies what happened.
+
+    A clean error is a :class:`CdprError` whose message is one line of at most
+    400 characters; anything else raised is a crash; a call longer than
+    ``timeout`` seconds is a hang (interrupted by SIGALRM in the main thread).
+    """
+    with open(path, "wb") as f:
+        f.write(data)
+    use_alarm = hasattr(signal, "SIGALRM") and threading.current_thread() is threading.main_thread()
+
+    def on_alarm(signum, frame):  # noqa: ARG001
+        raise TimeoutError
+
+    previous = signal.signal(signal.SIGALRM, on_alarm) if use_alarm else None
+    if use_alarm:
+        signal.setitimer(signal.ITIMER_REAL, timeout)
+    t0 = time.perf_counter()
+    try:
+        load(path)
+        kind, detail = "ok", ""
+    except CdprError as e:
+        text = str(e)
+        kind = "error" if "\n" not in text and 0 < len(text) <= 400 else "bad_message"
+        detail = text
+    except TimeoutError:
+        kind, detail = "hang", f"over {timeout:g} s"
+    except Exception as e:  # noqa: BLE001 - the point: anything else is a finding
+        kind, detail = "crash", f"{type(e).__name__}: {e}"
+    finally:
+        if use_alarm:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
+    seconds = time.perf_counter() - t0
+    if os.path.exists(path):
+        os.unlink(path)
+    return Outcome(kind, detail[:500], seconds)
+
+
+@dataclass(frozen=True)
+class FileKind:
+    """A loader under test: a valid seed file, the call that reads a file, and whether it is YAML."""
+
+    seed: bytes
+    load: Callable[[str], object]
+    yaml: bool
+
+
+def file_kinds(workdir: str) -> dict[str, FileKind]:
+    """Every file the toolkit reads, with a valid seed: robot, waypoint, plan, settings YAML, DXF, CASPR, CSV.
+
+    ``workdir`` receives the helper files some loaders need (a plan naming the DXF).
+    """
+    from cdpr_drake.calibration import read_calibration_csv
+    from cdpr_drake.construction import load_plan
+    from cdpr_drake.presets import SHIPPED_CASPR_DIR
+    from cdpr_drake.robot import CableRobot
+    from cdpr_drake.sim_config import load_config
+    from cdpr_drake.waypoints import load_waypoints
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    seed = CableRobot.preset("seed")
+    bodies = os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2", "IPAnema_2_bodies.xml")
+    cables = os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2", "IPAnema_2_cables.xml")
+
+    def read(path: str) -> bytes:
+        with open(path, "rb") as f:
+            return f.read()
+
+    def plan_with_dxf(path: str) -> object:
+        plan = os.path.join(workdir, "dxf_plan.yaml")
+        with open(plan, "w", encoding="utf-8") as f:
+            f.write(
+                "brick: {length: 0.040, width: 0.019, height: 0.012}\nmortar_joint: 0.002\n"
+                f"dxf: {{file: '{path}', wall_layer: WALLS, door_layer: DOORS, units: mm}}\n"
+            )
+        return load_plan(plan)
+
+    rng = np.random.default_rng(0)
+    rows = ["l0,l1,l2,l3,l4,l5,l6,l7,d0,d1,d2"] + [
+        ",".join(f"{v:.6f}" for v in np.r_[0.3 + 0.01 * rng.random(8), 0.1 + 0.01 * rng.random(3)]) for _ in range(8)
+    ]
+    config = b"control_period: 1.0e-3\nintegrator: runge_kutta3\nkp: 0.5\nfeedforward: true\nencoder_counts: 4096\n"
+    kinds = {
+        "robot YAML": FileKind(seed.to_yaml().encode(), CableRobot.from_yaml, True),
+        "waypoint YAML": FileKind(read(os.path.join(here, "examples", "waypoints_tour.yaml")), load_waypoints, True),
+        "plan YAML": FileKind(read(os.path.join(here, "examples", "plan_house.yaml")), load_plan, True),
+        "settings YAML": FileKind(config, load_config, True),
+        "CASPR bodies XML": FileKind(read(bodies), lambda p: CableRobot.from_caspr(p, cables), False),
+        "CASPR cables XML": FileKind(read(cables), lambda p: CableRobot.from_caspr(bodies, p), False),
+        "calibration CSV": FileKind(
+            ("\n".join(rows) + "\n").encode(), lambda p: read_calibration_csv(p, seed, 3), False
+        ),
+    }
+    try:
+        kinds["DXF drawing"] = FileKind(_dxf_seed(os.path.join(workdir, "seed.dxf")), plan_with_dxf, False)
+    except ImportError:
+        pass  # ezdxf is the optional dxf extra
+    return kinds
+
+
+def _dxf_seed(path: str) -> bytes:
+    """A small valid drawing: a closed 200 x 140 mm wall outline and a door on it (mm)."""
+    import ezdxf
+
+    doc = ezdxf.new()
+    doc.header["$INSUNITS"] = 4
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(-100, -70), (100, -70), (100, 70), (-100, 70)], close=True, dxfattribs={"layer": "WALLS"})
+    msp.add_line((-20, -70), (20, -70), dxfattribs={"layer": "DOORS"})
+    doc.saveas(path)
+    with open(path, "rb") as f:
+        return f.read()

@@ -1,0 +1,390 @@
+"""What a new user hits (issue 14): each class of bad input gets one clear error; nothing is silently wrong."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import re
+import time
+
+import numpy as np
+import pytest
+
+from cdpr_drake import interrupts, validation
+from cdpr_drake.cli import main
+from cdpr_drake.construction import load_plan, plan_from_dict
+from cdpr_drake.errors import CdprError, PlanError, RobotFileError, StaticsError, TrajectoryError
+from cdpr_drake.faults import Fault, FaultSchedule
+from cdpr_drake.io_utils import finite_or_none, write_json_atomic
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.sim_config import ConfigError, load_config
+from cdpr_drake.statics import tension_distribution
+from cdpr_drake.waypoints import load_waypoints
+
+SEED = CableRobot.preset("seed")
+WAYPOINTS = "waypoints:\n  - {xyz: [0.0, 0.0, 0.15]}\n  - {xyz: [0.02, 0.0, 0.15], duration: %s}\n"
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: "), err
+    return err[0]
+
+
+# ------------------------------------------------------------ the YAML layer
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("a: 1\nb: 2\na: 3\n", "key 'a' appears twice"),
+        ("a: " + "[" * 500 + "]" * 500, "nested deeper than 32"),
+        ("a: &a [1,1,1,1,1,1,1,1,1,1]\nb: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a,*a]\nc: &c [*b,*b,*b,*b,*b,*b,*b,*b,*b,*b]\n"
+         "d: &d [*c,*c,*c,*c,*c,*c,*c,*c,*c,*c]\ne: &e [*d,*d,*d,*d,*d,*d,*d,*d,*d,*d]\n"
+         "f: [*e,*e,*e,*e,*e,*e,*e,*e,*e,*e]\n", "aliases are expanded"),
+        ("a: !!python/object/apply:os.system ['true']\n", "not valid YAML"),
+    ],
+)  # fmt: skip
+def test_the_yaml_loader_refuses_what_pyyaml_accepts_or_chokes_on(text, match):
+    t0 = time.perf_counter()
+    with pytest.raises(CdprError, match=match):
+        validation.parse_yaml(text, "f.yaml", CdprError)
+    assert time.perf_counter() - t0 < 2.0
+
+
+def test_yaml_1_2_floats_are_numbers_and_quoted_numbers_are_not():
+    assert validation.parse_yaml("a: 1e-3\nb: -.5\nc: 2\n", "f", CdprError) == {"a": 1e-3, "b": -0.5, "c": 2}
+    with pytest.raises(ConfigError, match="expected a number, got '0.1'"):
+        from cdpr_drake.sim_config import config_from_dict
+
+        config_from_dict(validation.parse_yaml('ea_error: "0.1"\n', "f", ConfigError))
+
+
+def test_non_utf8_bytes_name_their_offset(tmp_path):
+    path = tmp_path / "plan.yaml"
+    path.write_bytes(b"name: caf\xe9\n")
+    with pytest.raises(PlanError, match=r"not UTF-8 text \(byte 9 is 0xe9\)"):
+        load_plan(str(path))
+
+
+@pytest.mark.parametrize(
+    "field, value, match",
+    [
+        ("mass", "true", "field 'mass': expected numbers, got True"),
+        ("mass", "1e300", r"field 'mass': 1e\+300 kg is out of range \[0, 1e\+06\] kg"),
+        ("mass", "1" + "0" * 400, "an integer of 401 digits"),
+        ("cable_names", "5", "field 'cable_names': expected a list of 8 names, got 5"),
+        ("f_max", "[60, 60, 60, 60, 60, 60, 60, .nan]", "non-finite"),
+    ],
+)
+def test_robot_fields_are_typed_and_ranged(tmp_path, field, value, match):
+    data = validation.parse_yaml(SEED.to_yaml(), "seed", CdprError)
+    text = SEED.to_yaml().replace(f"\n{field}: ", f"\n{field}: {value}\n_was: ", 1)
+    text = re.sub(r"\n_was: .*", "", text)
+    assert field in data
+    path = tmp_path / "robot.yaml"
+    path.write_text(text)
+    with pytest.raises(RobotFileError, match=match) as info:
+        CableRobot.from_yaml(str(path))
+    assert "\n" not in str(info.value) and len(str(info.value)) < 300
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('feedforward: "false"\n', "field 'feedforward': expected true or false, got 'false'"),
+        ("kp: true\n", "field 'kp': expected a number, got True"),
+        ("control_period: 1e400\n", "field 'control_period': expected a finite number"),
+        ("control_period: 100.0\n", r"out of range \(0, 1\] s"),
+        ("encoder_counts: 4096.0\n", "expected a whole number"),
+    ],
+)
+def test_settings_are_typed_and_ranged(tmp_path, text, match):
+    path = tmp_path / "config.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        load_config(str(path))
+
+
+def test_caspr_magnitudes_and_inertia_reference_are_checked(tmp_path):
+    from cdpr_drake.presets import SHIPPED_CASPR_DIR
+
+    folder = os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2")
+    bodies = open(os.path.join(folder, "IPAnema_2_bodies.xml")).read()
+    cables = os.path.join(folder, "IPAnema_2_cables.xml")
+    for change, match in (
+        (lambda s: re.sub(r"<mass>[^<]*</mass>", "<mass>1e308</mass>", s), "field 'mass': 1e\\+308 kg is out of range"),
+        (lambda s: re.sub(r'<inertia ref="\w+"', '<inertia ref="centre"', s), "inertia ref 'centre' is not supported"),
+        (lambda s: s.replace('encoding="utf-8"', 'encoding="klingon"', 1) if "encoding" in s else
+            '<?xml version="1.0" encoding="klingon"?>' + s, "cannot be decoded|not valid XML"),
+    ):  # fmt: skip
+        path = tmp_path / "bodies.xml"
+        path.write_text(change(bodies))
+        with pytest.raises(RobotFileError, match=match):
+            CableRobot.from_caspr(str(path), cables)
+
+
+# ------------------------------------------------------------ sizes and hangs
+def test_huge_waypoint_durations_are_refused_before_drake(tmp_path):
+    path = tmp_path / "w.yaml"
+    for duration, match in (("1.0e+300", "out of range"), ("1.0e+15", "out of range"), ("1.0e-9", "out of range")):
+        path.write_text(WAYPOINTS % duration)
+        with pytest.raises(TrajectoryError, match=match):
+            load_waypoints(str(path))
+
+
+def test_through_waypoint_with_a_huge_duration_cannot_reach_drake(tmp_path, capsys):
+    path = tmp_path / "w.yaml"
+    path.write_text(
+        "mode: through\nspace: task\nwaypoints:\n  - {xyz: [0, 0, 0.15]}\n"
+        "  - {xyz: [0.02, 0, 0.15], duration: 1.0e+300}\n  - {xyz: [0, 0, 0.15], duration: 1.0}\n"
+    )
+    assert main(["trajectory", "--waypoints", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "duration" in _one_error_line(capsys)
+
+
+def test_a_400_digit_layer_count_is_refused_at_once(tmp_path):
+    path = tmp_path / "plan.yaml"
+    text = open("examples/plan_house.yaml").read().replace("layers: 2", "layers: 1" + "0" * 400)
+    path.write_text(text)
+    t0 = time.perf_counter()
+    with pytest.raises(PlanError, match="layers: an integer of 401 digits is out of range") as info:
+        load_plan(str(path))
+    assert time.perf_counter() - t0 < 1.0 and len(str(info.value)) < 200
+
+
+def test_wall_checks_scale_to_a_20000_vertex_polyline():
+    # A staircase of 20,000 right-angle corners, 50 mm steps: a valid plan, checked by a sweep.
+    k = np.arange(10_001)
+    pts = np.empty((20_001, 2))
+    pts[0::2] = np.c_[0.05 * k, 0.05 * k]
+    pts[1::2] = np.c_[0.05 * (k[:-1] + 1), 0.05 * k[:-1]]
+    data = {
+        "brick": {"length": 0.040, "width": 0.019, "height": 0.012},
+        "mortar_joint": 0.002,
+        "layers": 1,
+        "walls": [{"points": pts.tolist()}],
+    }
+    t0 = time.perf_counter()
+    plan = plan_from_dict(data)
+    assert len(plan.segments) == 20_000 and time.perf_counter() - t0 < 30.0
+    crossing = {**data, "walls": [*data["walls"], {"points": [[0.3, 0.0], [0.3, 0.6]]}]}
+    with pytest.raises(PlanError, match="cross"):
+        plan_from_dict(crossing)
+
+
+def test_trajectory_samples_are_bounded():
+    from cdpr_drake.trajectory import Waypoint, sample_times, task_space_path
+
+    traj = task_space_path(SEED, [Waypoint(SEED.home_pose, 0.0), Waypoint(SEED.home_pose + [0.01, 0, 0, 0, 0, 0], 9e5)])
+    with pytest.raises(TrajectoryError, match="more than 2e\\+06 samples"):
+        sample_times(traj, 100.0)
+
+
+# ------------------------------------------------------------ Python API
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"applied_wrench": [math.nan] * 6},
+        {"payload_mass": math.nan},
+        {"payload_mass": True},
+        {"p_PoPayload_P": [math.nan, 0, 0]},
+        {"twist": [math.nan] * 6, "acceleration": np.zeros(6)},
+        {"acceleration": [0, 0, 0, 0, 0, math.inf]},
+        {"f_min": math.nan},
+        {"f_max": [math.nan] * 8},
+        {"wrench": [0, 0, math.nan, 0, 0, 0]},
+        {"applied_wrench": [0, 0, 1e300, 0, 0, 0]},
+    ],
+)
+@pytest.mark.parametrize("method", ["qp", "linprog", "closed_form", "improved_closed_form"])
+def test_tension_distribution_refuses_non_finite_input_instead_of_aborting_in_drake(kwargs, method):
+    with pytest.raises(StaticsError):
+        tension_distribution(SEED, SEED.home_pose, method=method, **kwargs)
+
+
+def test_faults_are_validated_and_must_fall_inside_the_run():
+    for kind, value in (("winch_saturation", math.inf), ("encoder_slip", math.nan), ("encoder_noise", 0.0)):
+        with pytest.raises(CdprError, match=f"fault {kind}: value"):
+            Fault(kind, 0, 1.0, value)
+    with pytest.raises(CdprError, match="the run ends at 4.5 s"):
+        FaultSchedule((Fault("cable_break", 0, 9.0),)).check(8, t_end=4.5)
+
+
+# ------------------------------------------------------------ the CLI
+def test_verbose_before_the_command_works_and_keeps_the_exit_status(tmp_path, capsys):
+    bad = tmp_path / "robot.yaml"
+    bad.write_text("frame_anchors: 5\n")
+    assert main(["--verbose", "info", "--robot", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.strip().splitlines()[-1].startswith("error: ")
+    assert main(["info", "--robot", str(bad)]) == 2
+    _one_error_line(capsys)
+
+
+def test_a_mistyped_preset_names_the_presets(capsys):
+    assert main(["info", "--robot", "sed"]) == 2
+    line = _one_error_line(capsys)
+    assert "seed, seed_crossed, ipanema2" in line and "did you mean 'seed'?" in line
+
+
+def test_ipanema2_is_shipped_with_its_licence(monkeypatch, tmp_path):
+    monkeypatch.setenv("CDPR_CASPR_DIR", str(tmp_path))  # no reference models anywhere
+    robot = CableRobot.preset("ipanema2")
+    assert robot.n_cables == 8
+    from cdpr_drake.presets import SHIPPED_CASPR_DIR
+
+    assert "BSD 3-Clause" in open(os.path.join(SHIPPED_CASPR_DIR, "LICENSE")).read()
+
+
+def test_shipped_caspr_files_are_the_reference_ones(caspr_dir):
+    from cdpr_drake.presets import SHIPPED_CASPR_DIR
+
+    for name in ("IPAnema_2_bodies.xml", "IPAnema_2_cables.xml"):
+        shipped = open(os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2", name), "rb").read()
+        assert shipped == open(os.path.join(caspr_dir, "IPAnema_2", name), "rb").read()
+
+
+@pytest.mark.parametrize("command", ["simulate", "build", "workspace", "trajectory", "calibrate"])
+def test_an_output_path_that_is_a_file_is_refused_before_any_work(tmp_path, capsys, command):
+    taken = tmp_path / "taken"
+    taken.write_text("keep me")
+    extra = {
+        "trajectory": ["--waypoints", "examples/waypoints_paper.yaml"],
+        "calibrate": ["--simulate"],
+    }.get(command, [])
+    t0 = time.perf_counter()
+    assert main([command, *extra, "--out", str(taken)]) == 2
+    assert "is a file, not a folder" in _one_error_line(capsys)
+    assert time.perf_counter() - t0 < 5.0 and taken.read_text() == "keep me"
+    assert main([command, *extra, "--out", str(taken / "sub")]) == 2
+    assert "a file, not a folder" in _one_error_line(capsys)
+
+
+def test_export_to_a_folder_is_refused(tmp_path, capsys):
+    assert main(["export", "--out", str(tmp_path)]) == 2
+    assert "is a folder" in _one_error_line(capsys)
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("winch_saturation:top_pp:1.5:inf", "finite"),
+        ("encoder_slip:top_pp:1.5:nan", "finite"),
+        ("cable_break:top_pp:99", "the run ends at"),
+        ("cable_break:top_pp:1" + "0" * 300, "out of range"),
+    ],
+)
+def test_bad_fault_specs_are_one_error_line(tmp_path, capsys, spec, match):
+    assert main(["simulate", "--fault", spec, "--out", str(tmp_path / "o")]) == 2
+    line = _one_error_line(capsys)
+    assert re.search(match, line) and len(line) < 300
+
+
+def test_the_paper_s_cable_space_example_exits_non_zero_unless_allowed(tmp_path, capsys):
+    example = "examples/waypoints_paper_cable_space.yaml"
+    assert main(["trajectory", "--waypoints", example, "--rate", "50", "--out", str(tmp_path / "t")]) == 1
+    assert "NOT feasible" in capsys.readouterr().out
+    args = ["simulate", "--waypoints", example, "--out", str(tmp_path / "s")]
+    assert main(args) == 1
+    out = capsys.readouterr().out
+    assert "LIMITS VIOLATED" in out and "slack events" in out
+    metrics = json.loads((tmp_path / "s" / "metrics.json").read_text())
+    assert metrics["violations"] and metrics["slack_events"] > 0
+    assert main([*args, "--allow-violations"]) == 0
+
+
+def test_the_help_examples_work(tmp_path):
+    assert main(["simulate", "--waypoints", "examples/waypoints_paper.yaml", "--out", str(tmp_path / "p")]) == 0
+    assert main(["trajectory", "--waypoints", "examples/waypoints_tour.yaml", "--out", str(tmp_path / "t")]) == 0
+
+
+def test_an_empty_workspace_is_said(tmp_path, capsys):
+    args = ["workspace", "--orientation", "0,0,5", "--resolution", "8", "--out", str(tmp_path / "w")]
+    assert main(args) == 0
+    assert "warning: the workspace is empty" in capsys.readouterr().err
+    assert main([*args[:-1], str(tmp_path / "w2"), "--robot", "seed_crossed"]) == 0
+    assert "empty" not in capsys.readouterr().err
+
+
+# ------------------------------------------------------------ outputs
+def test_json_outputs_are_strict(tmp_path):
+    data = {"a": math.inf, "b": [np.float64("nan"), 1.5], "c": np.int64(3), "d": np.bool_(True)}
+    assert finite_or_none(data) == {"a": None, "b": [None, 1.5], "c": 3, "d": True}
+    write_json_atomic(str(tmp_path / "x.json"), data)
+
+    def refuse(name):
+        raise ValueError(name)
+
+    assert json.loads((tmp_path / "x.json").read_text(), parse_constant=refuse)["a"] is None
+
+
+def test_sdformat_boxes_have_three_sizes():
+    from cdpr_drake.sdformat import robot_to_sdformat
+
+    sizes = re.findall(
+        r"<size>([^<]*)</size>", robot_to_sdformat(SEED.replace(cable_names=[f'c"{i}<' for i in range(8)]))
+    )
+    assert sizes and all(len(s.split()) == 3 for s in sizes)
+
+
+def test_plots_use_unique_temporary_names(tmp_path):
+    import threading
+
+    import matplotlib.pyplot as plt
+
+    from cdpr_drake.plotting import _save
+
+    errors = []
+
+    def save():
+        try:
+            fig, ax = plt.subplots()
+            ax.plot([0, 1])
+            _save(fig, str(tmp_path / "same.png"))
+        except Exception as e:  # noqa: BLE001
+            errors.append(e)
+
+    threads = [threading.Thread(target=save) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and os.listdir(tmp_path) == ["same.png"]
+
+
+def test_segment_reduce_gives_the_worst_of_each_part():
+    from cdpr_drake.plotting import segment_reduce
+
+    t = np.arange(10.0)
+    v = np.c_[t, -t]
+    edges = np.array([0.0, 4.0, 10.0])
+    assert segment_reduce(t, v, edges, "max").tolist() == [[3, 0], [9, -4]]
+    assert segment_reduce(t, v, edges, "min").tolist() == [[0, -3], [4, -9]]
+    assert segment_reduce(t, v[:, 0], edges, "rms")[0, 0] == pytest.approx(np.sqrt(np.mean(np.arange(4.0) ** 2)))
+
+
+def test_the_progress_bar_stops_where_the_work_stopped():
+    from cdpr_drake.progress import ProgressBar
+
+    stream = io.StringIO()
+    bar = ProgressBar("work", stream=stream, force=True)
+    bar(0.3)
+    bar.close()
+    assert " 30%" in stream.getvalue() and "100%" not in stream.getvalue()
+
+
+def test_a_signal_while_outputs_are_written_waits_for_the_set(tmp_path):
+    import signal
+
+    interrupts.install()
+    try:
+        with interrupts.deferred():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)
+            (tmp_path / "written").write_text("complete")
+        assert interrupts.received() == signal.SIGTERM and interrupts.exit_code() == 143
+        assert (tmp_path / "written").read_text() == "complete"
+    finally:
+        for s in interrupts.SIGNALS:
+            signal.signal(s, signal.default_int_handler if s == signal.SIGINT else signal.SIG_DFL)

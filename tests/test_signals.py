@@ -1,0 +1,107 @@
+"""Ctrl-C, SIGTERM and Meshcat serving, on a real ``cdpr-drake`` process."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import urllib.request
+
+import pytest
+
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def _start(args: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "cdpr_drake.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+
+
+def _wait_for(proc: subprocess.Popen, prefix: str, timeout: float = 120.0) -> str:
+    t0 = time.time()
+    assert proc.stdout is not None
+    while time.time() - t0 < timeout:
+        line = proc.stdout.readline()
+        if line.startswith(prefix):
+            return line
+        if not line and proc.poll() is not None:
+            break
+    proc.kill()
+    pytest.fail(f"no line starting {prefix!r}: {proc.stderr.read() if proc.stderr else ''}")
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_an_interrupted_simulation_keeps_its_logs_and_says_so(tmp_path, sig, code):
+    moves = tmp_path / "long.yaml"
+    moves.write_text("space: task\nwaypoints:\n  - {xyz: [0, 0, 0.15]}\n  - {xyz: [0.05, 0, 0.15], duration: 120}\n")
+    out = tmp_path / "out"
+    (tmp_path / "out").mkdir()
+    (out / "metrics.json").write_text('{"interrupted": false, "stale": true}')
+    proc = _start(["simulate", "--waypoints", str(moves), "--meshcat", "--out", str(out)])
+    _wait_for(proc, "Meshcat: open")
+    time.sleep(3.0)  # into the run
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == code, stderr
+    assert "INTERRUPTED" in stdout and "Meshcat is serving" not in stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True and "stale" not in metrics
+    assert 0 < metrics["sim_seconds"] < 120
+    for name in ("recording.html", "tensions.png", "diagram.dot"):
+        assert (out / name).exists()
+
+
+def test_an_interrupted_build_reports_what_was_laid(tmp_path):
+    plan = tmp_path / "wall.yaml"
+    plan.write_text(
+        "name: wall\nbrick: {length: 0.040, width: 0.019, height: 0.012}\nmortar_joint: 0.002\n"
+        "supply: [0.19, 0.0]\nlayers: 2\nwalls:\n  - {points: [[-0.1, 0.0], [0.1, 0.0]]}\n"
+    )
+    out = tmp_path / "build"
+    proc = _start(["build", "--plan", str(plan), "--out", str(out)])
+    _wait_for(proc, "simulating the build")
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=180)
+    assert proc.returncode == 143, stderr
+    report = json.loads((out / "build_report.json").read_text())
+    assert report["interrupted"] is True and report["bricks_placed"] < report["bricks_planned"]
+    assert f"laid {report['bricks_placed']} of the {report['bricks_planned']} planned bricks" in stdout
+    assert report["mortar_laid_m"] <= report["mortar_length_m"]
+
+
+def test_meshcat_keeps_serving_until_ctrl_c_and_only_then_prints_its_url(tmp_path):
+    moves = tmp_path / "short.yaml"
+    moves.write_text("space: task\nwaypoints:\n  - {xyz: [0, 0, 0.15]}\n  - {xyz: [0.01, 0, 0.15], duration: 0.2}\n")
+    proc = _start(["simulate", "--waypoints", str(moves), "--meshcat", "--out", str(tmp_path / "o")])
+    line = _wait_for(proc, "Meshcat is serving the scene at")
+    url = line.split(" at ")[1].split(";")[0]
+    time.sleep(0.5)
+    with urllib.request.urlopen(url, timeout=10) as page:
+        assert page.status == 200
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 0
+    assert "listening for connections" not in stderr
+
+
+def test_no_meshcat_url_without_a_server_that_outlives_the_command(tmp_path):
+    moves = tmp_path / "short.yaml"
+    moves.write_text("space: task\nwaypoints:\n  - {xyz: [0, 0, 0.15]}\n  - {xyz: [0.01, 0, 0.15], duration: 0.2}\n")
+    result = subprocess.run(
+        [sys.executable, "-m", "cdpr_drake.cli", "simulate", "--waypoints", str(moves), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "http://" not in result.stdout + result.stderr and "Meshcat listening" not in result.stderr
