@@ -213,25 +213,26 @@ def _segmented_figures(log, robot: CableRobot, out_dir: str, edges: np.ndarray, 
     first = slice(0, max(int(np.searchsorted(log.t, edges[1])), 2))
     mm = 1e3
     actual_lengths = inverse_kinematics(robot, log.actual_pose)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7.5))
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 7.5), layout="constrained")
     for i, name in enumerate(robot.cable_names):
         (line,) = a1.plot(log.t[first], log.planned_lengths[first, i], "-", lw=1.4, label=name)
         a1.plot(log.t[first], actual_lengths[first, i], ":", color=line.get_color(), lw=1.8)
     a1.set_xlabel("time (s)")
     a1.set_ylabel("cable length (m)")
     a1.set_title(f"{robot.name}: {part_name} 1 in full, planned (solid) and simulated (dotted) (paper Fig. 10)")
-    a1.legend(fontsize=7, ncol=4)
+    a1.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     worst = segment_reduce(log.t, mm * np.abs(actual_lengths - log.planned_lengths), edges, "max")
     for i, name in enumerate(robot.cable_names):
         a2.plot(part, worst[:, i], ".-", lw=0.8, ms=3, label=name)
     a2.set_xlabel(f"{part_name} (of {len(part)})")
     a2.set_ylabel("max |l_sim - l_plan| (mm)")
     a2.set_title(f"the worst cable-length error of each {part_name}")
+    a2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for ax in (a1, a2):
         ax.grid(alpha=0.3)
     paths.append(_save(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
 
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7.5))
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 7.5), layout="constrained")
     _xyz(a1, log, first)
     a1.set_title(f"{robot.name}: {part_name} 1 in full, end-effector XYZ predicted and actual (paper Fig. 11)")
     err = segment_reduce(log.t, mm * np.abs(log.actual_pose[:, :3] - log.planned_pose[:, :3]), edges, "max")
@@ -339,7 +340,7 @@ def build_figures(result, out_dir: str) -> list[str]:
         ax.autoscale_view()
         ax.margins(0.08)
         # Below the axes: inside, the legend would cover bricks.
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=7, frameon=False)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=7, frameon=False)
     if laid:
         fig.colorbar(pc, ax=axs[0].tolist(), shrink=0.8, label="placement error (mm)")
     fig.suptitle(f"{seq.plan.name}: laid bricks over the plan (dotted)")
