@@ -96,7 +96,9 @@ def check_output_folder(path: str) -> str:
 
 def check_output_file(path: str) -> str:
     """Makes sure the file ``path`` can be written (its folder exists or can be made, and is writable)."""
-    if not path or path.endswith(os.sep) or os.path.isdir(path):
+    if not path:
+        raise OutputError("--out: an empty file name; give a file name such as robot.sdf")
+    if path.endswith(os.sep) or os.path.isdir(path):
         raise OutputError(f"{path or '--out'}: is a folder; give --out a file name such as robot.sdf")
     check_output_folder(os.path.dirname(os.path.abspath(path)))
     if os.path.exists(path) and not os.access(path, os.W_OK):

@@ -223,9 +223,9 @@ class CableRobot:
         set_(self, "home_pose", _as_array("home_pose", self.home_pose, (6,)))
 
         names = [f"cable_{i}" for i in range(n)] if self.cable_names is None else self.cable_names
-        if not isinstance(names, list | tuple) or len(names) != n:
+        if not isinstance(names, list | tuple | np.ndarray) or len(names) != n:
             raise RobotModelError(f"field 'cable_names': expected a list of {n} names, got {validation.short(names)}")
-        names = tuple(validation.string(s, "field 'cable_names'", RobotModelError, 80) for s in names)
+        names = tuple(str(validation.string(s, "field 'cable_names'", RobotModelError, 80)) for s in names)
         if len(set(names)) != n:
             raise RobotModelError("field 'cable_names': names must be unique")
         set_(self, "cable_names", names)
