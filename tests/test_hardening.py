@@ -388,3 +388,18 @@ def test_a_signal_while_outputs_are_written_waits_for_the_set(tmp_path):
     finally:
         for s in interrupts.SIGNALS:
             signal.signal(s, signal.default_int_handler if s == signal.SIGINT else signal.SIG_DFL)
+
+
+def test_cable_names_may_be_any_sequence_of_strings_but_not_numbers():
+    names = np.array(SEED.cable_names)
+    assert SEED.replace(cable_names=names).cable_names == SEED.cable_names
+    assert all(type(n) is str for n in SEED.replace(cable_names=names).cable_names)
+    with pytest.raises(CdprError, match="expected a name"):
+        SEED.replace(cable_names=list(range(8)))
+    with pytest.raises(CdprError, match="expected a list of 8 names"):
+        SEED.replace(cable_names="abcdefgh")
+
+
+def test_export_to_an_empty_name_is_refused(capsys):
+    assert main(["export", "--out", ""]) == 2
+    assert "an empty file name" in _one_error_line(capsys)
