@@ -193,7 +193,9 @@ class FileKind:
 def file_kinds(workdir: str) -> dict[str, FileKind]:
     """Every file the toolkit reads, with a valid seed: robot, waypoint, plan, settings YAML, DXF, CASPR, CSV.
 
-    ``workdir`` receives the helper files some loaders need (a plan naming the DXF).
+    A robot that loads is also put through IK and a cold FK (the compiled kernels), and waypoints that
+    load are also built into Drake's spline and sampled, so that what the loader lets through cannot
+    crash what comes next. ``workdir`` receives the helper files some loaders need (a plan naming the DXF).
     """
     from cdpr_drake.calibration import read_calibration_csv
     from cdpr_drake.construction import load_plan
@@ -211,6 +213,20 @@ def file_kinds(workdir: str) -> dict[str, FileKind]:
         with open(path, "rb") as f:
             return f.read()
 
+    def kinematics(robot: CableRobot) -> object:
+        # Past the loader: an accepted robot must also go through the compiled kernels (IK, cold FK).
+        from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
+
+        return forward_kinematics(robot, inverse_kinematics(robot, robot.home_pose), max_starts=10)
+
+    def waypoints_and_trajectory(path: str) -> object:
+        # Past the loader: accepted waypoints must also build Drake's spline and its sample times.
+        from cdpr_drake.trajectory import sample_times
+        from cdpr_drake.waypoints import build_trajectory
+
+        traj, _ = build_trajectory(seed, load_waypoints(path))
+        return sample_times(traj, 100.0)
+
     def plan_with_dxf(path: str) -> object:
         plan = os.path.join(workdir, "dxf_plan.yaml")
         with open(plan, "w", encoding="utf-8") as f:
@@ -226,12 +242,14 @@ def file_kinds(workdir: str) -> dict[str, FileKind]:
     ]
     config = b"control_period: 1.0e-3\nintegrator: runge_kutta3\nkp: 0.5\nfeedforward: true\nencoder_counts: 4096\n"
     kinds = {
-        "robot YAML": FileKind(seed.to_yaml().encode(), CableRobot.from_yaml, True),
-        "waypoint YAML": FileKind(read(os.path.join(here, "examples", "waypoints_tour.yaml")), load_waypoints, True),
+        "robot YAML": FileKind(seed.to_yaml().encode(), lambda p: kinematics(CableRobot.from_yaml(p)), True),
+        "waypoint YAML": FileKind(
+            read(os.path.join(here, "examples", "waypoints_tour.yaml")), waypoints_and_trajectory, True
+        ),
         "plan YAML": FileKind(read(os.path.join(here, "examples", "plan_house.yaml")), load_plan, True),
         "settings YAML": FileKind(config, load_config, True),
-        "CASPR bodies XML": FileKind(read(bodies), lambda p: CableRobot.from_caspr(p, cables), False),
-        "CASPR cables XML": FileKind(read(cables), lambda p: CableRobot.from_caspr(bodies, p), False),
+        "CASPR bodies XML": FileKind(read(bodies), lambda p: kinematics(CableRobot.from_caspr(p, cables)), False),
+        "CASPR cables XML": FileKind(read(cables), lambda p: kinematics(CableRobot.from_caspr(bodies, p)), False),
         "calibration CSV": FileKind(
             ("\n".join(rows) + "\n").encode(), lambda p: read_calibration_csv(p, seed, 3), False
         ),
