@@ -99,6 +99,7 @@ def run_build(
 def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, wall0: float) -> dict:
     from cdpr_drake import plotting
     from cdpr_drake.diagrams.build import build_report
+    from cdpr_drake.diagrams.simulation import limit_violations
     from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
 
     os.makedirs(out, exist_ok=True)
@@ -124,7 +125,7 @@ def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, 
         ),
         "all_bricks_placed": report["bricks_placed"] == report["bricks_planned"],
     }
-    report["violations"] = violations(report, robot)
+    report["violations"] = limit_violations(report["slack_events"], report["max_tension_n"], robot)
     write_text_atomic(os.path.join(out, "bricks.csv"), bricks_csv(result))
     write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
     plotting.build_figures(result, out)
@@ -136,18 +137,6 @@ def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, 
     report["interrupted"] = bool(report["interrupted"] or interrupts.received() is not None)
     write_json_atomic(report_path, report)  # last: its presence says the set is complete
     return report
-
-
-def violations(report: dict, robot: CableRobot) -> list[str]:
-    """What in a build report breaks the robot's limits (slack, tensions out of range), in words."""
-    out = []
-    if report["slack_events"]:
-        out.append(f"{report['slack_events']} slack events")
-    if report["min_tension_n"] < float(robot.f_min.min()):
-        out.append(f"tension down to {report['min_tension_n']:.2f} N, below f_min {robot.f_min.min():g} N")
-    if report["max_tension_n"] > float(robot.f_max.max()):
-        out.append(f"tension up to {report['max_tension_n']:.2f} N, above f_max {robot.f_max.max():g} N")
-    return out
 
 
 def summary(report: dict, out: str) -> str:

@@ -83,20 +83,6 @@ def _load_config(path: str | None):
     return SimulationConfig() if path is None else load_config(path)
 
 
-def simulation_violations(metrics: dict, robot: CableRobot) -> list[str]:
-    """What in a run's metrics breaks the robot's limits, in words: a slack cable, or a tension above f_max.
-
-    A dip below f_min (the planning minimum, kept for a margin against slack)
-    while the cables stay taut is not a violation; the summary notes it.
-    """
-    out = []
-    if metrics["slack_events"]:
-        out.append(f"{metrics['slack_events']} slack events (a cable went slack)")
-    if metrics["max_tension_n"] > float(robot.f_max.max()):
-        out.append(f"tension up to {metrics['max_tension_n']:.2f} N, above f_max {robot.f_max.max():g} N")
-    return out
-
-
 def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: bool = False, faults=None) -> dict:
     """Simulates, then writes the plots, diagram.dot, recording.html and (last) metrics.json into ``out``.
 
@@ -110,10 +96,12 @@ def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: 
 
     from cdpr_drake import interrupts, plotting
     from cdpr_drake.diagrams import build_diagram, run
+    from cdpr_drake.diagrams.simulation import limit_violations
     from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
     from cdpr_drake.progress import ProgressBar
+    from cdpr_drake.systems.visualization import make_meshcat
 
-    meshcat = _meshcat("localhost")
+    meshcat = make_meshcat("localhost")
     parts = build_diagram(robot, traj, config, space=space, meshcat=meshcat, record=True, faults=faults)
     parts.extra["record"] = True
     if live:
@@ -131,7 +119,7 @@ def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: 
         write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
         plotting.simulation_figures(log, robot, out)
         m = dict(log.metrics)
-        m["violations"] = simulation_violations(m, robot)
+        m["violations"] = limit_violations(m["slack_events"], m["max_tension_n"], robot)
         m["interrupted"] = bool(log.interrupted or interrupts.received() is not None)
         write_json_atomic(metrics_path, m)
     state = "INTERRUPTED: the files hold the run up to the interruption\n" if m["interrupted"] else ""
@@ -166,12 +154,6 @@ def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: 
     if live and not m["interrupted"]:
         _serve(meshcat)
     return m
-
-
-def _meshcat(host: str):
-    from cdpr_drake.systems.visualization import make_meshcat
-
-    return make_meshcat(host)
 
 
 def _serve(meshcat) -> None:
@@ -258,7 +240,9 @@ def _teleop(args: argparse.Namespace) -> int:
     robot = _robot(args)
     if not 0 <= args.duration <= 1e6:
         raise CdprError(f"--duration: expected 0 .. 1e6 s, got {args.duration:g}")
-    meshcat = _meshcat(args.host)
+    from cdpr_drake.systems.visualization import make_meshcat
+
+    meshcat = make_meshcat(args.host)
     parts = build_teleop_diagram(robot, meshcat)
     simulator = make_simulator(parts)
     simulator.set_target_realtime_rate(1.0)
@@ -404,9 +388,9 @@ def _workspace(args: argparse.Namespace) -> int:
     plotting.workspace_slices(result, robot, os.path.join(args.out, "workspace_slices.png"))
     plotting.workspace_3d(result, robot, os.path.join(args.out, "workspace_3d.png"))
     from cdpr_drake.io_utils import write_text_atomic
-    from cdpr_drake.systems.visualization import frame_the_robot
+    from cdpr_drake.systems.visualization import frame_the_robot, make_meshcat
 
-    meshcat = _meshcat("localhost")
+    meshcat = make_meshcat("localhost")
     frame_the_robot(meshcat, robot)
     plotting.workspace_meshcat(result, robot, meshcat)
     write_text_atomic(os.path.join(args.out, "workspace.html"), meshcat.StaticHtml())

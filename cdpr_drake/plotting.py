@@ -143,13 +143,8 @@ def simulation_figures(
     paths = []
     actual_lengths = inverse_kinematics(robot, log.actual_pose)
     fig, ax = plt.subplots(figsize=(9, 4.8))
-    for i, name in enumerate(robot.cable_names):
-        (line,) = ax.plot(log.t, log.planned_lengths[:, i], "-", lw=1.4, label=name)
-        ax.plot(log.t, actual_lengths[:, i], ":", color=line.get_color(), lw=1.8)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("cable length (m)")
+    _lengths(ax, log, actual_lengths, robot, slice(None))
     ax.set_title(f"{robot.name}: cable lengths, planned (solid) and simulated (dotted) (paper Fig. 10)")
-    ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=4)
     paths.append(_save(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
 
@@ -180,6 +175,16 @@ def simulation_figures(
         )
     )
     return paths
+
+
+def _lengths(ax, log, actual_lengths: np.ndarray, robot: CableRobot, part: slice) -> None:
+    """Planned (solid) and simulated (dotted) cable lengths over the samples ``part`` of the log."""
+    for i, name in enumerate(robot.cable_names):
+        (line,) = ax.plot(log.t[part], log.planned_lengths[part, i], "-", lw=1.4, label=name)
+        ax.plot(log.t[part], actual_lengths[part, i], ":", color=line.get_color(), lw=1.8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("cable length (m)")
+    ax.grid(alpha=0.3)
 
 
 def _xyz(ax, log, part: slice) -> None:
@@ -214,11 +219,7 @@ def _segmented_figures(log, robot: CableRobot, out_dir: str, edges: np.ndarray, 
     mm = 1e3
     actual_lengths = inverse_kinematics(robot, log.actual_pose)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 7.5), layout="constrained")
-    for i, name in enumerate(robot.cable_names):
-        (line,) = a1.plot(log.t[first], log.planned_lengths[first, i], "-", lw=1.4, label=name)
-        a1.plot(log.t[first], actual_lengths[first, i], ":", color=line.get_color(), lw=1.8)
-    a1.set_xlabel("time (s)")
-    a1.set_ylabel("cable length (m)")
+    _lengths(a1, log, actual_lengths, robot, first)
     a1.set_title(f"{robot.name}: {part_name} 1 in full, planned (solid) and simulated (dotted) (paper Fig. 10)")
     a1.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     worst = segment_reduce(log.t, mm * np.abs(actual_lengths - log.planned_lengths), edges, "max")
@@ -228,8 +229,7 @@ def _segmented_figures(log, robot: CableRobot, out_dir: str, edges: np.ndarray, 
     a2.set_ylabel("max |l_sim - l_plan| (mm)")
     a2.set_title(f"the worst cable-length error of each {part_name}")
     a2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    for ax in (a1, a2):
-        ax.grid(alpha=0.3)
+    a2.grid(alpha=0.3)
     paths.append(_save(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 7.5), layout="constrained")

@@ -39,10 +39,5 @@ class ProgressBar:
         if note:
             self._bar.set_postfix_str(note, refresh=False)
 
-    @property
-    def fraction(self) -> float:
-        """How far the bar got (0..1)."""
-        return self._done / _STEPS
-
     def close(self) -> None:
         self._bar.close()

@@ -98,8 +98,13 @@ def test_build_command_writes_the_results(tmp_path):
     with open(out / "bricks.csv") as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == CSV_COLUMNS
-    report = json.loads((out / "build_report.json").read_text())
+    def refuse(constant):
+        raise ValueError(f"not strict JSON: {constant}")
+
+    report = json.loads((out / "build_report.json").read_text(), parse_constant=refuse)
     assert len(rows) - 1 == report["bricks_planned"] == sum(report["bricks_per_layer"])
+    assert report["violations"] == [] and report["interrupted"] is False
+    assert report["mortar_laid_m"] == pytest.approx(report["mortar_length_m"])
     for key in (
         "bricks_planned",
         "bricks_placed",

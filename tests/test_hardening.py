@@ -78,10 +78,8 @@ def test_non_utf8_bytes_name_their_offset(tmp_path):
     ],
 )
 def test_robot_fields_are_typed_and_ranged(tmp_path, field, value, match):
-    data = validation.parse_yaml(SEED.to_yaml(), "seed", CdprError)
-    text = SEED.to_yaml().replace(f"\n{field}: ", f"\n{field}: {value}\n_was: ", 1)
-    text = re.sub(r"\n_was: .*", "", text)
-    assert field in data
+    text, count = re.subn(rf"^{field}: .*$", f"{field}: {value}", SEED.to_yaml(), flags=re.MULTILINE)
+    assert count == 1
     path = tmp_path / "robot.yaml"
     path.write_text(text)
     with pytest.raises(RobotFileError, match=match) as info:

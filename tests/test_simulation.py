@@ -201,3 +201,13 @@ def test_interrupted_run_keeps_the_logs_up_to_the_interruption():
     end = traj.end_time() + 0.5
     assert 0.45 * end < log.t[-1] < 0.55 * end  # everything simulated before Ctrl-C is there
     assert log.tensions.shape[0] == log.t.size and np.isfinite(log.metrics["rms_position_error_m"])
+
+
+def test_limit_violations_name_slack_and_over_tension_but_not_a_taut_dip_below_f_min():
+    from cdpr_drake.diagrams.simulation import limit_violations
+
+    assert limit_violations(0, 59.0, SEED) == []
+    assert limit_violations(3, 61.5, SEED) == [
+        "3 slack events (a cable went slack)",
+        "tension up to 61.50 N, above f_max 60 N",
+    ]

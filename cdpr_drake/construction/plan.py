@@ -383,14 +383,14 @@ def _check_junction_degree(plan: BuildingPlan) -> None:
     points = np.array([p for _, p in ends])
     tree = cKDTree(points)
     counts = tree.query_ball_point(points, TOLERANCE, return_length=True)
-    for k in np.flatnonzero(counts > 2)[:1]:
-        p = points[k]
+    crowded = np.flatnonzero(counts > 2)
+    if crowded.size:
+        p = points[crowded[0]]
         meeting = [ends[m][0] for m in tree.query_ball_point(p, TOLERANCE)]
-        if len(meeting) > 2:
-            raise PlanError(
-                f"{len(meeting)} wall ends meet at {_xy(p)} ({', '.join(t.label for t in meeting)}): "
-                "let one wall run through the junction"
-            )
+        raise PlanError(
+            f"{len(meeting)} wall ends meet at {_xy(p)} ({', '.join(t.label for t in meeting)}): "
+            "let one wall run through the junction"
+        )
 
 
 def _check_openings(plan: BuildingPlan) -> None:

@@ -80,6 +80,20 @@ def tensions_from_states(
     )
 
 
+def limit_violations(slack_events: int, max_tension: float, robot: CableRobot) -> list[str]:
+    """The robot's limits a run broke, in words: a cable that went slack, or a tension above f_max.
+
+    A dip below f_min (the planning minimum, a margin against slack) with the
+    cables taut is not a violation; the commands note it.
+    """
+    out = []
+    if slack_events:
+        out.append(f"{slack_events} slack events (a cable went slack)")
+    if max_tension > float(robot.f_max.max()):
+        out.append(f"tension up to {max_tension:.2f} N, above f_max {robot.f_max.max():g} N")
+    return out
+
+
 def slack_events(tensions: np.ndarray) -> int:
     """How many times any cable goes from taut to slack (tension exactly 0) in the log."""
     slack = tensions <= 0.0
@@ -290,4 +304,4 @@ def simulate(
     return run(parts, t_final, progress)
 
 
-__all__ = ["SimulationLog", "compute_metrics", "make_simulator", "run", "simulate", "slack_events"]
+__all__ = ["SimulationLog", "compute_metrics", "limit_violations", "make_simulator", "run", "simulate", "slack_events"]

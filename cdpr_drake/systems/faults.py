@@ -135,10 +135,9 @@ class FaultMonitor(LeafSystem):
         }
         explained = bool(np.isfinite(times[KINDS.index("encoder_slip")]).any() or slip.any())
         for row, kind in enumerate(KINDS):
-            new = detected[kind] & ~np.isfinite(times[row])
             if kind != "encoder_slip" and explained:
-                new[:] = False
-            times[row] = np.where(new, t, times[row])
+                continue  # after a slip, the other rules' alarms are its consequences
+            times[row] = np.where(detected[kind] & ~np.isfinite(times[row]), t, times[row])
         s[6 * n : 10 * n] = times.ravel()
         discrete_state.set_value(self._x, s)
 
