@@ -98,6 +98,7 @@ def test_build_command_writes_the_results(tmp_path):
     with open(out / "bricks.csv") as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == CSV_COLUMNS
+
     def refuse(constant):
         raise ValueError(f"not strict JSON: {constant}")
 
