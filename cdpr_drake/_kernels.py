@@ -542,29 +542,3 @@ def ik_with_rates(U, S, r, k, pose, pose_dot, l, l_dot):
         vb1 = pose_dot[1] + w2 * b[i, 0] - w0 * b[i, 2]
         vb2 = pose_dot[2] + w0 * b[i, 1] - w1 * b[i, 0]
         l_dot[i] = nv[i, 0] * vb0 + nv[i, 1] * vb1 + nv[i, 2] * vb2
-
-
-@njit(**_JIT)
-def spool_reference(U, S, r, k, pose, pose_dot, L_ref, inv_rho, inv_EA, f, l, l_dot, out):
-    """Desired spool state [theta; theta_dot] (2n,) for a pose and its rate.
-
-    theta = (L_ref - l0) / rho with the stretch-compensated unstretched length
-    l0 = l (1 - f / EA), and theta_dot = -l_dot / rho.
-    """
-    ik_with_rates(U, S, r, k, pose, pose_dot, l, l_dot)
-    m = U.shape[0]
-    for i in range(m):
-        out[i] = (L_ref[i] - l[i] * (1.0 - f[i] * inv_EA[i])) * inv_rho[i]
-        out[m + i] = -l_dot[i] * inv_rho[i]
-
-
-@njit(**_JIT)
-def encoder_update(x, old, offset, q, alpha, gain, new):
-    """One encoder sample: quantised angles (step q; 0 = exact) and the filtered speed."""
-    m = offset.shape[0]
-    for i in range(m):
-        theta = x[7 + i] + offset[i]
-        if q > 0.0:
-            theta = np.round(theta / q) * q
-        new[m + i] = alpha * old[m + i] + gain * (theta - old[i])
-        new[i] = theta

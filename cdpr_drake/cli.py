@@ -102,13 +102,12 @@ def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: 
     from cdpr_drake.systems.visualization import make_meshcat
 
     meshcat = make_meshcat("localhost")
-    parts = build_diagram(robot, traj, config, space=space, meshcat=meshcat, record=True, faults=faults)
-    parts.extra["record"] = True
+    station = build_diagram(robot, traj, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults)
     if live:
         print(f"Meshcat: open {meshcat.web_url()} in a browser (simulating now)", flush=True)
     bar = ProgressBar(f"simulate {robot.name}")
     try:
-        log = run(parts, progress=bar)
+        log = run(station, progress=bar)
     finally:
         bar.close()
     with interrupts.deferred():
@@ -234,8 +233,8 @@ def _parse_faults(specs: list[str], robot: CableRobot):
 def _teleop(args: argparse.Namespace) -> int:
     import time
 
-    from cdpr_drake.diagrams import make_simulator
-    from cdpr_drake.diagrams.teleop import build_teleop_diagram
+    from cdpr_drake.diagrams import build_teleop_diagram, make_simulator
+    from cdpr_drake.systems.teleop import refusal_message
 
     robot = _robot(args)
     if not 0 <= args.duration <= 1e6:
@@ -243,8 +242,9 @@ def _teleop(args: argparse.Namespace) -> int:
     from cdpr_drake.systems.visualization import make_meshcat
 
     meshcat = make_meshcat(args.host)
-    parts = build_teleop_diagram(robot, meshcat)
-    simulator = make_simulator(parts)
+    station = build_teleop_diagram(robot, meshcat)
+    simulator = make_simulator(station)
+    refusals = station.output_port("teleop_refusals")
     simulator.set_target_realtime_rate(1.0)
     meshcat.AddButton("Stop teleop")
     print(
@@ -254,15 +254,19 @@ def _teleop(args: argparse.Namespace) -> int:
     simulator.Initialize()
     t_end = args.duration if args.duration > 0 else float("inf")
     start = time.perf_counter()
+    refused = 0
     try:
         while simulator.get_context().get_time() < t_end and meshcat.GetButtonClicks("Stop teleop") == 0:
             simulator.AdvanceTo(simulator.get_context().get_time() + 0.05)
+            last = refusals.Eval(simulator.get_context())
+            if last[0] > refused:
+                refused = int(last[0])
+                print(refusal_message(last), flush=True)
     except KeyboardInterrupt:
         pass
-    command = parts.systems["teleop"]
     print(
         f"teleop ended after {simulator.get_context().get_time():.1f} s simulated "
-        f"({time.perf_counter() - start:.1f} s wall); {len(command.warnings)} target(s) refused as infeasible"
+        f"({time.perf_counter() - start:.1f} s wall); {refused} target(s) refused as infeasible"
     )
     return 0
 

@@ -31,7 +31,7 @@ FK_MAX_STARTS = 90
 
 
 def _arrays(robot: CableRobot):
-    return robot.frame_anchors, robot.platform_anchors, robot.pulley_radii, robot.pulley_axes
+    return robot.geometry.arrays
 
 
 def inverse_kinematics(robot: CableRobot, poses: PoseLike, *, return_units: bool = False):
@@ -267,3 +267,43 @@ def forward_kinematics(
     K.fk_batch(*c.arrays, batch, x0s, cold, track, fallback, *settings, out, status, iters, res, starts)
     converged = (status != K.FK_EMPTY_BOX) & (res <= c.tol)
     return FKBatchResult(out, res, converged, iters, starts)
+
+
+def track_pose(
+    robot: CableRobot,
+    lengths: np.ndarray,
+    guess: np.ndarray,
+    tolerance: float,
+    max_iterations: int = 50,
+    step_tolerance: float = _FK_STEP_TOL,
+) -> tuple[np.ndarray, bool]:
+    """One warm-started FK solve for a pose estimator: (pose (6,), restarted globally).
+
+    Levenberg-Marquardt from ``guess`` (6,) on ``lengths`` (n,) (m, already
+    checked by the caller: a simulation's own signals); if the RMS length
+    residual stays above ``tolerance`` (m) the global cold search is run as
+    well and the better fit kept, and ``restarted`` is True.
+    """
+    g = robot.geometry
+    pose = np.empty((1, 6))
+    status, iters, res, starts = (np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1), np.empty(1, np.int64))
+    K.fk_batch(
+        *g.arrays,
+        np.ascontiguousarray(lengths, dtype=float)[None],
+        np.ascontiguousarray(guess, dtype=float)[None],
+        False,
+        False,
+        True,
+        np.ascontiguousarray(robot.home_pose[3:]),
+        float(robot.frame_anchors[:, 2].max()),
+        FK_MAX_STARTS,
+        max_iterations,
+        step_tolerance,
+        tolerance,
+        pose,
+        status,
+        iters,
+        res,
+        starts,
+    )
+    return pose[0], bool(starts[0] > 1)

@@ -83,3 +83,14 @@ def rotation_error(rpy_a: np.ndarray, rpy_b: np.ndarray) -> Any:
     cos = (np.trace(E, axis1=1, axis2=2) - 1.0) / 2.0
     angle = np.arctan2(np.linalg.norm(vee, axis=1) / 2.0, cos)
     return angle if np.ndim(rpy_a) > 1 or np.ndim(rpy_b) > 1 else float(angle[0])
+
+
+def quaternion_wxyz_to_rpy(q: np.ndarray) -> np.ndarray:
+    """Roll-pitch-yaw (N, 3) of quaternions (N, 4) in (w, x, y, z) order, normalised first; R = Rz Ry Rx."""
+    q = np.asarray(q, float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arctan2(2 * (w * y - z * x), np.sqrt(np.maximum(0.0, 1 - (2 * (w * y - z * x)) ** 2)))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.c_[roll, pitch, yaw]

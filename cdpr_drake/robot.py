@@ -70,6 +70,12 @@ RANGES: dict[str, tuple[float, float, str]] = {
 """The physical range [lo, hi] and unit of every numeric field: beyond it a value is a typo, not a robot."""
 
 
+def _contiguous(a: np.ndarray) -> np.ndarray:
+    out = np.ascontiguousarray(a, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
 def _as_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
     """Returns ``value`` as a read-only float array of ``shape`` within :data:`RANGES`, or raises.
 
@@ -79,6 +85,28 @@ def _as_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarra
     array = validation.array(value, f"field '{name}'", RobotModelError, shape, lo, hi, unit, broadcast=len(shape) == 1)
     array.setflags(write=False)
     return array
+
+
+@dataclass(frozen=True, eq=False)
+class CableGeometry:
+    """Where the cables attach, as the contiguous float64 arrays the compiled kernels take.
+
+    Attributes:
+        U: (n, 3) p_WUi, the frame anchors (pulley swivel points) in W (m).
+        S: (n, 3) p_PoSi_P, the platform anchors in P (m).
+        r: (n,) pulley radii (m); 0 is a point anchor.
+        k: (n, 3) unit pulley swivel axes in W.
+    """
+
+    U: np.ndarray
+    S: np.ndarray
+    r: np.ndarray
+    k: np.ndarray
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(U, S, r, k), the kernels' first four arguments."""
+        return self.U, self.S, self.r, self.k
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,7 +262,23 @@ class CableRobot:
         if np.any(angles > 2 * np.pi):
             raise RobotModelError(f"field 'home_pose': an angle of {angles.max():.4g} rad is beyond one turn")
 
+        set_(
+            self,
+            "_geometry",
+            CableGeometry(
+                *(
+                    _contiguous(a)
+                    for a in (self.frame_anchors, self.platform_anchors, self.pulley_radii, self.pulley_axes)
+                )
+            ),
+        )
+
     # -------------------------------------------------------------- properties
+    @property
+    def geometry(self) -> CableGeometry:
+        """The cables' attachment geometry (frozen, contiguous), as the kernels take it."""
+        return self._geometry  # type: ignore[attr-defined]
+
     @property
     def n_cables(self) -> int:
         """The number of cables n."""

@@ -27,8 +27,10 @@ class SimulationConfig:
 
     Attributes:
         control_period: the controller's sample period (s); its output is held (ZOH).
-        integrator: Drake integration scheme (see :data:`INTEGRATORS`).
-        time_step: the integrator's (maximum) step (s).
+        integrator: Drake integration scheme of the platform (see :data:`INTEGRATORS`).
+        time_step: the cable step (s): the winches evaluate the cables and step
+            the spools every time_step, and the integrator's steps are at most
+            this long; control_period must be a whole multiple of it.
         accuracy: target accuracy of error-controlled integrators.
         kp, ki, kd: spool-angle PID gains (N m/rad, N m/(rad s), N m s/rad).
         feedforward: add the planned tension, inertia and friction torques.
@@ -37,6 +39,8 @@ class SimulationConfig:
         ea_error: the plant's cable stiffness is (1 + ea_error) times the controller's.
         coulomb_friction: the plant's spools have Coulomb friction.
         encoder_counts: encoder counts per spool turn (0: exact angles).
+        encoder_noise: Gaussian noise on every encoder sample (rad RMS), drawn
+            by a Drake RandomSource (so ``SetRandomContext`` reseeds it); 0: none.
         velocity_filter_hz: cutoff of the first-order filter on encoder velocity.
         log_period: period of the signal loggers (s).
         estimator_period: period of the forward-kinematics estimator (s).
@@ -55,6 +59,7 @@ class SimulationConfig:
     ea_error: float = 0.10
     coulomb_friction: bool = True
     encoder_counts: int = 4096
+    encoder_noise: float = 0.0
     velocity_filter_hz: float = 400.0
     log_period: float = 2e-3
     estimator_period: float = 1e-2
@@ -70,6 +75,12 @@ class SimulationConfig:
         for name in ("feedforward", "coulomb_friction"):
             validation.boolean(getattr(self, name), f"field '{name}'", ConfigError)
         validation.integer(self.encoder_counts, "field 'encoder_counts'", ConfigError, 0, 2**32)
+        ratio = self.control_period / self.time_step
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ConfigError(
+                f"field 'time_step': the control period {self.control_period:g} s is not a whole multiple of the "
+                f"cable step {self.time_step:g} s"
+            )
 
     def replace(self, **changes) -> SimulationConfig:
         return dataclasses.replace(self, **changes)
@@ -89,6 +100,7 @@ _RANGES: dict[str, tuple[float, float, str]] = {
     "kd": (0.0, 1e4, "N m s/rad"),
     "tension_margin": (0.0, 1e6, "N"),
     "ea_error": (-0.9, 10.0, ""),
+    "encoder_noise": (0.0, 1.0, "rad"),
     "velocity_filter_hz": (0.0, 1e6, "Hz"),
     "log_period": (0.0, 10.0, "s"),
     "estimator_period": (0.0, 10.0, "s"),

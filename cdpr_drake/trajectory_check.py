@@ -74,7 +74,8 @@ def _runs(t: np.ndarray, bad: np.ndarray, value: np.ndarray, worst: Callable) ->
     return out
 
 
-def _infer_space(robot: CableRobot, traj: PiecewisePolynomial, space: str | None) -> str:
+def trajectory_space(robot: CableRobot, traj: PiecewisePolynomial, space: str | None = None) -> str:
+    """ "task" or "cable": ``space`` checked against the trajectory's rows, or told from them when None."""
     rows = traj.rows()
     if space is None:
         if rows == robot.n_cables == 6:
@@ -100,7 +101,7 @@ def sample_motion(robot: CableRobot, traj: PiecewisePolynomial, space: str | Non
     Task space: lengths by IK, rates by J, mismatch 0. Accelerations by
     central differences of the twists.
     """
-    space = _infer_space(robot, traj, space)
+    space = trajectory_space(robot, traj, space)
     t = sample_times(traj, rate_hz)
     d1, d2 = traj.derivative(1), traj.derivative(2)
     mismatch = np.zeros(t.size)

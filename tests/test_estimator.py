@@ -13,6 +13,7 @@ from cdpr_drake.workspace import sample_poses
 
 def _step(estimator, lengths, guess):
     context = estimator.CreateDefaultContext()
+    assert_allclose(context.get_discrete_state(0).get_value(), estimator_pose0(estimator))
     context.SetDiscreteState(0, guess)
     estimator.GetInputPort("cable_lengths").FixValue(context, lengths)
     estimator.GetInputPort("feedforward_tensions").FixValue(context, np.zeros(lengths.size))
@@ -20,10 +21,14 @@ def _step(estimator, lengths, guess):
     return state.get_vector(0).CopyToVector(), state.get_vector(1).CopyToVector()[0]
 
 
+def estimator_pose0(estimator):
+    return estimator.GetOutputPort("estimated_pose").Eval(estimator.CreateDefaultContext())
+
+
 def test_estimator_warm_solve_tracks_without_a_restart():
     robot = CableRobot.preset("seed")
     pose = np.array([0.02, -0.01, 0.14, 0.05, 0.0, -0.05])
-    estimator = ForwardKinematicsEstimator(robot, 1e-2)
+    estimator = ForwardKinematicsEstimator(robot, 1e-2, robot.home_pose)
     estimate, restarts = _step(estimator, inverse_kinematics(robot, pose), pose + 1e-3)
     assert_allclose(estimate, pose, atol=1e-10)
     assert restarts == 0
@@ -36,7 +41,7 @@ def test_estimator_falls_back_to_the_global_solve_from_a_mirrored_guess():
     pose = sample_poses(robot, 1, rng, max_angle=np.deg2rad(10))[0]
     mirrored = pose.copy()
     mirrored[2] = 2 * robot.frame_anchors[:, 2].max() - pose[2]
-    estimator = ForwardKinematicsEstimator(robot, 1e-2)
+    estimator = ForwardKinematicsEstimator(robot, 1e-2, robot.home_pose)
     estimate, restarts = _step(estimator, inverse_kinematics(robot, pose), mirrored)
     assert_allclose(estimate[:3], pose[:3], atol=1e-9)
     assert restarts == 1

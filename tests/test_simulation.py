@@ -7,8 +7,14 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cdpr_drake import CableRobot, inverse_kinematics
-from cdpr_drake.cable_model import CableParameters, evaluate
-from cdpr_drake.diagrams import SUBSYSTEMS, build_diagram, run
+from cdpr_drake.cable_model import (
+    WinchModel,
+    evaluate,
+    spool_acceleration,
+    stretched_length,
+    unstretched_length,
+)
+from cdpr_drake.diagrams import OUTPUT_PORTS, SUBSYSTEMS, build_diagram, make_simulator, run
 from cdpr_drake.diagrams.stability import loop_stability
 from cdpr_drake.sim_config import ConfigError, SimulationConfig
 from cdpr_drake.statics import tension_distribution
@@ -18,46 +24,55 @@ SEED = CableRobot.preset("seed")
 L_REF = inverse_kinematics(SEED, SEED.home_pose)
 
 
-def _state(pose_xyz, theta, v=None, theta_dot=None):
-    n = SEED.n_cables
-    x = np.zeros(2 * (6 + n) + 1)
+def _platform(pose_xyz, v=None):
+    x = np.zeros(13)
     x[0] = 1.0  # identity quaternion
     x[4:7] = pose_xyz
-    x[7 : 7 + n] = theta
-    x[7 + n : 13 + n] = 0.0 if v is None else v
-    x[13 + n :] = 0.0 if theta_dot is None else theta_dot
+    x[7:] = 0.0 if v is None else v
     return x
 
 
 def test_cable_force_is_the_stretched_spring():
-    params = CableParameters.from_robot(SEED, L_REF, coulomb=False)
+    model = WinchModel.from_robot(SEED, L_REF, coulomb=False)
     theta = np.full(8, 0.01)  # each spool reels in 0.1 mm
-    tensions, gen, slack = evaluate(params, _state(SEED.home_pose[:3], theta))
+    tensions, force, slack = evaluate(model, _platform(SEED.home_pose[:3]), np.r_[theta, np.zeros(8)])
     l0 = L_REF - SEED.spool_radius * theta
     assert_allclose(tensions, SEED.cable_EA * (L_REF - l0) / l0, rtol=1e-12)
     _, n = inverse_kinematics(SEED, SEED.home_pose, return_units=True)
-    assert_allclose(gen[3:6], -(tensions[:, None] * n).sum(axis=0), atol=1e-12)
-    assert_allclose(gen[6:], -SEED.spool_radius * tensions, rtol=1e-12)
+    assert_allclose(force[3:6], -(tensions[:, None] * n).sum(axis=0), atol=1e-12)
+    # At rest, the stretched length under T is the geometric one: the exact law, both ways.
+    assert_allclose(stretched_length(l0, tensions, SEED.cable_EA), L_REF, rtol=1e-12)
+    assert_allclose(unstretched_length(L_REF, tensions, SEED.cable_EA), l0, rtol=1e-12)
     assert slack == 0
 
 
 def test_slack_cable_gives_exactly_zero_force():
-    params = CableParameters.from_robot(SEED, L_REF, coulomb=False)
+    model = WinchModel.from_robot(SEED, L_REF, coulomb=False)
     theta = np.zeros(8)
     theta[2] = -0.05  # spool 2 pays out 0.5 mm: cable 2 is slack
-    tensions, gen, slack = evaluate(params, _state(SEED.home_pose[:3], theta, v=np.r_[0, 0, 0, 0.01, 0, 0]))
-    assert tensions[2] == 0.0 and gen[6 + 2] == 0.0 and slack >= 1
+    spool = np.r_[theta, np.zeros(8)]
+    tensions, _, slack = evaluate(model, _platform(SEED.home_pose[:3], v=np.r_[0, 0, 0, 0.01, 0, 0]), spool)
+    assert tensions[2] == 0.0 and slack >= 1
+    acc = np.empty(8)
+    spool_acceleration(model, spool, np.zeros(8), tensions, acc)
+    assert acc[2] == 0.0  # no torque, no tension, at rest: the slack spool stays put
 
 
-def test_diagram_has_the_papers_named_parts():
-    parts = build_diagram(SEED, default_trajectory(SEED, duration=0.5))
-    names = {system.get_name() for system in parts.diagram.GetSystems()}
-    assert set(SUBSYSTEMS) <= names
-    plant = parts.plant
-    for instance in ("ground", "platform", "winches"):
-        assert plant.HasModelInstanceNamed(instance), instance
-    assert plant.num_actuators() == SEED.n_cables
-    assert "cable_controller" in parts.diagram.GetGraphvizString(max_depth=1)
+def test_station_has_the_papers_named_parts_and_exported_ports():
+    station = build_diagram(SEED, default_trajectory(SEED, duration=0.5))
+    assert station.diagram.get_name() == "cdpr_station"
+    for name in SUBSYSTEMS:
+        assert station.diagram.GetSubsystemByName(name).get_name() == name
+    for instance in ("ground", "platform"):
+        assert station.plant.HasModelInstanceNamed(instance), instance
+    for name in OUTPUT_PORTS:
+        assert station.diagram.HasOutputPort(name), name
+    context = station.diagram.CreateDefaultContext()
+    pose = station.output_port("platform_pose").Eval(context)
+    assert_allclose(pose, station.pose0, atol=1e-12)  # the default state is the plan's start
+    assert_allclose(station.output_port("estimated_pose").Eval(context), station.pose0, atol=1e-12)
+    assert np.all(np.isinf(station.output_port("fault_detections").Eval(context)))
+    assert "cable_controller" in station.diagram.GetGraphvizString(max_depth=1)
 
 
 def test_static_hang_matches_the_tension_distribution():
@@ -74,23 +89,21 @@ def test_static_hang_matches_the_tension_distribution():
 
 def test_free_platform_conserves_momentum_while_cables_are_slack():
     config = SimulationConfig(kp=0.0, ki=0.0, kd=0.0, feedforward=False)
-    parts = build_diagram(SEED, default_trajectory(SEED, duration=0.5), config)
-    parts.plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
-    from cdpr_drake.diagrams.simulation import make_simulator
-
-    simulator = make_simulator(parts)
+    station = build_diagram(SEED, default_trajectory(SEED, duration=0.5), config)
+    station.plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    simulator = make_simulator(station)
     context = simulator.get_mutable_context()
-    plant = parts.plant
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    for joint in parts.plant_parts.spool_joints:
-        joint.set_angle(plant_context, -20.0)  # pay out 200 mm: every cable slack
+    plant, winches = station.plant, station.winches
+    winches_context = winches.GetMyMutableContextFromRoot(context)
+    winches_context.SetDiscreteState(winches.state_index("spool_state"), np.r_[np.full(8, -20.0), np.zeros(8)])
+    plant_context = plant.GetMyMutableContextFromRoot(context)  # pay out 200 mm: every cable slack
     v0 = np.r_[0.3, -0.2, 0.5, 0.01, 0.02, -0.015]  # [w; v]
-    plant.SetVelocities(plant_context, np.r_[v0, np.zeros(8)])
+    plant.SetVelocities(plant_context, v0)
     h0 = plant.CalcSpatialMomentumInWorldAboutPoint(plant_context, [0, 0, 0])
+    tensions = station.output_port("cable_tensions")
     for t in np.linspace(0.01, 0.3, 30):
         simulator.AdvanceTo(t)
-        x = plant.GetPositionsAndVelocities(plant_context)
-        assert np.all(evaluate(parts.cable_params, x)[0] == 0.0)
+        assert np.all(tensions.Eval(context) == 0.0)
     h1 = plant.CalcSpatialMomentumInWorldAboutPoint(plant_context, [0, 0, 0])
     assert_allclose(h1.translational(), h0.translational(), atol=1e-12)
     # Semi-explicit Euler conserves angular momentum of a free body to round-off per step.
@@ -142,9 +155,8 @@ def test_recording_html_holds_the_animation():
     params = MeshcatParams()
     params.host = "localhost"
     meshcat = Meshcat(params)
-    parts = build_diagram(SEED, default_trajectory(SEED, duration=0.3, hold=0.1), meshcat=meshcat, record=True)
-    parts.extra["record"] = True
-    run(parts, t_final=0.4)
+    station = build_diagram(SEED, default_trajectory(SEED, duration=0.3, hold=0.1), meshcat=meshcat, record=True)
+    run(station, t_final=0.4)
     import base64
     import re
 
@@ -211,3 +223,34 @@ def test_limit_violations_name_slack_and_over_tension_but_not_a_taut_dip_below_f
         "3 slack events (a cable went slack)",
         "tension up to 61.50 N, above f_max 60 N",
     ]
+
+
+def test_random_simulation_repeats_bit_for_bit_for_a_seed_and_differs_across_seeds():
+    from pydrake.common import RandomGenerator
+    from pydrake.systems.analysis import RandomSimulation
+
+    config = SimulationConfig(encoder_noise=2e-3)
+    station = build_diagram(SEED, default_trajectory(SEED, duration=0.2, hold=0.05), config)
+    port = station.output_port("platform_pose")
+
+    def output(system, context):
+        return float(np.sum(port.Eval(context) * np.arange(1.0, 7.0)))
+
+    def once(seed: int) -> float:
+        return RandomSimulation(lambda g: make_simulator(station, g), output, 0.25, RandomGenerator(seed))
+
+    a, b, c = once(7), once(7), once(8)
+    assert a == b  # bit-identical
+    assert a != c
+    # Without noise the seed changes nothing: every other state starts at its default.
+    quiet = build_diagram(SEED, default_trajectory(SEED, duration=0.2, hold=0.05))
+    q_port = quiet.output_port("platform_pose")
+    runs = [
+        RandomSimulation(
+            lambda g: make_simulator(quiet, g), lambda s, ctx: float(q_port.Eval(ctx)[2]), 0.25, RandomGenerator(s)
+        )
+        for s in (1, 2)
+    ]
+    assert runs[0] == runs[1]
+    # and the run started at the plan's start (SetRandomContext resets to the defaults): it is on the plan.
+    assert abs(runs[0] - quiet.trajectory.value(0.25)[2, 0]) < 2e-4

@@ -1,6 +1,23 @@
-"""Diagram builders: the cable robot wired from cdpr_drake.systems and Drake's own systems."""
+"""Diagram builders: the cable robot as a Drake station, wired from cdpr_drake.systems and Drake's own systems."""
 
-from cdpr_drake.diagrams.cdpr_diagram import SUBSYSTEMS, CdprDiagram, build_diagram
-from cdpr_drake.diagrams.simulation import SimulationLog, make_simulator, run, simulate
+from cdpr_drake.diagrams.simulation import SimulationLog, run, simulate
+from cdpr_drake.diagrams.station import (
+    OUTPUT_PORTS,
+    SUBSYSTEMS,
+    CdprStation,
+    build_diagram,
+    build_teleop_diagram,
+    make_simulator,
+)
 
-__all__ = ["SUBSYSTEMS", "CdprDiagram", "SimulationLog", "build_diagram", "make_simulator", "run", "simulate"]
+__all__ = [
+    "OUTPUT_PORTS",
+    "SUBSYSTEMS",
+    "CdprStation",
+    "SimulationLog",
+    "build_diagram",
+    "build_teleop_diagram",
+    "make_simulator",
+    "run",
+    "simulate",
+]

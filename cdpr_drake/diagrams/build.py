@@ -24,20 +24,12 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import SpatialInertia
 
 from cdpr_drake.construction.sequence import BuildSequence
-from cdpr_drake.diagrams.cdpr_diagram import build_diagram
 from cdpr_drake.diagrams.simulation import SimulationLog, run
+from cdpr_drake.diagrams.station import build_diagram
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
-from cdpr_drake.systems.bricks import (
-    BRICK_RGBA,
-    FEEDER_RGBA,
-    MORTAR_RGBA,
-    CarriedBrickVisualizer,
-    Gripper,
-    add_box,
-    box_pose,
-    brick_path,
-)
+from cdpr_drake.systems.bricks import brick_path
+from cdpr_drake.systems.visualization import BRICK_RGBA, FEEDER_RGBA, MORTAR_RGBA, add_box, box_pose
 
 BUILD_TENSION_MARGIN = 1.0  # N: the default feed-forward plans tensions >= f_min + 1 N (see docs/construction.md)
 BUILD_VISUAL_FPS = 10.0  # a build lasts minutes: 10 frames a second keeps the recording to tens of MB
@@ -79,33 +71,13 @@ def simulate_build(
     record: bool = False,
     progress=None,
 ) -> BuildResult:
-    """Runs the build in the Drake diagram and returns where each brick was laid (see the module docstring)."""
-    import dataclasses
-
+    """Runs the build in the Drake station and returns where each brick was laid (see the module docstring)."""
     config = config or SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
     if meshcat is not None and config.visual_fps > BUILD_VISUAL_FPS:
-        config = dataclasses.replace(config, visual_fps=BUILD_VISUAL_FPS)
+        config = config.replace(visual_fps=BUILD_VISUAL_FPS)
     wall0 = time.perf_counter()
-    gripper = Gripper()
     plan = sequence.plan
-
-    def add_drawing(builder, parts):
-        plant = parts.plant_parts.plant
-        viz = builder.AddNamedSystem(
-            "carried_brick_visualizer",
-            CarriedBrickVisualizer(
-                meshcat,
-                gripper,
-                plant.num_multibody_states(),
-                config.visual_fps,
-                record,
-                sequence.settings.tool_length,
-                np.array([0.0, 0.0, robot.platform_box[0][2]]),
-            ),
-        )
-        builder.Connect(plant.get_state_output_port(), viz.GetInputPort("plant_state"))
-
-    parts = build_diagram(
+    station = build_diagram(
         robot,
         sequence.trajectory,
         config,
@@ -113,10 +85,10 @@ def simulate_build(
         meshcat=meshcat,
         record=record,
         payload_mass=sequence.payload,
-        extra_systems=add_drawing if meshcat is not None else None,
+        tool_length=sequence.settings.tool_length,
     )
-    parts.extra["record"] = record
-    plant, platform = parts.plant, parts.plant_parts.platform
+    plant, platform, gripper = station.plant, station.platform, station.gripper
+    assert gripper is not None
     M_platform = platform.default_spatial_inertia()
     K = len(sequence.bricks)
     planned = np.array([[*b.center, b.yaw] for b in sequence.bricks]).reshape(-1, 4)
@@ -158,7 +130,7 @@ def simulate_build(
             M = M_platform.Shift(np.zeros(3))  # a copy
             M += _brick_inertia(mass, size, X_PB)
             platform.SetSpatialInertiaInBodyFrame(plant_context, M)
-            gripper.size, gripper.X_PB = size, X_PB
+            gripper.hold(context, size, X_PB)
 
         return callback
 
@@ -170,7 +142,7 @@ def simulate_build(
             rpy = RollPitchYaw(X_WB.rotation())
             placed[k] = np.r_[X_WB.translation(), rpy.yaw_angle()]
             platform.SetSpatialInertiaInBodyFrame(plant_context, M_platform)
-            gripper.size, gripper.X_PB = None, None
+            gripper.release(context)
             if meshcat is not None:
                 add_box(
                     meshcat,
@@ -187,7 +159,7 @@ def simulate_build(
     events += [(float(t), release(k)) for k, t in enumerate(sequence.release_times)]
     if meshcat is not None:  # a bead is drawn once traced (created while recording, so hidden before)
         events += [(float(b.t_end), bead_done(k)) for k, b in enumerate(sequence.beads)]
-    log = run(parts, progress=progress, chunks=max(50, int(sequence.duration)), events=events)
+    log = run(station, progress=progress, chunks=max(50, int(sequence.duration)), events=events)
     return BuildResult(sequence, log, placed, planned, time.perf_counter() - wall0)
 
 

@@ -7,16 +7,18 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.common import Quaternion_wxyz_to_rpy
-from cdpr_drake.diagrams.cdpr_diagram import CdprDiagram, build_diagram
-from cdpr_drake.kinematics import forward_kinematics
-from cdpr_drake.pose import rotation_error
+from cdpr_drake.cable_model import WinchModel, evaluate
+from cdpr_drake.diagrams.station import CdprStation, build_diagram, make_simulator
+from cdpr_drake.faults import KINDS, FaultSchedule
+from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
+from cdpr_drake.pose import quaternion_wxyz_to_rpy, rotation_error
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.workspace import cable_failure_margins
 
 
 @dataclass
@@ -39,44 +41,43 @@ class SimulationLog:
 
 
 def _poses_from_states(states: np.ndarray) -> np.ndarray:
-    """(T, 6) poses from plant states (T, nx): quaternion (w, x, y, z) and position."""
-    return np.c_[states[:, 4:7], Quaternion_wxyz_to_rpy(states[:, 0:4])]
+    """(T, 6) poses [p; rpy] from platform states (T, 13): quaternion (w, x, y, z) and position."""
+    return np.c_[states[:, 4:7], quaternion_wxyz_to_rpy(states[:, 0:4])]
 
 
-def _planned(parts: CdprDiagram, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    traj = parts.trajectory
+def poses_from_states(states: np.ndarray) -> np.ndarray:
+    """(T, 6) poses [p; rpy] from logged platform states (T, 13) (the station's plant_state)."""
+    return _poses_from_states(np.atleast_2d(states))
+
+
+def _planned(station: CdprStation, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    traj = station.trajectory
     tt = np.clip(t, traj.start_time(), traj.end_time())
     values = np.array([traj.value(ti).ravel() for ti in tt])
-    if parts.space == "task":
-        from cdpr_drake.kinematics import inverse_kinematics
-
-        return values[:, :6], inverse_kinematics(parts.robot, values[:, :6])
-    start = forward_kinematics(parts.robot, values[0])
+    if station.space == "task":
+        return values[:, :6], inverse_kinematics(station.robot, values[:, :6])
+    start = forward_kinematics(station.robot, values[0])
     # Cable-space lengths are inconsistent mid-move: follow the least-squares pose along the path.
-    poses = forward_kinematics(parts.robot, values, initial_guess=start.pose, track=True, fallback=False).pose
+    poses = forward_kinematics(station.robot, values, initial_guess=start.pose, track=True, fallback=False).pose
     return poses, values
 
 
 def tensions_from_states(
-    params, states: np.ndarray, t: np.ndarray | None = None, break_times: np.ndarray | None = None
+    model: WinchModel,
+    states: np.ndarray,
+    spools: np.ndarray,
+    t: np.ndarray | None = None,
+    break_times: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Cable tensions (T, n) at logged plant states (T, nx): the cable-force kernel, offline.
+    """Cable tensions (T, n) at logged platform states (T, 13) and spool states (T, 2n), offline.
 
-    The same function the simulation's CableForceSystem evaluates (broken
-    cables, at times ``t`` past their ``break_times``, carry nothing), so
-    logging tensions costs no extra Python call in the loop.
+    The kernel the winches evaluate each step (broken cables, at times ``t``
+    past their ``break_times``, carry nothing), at the logged instants.
     """
-    import dataclasses
-
-    from cdpr_drake.cable_model import evaluate
-
     if break_times is None or t is None:
-        return np.array([evaluate(params, x)[0] for x in states])
+        return np.array([evaluate(model, x, s)[0] for x, s in zip(states, spools, strict=True)])
     return np.array(
-        [
-            evaluate(dataclasses.replace(params, intact=(ti < break_times).astype(float)), x)[0]
-            for ti, x in zip(t, states, strict=True)
-        ]
+        [evaluate(model, x, s, (ti < break_times).astype(float))[0] for ti, x, s in zip(t, states, spools, strict=True)]
     )
 
 
@@ -108,15 +109,15 @@ def _nearest(t: np.ndarray, query: np.ndarray) -> np.ndarray:
     return np.where(np.abs(t[k - 1] - query) <= np.abs(t[k] - query), k - 1, k)
 
 
-def compute_metrics(log: SimulationLog, parts: CdprDiagram, wall: float) -> dict:
+def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> dict:
     dp = np.linalg.norm(log.actual_pose[:, :3] - log.planned_pose[:, :3], axis=1)
     da = rotation_error(log.actual_pose[:, 3:], log.planned_pose[:, 3:])
     sim = float(log.t[-1] - log.t[0]) if log.t.size else 0.0
     de = np.linalg.norm(log.estimated_pose[:, :3] - log.actual_pose[_nearest(log.t, log.t_estimate), :3], axis=1)
-    cfg = parts.config
+    cfg = station.config
     return {
-        "robot": parts.robot.name,
-        "space": parts.space,
+        "robot": station.robot.name,
+        "space": station.space,
         "rms_position_error_m": float(np.sqrt(np.mean(dp**2))),
         "max_position_error_m": float(dp.max()),
         "rms_orientation_error_rad": float(np.sqrt(np.mean(da**2))),
@@ -135,48 +136,36 @@ def compute_metrics(log: SimulationLog, parts: CdprDiagram, wall: float) -> dict
         "ea_error": cfg.ea_error,
         "coulomb_friction": cfg.coulomb_friction,
         "encoder_counts": cfg.encoder_counts,
+        "encoder_noise_rad": cfg.encoder_noise,
         "gains": {"kp": cfg.kp, "ki": cfg.ki, "kd": cfg.kd},
         "interrupted": log.interrupted,
     }
 
 
-def make_simulator(parts: CdprDiagram) -> Simulator:
-    """A Drake Simulator of ``parts.diagram`` set up by its config (integrator, step, accuracy), at t = 0."""
-    cfg = parts.config
-    simulator = Simulator(parts.diagram)
-    ApplySimulatorConfig(
-        SimulatorConfig(
-            integration_scheme=cfg.integrator,
-            max_step_size=cfg.time_step,
-            accuracy=cfg.accuracy,
-            use_error_control=cfg.integrator not in ("semi_explicit_euler", "runge_kutta2"),
-        ),
-        simulator,
-    )
-    parts.set_initial_state(simulator.get_mutable_context())
-    return simulator
-
-
 def run(
-    parts: CdprDiagram,
+    station: CdprStation,
     t_final: float | None = None,
     progress=None,
     chunks: int = 50,
     events: Sequence[tuple[float, Callable[[Context], None]]] = (),
+    simulator: Simulator | None = None,
 ) -> SimulationLog:
-    """Simulates a built diagram to ``t_final`` (default: the trajectory's end plus 0.5 s).
+    """Simulates a station to ``t_final`` (default: the trajectory's end plus 0.5 s).
 
     ``events`` are (time, callback) pairs: the simulation stops at each time
-    and calls callback(root context), which may change parameters (a payload
-    picked up, say) before it goes on. Ctrl-C stops the run early; the log
-    then holds everything up to the interruption and ``interrupted`` is True.
+    and calls callback(root context), which may change parameters or state
+    (a payload picked up, say) before it goes on. Ctrl-C stops the run early;
+    the log then holds everything up to the interruption and ``interrupted``
+    is True. ``simulator``: one from :func:`make_simulator` (default: a new one,
+    every state at its default).
     """
-    traj = parts.trajectory
+    traj = station.trajectory
     t_end = traj.end_time() + 0.5 if t_final is None else float(t_final)
-    simulator = make_simulator(parts)
+    simulator = simulator or make_simulator(station)
     context = simulator.get_mutable_context()
-    if parts.visualizer is not None and parts.extra.get("record"):
-        parts.visualizer.StartRecording()
+    recorder = station.visualizer if station.record else None
+    if recorder is not None:
+        recorder.StartRecording(set_transforms_while_recording=station.live)
     wall0 = time.perf_counter()
     simulator.Initialize()
     interrupted = False
@@ -196,49 +185,51 @@ def run(
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - wall0
-    if parts.visualizer is not None and parts.extra.get("record"):
-        parts.visualizer.StopRecording()
-        parts.visualizer.PublishRecording()
-    logs = {name: logger.FindLog(context) for name, logger in parts.loggers.items()}
-    state = logs["state"]
+    if recorder is not None:
+        recorder.StopRecording()
+        recorder.PublishRecording()
+    loggers = station.loggers
+    state = loggers.plant_state.FindLog(context)
     t = state.sample_times()
-    actual = _poses_from_states(state.data().T)
-    planned, planned_lengths = _planned(parts, t)
-    n = parts.robot.n_cables
     states = state.data().T
+    spools = loggers.spool_state.FindLog(context).data().T
+    planned, planned_lengths = _planned(station, t)
+    n = station.robot.n_cables
+    estimates = loggers.estimated_pose.FindLog(context)
     log = SimulationLog(
         t=t,
-        actual_pose=actual,
+        actual_pose=_poses_from_states(states),
         planned_pose=planned,
         planned_lengths=planned_lengths,
-        spool_angles=states[:, 7 : 7 + n],
-        torques=logs["torques"].data().T,
+        spool_angles=spools[:, :n],
+        torques=loggers.spool_torques.FindLog(context).data().T,
         t_tension=t,
-        tensions=tensions_from_states(parts.cable_params, states, t, parts.systems["cable_forces"].break_times),
+        tensions=tensions_from_states(
+            station.winch_model, states, spools, t, station.winches.break_times if station.faults else None
+        ),
         # An estimate is published one estimator period after the sample it was computed from.
-        t_estimate=logs["estimated_pose"].sample_times()[1:] - parts.config.estimator_period,
-        estimated_pose=logs["estimated_pose"].data().T[1:],
+        t_estimate=estimates.sample_times()[1:] - station.config.estimator_period,
+        estimated_pose=estimates.data().T[1:],
         interrupted=interrupted,
-        graphviz=parts.diagram.GetGraphvizString(max_depth=2),
+        graphviz=station.diagram.GetGraphvizString(max_depth=2),
     )
-    log.metrics = compute_metrics(log, parts, wall)
+    log.metrics = compute_metrics(log, station, wall)
     # Warm FK solves the estimator had to redo globally (its state, read at the end of the run).
-    estimator = parts.systems["estimator"]
+    estimator = station.estimator
     restarts = estimator.GetOutputPort("cold_restarts").Eval(estimator.GetMyContextFromRoot(context))
     log.metrics["estimator_cold_restarts"] = int(restarts[0])
-    faults = parts.extra.get("faults")
-    if faults is not None:
-        log.metrics.update(fault_metrics(parts, logs, log, faults))
+    if station.faults is not None:
+        log.metrics.update(fault_metrics(station, context, log, station.faults))
     return log
 
 
-def fault_metrics(parts: CdprDiagram, logs: dict, log: SimulationLog, faults) -> dict:
+def fault_metrics(station: CdprStation, context: Context, log: SimulationLog, faults: FaultSchedule) -> dict:
     """faults_injected, faults_detected (with delays), the supervisor's stop and the final state."""
-    from cdpr_drake.faults import KINDS
-
-    n = parts.robot.n_cables
-    times = logs["detection_times"].data().T[-1].reshape(len(KINDS), n)
-    names = parts.robot.cable_names
+    n = station.robot.n_cables
+    loggers = station.loggers
+    assert loggers.fault_detections and loggers.stopped_at and loggers.supervisor_action, "built without faults"
+    times = loggers.fault_detections.FindLog(context).data().T[-1].reshape(len(KINDS), n)
+    names = station.robot.cable_names
     detected = [
         {"kind": kind, "cable": names[i], "time_s": float(times[r, i])}
         for r, kind in enumerate(KINDS)
@@ -246,8 +237,6 @@ def fault_metrics(parts: CdprDiagram, logs: dict, log: SimulationLog, faults) ->
         if np.isfinite(times[r, i])
     ]
     detected.sort(key=lambda d: d["time_s"])
-    from cdpr_drake.workspace import cable_failure_margins
-
     injected = []
     for f in faults.faults:
         t_detect = times[KINDS.index(f.kind), f.cable]
@@ -260,11 +249,11 @@ def fault_metrics(parts: CdprDiagram, logs: dict, log: SimulationLog, faults) ->
             "detection_delay_s": float(t_detect - f.time) if np.isfinite(t_detect) else None,
         }
         if f.kind == "cable_break":  # can the other cables hold the platform where it broke?
-            pose = log.actual_pose[min(np.searchsorted(log.t, f.time), len(log.t) - 1)]
-            margin = float(cable_failure_margins(parts.robot, pose[None])[f.cable, 0])
+            pose = log.actual_pose[min(int(np.searchsorted(log.t, f.time)), len(log.t) - 1)]
+            margin = float(cable_failure_margins(station.robot, pose[None])[f.cable, 0])
             entry.update(static_hold_margin_n=margin, static_hold_feasible=margin >= 0)
         injected.append(entry)
-    stopped = float(logs["stopped_at"].data().T[-1, 0])
+    stopped = float(loggers.stopped_at.FindLog(context).data().T[-1, 0])
     speed = (
         np.linalg.norm(np.diff(log.actual_pose[-6:, :3], axis=0), axis=1).max() / max(log.t[-1] - log.t[-2], 1e-12)
         if log.t.size > 6
@@ -274,7 +263,9 @@ def fault_metrics(parts: CdprDiagram, logs: dict, log: SimulationLog, faults) ->
         "faults_injected": injected,
         "faults_detected": detected,
         "supervisor_stopped_at_s": stopped if np.isfinite(stopped) else None,
-        "supervisor_action": ["running", "hold", "lower"][int(logs["action"].data().T[-1, 0])],
+        "supervisor_action": ["running", "hold", "lower"][
+            int(loggers.supervisor_action.FindLog(context).data().T[-1, 0])
+        ],
         "final_state": {
             "pose": log.actual_pose[-1].tolist(),
             "speed_mps": float(speed),
@@ -299,9 +290,17 @@ def simulate(
     """Builds the diagram (:func:`build_diagram`) and runs it; returns the logs with their metrics."""
     if faults is not None:
         faults.check(robot.n_cables, trajectory.end_time() + 0.5 if t_final is None else float(t_final))
-    parts = build_diagram(robot, trajectory, config, space=space, meshcat=meshcat, record=record, faults=faults)
-    parts.extra["record"] = record
-    return run(parts, t_final, progress)
+    station = build_diagram(robot, trajectory, config, space=space, meshcat=meshcat, record=record, faults=faults)
+    return run(station, t_final, progress)
 
 
-__all__ = ["SimulationLog", "compute_metrics", "limit_violations", "make_simulator", "run", "simulate", "slack_events"]
+__all__ = [
+    "SimulationLog",
+    "compute_metrics",
+    "limit_violations",
+    "poses_from_states",
+    "run",
+    "simulate",
+    "slack_events",
+    "tensions_from_states",
+]

@@ -16,16 +16,16 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
-from cdpr_drake.cable_model import CableParameters
+from cdpr_drake.cable_model import WinchModel, evaluate, spool_acceleration, unstretched_length
 from cdpr_drake.diagrams.plant import add_cdpr_plant
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
 from cdpr_drake.statics import tension_distribution
-from cdpr_drake.systems import CableForceSystem
 
 
 @dataclass(frozen=True)
@@ -50,16 +50,17 @@ class LoopStability:
 
 
 def _linear_plant(robot: CableRobot, pose: np.ndarray, config: SimulationConfig):
-    """(A, B) of the continuous plant in xi coordinates, and n."""
+    """(A, B) of the continuous plant in xi coordinates, and n.
+
+    The platform's accelerations are the MultibodyPlant's under the cables'
+    force; the spools' follow :func:`cdpr_drake.cable_model.spool_acceleration`.
+    """
     n = robot.n_cables
     L_ref = inverse_kinematics(robot, robot.home_pose)
-    params = CableParameters.from_robot(robot, L_ref, ea_scale=1.0 + config.ea_error, coulomb=False)
+    model = WinchModel.from_robot(robot, L_ref, ea_scale=1.0 + config.ea_error, coulomb=False)
     builder = DiagramBuilder()
     parts = add_cdpr_plant(builder, robot)
-    forces = builder.AddSystem(CableForceSystem(params))
-    builder.Connect(parts.plant.get_state_output_port(), forces.get_input_port(0))
-    builder.Connect(forces.GetOutputPort("generalized_force"), parts.plant.get_applied_generalized_force_input_port())
-    builder.ExportInput(parts.plant.get_actuation_input_port(), "torque")
+    builder.ExportInput(parts.plant.get_applied_generalized_force_input_port(), "cable_force")
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     plant = parts.plant
@@ -68,8 +69,7 @@ def _linear_plant(robot: CableRobot, pose: np.ndarray, config: SimulationConfig)
     # Equilibrium: the platform at pose, the spools where the planned tensions hold it.
     f = tension_distribution(robot, pose, method="qp").tensions
     l = inverse_kinematics(robot, pose)
-    EA = params.EA
-    theta0 = (L_ref - l / (1 + f / EA)) / robot.spool_radius
+    theta0 = (L_ref - unstretched_length(l, f, model.EA)) / robot.spool_radius
     u0 = robot.spool_radius * f
     R0 = RotationMatrix(RollPitchYaw(pose[3:]))
 
@@ -77,17 +77,16 @@ def _linear_plant(robot: CableRobot, pose: np.ndarray, config: SimulationConfig)
         dp, dphi, theta = xi[:3], xi[3:6], xi[6 : 6 + n]
         w, v, theta_dot = xi[6 + n : 9 + n], xi[9 + n : 12 + n], xi[12 + n :]
         angle = np.linalg.norm(dphi)
-        from pydrake.common.eigen_geometry import AngleAxis
-
         R = (RotationMatrix(AngleAxis(angle, dphi / angle)) if angle > 0 else RotationMatrix()) @ R0
         plant.SetFreeBodyPose(plant_context, parts.platform, RigidTransform(R, pose[:3] + dp))
-        for joint, th in zip(parts.spool_joints, theta, strict=True):
-            joint.set_angle(plant_context, float(th))
-        plant.SetVelocities(plant_context, np.r_[w, v, theta_dot])
-        diagram.get_input_port(0).FixValue(context, u)
-        derivatives = diagram.EvalTimeDerivatives(context).CopyToVector()
-        vdot = derivatives[plant.num_positions() :]
-        return np.r_[v, w, theta_dot, vdot]  # d/dt of [dp, dphi, theta] and of [w, v, theta_dot]
+        plant.SetVelocities(plant_context, np.r_[w, v])
+        spool = np.r_[theta, theta_dot]
+        tensions, force, _ = evaluate(model, plant.GetPositionsAndVelocities(plant_context), spool)
+        diagram.get_input_port(0).FixValue(context, force)
+        vdot = diagram.EvalTimeDerivatives(context).CopyToVector()[plant.num_positions() :]
+        theta_ddot = np.empty(n)
+        spool_acceleration(model, spool, u, tensions, theta_ddot)
+        return np.r_[v, w, theta_dot, vdot, theta_ddot]  # d/dt of [dp, dphi, theta] and of [w, v, theta_dot]
 
     m = 12 + 2 * n
     xi0 = np.zeros(m)

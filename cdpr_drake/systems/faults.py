@@ -1,8 +1,11 @@
-"""Fault injection, detection and the supervisor that stops the robot.
+"""Fault detection and the supervisor that stops the robot.
+
+The faults themselves are injected where they happen, by
+:class:`cdpr_drake.systems.winches.Winches` (its constructor takes the
+schedule): broken cables, lowered torque limits, slipping and noisy encoders.
 
 | system        | role                                                                  |
 |---------------|-----------------------------------------------------------------------|
-| FaultyWinches | the real winches' torque limits, lowered from a fault's time on        |
 | FaultMonitor  | detects faults from commanded torque, feed-forward and encoder reads   |
 | Supervisor    | passes the plan through; on the first detection holds, or lowers the  |
 |               | platform when the remaining cables cannot hold it                     |
@@ -13,8 +16,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from cdpr_drake.faults import KINDS, FaultSchedule
+from cdpr_drake.faults import KINDS
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.workspace import cable_failure_margins
 
 # Detection rules' thresholds (per cable), documented in docs/reliability.md.
 BREAK_FRACTION = 0.6  # tension correction below -0.6 f_planned (and -1 N) ...
@@ -26,23 +30,6 @@ NOISE_RAD = 2e-3  # RMS jitter of the reading about the planned motion ...
 NOISE_SAMPLES = 30  # ... for 30 samples
 CORRECTION_TAU = 0.02  # s, filter on the tension correction
 JITTER_TAU = 0.05  # s, filter on the jitter variance
-
-
-class FaultyWinches(LeafSystem):
-    """Clips the commanded spool torques (n) to each winch's limit, which a fault lowers from its time on."""
-
-    def __init__(self, robot: CableRobot, faults: FaultSchedule) -> None:
-        super().__init__()
-        n = robot.n_cables
-        self._limit = robot.torque_max.copy()
-        self._times = faults.times("winch_saturation", n)
-        self._reduced = faults.values("winch_saturation", n, np.inf)
-        self._in = self.DeclareVectorInputPort("commanded_torque", n)
-        self.DeclareVectorOutputPort("torque", n, self._calc)
-
-    def _calc(self, context, output: BasicVector) -> None:
-        limit = np.where(context.get_time() >= self._times, np.minimum(self._limit, self._reduced), self._limit)
-        output.SetFromVector(np.clip(self._in.Eval(context), -limit, limit))
 
 
 class FaultMonitor(LeafSystem):
@@ -72,7 +59,7 @@ class FaultMonitor(LeafSystem):
     per kind (rows in :data:`cdpr_drake.faults.KINDS` order) and cable, inf if none.
     """
 
-    def __init__(self, robot: CableRobot, period: float) -> None:
+    def __init__(self, robot: CableRobot, period: float, theta0: np.ndarray) -> None:
         super().__init__()
         n = robot.n_cables
         self._n, self._h = n, period
@@ -87,46 +74,43 @@ class FaultMonitor(LeafSystem):
                 ("desired_spool_state", 2 * n),
             )
         }
-        # state: correction (n), previous theta_m (n), jitter variance (n), counters (3n), times (4n), started (1)
-        self._size = 11 * n + 1
-        self._x = self.DeclareDiscreteState(self._size)
+        # Named state groups; ``previous_reading`` starts at the spools' default angles theta0 (n,).
+        self._groups = {
+            name: self.DeclareDiscreteState(np.asarray(value, float))
+            for name, value in (
+                ("correction", np.zeros(n)),  # filtered tension correction e (N)
+                ("previous_reading", theta0),  # the last encoder sample (rad)
+                ("jitter", np.zeros(n)),  # filtered variance of the reading's step about the plan (rad^2)
+                ("counters", np.zeros(3 * n)),  # samples over threshold: break, saturation, noise
+                ("detection_times", np.full(4 * n, np.inf)),  # rows in KINDS order (s)
+                ("started", [0.0]),
+            )
+        }
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("any_fault", 1, self._calc_any, prerequisites_of_calc={self.xd_ticket()})
-        self.DeclareVectorOutputPort(
-            "detection_times", 4 * n, self._calc_times, prerequisites_of_calc={self.xd_ticket()}
-        )
-
-    def initial_state(self, theta0: np.ndarray) -> np.ndarray:
-        n = self._n
-        x = np.zeros(self._size)
-        x[n : 2 * n] = theta0
-        x[6 * n : 10 * n] = np.inf
-        return x
+        self.DeclareStateOutputPort("detection_times", self._groups["detection_times"])
 
     def _update(self, context, discrete_state) -> None:
-        n, h = self._n, self._h
-        s = context.get_discrete_state(self._x).get_value().copy()
+        n, h, g = self._n, self._h, self._groups
+        state = {name: context.get_discrete_state(index).get_value() for name, index in g.items()}
         ev = {k: p.Eval(context) for k, p in self._ports.items()}
         t = context.get_time()
         theta_m = ev["measured_spool_state"][:n]
         theta_d, theta_d_dot = ev["desired_spool_state"][:n], ev["desired_spool_state"][n:]
         f_ff = ev["feedforward_tensions"]
-        correction = (ev["torque"] - ev["feedforward_torque"]) / self._rho
-        s[:n] += h / CORRECTION_TAU * (correction - s[:n])
-        started = s[-1] > 0.5
-        step = theta_m - s[n : 2 * n] - theta_d_dot * h if started else np.zeros(n)
-        s[n : 2 * n] = theta_m
-        s[-1] = 1.0
+        raw = (ev["torque"] - ev["feedforward_torque"]) / self._rho
+        correction = state["correction"] + h / CORRECTION_TAU * (raw - state["correction"])
+        started = state["started"][0] > 0.5
+        step = theta_m - state["previous_reading"] - theta_d_dot * h if started else np.zeros(n)
         slip = np.abs(step) > SLIP_RAD
         clipped = np.where(slip, 0.0, step)
-        s[2 * n : 3 * n] += h / JITTER_TAU * (clipped**2 - s[2 * n : 3 * n])
-        counters = s[3 * n : 6 * n].reshape(3, n)
-        counters[0] = np.where(s[:n] < -np.maximum(BREAK_FRACTION * f_ff, 1.0), counters[0] + 1, 0)
-        overloaded = (np.abs(theta_d - theta_m) > SATURATION_RAD) | (s[:n] > np.maximum(f_ff, 2.0))
+        jitter = state["jitter"] + h / JITTER_TAU * (clipped**2 - state["jitter"])
+        counters = state["counters"].reshape(3, n).copy()
+        counters[0] = np.where(correction < -np.maximum(BREAK_FRACTION * f_ff, 1.0), counters[0] + 1, 0)
+        overloaded = (np.abs(theta_d - theta_m) > SATURATION_RAD) | (correction > np.maximum(f_ff, 2.0))
         counters[1] = np.where(overloaded, counters[1] + 1, 0)
-        counters[2] = np.where(s[2 * n : 3 * n] > NOISE_RAD**2, counters[2] + 1, 0)
-        s[3 * n : 6 * n] = counters.ravel()
-        times = s[6 * n : 10 * n].reshape(4, n)  # rows: KINDS order
+        counters[2] = np.where(jitter > NOISE_RAD**2, counters[2] + 1, 0)
+        times = state["detection_times"].reshape(4, n).copy()  # rows: KINDS order
         detected = {
             "cable_break": counters[0] >= BREAK_SAMPLES,
             "winch_saturation": counters[1] >= SATURATION_SAMPLES,
@@ -138,15 +122,19 @@ class FaultMonitor(LeafSystem):
             if kind != "encoder_slip" and explained:
                 continue  # after a slip, the other rules' alarms are its consequences
             times[row] = np.where(detected[kind] & ~np.isfinite(times[row]), t, times[row])
-        s[6 * n : 10 * n] = times.ravel()
-        discrete_state.set_value(self._x, s)
+        for name, value in (
+            ("correction", correction),
+            ("previous_reading", theta_m),
+            ("jitter", jitter),
+            ("counters", counters.ravel()),
+            ("detection_times", times.ravel()),
+            ("started", [1.0]),
+        ):
+            discrete_state.set_value(g[name], value)
 
     def _calc_any(self, context, output: BasicVector) -> None:
-        times = context.get_discrete_state(self._x).get_value()[6 * self._n : 10 * self._n]
+        times = context.get_discrete_state(self._groups["detection_times"]).get_value()
         output.SetFromVector([float(np.isfinite(times).any())])
-
-    def _calc_times(self, context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._x).get_value()[6 * self._n : 10 * self._n])
 
 
 class Supervisor(LeafSystem):
@@ -180,59 +168,55 @@ class Supervisor(LeafSystem):
         self._ff_t = self.DeclareVectorInputPort("feedforward_torques", n)
         self._fault = self.DeclareVectorInputPort("fault", 1)
         self._times = self.DeclareVectorInputPort("detection_times", 4 * n)
-        # state: held plan (m), tensions (n), torques (n), stop time, action
-        self._x = self.DeclareDiscreteState(np.r_[np.zeros(plan_size + 2 * n), np.inf, 0.0])
+        # Named state groups: what is held after the stop, when it stopped and what it does.
+        self._held_plan = self.DeclareDiscreteState(plan_size)
+        self._held_tensions = self.DeclareDiscreteState(n)
+        self._held_torques = self.DeclareDiscreteState(n)
+        self._stopped_at = self.DeclareDiscreteState([np.inf])
+        self._action = self.DeclareDiscreteState([0.0])  # 0 running, 1 holding, 2 lowering
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("plan", plan_size, self._calc_plan)
         self.DeclareVectorOutputPort("feedforward_tensions", n, self._calc_f)
         self.DeclareVectorOutputPort("feedforward_torques", n, self._calc_t)
-        self.DeclareVectorOutputPort("stopped_at", 1, self._calc_stop, prerequisites_of_calc={self.xd_ticket()})
-        self.DeclareVectorOutputPort("action", 1, self._calc_action, prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("stopped_at", self._stopped_at)
+        self.DeclareStateOutputPort("action", self._action)
+
+    def _stopped(self, context) -> bool:
+        return bool(np.isfinite(context.get_discrete_state(self._stopped_at).get_value()[0]))
 
     def _update(self, context, discrete_state) -> None:
-        s = context.get_discrete_state(self._x).get_value()
-        if np.isfinite(s[-2]) or self._fault.Eval(context)[0] < 0.5:
+        if self._stopped(context) or self._fault.Eval(context)[0] < 0.5:
             return
         plan = self._plan.Eval(context).copy()
         plan[self._m // 2 :] = 0.0  # hold: zero velocity
         action = 1.0
         broken = np.flatnonzero(np.isfinite(self._times.Eval(context)[: self._n]))
         if broken.size and self._robot is not None and self._m == 12:
-            from cdpr_drake.workspace import cable_failure_margins
-
             if cable_failure_margins(self._robot, plan[:6][None])[broken[0], 0] < 0:
                 action = 2.0  # the remaining cables cannot hold it here: lower it
-        discrete_state.set_value(
-            self._x, np.r_[plan, self._ff_f.Eval(context), self._ff_t.Eval(context), context.get_time(), action]
-        )
-
-    def _held(self, context) -> np.ndarray | None:
-        s = context.get_discrete_state(self._x).get_value()
-        return s if np.isfinite(s[-2]) else None
+        discrete_state.set_value(self._held_plan, plan)
+        discrete_state.set_value(self._held_tensions, self._ff_f.Eval(context))
+        discrete_state.set_value(self._held_torques, self._ff_t.Eval(context))
+        discrete_state.set_value(self._stopped_at, [context.get_time()])
+        discrete_state.set_value(self._action, [action])
 
     def _calc_plan(self, context, output: BasicVector) -> None:
-        s = self._held(context)
-        if s is None:
+        if not self._stopped(context):
             output.SetFromVector(self._plan.Eval(context))
             return
-        plan = s[: self._m].copy()
-        if s[-1] == 2.0:
+        plan = context.get_discrete_state(self._held_plan).get_value().copy()
+        if context.get_discrete_state(self._action).get_value()[0] == 2.0:
+            t_stop = context.get_discrete_state(self._stopped_at).get_value()[0]
             z0 = plan[2]
-            z = max(self._floor, z0 - self._speed * (context.get_time() - s[-2]))
+            z = max(self._floor, z0 - self._speed * (context.get_time() - t_stop))
             plan[2] = min(z, z0)
             plan[8] = -self._speed if z > self._floor else 0.0
         output.SetFromVector(plan)
 
     def _calc_f(self, context, output: BasicVector) -> None:
-        s = self._held(context)
-        output.SetFromVector(self._ff_f.Eval(context) if s is None else s[self._m : self._m + self._n])
+        held = context.get_discrete_state(self._held_tensions).get_value()
+        output.SetFromVector(held if self._stopped(context) else self._ff_f.Eval(context))
 
     def _calc_t(self, context, output: BasicVector) -> None:
-        s = self._held(context)
-        output.SetFromVector(self._ff_t.Eval(context) if s is None else s[self._m + self._n : self._m + 2 * self._n])
-
-    def _calc_stop(self, context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._x).get_value()[-2:-1])
-
-    def _calc_action(self, context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._x).get_value()[-1:])
+        held = context.get_discrete_state(self._held_torques).get_value()
+        output.SetFromVector(held if self._stopped(context) else self._ff_t.Eval(context))

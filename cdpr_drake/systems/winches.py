@@ -1,0 +1,157 @@
+"""Winches: the paper's Joint Connections, spools paying out elastic cables to the platform, with encoders."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from cdpr_drake.cable_model import (
+    PLATFORM_STATE_SIZE,
+    WinchModel,
+    cable_tensions,
+    encoder_sample,
+    latch_torque,
+    spool_step,
+    unstretched_from_angles,
+)
+from cdpr_drake.faults import FaultSchedule
+
+
+class Winches(LeafSystem):
+    """n winches, their cables and their encoders, stepped together every ``time_step`` seconds.
+
+    Each step (at t_k, from the state at t_k) evaluates every cable once
+    (:func:`cdpr_drake.cable_model.cable_tensions`), keeps the tensions and
+    their force on the platform for the plant to integrate over the step, and
+    steps the spools by semi-implicit Euler under the motor torques. Every
+    ``control_period`` the motor drivers latch the commanded torque (clipped to
+    the winch's limit) and the encoders sample the spool angles: quantised to
+    2 pi / ``encoder_counts`` (0: exact), with the speed from the count
+    difference through a first-order filter of cutoff ``filter_hz``.
+
+    Args:
+        model: the cables and spools (the "real" plant's: EA, friction).
+        torque_limit: (n,) the winches' torque limits (N m).
+        time_step: the cable step h (s); ``control_period`` must be a multiple of it.
+        control_period: torque latch and encoder sample period (s).
+        encoder_counts, filter_hz: the encoders.
+        theta0: (n,) the spools' default angles (rad), at rest.
+        x_P0: (13,) the platform's default state, for the default tensions.
+        faults: injected faults (cable breaks, lowered torque limits, encoder
+            slips and noise), each from its time on.
+        noise_rms: encoder noise (rad RMS) on every sample; with it, or an
+            encoder_noise fault, the ``encoder_noise`` input port exists.
+
+    Input ports:
+        plant_state (13): the platform's [q_WP; p_WPo; w_WP; v_WPo] (see cable_model).
+        spool_torque (n): commanded motor torques (N m).
+        encoder_noise (n): standard normal samples (only with noise, see above).
+    Output ports (all state, held over a step):
+        generalized_force (6): the cables' force on the platform [tau_Po_W; f_Po_W] (N m, N).
+        cable_tensions (n): tensions at the step's start (N), exactly 0 when slack.
+        spool_state (2n): true [theta; theta_dot] (rad, rad/s).
+        spool_torques (n): the latched, limited motor torques (N m).
+        measured_spool_state (2n): the encoders' [theta; theta_dot].
+        cable_lengths (n): the encoders' unstretched lengths L_ref - rho theta (m).
+    State: one discrete group per output, with the same name.
+    """
+
+    def __init__(
+        self,
+        model: WinchModel,
+        torque_limit: np.ndarray,
+        time_step: float,
+        control_period: float,
+        encoder_counts: int,
+        filter_hz: float,
+        theta0: np.ndarray,
+        x_P0: np.ndarray,
+        faults: FaultSchedule | None = None,
+        noise_rms: float = 0.0,
+    ) -> None:
+        super().__init__()
+        n = model.n
+        self._model = model
+        self._h = float(time_step)
+        self._every = int(round(control_period / time_step))
+        self._q = 2 * math.pi / encoder_counts if encoder_counts else 0.0
+        self._alpha = math.exp(-2 * math.pi * filter_hz * control_period)
+        self._gain = (1 - self._alpha) / control_period
+        none = FaultSchedule(())
+        f = faults or none
+        self._break_times = f.times("cable_break", n)
+        self._limit = np.asarray(torque_limit, float).copy()
+        self._limit_times = f.times("winch_saturation", n)
+        self._lowered_limit = np.minimum(self._limit, f.values("winch_saturation", n, np.inf))
+        self._slip_times, self._slip = f.times("encoder_slip", n), f.values("encoder_slip", n, 0.0)
+        self._noise_times, self._noise_std = f.times("encoder_noise", n), f.values("encoder_noise", n, 0.0)
+        self._noise_rms = float(noise_rms)
+        self._has_faults = faults is not None and len(faults.faults) > 0
+        self._ones, self._no_offset = np.ones(n), np.zeros(n)
+
+        self._state_port = self.DeclareVectorInputPort("plant_state", PLATFORM_STATE_SIZE)
+        self._torque_port = self.DeclareVectorInputPort("spool_torque", n)
+        self._noisy = self._noise_rms > 0 or bool(np.any(self._noise_std > 0))
+        self._noise_port = self.DeclareVectorInputPort("encoder_noise", n) if self._noisy else None
+
+        theta0 = np.asarray(theta0, float)
+        spools0 = np.r_[theta0, np.zeros(n)]
+        encoders0 = np.zeros(2 * n)
+        encoder_sample(theta0, np.zeros(n), self._q, 0.0, 0.0, np.r_[theta0, np.zeros(n)], encoders0)
+        tensions0, force0 = np.empty(n), np.empty(6)
+        cable_tensions(model, np.asarray(x_P0, float), spools0, np.ones(n), tensions0, force0)
+        self._groups = {}
+        for name, value in (
+            ("generalized_force", force0),
+            ("cable_tensions", tensions0),
+            ("spool_state", spools0),
+            ("spool_torques", model.rho * tensions0),
+            ("measured_spool_state", encoders0),
+            ("cable_lengths", model.L_ref - model.rho * encoders0[:n]),
+        ):
+            index = self.DeclareDiscreteState(value)
+            self._groups[name] = index
+            self.DeclareStateOutputPort(name, index)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
+
+    @property
+    def model(self) -> WinchModel:
+        return self._model
+
+    @property
+    def break_times(self) -> np.ndarray:
+        """(n,) when each cable breaks (inf: never)."""
+        return self._break_times
+
+    def state_index(self, name: str):
+        """The DiscreteStateIndex of the group ``name`` (an output port's name)."""
+        return self._groups[name]
+
+    def _update(self, context, discrete_state) -> None:
+        # The hot path (every cable step): the groups are updated in place (discrete_state starts
+        # as a copy of the state), by compiled kernels, with as few calls into Drake as possible.
+        g, m = self._groups, self._model
+        t = context.get_time()
+        spools = discrete_state.get_mutable_value(g["spool_state"])
+        torques = discrete_state.get_mutable_value(g["spool_torques"])
+        if self._every == 1 or round(t / self._h) % self._every == 0:
+            # The drivers latch the command; the encoders read theta_k.
+            limit = self._limit
+            offset = self._no_offset
+            if self._has_faults:
+                limit = np.where(t >= self._limit_times, self._lowered_limit, limit)
+                offset = np.where(t >= self._slip_times, self._slip, 0.0)
+            if self._noise_port is not None:
+                std = self._noise_rms + np.where(t >= self._noise_times, self._noise_std, 0.0)
+                offset = offset + std * self._noise_port.Eval(context)
+            latch_torque(self._torque_port.Eval(context), limit, torques)
+            encoders = discrete_state.get_mutable_value(g["measured_spool_state"])
+            encoder_sample(spools, offset, self._q, self._alpha, self._gain, encoders, encoders)
+            unstretched_from_angles(m, encoders, discrete_state.get_mutable_value(g["cable_lengths"]))
+        intact = (t < self._break_times).astype(float) if self._has_faults else self._ones
+        tensions = discrete_state.get_mutable_value(g["cable_tensions"])
+        force = discrete_state.get_mutable_value(g["generalized_force"])
+        cable_tensions(m, self._state_port.Eval(context), spools, intact, tensions, force)
+        spool_step(m, spools, torques, tensions, self._h, spools)
