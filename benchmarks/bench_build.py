@@ -15,11 +15,11 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 
 from cdpr_drake import CableRobot
-from cdpr_drake.build_job import default_plan_path
 from cdpr_drake.construction import lay_bricks, load_plan
 from cdpr_drake.construction.checks import check_build
 from cdpr_drake.construction.sequence import plan_build
 from cdpr_drake.diagrams.build import build_report, simulate_build
+from cdpr_drake.jobs.build import default_plan_path
 
 
 def main() -> None:

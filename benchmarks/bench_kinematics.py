@@ -25,7 +25,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from cdpr_drake import CableRobot, forward_kinematics, inverse_kinematics
-from cdpr_drake import _kernels as K
+from cdpr_drake import kernels as K
 from cdpr_drake.kinematics import fk_tolerance
 from cdpr_drake.pose import rotation_error
 from cdpr_drake.presets import caspr_reference_dir

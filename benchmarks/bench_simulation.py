@@ -1,85 +1,156 @@
-"""Simulation benchmark: real-time factor, cable-force cost, tracking, integrators, loop margin.
+"""Simulation benchmark: real-time factor, recording cost, per-part profile, tracking, integrators, loop margin.
 
-Run: .venv/bin/python benchmarks/bench_simulation.py
+Run: .venv/bin/python benchmarks/bench_simulation.py [--runs 5]
 The seed robot on the default point-to-point move (task-space quintic line,
 docs/simulation.md), with the realistic plant (EA +10%, Coulomb friction,
-4096-count encoders, 1 kHz control through a zero-order hold).
+4096-count encoders, 1 kHz control, torques latched by the winches).
+
+Targets (issue 15): RTF >= 40 without drawing, >= 20 for ``cdpr-drake simulate``
+(drawing and recording), the recording at most a quarter of the run. The
+machines are shared and noisy: every figure is a median, and the table also
+prints a yardstick measured in the same run, a lean Drake model (the plant and
+one Python callback for all cable forces, no controller), so that runs on
+different machines can be compared.
 """
 
 from __future__ import annotations
 
+import argparse
+import cProfile
+import pstats
 import time
 
 import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
 from cdpr_drake import CableRobot
-from cdpr_drake.cable_model import CableParameters, cable_forces
-from cdpr_drake.diagrams import build_diagram, run
+from cdpr_drake.cable_model import WinchModel, cable_tensions
+from cdpr_drake.diagrams import build_diagram, make_simulator, run
+from cdpr_drake.diagrams.plant import add_cdpr_plant
 from cdpr_drake.diagrams.stability import loop_stability
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.systems.visualization import make_meshcat
 from cdpr_drake.trajectory import default_trajectory
 
 
-def cable_force_us(robot: CableRobot, repeats: int = 20000) -> tuple[float, float]:
-    """Median us of one kernel call, and of the LeafSystem's output evaluation."""
-    from cdpr_drake.systems import CableForceSystem
+class _LeanCables(LeafSystem):
+    """The yardstick's one Python callback: every cable's force on the platform, spools held still."""
 
-    L_ref = inverse_kinematics(robot, robot.home_pose)
-    params = CableParameters.from_robot(robot, L_ref)
-    x = np.zeros(2 * (6 + robot.n_cables) + 1)
-    x[0], x[6] = 1.0, 0.15
-    x[7 : 7 + robot.n_cables] = -0.001
-    tensions, gen = np.empty(robot.n_cables), np.empty(6 + robot.n_cables)
-    p = params
-    args = (p.U, p.S, p.radii, p.axes, p.L_ref, p.rho, p.EA, p.damping, p.coulomb, p.omega_eps, p.intact)
-    cable_forces(x, *args, tensions, gen)
+    def __init__(self, model: WinchModel) -> None:
+        super().__init__()
+        self._model = model
+        self._spools = np.zeros(2 * model.n)
+        self._ones = np.ones(model.n)
+        self._state = self.DeclareVectorInputPort("plant_state", 13)
+        self.DeclareVectorOutputPort("force", 6, self._calc)
+
+    def _calc(self, context, output: BasicVector) -> None:
+        tensions = np.empty(self._model.n)
+        cable_tensions(
+            self._model, self._state.Eval(context), self._spools, self._ones, tensions, output.get_mutable_value()
+        )
+
+
+def lean_rtf(robot: CableRobot, seconds: float = 3.0) -> float:
+    """RTF of the plant with one Python cable-force callback at 1 ms (semi-explicit Euler): the yardstick."""
+    builder = DiagramBuilder()
+    parts = add_cdpr_plant(builder, robot)
+    model = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose) - 1e-4)
+    cables = builder.AddSystem(_LeanCables(model))
+    builder.Connect(parts.plant.get_state_output_port(), cables.get_input_port())
+    builder.Connect(cables.get_output_port(), parts.plant.get_applied_generalized_force_input_port())
+    simulator = Simulator(builder.Build())
+    ApplySimulatorConfig(
+        SimulatorConfig(integration_scheme="semi_explicit_euler", max_step_size=1e-3, use_error_control=False),
+        simulator,
+    )
+    simulator.Initialize()
     t0 = time.perf_counter()
-    for _ in range(repeats):
-        cable_forces(x, *args, tensions, gen)
-    kernel = (time.perf_counter() - t0) / repeats * 1e6
-    system = CableForceSystem(params)
-    context = system.CreateDefaultContext()
-    system.get_input_port(0).FixValue(context, x)
-    port = system.GetOutputPort("generalized_force")
-    samples = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(repeats // 5):
-            context.SetTime(context.get_time() + 1e-3)  # invalidate the cache each call
-            port.Eval(context)
-        samples.append((time.perf_counter() - t0) / (repeats // 5) * 1e6)
-    return kernel, float(np.median(samples))
+    simulator.AdvanceTo(seconds)
+    return seconds / (time.perf_counter() - t0)
 
 
-def run_once(robot, traj, config):
-    parts = build_diagram(robot, traj, config)
-    return run(parts).metrics
+def profile(robot: CableRobot, traj) -> list[tuple[str, float]]:
+    """Wall time per 1 ms step (us) of each part of the default station, from cProfile (its overhead included)."""
+    station = build_diagram(robot, traj)
+    simulator = make_simulator(station)
+    simulator.Initialize()
+    t_end = traj.end_time() + 0.5
+    profiler = cProfile.Profile()
+    t0 = time.perf_counter()
+    profiler.enable()
+    simulator.AdvanceTo(t_end)
+    profiler.disable()
+    wall = time.perf_counter() - t0
+    steps = t_end / 1e-3
+    stats = pstats.Stats(profiler).stats  # type: ignore[attr-defined]
+
+    def cumulative(file_part: str, function: str) -> float:
+        return sum(v[3] for k, v in stats.items() if file_part in k[0] and k[2] == function)
+
+    parts = [
+        ("winches (cables, spools, encoders; Python + kernels)", cumulative("systems/winches.py", "_update")),
+        ("ik (Python + kernel)", cumulative("systems/ik.py", "_calc_spool")),
+        ("estimator (FK at 100 Hz)", cumulative("systems/estimator.py", "_update")),
+    ]
+    # The winches' update evaluates the controller, which evaluates the IK: count each part once.
+    parts[0] = (parts[0][0], parts[0][1] - parts[1][1])
+    python = sum(p[1] for p in parts)
+    rows = [(name, 1e6 * t / steps) for name, t in parts]
+    rows.append(("Drake (plant, PID, sources, loggers, events)", 1e6 * (wall - python) / steps))
+    rows.append(("total (profiled)", 1e6 * wall / steps))
+    return rows
+
+
+def rtf(robot: CableRobot, traj, config: SimulationConfig | None = None, recording: bool = False) -> dict:
+    meshcat = make_meshcat() if recording else None
+    return run(build_diagram(robot, traj, config, meshcat=meshcat, record=recording)).metrics
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--runs", type=int, default=5, help="runs of the default (median)")
+    args = parser.parse_args()
     robot = CableRobot.preset("seed")
     traj = default_trajectory(robot)
-    kernel, system = cable_force_us(robot)
-    print(f"cable forces: {kernel:.2f} us per kernel call, {system:.1f} us per LeafSystem output evaluation")
-    run_once(robot, traj, SimulationConfig())  # compile and warm up
-    print(f"\n{'configuration':<44}{'RTF':>6}{'rms mm':>9}{'max mm':>9}{'slack':>7}{'T min..max N':>16}")
+    rtf(robot, traj)  # compile and warm up
+    lean = float(np.median([lean_rtf(robot) for _ in range(3)]))
+    plain, recorded = [], []
+    for _ in range(args.runs):  # alternate, so that the machine's load falls on both alike
+        plain.append(rtf(robot, traj))
+        recorded.append(rtf(robot, traj, recording=True))
+    rtf_plain = float(np.median([m["realtime_factor"] for m in plain]))
+    rtf_recorded = float(np.median([m["realtime_factor"] for m in recorded]))
+    share = 1.0 - rtf_recorded / rtf_plain
+    print(f"yardstick (plant + one Python cable callback, 1 ms): RTF {lean:.1f} (median of 3)")
+    print(f"default station, no drawing:          RTF {rtf_plain:.1f}  (median of {args.runs}; target >= 40)")
+    print(f"default station, drawing + recording: RTF {rtf_recorded:.1f}  (median of {args.runs}; target >= 20)")
+    print(f"recording's share of the recorded run: {100 * share:.0f}%  (target <= 25%)")
+    print(f"station / yardstick: {rtf_plain / lean:.2f}")
+
+    print(f"\n{'part, per 1 ms step':<56}{'us':>8}")
+    for name, us in profile(robot, traj):
+        print(f"{name:<56}{us:8.1f}")
+
+    print(f"\n{'configuration':<48}{'RTF':>6}{'rms mm':>9}{'max mm':>9}{'slack':>7}{'T min..max N':>16}")
     configs = [
-        ("default: semi-explicit Euler 1 ms, PID + ff", SimulationConfig(), 3),
-        ("PID only (no feed-forward)", SimulationConfig(feedforward=False), 1),
-        ("ideal plant (exact EA, no friction, exact enc.)", SimulationConfig.ideal(), 1),
-        ("semi-explicit Euler 0.25 ms", SimulationConfig(time_step=2.5e-4), 1),
-        ("RK3, error-controlled (1e-4)", SimulationConfig(integrator="runge_kutta3"), 1),
+        ("default: semi-explicit Euler 1 ms, PID + ff", None),
+        ("PID only (no feed-forward)", SimulationConfig(feedforward=False)),
+        ("ideal plant (exact EA, no friction, exact enc.)", SimulationConfig.ideal()),
+        ("encoder noise 1 mrad RMS", SimulationConfig(encoder_noise=1e-3)),
+        ("cable step 0.25 ms", SimulationConfig(time_step=2.5e-4)),
+        ("RK3, error-controlled (1e-4)", SimulationConfig(integrator="runge_kutta3")),
     ]
-    for name, config, repeats in configs:
-        results = [run_once(robot, traj, config) for _ in range(repeats)]
-        rtf = float(np.median([m["realtime_factor"] for m in results]))
-        m = results[0]
+    for name, config in configs:
+        m = plain[0] if config is None else rtf(robot, traj, config)
+        speed = rtf_plain if config is None else m["realtime_factor"]
         print(
-            f"{name:<44}{rtf:6.1f}{m['rms_position_error_m'] * 1e3:9.3f}{m['max_position_error_m'] * 1e3:9.3f}"
+            f"{name:<48}{speed:6.1f}{m['rms_position_error_m'] * 1e3:9.3f}{m['max_position_error_m'] * 1e3:9.3f}"
             f"{m['slack_events']:7d}{m['min_tension_n']:8.2f}..{m['max_tension_n']:.2f}"
         )
-    print("(RTF of the default is the median of 3 runs; the others one run each)")
+    print("(the default's RTF is the median above; the others one run each)")
     s = loop_stability(robot)
     print(
         f"\nsampled loop at home: spectral radius {s.spectral_radius:.5f}, gain margin {s.gain_margin:.2f} "

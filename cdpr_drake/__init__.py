@@ -3,7 +3,8 @@
 The mathematics (model, kinematics, statics, workspace, trajectories,
 calibration, construction planning) lives in this package and never builds a
 Diagram; :mod:`cdpr_drake.systems` wraps it as Drake LeafSystems and
-:mod:`cdpr_drake.diagrams` wires those into simulations.
+:mod:`cdpr_drake.diagrams` wires those into the simulation station, and
+:mod:`cdpr_drake.jobs` holds what each ``cdpr-drake`` command does.
 """
 
 from cdpr_drake.errors import CdprError, KinematicsError, RobotFileError, RobotModelError
@@ -22,15 +23,6 @@ from cdpr_drake.robot import GRAVITY_W, CableRobot
 __version__ = "0.1.0"
 
 
-def __getattr__(name: str):
-    """``cdpr_drake.simulate`` without importing the Diagram code until it is used."""
-    if name == "simulate":
-        from cdpr_drake.diagrams.simulation import simulate
-
-        return simulate
-    raise AttributeError(f"module 'cdpr_drake' has no attribute {name!r}")
-
-
 __all__ = [
     "GRAVITY_W",
     "CableRobot",
@@ -46,6 +38,5 @@ __all__ = [
     "pose_from_rigid_transform",
     "pose_velocity",
     "rigid_transform_from_pose",
-    "simulate",
     "structure_matrix",
 ]

@@ -44,7 +44,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from cdpr_drake._kernels import cable_geometry, ik_with_rates
+from cdpr_drake.kernels import cable_geometry, ik_with_rates
 from cdpr_drake.robot import CableRobot
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")

@@ -43,7 +43,8 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import least_squares
 
-from cdpr_drake.errors import CdprError
+from cdpr_drake import validation
+from cdpr_drake.errors import CalibrationError
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
 from cdpr_drake.pose import rotation_matrices
 from cdpr_drake.robot import CableRobot
@@ -54,10 +55,6 @@ Plane = tuple[np.ndarray, float]
 BASE_PLANE: Plane = (np.array([0.0, 0.0, 1.0]), 0.0)
 # least_squares settings of both identifications: trust region, Jacobian scaling, run to convergence.
 _SOLVER = dict(method="trf", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15)
-
-
-class CalibrationError(CdprError, ValueError):
-    """Calibration data or settings are invalid."""
 
 
 # ------------------------------------------------------------------ the model
@@ -805,7 +802,6 @@ def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.
     pitch, yaw (deg), the start of the calibration (recommended: see
     :func:`calibrate_laser_plane`).
     """
-    from cdpr_drake import validation
 
     lines = validation.read_text(path, CalibrationError).splitlines()
     header = lines[0] if lines else ""

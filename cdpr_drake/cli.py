@@ -1,4 +1,4 @@
-"""The ``cdpr-drake`` command: parses arguments and calls the package.
+"""The ``cdpr-drake`` command: parses arguments, calls a job (:mod:`cdpr_drake.jobs`) and prints.
 
 Errors a user can cause are printed as one line starting with ``error:``
 (exit status 2); ``--verbose`` shows the traceback instead.
@@ -7,16 +7,34 @@ Errors a user can cause are printed as one line starting with ``error:``
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import textwrap
+import threading
+import traceback
+import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from cdpr_drake import interrupts
+from cdpr_drake.construction import load_plan
+from cdpr_drake.construction.plan import MAX_LAYERS
 from cdpr_drake.errors import CdprError
-from cdpr_drake.io_utils import check_output_file, check_output_folder
+from cdpr_drake.io_utils import check_output_file, check_output_folder, write_text_atomic
+from cdpr_drake.jobs import build as build_job
+from cdpr_drake.jobs.calibrate import CalibrationJob, calibrate_job
+from cdpr_drake.jobs.info import robot_summary
+from cdpr_drake.jobs.simulate import load_settings, parse_faults, plan_motion, simulate_job, simulation_summary
+from cdpr_drake.jobs.teleop import teleop_job
+from cdpr_drake.jobs.trajectory import trajectory_job
+from cdpr_drake.jobs.workspace import workspace_job, workspace_summary
+from cdpr_drake.progress import ProgressBar
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.sdformat import robot_to_sdformat
+from cdpr_drake.systems.visualization import serve_until_interrupted
 from cdpr_drake.validation import short
+from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
 
@@ -33,168 +51,8 @@ def _robot(args: argparse.Namespace) -> CableRobot:
     return CableRobot.load(args.robot)
 
 
-# ----------------------------------------------------------------------- info
-def robot_summary(robot: CableRobot) -> str:
-    """A one-screen text summary: anchors, limits and the Jacobian at home."""
-    from cdpr_drake.kinematics import inverse_kinematics, jacobian
-
-    home = robot.home_pose
-    lengths = inverse_kinematics(robot, home)
-    J = jacobian(robot, home)
-    sv = np.linalg.svd(J, compute_uv=False)
-    redundancy = (
-        f"redundancy {robot.redundancy}" if robot.redundancy else "not redundant (n = 6: tensions cannot be adjusted)"
-    )
-    lines = [
-        f"robot '{robot.name}': {robot.n_cables} cables, {redundancy}",
-        f"platform mass {robot.mass:g} kg; home pose xyz {np.round(home[:3], 4).tolist()} m, "
-        f"rpy {np.round(np.rad2deg(home[3:]), 3).tolist()} deg",
-        "",
-        f"{'cable':<12}{'U_i in W (m)':>30}{'S_i in P (m)':>30}{'l_i home':>10}"
-        f"{'f_min':>8}{'f_max':>8}{'pulley r':>10}",
-    ]
-    for i in range(robot.n_cables):
-        U = " ".join(f"{v:9.4f}" for v in robot.frame_anchors[i])
-        S = " ".join(f"{v:9.4f}" for v in robot.platform_anchors[i])
-        lines.append(
-            f"{robot.cable_names[i]:<12}{U:>30}{S:>30}{lengths[i]:10.4f}"
-            f"{robot.f_min[i]:8.2f}{robot.f_max[i]:8.2f}{robot.pulley_radii[i]:10.4f}"
-        )
-    lines += [
-        "",
-        f"cable length limits {robot.length_min.min():g} .. {robot.length_max.max():g} m",
-        "Jacobian J at home (l_dot = J [v; w]):",
-        "  singular values " + " ".join(f"{s:.4g}" for s in sv),
-        f"  condition number {sv[0] / sv[-1]:.4g}",
-    ]
-    return "\n".join(lines)
-
-
-@_command("info")
-def _info(args: argparse.Namespace) -> int:
-    print(robot_summary(_robot(args)))
-    return 0
-
-
-# ------------------------------------------------------------------- simulate
-def _load_config(path: str | None):
-    from cdpr_drake.sim_config import SimulationConfig, load_config
-
-    return SimulationConfig() if path is None else load_config(path)
-
-
-def run_simulation(robot: CableRobot, traj, space: str, config, out: str, live: bool = False, faults=None) -> dict:
-    """Simulates, then writes the plots, diagram.dot, recording.html and (last) metrics.json into ``out``.
-
-    ``metrics.json`` is written last and an older one removed first: a folder
-    holding one holds the whole set. Its ``interrupted`` is true when the run was
-    stopped early or a signal came while the files were written; ``violations``
-    lists the robot's limits the run broke. ``live`` prints the Meshcat URL
-    before the run (the scene is served while it runs).
-    """
-    import os
-
-    from cdpr_drake import interrupts, plotting
-    from cdpr_drake.diagrams import build_diagram, run
-    from cdpr_drake.diagrams.simulation import limit_violations
-    from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
-    from cdpr_drake.progress import ProgressBar
-    from cdpr_drake.systems.visualization import make_meshcat
-
-    meshcat = make_meshcat("localhost")
-    station = build_diagram(robot, traj, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults)
-    if live:
-        print(f"Meshcat: open {meshcat.web_url()} in a browser (simulating now)", flush=True)
-    bar = ProgressBar(f"simulate {robot.name}")
-    try:
-        log = run(station, progress=bar)
-    finally:
-        bar.close()
-    with interrupts.deferred():
-        metrics_path = os.path.join(out, "metrics.json")
-        if os.path.exists(metrics_path):
-            os.remove(metrics_path)
-        write_text_atomic(os.path.join(out, "diagram.dot"), log.graphviz)
-        write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
-        plotting.simulation_figures(log, robot, out)
-        m = dict(log.metrics)
-        m["violations"] = limit_violations(m["slack_events"], m["max_tension_n"], robot)
-        m["interrupted"] = bool(log.interrupted or interrupts.received() is not None)
-        write_json_atomic(metrics_path, m)
-    state = "INTERRUPTED: the files hold the run up to the interruption\n" if m["interrupted"] else ""
-    verdict = f"  LIMITS VIOLATED: {'; '.join(m['violations'])}\n" if m["violations"] else ""
-    if not m["slack_events"] and m["min_tension_n"] < float(robot.f_min.min()):
-        verdict += (
-            f"  note: the lowest tension, {m['min_tension_n']:.2f} N, dipped below the planning minimum f_min "
-            f"{robot.f_min.min():g} N (the cables stayed taut)\n"
-        )
-    mm = 1e3
-    print(
-        f"{state}simulated {m['sim_seconds']:.2f} s of '{robot.name}' ({m['space']} space) "
-        f"in {m['wall_seconds']:.1f} s (real-time factor {m['realtime_factor']:.1f} with drawing and recording, "
-        f"{m['integrator']} at {m['time_step_s'] * mm:g} ms)\n{verdict}"
-        f"  position error: RMS {m['rms_position_error_m'] * mm:.3f} mm, "
-        f"max {m['max_position_error_m'] * mm:.3f} mm\n"
-        f"  orientation error: RMS {m['rms_orientation_error_rad']:.2e} rad, "
-        f"max {m['max_orientation_error_rad']:.2e} rad\n"
-        f"  tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N "
-        f"(limits {robot.f_min.min():g} .. {robot.f_max.max():g} N), slack events {m['slack_events']}\n"
-        f"  wrote {out}/metrics.json, recording.html, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png, "
-        "tensions.png, tracking_error.png, diagram.dot"
-    )
-    for fault in m.get("faults_injected", []):
-        delay = fault["detection_delay_s"]
-        seen = f"detected after {delay * 1e3:.0f} ms" if fault["detected"] else "NOT detected"
-        print(f"  fault {fault['kind']} on {fault['cable']} at {fault['time_s']:g} s: {seen}")
-    if "supervisor_stopped_at_s" in m:
-        stop = m["supervisor_stopped_at_s"]
-        stopped = f"stopped (holding) at {stop:.3f} s" if stop is not None else "no stop"
-        print(f"  supervisor: {stopped}; final speed {m['final_state']['speed_mps'] * 1e3:.2f} mm/s")
-    if live and not m["interrupted"]:
-        _serve(meshcat)
-    return m
-
-
-def _serve(meshcat) -> None:
-    """Keeps the Meshcat server up until Ctrl-C (or SIGTERM, SIGHUP), terminal or not."""
-    import time
-
-    print(f"Meshcat is serving the scene at {meshcat.web_url()}; press Ctrl-C to stop", flush=True)
-    try:
-        while True:
-            time.sleep(0.5)
-    except KeyboardInterrupt:
-        pass
-
-
-@_command("simulate")
-def _simulate(args: argparse.Namespace) -> int:
-    from cdpr_drake.trajectory import default_trajectory
-    from cdpr_drake.waypoints import build_trajectory, load_waypoints
-
-    check_output_folder(args.out)
-    config = _load_config(args.config)
-    if args.waypoints:
-        plan = load_waypoints(args.waypoints)
-        robot = CableRobot.load(args.robot if args.robot != "seed" or plan.robot is None else plan.robot)
-        traj, space = build_trajectory(robot, plan, mode=args.mode, space=args.space)
-    else:
-        robot = _robot(args)
-        traj, space = default_trajectory(robot), "task"
-    if args.no_feedforward:
-        config = config.replace(feedforward=False)
-    faults = None
-    if args.fault:
-        faults = _parse_faults(args.fault, robot)
-        faults.check(robot.n_cables, t_end=traj.end_time() + 0.5)
-    m = run_simulation(robot, traj, space, config, args.out, live=args.meshcat, faults=faults)
-    return _exit_status(m["interrupted"], bool(m["violations"]), args.allow_violations)
-
-
 def _exit_status(interrupted: bool, violated: bool, allowed: bool) -> int:
     """128 + signal when interrupted; 1 when the result broke the robot's limits (unless allowed); else 0."""
-    from cdpr_drake import interrupts
-
     if interrupted:
         return interrupts.exit_code()
     if violated and not allowed:
@@ -203,95 +61,72 @@ def _exit_status(interrupted: bool, violated: bool, allowed: bool) -> int:
     return 0
 
 
-def _parse_faults(specs: list[str], robot: CableRobot):
-    from cdpr_drake.faults import Fault, FaultSchedule
+def _in_range(name: str, value: float, lo: float, hi: float, unit: str = "") -> None:
+    if not lo <= value <= hi:
+        raise CdprError(f"--{name.replace('_', '-')}: expected {lo:g} .. {hi:g}{unit}, got {value:g}")
 
-    faults = []
-    for spec in specs:
-        parts = spec.split(":")
-        if len(parts) not in (3, 4):
-            raise CdprError(f"--fault {short(spec)}: expected KIND:CABLE:TIME[:VALUE], e.g. cable_break:top_pp:1.5")
-        kind, cable, time_s = parts[:3]
-        names = list(robot.cable_names)
-        index = names.index(cable) if cable in names else (int(cable) if cable.isdigit() else -1)
-        if not 0 <= index < robot.n_cables:
-            raise CdprError(f"--fault {short(spec)}: no cable {short(cable)}; the cables are {', '.join(names)}")
-        try:
-            values = [float(time_s)] + ([float(parts[3])] if len(parts) == 4 else [])
-        except ValueError:
-            raise CdprError(f"--fault {short(spec)}: TIME and VALUE must be numbers") from None
-        try:
-            faults.append(Fault(kind, index, *values))
-        except CdprError as e:
-            raise CdprError(f"--fault {short(spec)}: {e}") from None
-    schedule = FaultSchedule(tuple(faults))
-    schedule.check(robot.n_cables)
-    return schedule
+
+@_command("info")
+def _info(args: argparse.Namespace) -> int:
+    print(robot_summary(_robot(args)))
+    return 0
+
+
+@_command("simulate")
+def _simulate(args: argparse.Namespace) -> int:
+    check_output_folder(args.out)
+    config = load_settings(args.config)
+    robot, traj, space = plan_motion(args.robot, args.waypoints, args.mode, args.space)
+    if args.no_feedforward:
+        config = config.replace(feedforward=False)
+    faults = parse_faults(args.fault, robot) if args.fault else None
+    bar = ProgressBar(f"simulate {robot.name}")
+    try:
+        result = simulate_job(
+            robot,
+            traj,
+            space,
+            config,
+            args.out,
+            live=args.meshcat,
+            faults=faults,
+            progress=bar,
+            announce=lambda text: print(text, flush=True),
+        )
+    finally:
+        bar.close()
+    m = result.metrics
+    print(simulation_summary(m, robot, args.out), flush=True)
+    if args.meshcat and not m["interrupted"]:
+        serve_until_interrupted(result.meshcat)
+    return _exit_status(m["interrupted"], bool(m["violations"]), args.allow_violations)
 
 
 @_command("teleop")
 def _teleop(args: argparse.Namespace) -> int:
-    import time
-
-    from cdpr_drake.diagrams import build_teleop_diagram, make_simulator
-    from cdpr_drake.systems.teleop import refusal_message
-
     robot = _robot(args)
-    if not 0 <= args.duration <= 1e6:
-        raise CdprError(f"--duration: expected 0 .. 1e6 s, got {args.duration:g}")
-    from cdpr_drake.systems.visualization import make_meshcat
-
-    meshcat = make_meshcat(args.host)
-    station = build_teleop_diagram(robot, meshcat)
-    simulator = make_simulator(station)
-    refusals = station.output_port("teleop_refusals")
-    simulator.set_target_realtime_rate(1.0)
-    meshcat.AddButton("Stop teleop")
+    _in_range("duration", args.duration, 0.0, 1e6, " s")
+    outcome = teleop_job(robot, args.host, args.duration, announce=lambda text: print(text, flush=True))
     print(
-        f"teleop: open {meshcat.web_url()}; move the sliders (keys Q/E, A/D, S/W, J/L, K/I, U/O); "
-        "press 'Stop teleop' or Ctrl-C to end"
-    )
-    simulator.Initialize()
-    t_end = args.duration if args.duration > 0 else float("inf")
-    start = time.perf_counter()
-    refused = 0
-    try:
-        while simulator.get_context().get_time() < t_end and meshcat.GetButtonClicks("Stop teleop") == 0:
-            simulator.AdvanceTo(simulator.get_context().get_time() + 0.05)
-            last = refusals.Eval(simulator.get_context())
-            if last[0] > refused:
-                refused = int(last[0])
-                print(refusal_message(last), flush=True)
-    except KeyboardInterrupt:
-        pass
-    print(
-        f"teleop ended after {simulator.get_context().get_time():.1f} s simulated "
-        f"({time.perf_counter() - start:.1f} s wall); {refused} target(s) refused as infeasible"
+        f"teleop ended after {outcome.sim_seconds:.1f} s simulated ({outcome.wall_seconds:.1f} s wall); "
+        f"{outcome.refused} target(s) refused as infeasible"
     )
     return 0
 
 
 @_command("export")
 def _export(args: argparse.Namespace) -> int:
-    from cdpr_drake.io_utils import write_text_atomic
-    from cdpr_drake.sdformat import robot_to_sdformat
-
     check_output_file(args.out)
     robot = _robot(args)
     write_text_atomic(args.out, robot_to_sdformat(robot))
     print(
         f"wrote {args.out}: frame, platform and {robot.n_cables} spools of '{robot.name}' as SDFormat "
-        "(load with pydrake.multibody.parsing.Parser; the cables are cdpr_drake.systems.CableForceSystem)"
+        "(load with pydrake.multibody.parsing.Parser; the cables are cdpr_drake.systems.Winches)"
     )
     return 0
 
 
 def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, config, out: str) -> dict:
-    from cdpr_drake import build_job
-    from cdpr_drake.construction import load_plan
-    from cdpr_drake.construction.plan import MAX_LAYERS
-    from cdpr_drake.progress import ProgressBar
-
     check_output_folder(out)
     if layers is not None and not 1 <= layers <= MAX_LAYERS:
         raise CdprError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
@@ -323,7 +158,7 @@ def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, con
 @_command("build")
 def _build(args: argparse.Namespace) -> int:
     report = _run_build(
-        _robot(args), args.plan, args.layers, _load_config(args.config) if args.config else None, args.out
+        _robot(args), args.plan, args.layers, load_settings(args.config) if args.config else None, args.out
     )
     missed = [name for name, ok in report["targets"].items() if not ok]
     if missed and not report["interrupted"]:
@@ -341,7 +176,6 @@ def _demo(args: argparse.Namespace) -> int:
     return _exit_status(report["interrupted"], bool(missed), False)
 
 
-# ------------------------------------------------------------------ workspace
 def _floats(text: str, count: int, what: str) -> np.ndarray:
     try:
         values = np.array([float(v) for v in text.split(",")])
@@ -354,14 +188,6 @@ def _floats(text: str, count: int, what: str) -> np.ndarray:
 
 @_command("workspace")
 def _workspace(args: argparse.Namespace) -> int:
-    import os
-    import time
-
-    from cdpr_drake import plotting
-    from cdpr_drake.io_utils import write_json_atomic
-    from cdpr_drake.progress import ProgressBar
-    from cdpr_drake.workspace import compute_workspace, wrench_box
-
     check_output_folder(args.out)
     robot = _robot(args)
     orientations = np.deg2rad(np.array([_floats(o, 3, "--orientation") for o in args.orientation or ["0,0,0"]]))
@@ -376,36 +202,13 @@ def _workspace(args: argparse.Namespace) -> int:
         if not 0 <= value <= 1e8:
             raise CdprError(f"--{name}: expected a half-width in 0 .. 1e8, got {value:g}")
     bar = ProgressBar(f"workspace {robot.name}")
-    t0 = time.perf_counter()
     try:
-        result = compute_workspace(
-            robot,
-            args.resolution,
-            orientations=orientations,
-            wrench_half_widths=wrench_box(args.force, args.torque),
-            progress=bar,
+        summary, result = workspace_job(
+            robot, args.out, orientations, args.resolution, args.force, args.torque, progress=bar
         )
     finally:
         bar.close()
-    summary = {"robot": robot.name, **result.summary(), "wall_seconds": time.perf_counter() - t0}
-    write_json_atomic(os.path.join(args.out, "workspace.json"), summary)
-    plotting.workspace_slices(result, robot, os.path.join(args.out, "workspace_slices.png"))
-    plotting.workspace_3d(result, robot, os.path.join(args.out, "workspace_3d.png"))
-    from cdpr_drake.io_utils import write_text_atomic
-    from cdpr_drake.systems.visualization import frame_the_robot, make_meshcat
-
-    meshcat = make_meshcat("localhost")
-    frame_the_robot(meshcat, robot)
-    plotting.workspace_meshcat(result, robot, meshcat)
-    write_text_atomic(os.path.join(args.out, "workspace.html"), meshcat.StaticHtml())
-    fractions = ", ".join(f"{k} {100 * v:.0f}%" for k, v in summary["fraction_per_criterion"].items())
-    print(
-        f"workspace of '{robot.name}': {result.volume * 1e3:.3f} litres on a {args.resolution}^3 grid "
-        f"({result.seconds:.2f} s)\n  grid points passing: {fractions}\n"
-        f"  median capacity margin {summary['capacity_margin_median']}, "
-        f"median condition number {summary['condition_number_median']}\n  wrote {args.out}/workspace.json, "
-        "workspace_slices.png, workspace_3d.png, workspace.html (Meshcat point cloud)"
-    )
+    print(workspace_summary(summary, result, robot, args.resolution, args.out))
     if not result.mask.any():
         print(
             f"warning: the workspace is empty: at no grid point can '{robot.name}' hold the platform at "
@@ -416,27 +219,8 @@ def _workspace(args: argparse.Namespace) -> int:
     return 0
 
 
-# ----------------------------------------------------------------- trajectory
-def write_cable_csv(path: str, robot: CableRobot, t: np.ndarray, lengths: np.ndarray, rates: np.ndarray) -> None:
-    """CSV of t, l_i and l_dot_i (SI), the input of a winch controller; written atomically."""
-    from cdpr_drake.io_utils import write_text_atomic
-
-    header = ["t_s"] + [f"l_{c}_m" for c in robot.cable_names] + [f"ldot_{c}_mps" for c in robot.cable_names]
-    rows = np.c_[t, lengths, rates]
-    body = "\n".join(",".join(f"{v:.9g}" for v in row) for row in rows)
-    write_text_atomic(path, ",".join(header) + "\n" + body + "\n")
-
-
 @_command("trajectory")
 def _trajectory(args: argparse.Namespace) -> int:
-    import dataclasses
-    import os
-
-    from cdpr_drake import plotting
-    from cdpr_drake.io_utils import write_json_atomic
-    from cdpr_drake.trajectory_check import check_trajectory
-    from cdpr_drake.waypoints import build_trajectory, load_waypoints
-
     check_output_folder(args.out)
     for name in ("v_max", "a_max"):
         value = getattr(args, name)
@@ -445,36 +229,7 @@ def _trajectory(args: argparse.Namespace) -> int:
     plan = load_waypoints(args.waypoints)
     robot = CableRobot.load(args.robot if args.robot != "seed" or plan.robot is None else plan.robot)
     traj, space = build_trajectory(robot, plan, mode=args.mode, space=args.space)
-    report = check_trajectory(robot, traj, space, rate_hz=args.rate, v_max=args.v_max, a_max=args.a_max)
-    write_cable_csv(os.path.join(args.out, "cable_trajectory.csv"), robot, report.times, report.lengths, report.rates)
-    summary = {
-        "robot": robot.name,
-        "space": space,
-        "duration_s": float(traj.end_time() - traj.start_time()),
-        "rate_hz": args.rate,
-        "ok": report.ok,
-        "violations": [dataclasses.asdict(v) for v in report.violations],
-        "max_rate_mps": float(np.abs(report.rates).max()),
-        "min_tension_n": float(np.nanmin(report.tensions)) if np.isfinite(report.tensions).any() else None,
-        "max_tension_n": float(np.nanmax(report.tensions)) if np.isfinite(report.tensions).any() else None,
-    }
-    write_json_atomic(os.path.join(args.out, "trajectory_check.json"), summary)
-    plotting.time_series(
-        report.times,
-        [(report.lengths, "-", "")],
-        "cable length (m)",
-        f"{robot.name}: cable lengths ({space} space)",
-        os.path.join(args.out, "cable_lengths.png"),
-        labels=robot.cable_names,
-    )
-    plotting.time_series(
-        report.times,
-        [(report.poses[:, :3], "-", "")],
-        "platform position (m)",
-        f"{robot.name}: planned platform position",
-        os.path.join(args.out, "platform_xyz.png"),
-        labels=["x", "y", "z"],
-    )
+    report = trajectory_job(robot, traj, space, args.out, args.rate, args.v_max, args.a_max)
     print(report.summary())
     print(
         f"wrote {args.out}/cable_trajectory.csv ({report.times.size} rows at {args.rate:g} Hz), "
@@ -483,101 +238,23 @@ def _trajectory(args: argparse.Namespace) -> int:
     return _exit_status(False, not report.ok, args.allow_violations)
 
 
-# ------------------------------------------------------------------ calibrate
 @_command("calibrate")
 def _calibrate(args: argparse.Namespace) -> int:
-    import os
-
-    from cdpr_drake import calibration as cal
-    from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
-    from cdpr_drake.workspace import sample_poses
-
     check_output_folder(args.out)
     for name, lo, hi in (("poses", 1, 100_000), ("seed", 0, 2**63 - 1)):
         if not lo <= getattr(args, name) <= hi:
             raise CdprError(f"--{name}: expected {lo} .. {hi}, got {getattr(args, name)}")
     for name in ("anchor_error", "noise"):
-        if not 0 <= getattr(args, name) <= 1.0:
-            raise CdprError(f"--{name.replace('_', '-')}: expected 0 .. 1 m, got {getattr(args, name):g}")
+        _in_range(name, getattr(args, name), 0.0, 1.0, " m")
     nominal = _robot(args)
-    lasers = cal.laser_rig(args.lasers, nominal)
-    true_robot = None
-    if args.data:
-        lengths, distances, commanded = cal.read_calibration_csv(args.data, nominal, len(lasers))
-    else:
-        rng = np.random.default_rng(args.seed)
-        errors = rng.normal(0.0, args.anchor_error, nominal.frame_anchors.shape)
-        true_robot = nominal.replace(frame_anchors=nominal.frame_anchors + errors)
-        commanded = sample_poses(nominal, args.poses, rng, max_angle=np.deg2rad(10))
-        # The robot holds poses near those it was sent to: off by the anchor error and 2 deg (sigma).
-        held = (
-            commanded
-            + np.c_[
-                rng.normal(0.0, args.anchor_error, (args.poses, 3)), rng.normal(0.0, np.deg2rad(2), (args.poses, 3))
-            ]
-        )
-        lengths, distances = cal.simulate_laser_measurements(true_robot, held, lasers, noise_std=args.noise, rng=rng)
-    from cdpr_drake.progress import ProgressBar
-
+    job = CalibrationJob(args.lasers, args.data, args.poses, args.seed, args.anchor_error, args.noise)
     bar = ProgressBar(f"calibrate {nominal.name}")
-    try:  # an unidentifiable setup is a CalibrationError: one error line, nothing written
-        result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, initial_poses=commanded, progress=bar)
+    try:
+        outcome = calibrate_job(nominal, job, args.out, progress=bar)
     finally:
         bar.close()
-    robot_path = os.path.join(args.out, "calibrated_robot.yaml")
-    if result.fit_ok:
-        result.robot.replace(name=f"{nominal.name}_calibrated").to_yaml(robot_path)
-    elif os.path.exists(robot_path):
-        os.remove(robot_path)  # a robot from an earlier run in this folder is not this run's result
-    report = {
-        "robot": nominal.name,
-        "lasers": args.lasers,
-        "poses": int(lengths.shape[0]),
-        "residual_rms_before_m": result.residual_rms_before,
-        "residual_rms_after_m": result.residual_rms_after,
-        "fit_ok": result.fit_ok,
-        "identifiability": result.report.summary(),
-        "rank": result.report.rank,
-        "parameters": result.report.parameters,
-        "condition_number": result.report.condition_number,
-        "observability_index": result.report.observability_index,
-        "estimates_m": result.estimates,
-        "std_m": result.std,
-    }
-    lines = (
-        [result.report.summary()]
-        + (
-            []
-            if result.fit_ok
-            else [
-                f"ERROR: no robot fits these data (readings RMS {result.readings_rms * 1e3:.3f} mm, "
-                f"lengths RMS {result.lengths_rms * 1e3:.3f} mm, far above measurement noise): "
-                "do not use this fit; no calibrated robot was written"
-            ]
-        )
-        + [f"residual RMS {result.residual_rms_before * 1e3:.4f} mm -> {result.residual_rms_after * 1e3:.4f} mm"]
-    )
-    if true_robot is not None:
-        aligned = cal.align_frame(result.robot.frame_anchors, true_robot.frame_anchors)
-        anchor_rms = float(np.sqrt(np.mean(np.sum((aligned - true_robot.frame_anchors) ** 2, axis=1))))
-        test = sample_poses(nominal, 200, np.random.default_rng(args.seed + 1), max_angle=np.deg2rad(1))
-        before = cal.pose_errors(nominal, true_robot, test).mean()
-        after = cal.pose_errors(result.robot.replace(frame_anchors=aligned), true_robot, test).mean()
-        report.update(
-            anchor_error_rms_m=anchor_rms,
-            pose_error_mean_before_m=float(before),
-            pose_error_mean_after_m=float(after),
-            pose_error_reduction=float(1 - after / before),
-        )
-        lines.append(
-            f"simulated truth: anchor error {anchor_rms * 1e3:.3f} mm RMS after removing the gauge motion; "
-            f"pose error {before * 1e3:.3f} -> {after * 1e3:.3f} mm ({100 * (1 - after / before):.1f}% less)"
-        )
-    write_json_atomic(os.path.join(args.out, "calibration_report.json"), report)
-    write_text_atomic(os.path.join(args.out, "calibration_report.txt"), "\n".join(lines) + "\n")
-    written = "calibrated_robot.yaml, calibration_report.json" if result.fit_ok else "calibration_report.json"
-    print("\n".join(lines) + f"\nwrote {args.out}/{written}")
-    return 0 if result.fit_ok else 1
+    print("\n".join(outcome.lines))
+    return 0 if outcome.fit_ok else 1
 
 
 # ----------------------------------------------------------------------- main
@@ -731,13 +408,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     shows its traceback); 128 + N stopped by signal N (130 Ctrl-C, 143 SIGTERM,
     129 SIGHUP), with what was computed so far written and marked interrupted.
     """
-    import signal
-    import threading
-    import traceback
-    import warnings
-
-    from cdpr_drake import interrupts
-
     args = _parser().parse_args(argv)
     verbose = getattr(args, "verbose", False)
     previous = {s: signal.getsignal(s) for s in interrupts.SIGNALS}

@@ -32,3 +32,23 @@ class StaticsError(CdprError, ValueError):
 
 class PlanError(CdprError, ValueError):
     """A building plan is invalid, or cannot be built by the robot; the message names the wall."""
+
+
+class CalibrationError(CdprError, ValueError):
+    """Calibration data or settings are invalid."""
+
+
+class FaultError(CdprError, ValueError):
+    """A fault specification is invalid."""
+
+
+class ConfigError(CdprError, ValueError):
+    """A simulation setting is invalid."""
+
+
+class WorkspaceError(CdprError, ValueError):
+    """A workspace request is invalid."""
+
+
+class OutputError(CdprError, OSError):
+    """An output location cannot be written."""

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cdpr_drake import validation
-from cdpr_drake.errors import CdprError
+from cdpr_drake.errors import FaultError
 
 KINDS = ("cable_break", "winch_saturation", "encoder_slip", "encoder_noise")
 
@@ -29,10 +29,6 @@ VALUE_RANGES: dict[str, tuple[float, float, str]] = {
     "encoder_noise": (0.0, 100.0, "rad"),
 }
 """The range of each kind's ``value``: finite, and 0 for a break (it has none)."""
-
-
-class FaultError(CdprError, ValueError):
-    """A fault specification is invalid."""
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cdpr_drake.calibration import read_calibration_csv
+from cdpr_drake.construction import load_plan
 from cdpr_drake.errors import CdprError
+from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
+from cdpr_drake.presets import SHIPPED_CASPR_DIR
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.sim_config import load_config
+from cdpr_drake.trajectory import sample_times
+from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
 HOSTILE_SCALARS = (
     "1" + "0" * 400,
@@ -197,12 +205,6 @@ def file_kinds(workdir: str) -> dict[str, FileKind]:
     load are also built into Drake's spline and sampled, so that what the loader lets through cannot
     crash what comes next. ``workdir`` receives the helper files some loaders need (a plan naming the DXF).
     """
-    from cdpr_drake.calibration import read_calibration_csv
-    from cdpr_drake.construction import load_plan
-    from cdpr_drake.presets import SHIPPED_CASPR_DIR
-    from cdpr_drake.robot import CableRobot
-    from cdpr_drake.sim_config import load_config
-    from cdpr_drake.waypoints import load_waypoints
 
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     seed = CableRobot.preset("seed")
@@ -215,14 +217,11 @@ def file_kinds(workdir: str) -> dict[str, FileKind]:
 
     def kinematics(robot: CableRobot) -> object:
         # Past the loader: an accepted robot must also go through the compiled kernels (IK, cold FK).
-        from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
 
         return forward_kinematics(robot, inverse_kinematics(robot, robot.home_pose), max_starts=10)
 
     def waypoints_and_trajectory(path: str) -> object:
         # Past the loader: accepted waypoints must also build Drake's spline and its sample times.
-        from cdpr_drake.trajectory import sample_times
-        from cdpr_drake.waypoints import build_trajectory
 
         traj, _ = build_trajectory(seed, load_waypoints(path))
         return sample_times(traj, 100.0)

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from cdpr_drake.errors import CdprError
+from cdpr_drake.errors import OutputError
 
 
 def write_text_atomic(path: str, text: str) -> None:
@@ -60,10 +60,6 @@ def finite_or_none(data: Any) -> Any:
     if isinstance(data, float | np.floating):
         return float(data) if math.isfinite(data) else None
     return data
-
-
-class OutputError(CdprError, OSError):
-    """An output location cannot be written."""
 
 
 def check_output_folder(path: str) -> str:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdpr_drake import _kernels as K
+from cdpr_drake import kernels as K
 from cdpr_drake.errors import KinematicsError
 from cdpr_drake.pose import PoseLike, as_pose_array
 from cdpr_drake.robot import CableRobot

@@ -11,12 +11,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import PolyCollection
 
 from cdpr_drake.io_utils import file_mode  # noqa: E402
+from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.robot import CableRobot  # noqa: E402
 
 
-def _save(fig, path: str) -> str:
+def save_figure(fig, path: str) -> str:
     """Saves through a uniquely named temporary file and a rename: two writers never share a name."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
@@ -77,7 +79,7 @@ def workspace_slices(result, robot: CableRobot, path: str) -> str:
         ax.set_title(f"{robot.name}: capacity margin, {title}")
         ax.set_aspect("equal")
     fig.colorbar(im, ax=axs, shrink=0.8, label="capacity margin (N; black line: workspace boundary)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def workspace_3d(result, robot: CableRobot, path: str, max_points: int = 6000) -> str:
@@ -99,7 +101,7 @@ def workspace_3d(result, robot: CableRobot, path: str, max_points: int = 6000) -
     ax.set_zlabel("z (m)")
     ax.set_title(f"{robot.name}: workspace, {result.volume * 1e3:.2f} litres")
     ax.legend(loc="upper left")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def time_series(
@@ -123,7 +125,7 @@ def time_series(
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, ncol=2, loc="upper right" if t.size > 20000 else "best")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def simulation_figures(
@@ -138,7 +140,6 @@ def simulation_figures(
     """
     if segments is not None and len(segments) > 2:
         return _segmented_figures(log, robot, out_dir, np.asarray(segments, float), part_name)
-    from cdpr_drake.kinematics import inverse_kinematics
 
     paths = []
     actual_lengths = inverse_kinematics(robot, log.actual_pose)
@@ -146,12 +147,12 @@ def simulation_figures(
     _lengths(ax, log, actual_lengths, robot, slice(None))
     ax.set_title(f"{robot.name}: cable lengths, planned (solid) and simulated (dotted) (paper Fig. 10)")
     ax.legend(fontsize=7, ncol=4)
-    paths.append(_save(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
+    paths.append(save_figure(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
 
     fig, ax = plt.subplots(figsize=(9, 4.8))
     _xyz(ax, log, slice(None))
     ax.set_title(f"{robot.name}: end-effector XYZ, predicted and actual (paper Fig. 11)")
-    paths.append(_save(fig, os.path.join(out_dir, "fig11_xyz_predicted_actual.png")))
+    paths.append(save_figure(fig, os.path.join(out_dir, "fig11_xyz_predicted_actual.png")))
 
     paths.append(
         time_series(
@@ -211,7 +212,6 @@ def _xyz(ax, log, part: slice) -> None:
 
 def _segmented_figures(log, robot: CableRobot, out_dir: str, edges: np.ndarray, part_name: str) -> list[str]:
     """:func:`simulation_figures` of a long run: per part the worst values, and the first part in full."""
-    from cdpr_drake.kinematics import inverse_kinematics
 
     paths = []
     part = np.arange(len(edges) - 1) + 1
@@ -230,7 +230,7 @@ def _segmented_figures(log, robot: CableRobot, out_dir: str, edges: np.ndarray, 
     a2.set_title(f"the worst cable-length error of each {part_name}")
     a2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     a2.grid(alpha=0.3)
-    paths.append(_save(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
+    paths.append(save_figure(fig, os.path.join(out_dir, "fig10_cable_lengths.png")))
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 7.5), layout="constrained")
     _xyz(a1, log, first)
@@ -243,7 +243,7 @@ def _segmented_figures(log, robot: CableRobot, out_dir: str, edges: np.ndarray, 
     a2.set_title(f"the worst position error of each {part_name}, per axis")
     a2.grid(alpha=0.3)
     a2.legend(fontsize=7)
-    paths.append(_save(fig, os.path.join(out_dir, "fig11_xyz_predicted_actual.png")))
+    paths.append(save_figure(fig, os.path.join(out_dir, "fig11_xyz_predicted_actual.png")))
 
     fig, ax = plt.subplots(figsize=(9, 4.5))
     lo = segment_reduce(log.t_tension, log.tensions, edges, "min").min(axis=1)
@@ -258,7 +258,7 @@ def _segmented_figures(log, robot: CableRobot, out_dir: str, edges: np.ndarray, 
     ax.set_title(f"{robot.name}: lowest and highest cable tension of each {part_name}")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=3)
-    paths.append(_save(fig, os.path.join(out_dir, "tensions.png")))
+    paths.append(save_figure(fig, os.path.join(out_dir, "tensions.png")))
 
     fig, ax = plt.subplots(figsize=(9, 4.5))
     error = mm * np.linalg.norm(log.actual_pose[:, :3] - log.planned_pose[:, :3], axis=1)
@@ -269,28 +269,12 @@ def _segmented_figures(log, robot: CableRobot, out_dir: str, edges: np.ndarray, 
     ax.set_title(f"{robot.name}: tracking error |p_actual - p_planned| of each {part_name}")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    paths.append(_save(fig, os.path.join(out_dir, "tracking_error.png")))
+    paths.append(save_figure(fig, os.path.join(out_dir, "tracking_error.png")))
     return paths
-
-
-def workspace_meshcat(result, robot: CableRobot, meshcat, path: str = "/workspace") -> None:
-    """The workspace points as a Meshcat point cloud coloured by capacity margin (viridis)."""
-    from pydrake.perception import BaseField, Fields, PointCloud
-
-    mask = result.mask.ravel()
-    pts = result.points[mask]
-    margin = result.capacity_margin.ravel()[mask]
-    cloud = PointCloud(pts.shape[0], Fields(BaseField.kXYZs | BaseField.kRGBs))
-    cloud.mutable_xyzs()[:] = pts.T
-    scale = (margin - margin.min()) / max(float(np.ptp(margin)), 1e-12) if pts.size else margin
-    cloud.mutable_rgbs()[:] = (255 * plt.get_cmap("viridis")(scale)[:, :3].T).astype(np.uint8)
-    cell = min(a[1] - a[0] for a in result.axes if a.size > 1)
-    meshcat.SetObject(path, cloud, point_size=0.6 * cell)
 
 
 def build_figures(result, out_dir: str) -> list[str]:
     """Top views of every layer (planned footprints, laid bricks coloured by placement error) and the errors."""
-    from matplotlib.collections import PolyCollection
 
     seq = result.sequence
     bricks = seq.bricks
@@ -344,7 +328,7 @@ def build_figures(result, out_dir: str) -> list[str]:
     if laid:
         fig.colorbar(pc, ax=axs[0].tolist(), shrink=0.8, label="placement error (mm)")
     fig.suptitle(f"{seq.plan.name}: laid bricks over the plan (dotted)")
-    paths = [_save(fig, os.path.join(out_dir, "build_layers.png"))]
+    paths = [save_figure(fig, os.path.join(out_dir, "build_layers.png"))]
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     order = np.arange(len(bricks))
@@ -363,5 +347,5 @@ def build_figures(result, out_dir: str) -> list[str]:
     a2.legend(fontsize=7)
     a2.grid(alpha=0.3)
     a1.set_title(f"{seq.plan.name}: where each brick was laid, against the plan")
-    paths.append(_save(fig, os.path.join(out_dir, "placement_errors.png")))
+    paths.append(save_figure(fig, os.path.join(out_dir, "placement_errors.png")))
     return paths

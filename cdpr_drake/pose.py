@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from cdpr_drake.errors import KinematicsError
+from cdpr_drake.kernels import rotation_batch
 
 PoseLike: TypeAlias = "np.ndarray | Sequence[float] | RigidTransform | Sequence[RigidTransform]"
 
@@ -60,7 +61,6 @@ def as_pose_array(pose: PoseLike, name: str = "pose") -> np.ndarray:
 
 def rotation_matrices(rpy: np.ndarray) -> np.ndarray:
     """R_WP for each row of rpy (N, 3) -> (N, 3, 3); also (3,) -> (3, 3)."""
-    from cdpr_drake._kernels import rotation_batch
 
     rpy = np.asarray(rpy, dtype=float)
     batch = np.ascontiguousarray(np.atleast_2d(rpy))

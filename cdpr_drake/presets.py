@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.robot_io import fields_from_caspr
 
 FRAME_SIZE = np.array([0.660, 0.480, 0.300])
 BEAM_WIDTH = 0.020
@@ -68,12 +68,14 @@ def _seed_common() -> dict:
     )
 
 
-def seed() -> CableRobot:
+def seed() -> dict:
     """The paper's 8-cable robot, each cable to the nearest platform corner."""
-    return CableRobot(_seed_frame_anchors(), _platform_corners(_CORNERS), name="seed", **_seed_common())
+    return dict(
+        frame_anchors=_seed_frame_anchors(), platform_anchors=_platform_corners(_CORNERS), name="seed", **_seed_common()
+    )
 
 
-def seed_crossed() -> CableRobot:
+def seed_crossed() -> dict:
     """The seed frame with each cable crossed to the neighbouring platform corner.
 
     Top cables go to the corner across in x, bottom cables to the corner across
@@ -83,7 +85,7 @@ def seed_crossed() -> CableRobot:
     top = _CORNERS * [-1, 1]
     bottom = _CORNERS * [1, -1]
     S = np.vstack([_platform_corners(top)[:4], _platform_corners(bottom)[4:]])
-    return CableRobot(_seed_frame_anchors(), S, name="seed_crossed", **_seed_common())
+    return dict(frame_anchors=_seed_frame_anchors(), platform_anchors=S, name="seed_crossed", **_seed_common())
 
 
 def caspr_reference_dir() -> str:
@@ -102,16 +104,16 @@ SHIPPED_CASPR_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "da
 """CASPR's model files the package ships (BSD 3-Clause, the licence notice beside them)."""
 
 
-def ipanema2() -> CableRobot:
+def ipanema2() -> dict:
     """IPAnema 2 (Fraunhofer IPA) read from CASPR's model files, shipped in ``cdpr_drake/data/caspr``."""
     folder = os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2")
-    robot = CableRobot.from_caspr(
+    fields = fields_from_caspr(
         os.path.join(folder, "IPAnema_2_bodies.xml"), os.path.join(folder, "IPAnema_2_cables.xml")
     )
-    return robot.replace(name="ipanema2")
+    return {**fields, "name": "ipanema2"}
 
 
-PRESETS: dict[str, Callable[[], CableRobot]] = {
+PRESETS: dict[str, Callable[[], dict]] = {
     "seed": seed,
     "seed_crossed": seed_crossed,
     "ipanema2": ipanema2,

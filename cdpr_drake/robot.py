@@ -12,13 +12,15 @@ the cable lengths.
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from cdpr_drake import validation
-from cdpr_drake.errors import RobotModelError
+from cdpr_drake import presets, robot_io, validation
+from cdpr_drake.errors import RobotFileError, RobotModelError
 from cdpr_drake.validation import MAX_COORDINATE
 
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
@@ -314,55 +316,57 @@ class CableRobot:
     @staticmethod
     def preset(name: str = "seed") -> CableRobot:
         """Returns a built-in robot: ``"seed"``, ``"seed_crossed"`` or ``"ipanema2"``."""
-        from cdpr_drake.presets import PRESETS
-
         try:
-            factory = PRESETS[name]
+            factory = presets.PRESETS[name]
         except KeyError:
             raise RobotModelError(
-                f"unknown robot preset '{name}'; choose one of {', '.join(sorted(PRESETS))}"
+                f"unknown robot preset '{name}'; choose one of {', '.join(sorted(presets.PRESETS))}"
             ) from None
-        return factory()
+        return CableRobot(**factory())
 
     @staticmethod
     def from_yaml(path: str) -> CableRobot:
         """Reads a robot from a YAML file (see :mod:`cdpr_drake.robot_io`)."""
-        from cdpr_drake.robot_io import robot_from_yaml
+        return _built(robot_io.fields_from_yaml(path, _FIELD_NAMES), path)
 
-        return robot_from_yaml(path)
+    @staticmethod
+    def from_dict(data: Any, source: str = "robot") -> CableRobot:
+        """A robot from the YAML schema's mapping; errors name ``source``."""
+        return _built(robot_io.fields_from_dict(data, _FIELD_NAMES, source), source)
 
     def to_yaml(self, path: str | None = None) -> str:
         """Writes the robot as YAML to ``path`` (if given) and returns the text."""
-        from cdpr_drake.robot_io import robot_to_yaml
-
-        return robot_to_yaml(self, path)
+        return robot_io.robot_to_yaml(self, path)
 
     @staticmethod
     def from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = None) -> CableRobot:
         """Reads a single-link spatial robot from CASPR's bodies and cables XML."""
-        from cdpr_drake.robot_io import robot_from_caspr
-
-        return robot_from_caspr(bodies_xml, cables_xml, cable_set)
+        return _built(robot_io.fields_from_caspr(bodies_xml, cables_xml, cable_set), cables_xml)
 
     @staticmethod
     def load(name_or_file: str) -> CableRobot:
         """A preset by name, or a robot file (``.yaml``/``.yml``)."""
-        import difflib
-        import os
-
-        from cdpr_drake.errors import RobotFileError
-        from cdpr_drake.presets import PRESETS
-
-        if name_or_file in PRESETS:
+        if name_or_file in presets.PRESETS:
             return CableRobot.preset(name_or_file)
         if not os.path.exists(name_or_file):
-            close = difflib.get_close_matches(name_or_file, list(PRESETS), n=1)
+            close = difflib.get_close_matches(name_or_file, list(presets.PRESETS), n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
             raise RobotFileError(
                 f"{validation.short(name_or_file)}: no such robot file, and not a preset "
-                f"(the presets are {', '.join(PRESETS)}){hint}"
+                f"(the presets are {', '.join(presets.PRESETS)}){hint}"
             )
         return CableRobot.from_yaml(name_or_file)
+
+
+_FIELD_NAMES = {f.name for f in dataclasses.fields(CableRobot)}
+
+
+def _built(fields: dict, source: str) -> CableRobot:
+    """CableRobot(**fields), its model errors reported as errors of the file ``source``."""
+    try:
+        return CableRobot(**fields)
+    except RobotModelError as e:
+        raise RobotFileError(f"{source}: {e}") from None
 
 
 def _check_distinct_cables(U: np.ndarray, S: np.ndarray) -> None:

@@ -25,28 +25,24 @@ import yaml
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from cdpr_drake import validation
-from cdpr_drake.errors import RobotFileError, RobotModelError
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.errors import RobotFileError
+from cdpr_drake.io_utils import write_text_atomic
 
-_FIELDS = {f.name for f in dataclasses.fields(CableRobot)} - {"extra", "home_pose"}
-_YAML_KEYS = _FIELDS | {"home_pose"}
-
-
-def robot_from_yaml(path: str) -> CableRobot:
-    """Reads a robot YAML file (the strict safe loader of :mod:`cdpr_drake.validation`)."""
-    return robot_from_dict(validation.load_yaml(path, RobotFileError), source=path)
+REQUIRED = ("frame_anchors", "platform_anchors")
 
 
-def robot_from_dict(data: Any, source: str = "robot") -> CableRobot:
-    """Builds a robot from the YAML schema's mapping; errors start with ``source``."""
-    validation.mapping(data, source, RobotFileError, _YAML_KEYS, ("frame_anchors", "platform_anchors"))
+def fields_from_yaml(path: str, known: set[str]) -> dict:
+    """A robot YAML file's fields (the strict safe loader of :mod:`cdpr_drake.validation`)."""
+    return fields_from_dict(validation.load_yaml(path, RobotFileError), known, source=path)
+
+
+def fields_from_dict(data: Any, known: set[str], source: str = "robot") -> dict:
+    """The CableRobot fields of the YAML schema's mapping; ``known``: the field names; errors name ``source``."""
+    validation.mapping(data, source, RobotFileError, known - {"extra"}, REQUIRED)
     kwargs = dict(data)
     if "home_pose" in kwargs:
         kwargs["home_pose"] = _home_pose_from_yaml(kwargs["home_pose"], source)
-    try:
-        return CableRobot(**kwargs)
-    except RobotModelError as e:
-        raise RobotFileError(f"{source}: {e}") from None
+    return kwargs
 
 
 def _home_pose_from_yaml(value: Any, source: str) -> np.ndarray:
@@ -58,10 +54,10 @@ def _home_pose_from_yaml(value: Any, source: str) -> np.ndarray:
     return np.r_[xyz, np.deg2rad(rpy)]
 
 
-def robot_to_dict(robot: CableRobot) -> dict:
-    """The YAML schema's mapping of ``robot`` (plain lists and floats)."""
+def robot_to_dict(robot: Any) -> dict:
+    """The YAML schema's mapping of a CableRobot (plain lists and floats)."""
     out: dict[str, Any] = {}
-    for f in dataclasses.fields(CableRobot):
+    for f in dataclasses.fields(robot):
         if f.name in ("extra",):
             continue
         value = getattr(robot, f.name)
@@ -75,12 +71,10 @@ def robot_to_dict(robot: CableRobot) -> dict:
     return out
 
 
-def robot_to_yaml(robot: CableRobot, path: str | None = None) -> str:
-    """The robot as YAML text; written atomically to ``path`` if given."""
+def robot_to_yaml(robot: Any, path: str | None = None) -> str:
+    """A CableRobot as YAML text; written atomically to ``path`` if given."""
     text = yaml.safe_dump(robot_to_dict(robot), sort_keys=False, default_flow_style=None)
     if path is not None:
-        from cdpr_drake.io_utils import write_text_atomic
-
         write_text_atomic(path, text)
     return text
 
@@ -136,7 +130,7 @@ def _caspr_R(angles: np.ndarray) -> np.ndarray:
     return (Rx @ Ry @ Rz).matrix()
 
 
-def robot_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = None) -> CableRobot:
+def fields_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = None) -> dict:
     """Reads a single-link spatial robot from CASPR's bodies and cables XML files.
 
     Supported: one ``link_rigid`` with a ``SPATIAL_EULER_XYZ`` joint; ``cable_ideal``
@@ -242,24 +236,21 @@ def robot_from_caspr(bodies_xml: str, cables_xml: str, cable_set: str | None = N
         names.append(name)
     # CASPR does not require unique names (MACARM repeats "1"): number repeats.
     names = [nm if names.index(nm) == i else f"{nm} ({i})" for i, nm in enumerate(names)]
-    try:
-        return CableRobot(
-            np.array(U),
-            np.array(S),
-            pulley_radii=radii,
-            pulley_axes=np.array(axes),
-            f_min=fmin,
-            f_max=fmax,
-            mass=mass,
-            p_PoPcm_P=p_com,
-            I_PPcm_P=I,
-            home_pose=home,
-            frame_box=_caspr_frame_box(np.array(U), home),
-            cable_names=names,
-            name=link.get("name", os.path.basename(bodies_xml)),
-        )
-    except RobotModelError as e:
-        raise RobotFileError(f"{cables_xml}: {e}") from None
+    return dict(
+        frame_anchors=np.array(U),
+        platform_anchors=np.array(S),
+        pulley_radii=radii,
+        pulley_axes=np.array(axes),
+        f_min=fmin,
+        f_max=fmax,
+        mass=mass,
+        p_PoPcm_P=p_com,
+        I_PPcm_P=I,
+        home_pose=home,
+        frame_box=_caspr_frame_box(np.array(U), home),
+        cable_names=names,
+        name=link.get("name", os.path.basename(bodies_xml)),
+    )
 
 
 def _caspr_frame_box(U: np.ndarray, home: np.ndarray) -> np.ndarray | None:

@@ -4,7 +4,7 @@ The model holds the frame (welded to the world, visual only), the platform
 (free link with the robot's mass and inertia) and one spool per cable on a
 revolute joint (rotor inertia, viscous damping). Cables are not rigid-body
 elements and are left out: pair the model with
-:class:`cdpr_drake.systems.CableForceSystem` (see docs/robots.md).
+:class:`cdpr_drake.systems.Winches` and the kernels of :mod:`cdpr_drake.cable_model` (see docs/robots.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """Simulation settings: control loop, realism of the plant, integrator and logging.
 
-A plain dataclass (YAML-loadable through :func:`config_from_dict`); SI units.
+A frozen dataclass, loaded from YAML by Drake's ``yaml_load_typed``
+(:func:`load_config`) and checked against physical ranges; SI units.
 The defaults are the "realistic" robot of docs/simulation.md: the controller
 uses the nominal model while the plant's cables are 10% stiffer, its spools
 have Coulomb friction and its encoders count 4096 per spool turn.
@@ -9,16 +10,16 @@ have Coulomb friction and its encoders count 4096 per spool turn.
 from __future__ import annotations
 
 import dataclasses
+import re
+import typing
 from dataclasses import dataclass
 
+from pydrake.common.yaml import yaml_load_typed
+
 from cdpr_drake import validation
-from cdpr_drake.errors import CdprError
+from cdpr_drake.errors import ConfigError
 
 INTEGRATORS = ("semi_explicit_euler", "runge_kutta2", "runge_kutta3", "runge_kutta5", "implicit_euler")
-
-
-class ConfigError(CdprError, ValueError):
-    """A simulation setting is invalid."""
 
 
 @dataclass(frozen=True)
@@ -128,7 +129,48 @@ def config_from_dict(data: dict, source: str = "config") -> SimulationConfig:
         raise ConfigError(f"{source}: {e}") from None
 
 
+def settings_schema(frozen: type) -> type:
+    """A mutable dataclass with the fields, resolved types and defaults of ``frozen``, as yaml_load_typed fills."""
+    hints = typing.get_type_hints(frozen)
+    fields = [(f.name, hints[f.name], dataclasses.field(default=f.default)) for f in dataclasses.fields(frozen)]
+    return dataclasses.make_dataclass(f"{frozen.__name__}File", fields)
+
+
+_SCHEMA = settings_schema(SimulationConfig)
+_TYPE_NAMES = {"float": "a number", "int": "a whole number", "bool": "true or false", "str": "a name"}
+
+
+def _plain(message: str) -> str:
+    """yaml_load_typed's type error in the words of the other loaders: "field 'kp': expected a number, got True"."""
+    m = re.match(r"Expected a <class '(\w+)'> value for '(\w+)' but instead got (.*)", message, re.S)
+    if not m:
+        return validation.short(message, 200)
+    kind, name, got = m.groups()
+    value = re.search(r"\((.*)\)$", got)
+    shown = value.group(1) if value else got.replace("non-scalar yaml data of type", "a").replace("<class '", "")
+    shown = shown.strip("'>")[:60]
+    return f"field '{name}': expected {_TYPE_NAMES.get(kind, kind)}, got {shown}"
+
+
 def load_config(path: str) -> SimulationConfig:
-    """Reads a settings YAML file (the strict safe loader of :mod:`cdpr_drake.validation`); empty: defaults."""
-    data = validation.load_yaml(path, ConfigError)
-    return config_from_dict({} if data is None else data, path)
+    """Reads a settings YAML file; an empty one gives the defaults.
+
+    The file is read and parsed by the strict loader of :mod:`cdpr_drake.validation`
+    (size cap, UTF-8, unique keys, bounded nesting), its keys checked (an
+    unknown one is named, with the nearest setting), then loaded by Drake's
+    ``yaml_load_typed`` into the settings' dataclass and checked against the
+    physical ranges.
+    """
+    text = validation.read_text(path, ConfigError)
+    data = validation.parse_yaml(text, path, ConfigError)
+    if data is None:
+        return SimulationConfig()
+    validation.mapping(data, path, ConfigError, {f.name for f in dataclasses.fields(SimulationConfig)})
+    try:
+        loaded = yaml_load_typed(schema=_SCHEMA, data=text)
+    except OverflowError:  # a huge whole number: the strict check names the field and its range
+        config_from_dict(data, path)
+        raise ConfigError(f"{path}: a number is beyond the range of a float") from None
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ConfigError(f"{path}: {_plain(str(e))}") from None
+    return config_from_dict(dataclasses.asdict(loaded), path)

@@ -28,11 +28,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver
 from scipy.optimize import linprog
 
 from cdpr_drake import validation
 from cdpr_drake.errors import StaticsError
-from cdpr_drake.kinematics import structure_matrix
+from cdpr_drake.kinematics import inverse_kinematics, jacobian, structure_matrix
 from cdpr_drake.pose import PoseLike, as_pose_array, rotation_matrices
 from cdpr_drake.robot import GRAVITY_W, CableRobot
 
@@ -227,7 +228,6 @@ class _ProgramCache:
         self._cache: dict[tuple[int, str], Any] = {}
 
     def get(self, n: int, fmin: np.ndarray, fmax: np.ndarray, solver: str):
-        from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver
 
         key = (n, solver)
         if key not in self._cache:
@@ -401,7 +401,6 @@ def stiffness_matrix(robot: CableRobot, pose: PoseLike) -> np.ndarray:
     wrench (N, N m). The geometric term (tension over length, ~1e-4 of this for
     the seed robot's cables) is left out.
     """
-    from cdpr_drake.kinematics import inverse_kinematics, jacobian
 
     J = jacobian(robot, pose)
     k = robot.cable_EA / inverse_kinematics(robot, pose)

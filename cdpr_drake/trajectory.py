@@ -15,13 +15,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.errors import TrajectoryError
 from cdpr_drake.kinematics import inverse_kinematics, jacobian
-from cdpr_drake.pose import PoseLike, as_pose_array
+from cdpr_drake.pose import PoseLike, angular_velocity_from_rpy_rate, as_pose_array
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.workspace import capacity_margin, pose_inside_frame
 
 MODES = ("stop", "through")
 TIME_SCALINGS = ("cubic", "quintic")
@@ -170,7 +172,6 @@ def _line_segment(pose0, pose1, t0, tf, kind, samples):
 
 
 def _angle_axis(angle: float, axis: np.ndarray):
-    from pydrake.common.eigen_geometry import AngleAxis
 
     return AngleAxis(angle, axis)
 
@@ -253,7 +254,6 @@ def stop_and_go_path(
 
 def task_to_cable(robot: CableRobot, pose_traj: PiecewisePolynomial, rate_hz: float = 200.0) -> PiecewisePolynomial:
     """Cable lengths of a pose trajectory: IK at ``rate_hz`` samples, cubic Hermite with exact rates J twist."""
-    from cdpr_drake.pose import angular_velocity_from_rpy_rate
 
     t = sample_times(pose_traj, rate_hz)
     poses = np.array([pose_traj.value(ti).ravel() for ti in t])
@@ -283,7 +283,6 @@ def sample_times(traj: PiecewisePolynomial, rate_hz: float) -> np.ndarray:
 
 def check_waypoints_reachable(robot: CableRobot, waypoints: Sequence[Waypoint]) -> None:
     """Raises TrajectoryError naming the first waypoint the robot cannot hold statically."""
-    from cdpr_drake.workspace import capacity_margin, pose_inside_frame
 
     poses = np.array([w.pose for w in waypoints])
     margin, _ = capacity_margin(robot, poses)
@@ -335,12 +334,3 @@ def default_trajectory(robot: CableRobot, duration: float = 3.0, hold: float = 0
         Waypoint(p1, 2 * hold + duration, "stop", "P1 (hold)"),
     ]
     return task_space_path(robot, waypoints)
-
-
-def __getattr__(name: str):
-    """``check_trajectory`` and ``minimum_duration`` live in trajectory_check; reachable from here too."""
-    if name in ("check_trajectory", "minimum_duration", "cable_space_deviation"):
-        from cdpr_drake import trajectory_check
-
-        return getattr(trajectory_check, name)
-    raise AttributeError(f"module 'cdpr_drake.trajectory' has no attribute {name!r}")

@@ -17,10 +17,11 @@ from pydrake.trajectories import PiecewisePolynomial
 from cdpr_drake.errors import TrajectoryError
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics, jacobian
 from cdpr_drake.payload import PayloadSchedule, motion_wrench
-from cdpr_drake.pose import angular_velocity_from_rpy_rate
+from cdpr_drake.pose import angular_velocity_from_rpy_rate, rotation_error
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.statics import tension_distribution
 from cdpr_drake.trajectory import sample_times
+from cdpr_drake.workspace import pose_inside_frame
 
 
 @dataclass(frozen=True)
@@ -169,7 +170,6 @@ def check_trajectory(
             simulated following errors (e / a = 3.4e-5 to 5.6e-5 s^2 over 24 moves;
             every move that went slack had e >= 2.3 mm). None disables the check.
     """
-    from cdpr_drake.workspace import pose_inside_frame
 
     t, poses, twists, acc, lengths, rates, accel, mismatch = sample_motion(robot, traj, space, rate_hz)
     violations: list[Violation] = []
@@ -303,7 +303,6 @@ def cable_space_deviation(
     robot: CableRobot, traj: PiecewisePolynomial, pose0, pose1, rate_hz: float = 200.0
 ) -> CableSpaceDeviation:
     """Quantifies how a cable-space trajectory strays from the straight line pose0 -> pose1."""
-    from cdpr_drake.pose import rotation_error
 
     t, poses, *_, mismatch = sample_motion(robot, traj, "cable", rate_hz)
     p0, p1 = np.asarray(pose0, float), np.asarray(pose1, float)

@@ -22,7 +22,16 @@ import numpy as np
 
 from cdpr_drake import validation
 from cdpr_drake.errors import TrajectoryError
-from cdpr_drake.trajectory import MAX_TIME, MIN_DURATION, MODES, TIME_SCALINGS, Waypoint
+from cdpr_drake.trajectory import (
+    MAX_TIME,
+    MIN_DURATION,
+    MODES,
+    TIME_SCALINGS,
+    Waypoint,
+    cable_space_spline,
+    check_waypoints_reachable,
+    task_space_path,
+)
 
 _TOP_KEYS = {"space", "mode", "time_scaling", "waypoints", "robot"}
 _POINT_KEYS = {"name", "xyz", "rpy_deg", "time", "duration", "mode"}
@@ -97,7 +106,6 @@ def build_trajectory(robot, plan: WaypointPlan, mode: str | None = None, space: 
 
     ``mode`` overrides every interior waypoint's mode; ``space`` the plan's space.
     """
-    from cdpr_drake.trajectory import cable_space_spline, check_waypoints_reachable, task_space_path
 
     waypoints = plan.waypoints
     if mode is not None:

@@ -15,17 +15,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cdpr_drake import _workspace_kernels as WK
-from cdpr_drake.errors import CdprError
+from cdpr_drake import workspace_kernels as WK
+from cdpr_drake.errors import WorkspaceError
 from cdpr_drake.kinematics import inverse_kinematics, jacobian
+from cdpr_drake.pose import rotation_matrices
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.statics import gravity_wrench
 
 CRITERIA = ("wrench_feasible", "wrench_closure", "cable_lengths", "interference", "inside_frame")
-
-
-class WorkspaceError(CdprError, ValueError):
-    """A workspace request is invalid."""
 
 
 @dataclass(frozen=True)
@@ -143,7 +140,6 @@ def capacity_margin(
 
 def pose_inside_frame(robot: CableRobot, poses: np.ndarray) -> np.ndarray:
     """True where every corner of the platform box lies inside the frame box, per pose (N, 6)."""
-    from cdpr_drake.pose import rotation_matrices
 
     lo, hi = robot.platform_box
     corners = np.array(list(itertools.product(*zip(lo, hi, strict=True))))
@@ -158,7 +154,6 @@ def clear_of_pulleys(robot: CableRobot, poses: np.ndarray) -> np.ndarray:
     its length is not a smooth function of the pose: such a pose is not one the
     cable can reach. Point anchors (radius 0) always pass.
     """
-    from cdpr_drake.pose import rotation_matrices
 
     poses = np.atleast_2d(poses)
     r = robot.pulley_radii

@@ -43,13 +43,13 @@ def test_recording_shows_frame_platform_and_cables(tmp_path):
     from pydrake.geometry import Meshcat, MeshcatParams
 
     from cdpr_drake import CableRobot
-    from cdpr_drake.cli import run_simulation
+    from cdpr_drake.jobs.simulate import simulate_job
     from cdpr_drake.sim_config import SimulationConfig
     from cdpr_drake.systems.visualization import frame_the_robot
     from cdpr_drake.trajectory import default_trajectory
 
     robot = CableRobot.preset("seed")
-    run_simulation(robot, default_trajectory(robot, duration=0.4, hold=0.1), "task", SimulationConfig(), str(tmp_path))
+    simulate_job(robot, default_trajectory(robot, duration=0.4, hold=0.1), "task", SimulationConfig(), str(tmp_path))
     # The same camera on an empty scene: what the page shows when nothing is drawn.
     params = MeshcatParams()
     params.host = "localhost"
@@ -76,8 +76,8 @@ def test_build_recording_shows_laid_bricks_and_hides_future_mortar(tmp_path):
     import matplotlib.image
 
     from cdpr_drake import CableRobot
-    from cdpr_drake.build_job import run_build
     from cdpr_drake.construction import plan_from_dict
+    from cdpr_drake.jobs.build import run_build
 
     plan = plan_from_dict(
         {

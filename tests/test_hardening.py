@@ -90,11 +90,11 @@ def test_robot_fields_are_typed_and_ranged(tmp_path, field, value, match):
 @pytest.mark.parametrize(
     "text, match",
     [
-        ('feedforward: "false"\n', "field 'feedforward': expected true or false, got 'false'"),
+        ('feedforward: "maybe"\n', "field 'feedforward': expected true or false, got maybe"),
         ("kp: true\n", "field 'kp': expected a number, got True"),
         ("control_period: 1e400\n", "field 'control_period': expected a finite number"),
         ("control_period: 100.0\n", r"out of range \(0, 1\] s"),
-        ("encoder_counts: 4096.0\n", "expected a whole number"),
+        ("encoder_counts: 4096.5\n", "expected a whole number"),
     ],
 )
 def test_settings_are_typed_and_ranged(tmp_path, text, match):
@@ -331,7 +331,7 @@ def test_plots_use_unique_temporary_names(tmp_path):
 
     import matplotlib.pyplot as plt
 
-    from cdpr_drake.plotting import _save
+    from cdpr_drake.plotting import save_figure
 
     errors = []
 
@@ -339,7 +339,7 @@ def test_plots_use_unique_temporary_names(tmp_path):
         try:
             fig, ax = plt.subplots()
             ax.plot([0, 1])
-            _save(fig, str(tmp_path / "same.png"))
+            save_figure(fig, str(tmp_path / "same.png"))
         except Exception as e:  # noqa: BLE001
             errors.append(e)
 

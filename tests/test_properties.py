@@ -183,14 +183,14 @@ def test_malformed_caspr_files_give_a_clean_error(tmp_path, caspr_dir, which):
 
 
 def test_malformed_simulation_configs_give_a_clean_error(tmp_path):
-    from cdpr_drake.cli import _load_config
+    from cdpr_drake.jobs.simulate import load_settings
 
     text = "kp: 0.5\nki: 5.0\nkd: 0.002\nintegrator: semi_explicit_euler\nencoder_counts: 4096\n"
     path = tmp_path / "config.yaml"
     for mutated in _mutations(text, np.random.default_rng(9), 150):
         path.write_text(mutated)
         try:
-            _load_config(str(path))
+            load_settings(str(path))
         except CdprError as e:
             assert "\n" not in str(e)
 

@@ -28,8 +28,10 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from cdpr_drake import validation
+from cdpr_drake.construction.dxf import walls_from_dxf
 from cdpr_drake.errors import PlanError
 
 BRICK_DENSITY = 1900.0  # kg/m^3, fired clay
@@ -191,8 +193,6 @@ def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingP
     """
     data = _mapping(data, _TOP_KEYS, source, ("brick", "mortar_joint"))
     if "dxf" in data:
-        from cdpr_drake.construction.dxf import walls_from_dxf
-
         data = {
             **data,
             "walls": list(data.get("walls") or []) + walls_from_dxf(data["dxf"], base_dir, f"{source}: dxf"),
@@ -377,7 +377,6 @@ def validate_geometry(plan: BuildingPlan) -> None:
 
 def _check_junction_degree(plan: BuildingPlan) -> None:
     """At most two segment ends may meet at a point (an L); a T is an end on another segment's side."""
-    from scipy.spatial import cKDTree
 
     ends = [(s, s.p0) for s in plan.segments] + [(s, s.p1) for s in plan.segments]
     points = np.array([p for _, p in ends])

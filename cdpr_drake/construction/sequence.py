@@ -30,9 +30,11 @@ from pydrake.trajectories import PiecewisePolynomial
 from cdpr_drake.construction.layout import Brick, Course, Run, lay_bricks
 from cdpr_drake.construction.plan import BuildingPlan
 from cdpr_drake.errors import PlanError
+from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.payload import PayloadSchedule
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.trajectory import stop_and_go_path
+from cdpr_drake.workspace import capacity_margin, pose_inside_frame
 
 
 @dataclass(frozen=True)
@@ -153,8 +155,6 @@ def check_reachable(robot: CableRobot, plan: BuildingPlan, settings: BuildSettin
     platform inside the frame, cable lengths within limits, and tensions in
     [f_min, f_max] holding it and a brick against gravity.
     """
-    from cdpr_drake.kinematics import inverse_kinematics
-    from cdpr_drake.workspace import capacity_margin, pose_inside_frame
 
     ch, h = plan.course_height, plan.brick.height
     z_pick = platform_z(robot, settings, settings.feeder_height + h)

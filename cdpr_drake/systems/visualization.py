@@ -15,6 +15,7 @@ import logging
 import math
 import time
 
+import matplotlib
 import numpy as np
 from numba import njit
 from pydrake.common.value import AbstractValue
@@ -102,7 +103,6 @@ def box_pose(center, yaw: float) -> RigidTransform:
 
 def workspace_point_cloud(meshcat: Meshcat, result, path: str = "/workspace") -> None:
     """A workspace's points as a Meshcat point cloud coloured by capacity margin (viridis)."""
-    import matplotlib
 
     mask = result.mask.ravel()
     pts = result.points[mask]

@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from cdpr_drake._kernels import cable_geometry, rpy_to_R
+from cdpr_drake.kernels import cable_geometry, rpy_to_R
 
 _JIT = dict(cache=True, nogil=True)
 

@@ -19,14 +19,21 @@ import time
 
 import numpy as np
 
-from cdpr_drake import interrupts
+from cdpr_drake import interrupts, plotting
 from cdpr_drake.construction.checks import BuildCheck, check_build
 from cdpr_drake.construction.plan import BuildingPlan
 from cdpr_drake.construction.sequence import BuildSequence, BuildSettings, plan_build
+from cdpr_drake.diagrams.build import BuildResult, build_report, simulate_build
+from cdpr_drake.diagrams.simulation import limit_violations
 from cdpr_drake.errors import PlanError
+from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.systems.visualization import make_meshcat
 
-DEFAULT_PLAN = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples", "plan_house.yaml")
+DEFAULT_PLAN = os.path.join(
+    os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "examples", "plan_house.yaml"
+)
 """The default plan, examples/plan_house.yaml of the checkout (the package is installed editable from it)."""
 
 
@@ -39,7 +46,7 @@ def default_plan_path() -> str:
 CSV_COLUMNS = ("layer", "index", "x_plan", "y_plan", "z_plan", "yaw_plan", "x_sim", "y_sim", "z_sim", "yaw_sim")
 
 
-def bricks_csv(result) -> str:
+def bricks_csv(result: BuildResult) -> str:
     """The text of bricks.csv: one row per brick in laying order (NaN for a brick never released)."""
     rows = [",".join(CSV_COLUMNS)]
     for k, b in enumerate(result.sequence.bricks):
@@ -70,7 +77,7 @@ def run_build(
     plan: BuildingPlan,
     out: str,
     layers: int | None = None,
-    config=None,
+    config: SimulationConfig | None = None,
     meshcat=None,
     progress=None,
     planned: tuple[BuildSequence, BuildCheck] | None = None,
@@ -82,14 +89,10 @@ def run_build(
     the run was stopped early or a signal came while the files were written.
     ``planned``: the result of :func:`plan_and_check`, if the caller has it.
     """
-    from cdpr_drake.diagrams.build import simulate_build
-
     wall0 = time.perf_counter()
     sequence, check = plan_and_check(robot, plan, layers) if planned is None else planned
     t_plan = time.perf_counter() - wall0
     if meshcat is None:
-        from cdpr_drake.systems.visualization import make_meshcat
-
         meshcat = make_meshcat()
     result = simulate_build(robot, sequence, config, meshcat=meshcat, record=True, progress=progress)
     with interrupts.deferred():  # a signal now waits until the set is written (the report last)
@@ -97,11 +100,6 @@ def run_build(
 
 
 def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, wall0: float) -> dict:
-    from cdpr_drake import plotting
-    from cdpr_drake.diagrams.build import build_report
-    from cdpr_drake.diagrams.simulation import limit_violations
-    from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
-
     os.makedirs(out, exist_ok=True)
     report_path = os.path.join(out, "build_report.json")
     if os.path.exists(report_path):

@@ -1,0 +1,113 @@
+"""The calibration job (``cdpr-drake calibrate``): fit the frame anchors to laser data, real or simulated.
+
+Writes ``calibration_report.json`` and ``calibration_report.txt``, and
+``calibrated_robot.yaml`` only when the fit is good (an older one in the
+folder is removed otherwise: it is not this run's result).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdpr_drake import calibration as cal
+from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.workspace import sample_poses
+
+
+@dataclass(frozen=True)
+class CalibrationJob:
+    """What to calibrate: a real data set (``data``, a CSV) or a simulated robot with anchor errors."""
+
+    lasers: str = "three"
+    data: str | None = None
+    poses: int = 60
+    seed: int = 0
+    anchor_error: float = 5e-3  # m, std of the simulated anchor errors
+    noise: float = 5e-5  # m, std of the simulated laser noise
+
+
+@dataclass(frozen=True)
+class CalibrationOutcome:
+    """The report written to calibration_report.json, its text lines, and whether the fit is good."""
+
+    report: dict
+    lines: list[str]
+    fit_ok: bool
+
+
+def _simulated(nominal: CableRobot, job: CalibrationJob, lasers):
+    rng = np.random.default_rng(job.seed)
+    errors = rng.normal(0.0, job.anchor_error, nominal.frame_anchors.shape)
+    true_robot = nominal.replace(frame_anchors=nominal.frame_anchors + errors)
+    commanded = sample_poses(nominal, job.poses, rng, max_angle=np.deg2rad(10))
+    # The robot holds poses near those it was sent to: off by the anchor error and 2 deg (sigma).
+    held = (
+        commanded
+        + np.c_[rng.normal(0.0, job.anchor_error, (job.poses, 3)), rng.normal(0.0, np.deg2rad(2), (job.poses, 3))]
+    )
+    lengths, distances = cal.simulate_laser_measurements(true_robot, held, lasers, noise_std=job.noise, rng=rng)
+    return true_robot, commanded, lengths, distances
+
+
+def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=None) -> CalibrationOutcome:
+    """Calibrates ``nominal`` from the job's data and writes the report (and the robot, if it fits) into ``out``."""
+    lasers = cal.laser_rig(job.lasers, nominal)
+    true_robot = None
+    if job.data:
+        lengths, distances, commanded = cal.read_calibration_csv(job.data, nominal, len(lasers))
+    else:
+        true_robot, commanded, lengths, distances = _simulated(nominal, job, lasers)
+    # An unidentifiable setup is a CalibrationError: one error line, nothing written.
+    result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, initial_poses=commanded, progress=progress)
+    robot_path = os.path.join(out, "calibrated_robot.yaml")
+    if result.fit_ok:
+        result.robot.replace(name=f"{nominal.name}_calibrated").to_yaml(robot_path)
+    elif os.path.exists(robot_path):
+        os.remove(robot_path)  # a robot from an earlier run in this folder is not this run's result
+    report = {
+        "robot": nominal.name,
+        "lasers": job.lasers,
+        "poses": int(lengths.shape[0]),
+        "residual_rms_before_m": result.residual_rms_before,
+        "residual_rms_after_m": result.residual_rms_after,
+        "fit_ok": result.fit_ok,
+        "identifiability": result.report.summary(),
+        "rank": result.report.rank,
+        "parameters": result.report.parameters,
+        "condition_number": result.report.condition_number,
+        "observability_index": result.report.observability_index,
+        "estimates_m": result.estimates,
+        "std_m": result.std,
+    }
+    lines = [result.report.summary()]
+    if not result.fit_ok:
+        lines.append(
+            f"ERROR: no robot fits these data (readings RMS {result.readings_rms * 1e3:.3f} mm, "
+            f"lengths RMS {result.lengths_rms * 1e3:.3f} mm, far above measurement noise): "
+            "do not use this fit; no calibrated robot was written"
+        )
+    lines.append(f"residual RMS {result.residual_rms_before * 1e3:.4f} mm -> {result.residual_rms_after * 1e3:.4f} mm")
+    if true_robot is not None:
+        aligned = cal.align_frame(result.robot.frame_anchors, true_robot.frame_anchors)
+        anchor_rms = float(np.sqrt(np.mean(np.sum((aligned - true_robot.frame_anchors) ** 2, axis=1))))
+        test = sample_poses(nominal, 200, np.random.default_rng(job.seed + 1), max_angle=np.deg2rad(1))
+        before = cal.pose_errors(nominal, true_robot, test).mean()
+        after = cal.pose_errors(result.robot.replace(frame_anchors=aligned), true_robot, test).mean()
+        report.update(
+            anchor_error_rms_m=anchor_rms,
+            pose_error_mean_before_m=float(before),
+            pose_error_mean_after_m=float(after),
+            pose_error_reduction=float(1 - after / before),
+        )
+        lines.append(
+            f"simulated truth: anchor error {anchor_rms * 1e3:.3f} mm RMS after removing the gauge motion; "
+            f"pose error {before * 1e3:.3f} -> {after * 1e3:.3f} mm ({100 * (1 - after / before):.1f}% less)"
+        )
+    write_json_atomic(os.path.join(out, "calibration_report.json"), report)
+    write_text_atomic(os.path.join(out, "calibration_report.txt"), "\n".join(lines) + "\n")
+    written = "calibrated_robot.yaml, calibration_report.json" if result.fit_ok else "calibration_report.json"
+    return CalibrationOutcome(report, lines + [f"wrote {out}/{written}"], result.fit_ok)

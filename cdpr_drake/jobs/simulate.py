@@ -1,0 +1,156 @@
+"""The simulate job (``cdpr-drake simulate``): a plan run in the Drake station, its files and its summary.
+
+Writes into the output folder ``metrics.json`` (last: a folder holding one
+holds the whole set), ``recording.html``, ``diagram.dot`` and the plots of
+:func:`cdpr_drake.plotting.simulation_figures`.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from pydrake.geometry import Meshcat
+from pydrake.trajectories import PiecewisePolynomial
+
+from cdpr_drake import interrupts, plotting
+from cdpr_drake.diagrams.simulation import limit_violations, run
+from cdpr_drake.diagrams.station import build_diagram
+from cdpr_drake.errors import CdprError
+from cdpr_drake.faults import Fault, FaultSchedule
+from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.sim_config import SimulationConfig, load_config
+from cdpr_drake.systems.visualization import make_meshcat
+from cdpr_drake.trajectory import default_trajectory
+from cdpr_drake.validation import short
+from cdpr_drake.waypoints import build_trajectory, load_waypoints
+
+
+@dataclass(frozen=True)
+class SimulateResult:
+    """The metrics written to metrics.json, and the Meshcat that drew the run (to serve it on)."""
+
+    metrics: dict
+    meshcat: Meshcat
+
+
+def load_settings(path: str | None) -> SimulationConfig:
+    """The settings file at ``path`` (:func:`cdpr_drake.sim_config.load_config`), or the defaults."""
+    return SimulationConfig() if path is None else load_config(path)
+
+
+def plan_motion(
+    robot_name_or_file: str, waypoints: str | None, mode: str | None = None, space: str | None = None
+) -> tuple[CableRobot, PiecewisePolynomial, str]:
+    """(robot, trajectory, space) of a waypoint file (its own robot unless one is named), or the default move."""
+    if waypoints is None:
+        robot = CableRobot.load(robot_name_or_file)
+        return robot, default_trajectory(robot), "task"
+    plan = load_waypoints(waypoints)
+    use_file_robot = robot_name_or_file == "seed" and plan.robot is not None
+    robot = CableRobot.load(plan.robot if use_file_robot and plan.robot else robot_name_or_file)
+    traj, space = build_trajectory(robot, plan, mode=mode, space=space)
+    return robot, traj, space
+
+
+def parse_faults(specs: list[str], robot: CableRobot) -> FaultSchedule:
+    """Faults from ``KIND:CABLE:TIME[:VALUE]`` texts; CABLE is a cable's name or index."""
+    faults = []
+    for spec in specs:
+        parts = spec.split(":")
+        if len(parts) not in (3, 4):
+            raise CdprError(f"--fault {short(spec)}: expected KIND:CABLE:TIME[:VALUE], e.g. cable_break:top_pp:1.5")
+        kind, cable, time_s = parts[:3]
+        names = list(robot.cable_names)
+        index = names.index(cable) if cable in names else (int(cable) if cable.isdigit() else -1)
+        if not 0 <= index < robot.n_cables:
+            raise CdprError(f"--fault {short(spec)}: no cable {short(cable)}; the cables are {', '.join(names)}")
+        try:
+            values = [float(time_s)] + ([float(parts[3])] if len(parts) == 4 else [])
+        except ValueError:
+            raise CdprError(f"--fault {short(spec)}: TIME and VALUE must be numbers") from None
+        try:
+            faults.append(Fault(kind, index, *values))
+        except CdprError as e:
+            raise CdprError(f"--fault {short(spec)}: {e}") from None
+    schedule = FaultSchedule(tuple(faults))
+    schedule.check(robot.n_cables)
+    return schedule
+
+
+def simulate_job(
+    robot: CableRobot,
+    trajectory: PiecewisePolynomial,
+    space: str,
+    config: SimulationConfig,
+    out: str,
+    *,
+    live: bool = False,
+    faults: FaultSchedule | None = None,
+    progress=None,
+    announce=print,
+) -> SimulateResult:
+    """Simulates, then writes the plots, diagram.dot, recording.html and (last) metrics.json into ``out``.
+
+    ``metrics.json`` is written last and an older one removed first. Its
+    ``interrupted`` is true when the run was stopped early or a signal came
+    while the files were written; ``violations`` lists the robot's limits the
+    run broke. ``live``: the scene is drawn in the browser while it runs
+    (``announce`` tells the URL first).
+    """
+    if faults is not None:
+        faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
+    meshcat = make_meshcat("localhost")
+    station = build_diagram(
+        robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults
+    )
+    if live:
+        announce(f"Meshcat: open {meshcat.web_url()} in a browser (simulating now)")
+    log = run(station, progress=progress)
+    with interrupts.deferred():
+        metrics_path = os.path.join(out, "metrics.json")
+        if os.path.exists(metrics_path):
+            os.remove(metrics_path)
+        write_text_atomic(os.path.join(out, "diagram.dot"), log.graphviz)
+        write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
+        plotting.simulation_figures(log, robot, out)
+        m = dict(log.metrics)
+        m["violations"] = limit_violations(m["slack_events"], m["max_tension_n"], robot)
+        m["interrupted"] = bool(log.interrupted or interrupts.received() is not None)
+        write_json_atomic(metrics_path, m)
+    return SimulateResult(m, meshcat)
+
+
+def simulation_summary(m: dict, robot: CableRobot, out: str) -> str:
+    """The lines ``cdpr-drake simulate`` prints about a run's metrics."""
+    state = "INTERRUPTED: the files hold the run up to the interruption\n" if m["interrupted"] else ""
+    verdict = f"  LIMITS VIOLATED: {'; '.join(m['violations'])}\n" if m["violations"] else ""
+    if not m["slack_events"] and m["min_tension_n"] < float(robot.f_min.min()):
+        verdict += (
+            f"  note: the lowest tension, {m['min_tension_n']:.2f} N, dipped below the planning minimum f_min "
+            f"{robot.f_min.min():g} N (the cables stayed taut)\n"
+        )
+    mm = 1e3
+    lines = [
+        f"{state}simulated {m['sim_seconds']:.2f} s of '{robot.name}' ({m['space']} space) "
+        f"in {m['wall_seconds']:.1f} s (real-time factor {m['realtime_factor']:.1f} with drawing and recording, "
+        f"{m['integrator']} at {m['time_step_s'] * mm:g} ms)\n{verdict}"
+        f"  position error: RMS {m['rms_position_error_m'] * mm:.3f} mm, "
+        f"max {m['max_position_error_m'] * mm:.3f} mm\n"
+        f"  orientation error: RMS {m['rms_orientation_error_rad']:.2e} rad, "
+        f"max {m['max_orientation_error_rad']:.2e} rad\n"
+        f"  tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N "
+        f"(limits {robot.f_min.min():g} .. {robot.f_max.max():g} N), slack events {m['slack_events']}\n"
+        f"  wrote {out}/metrics.json, recording.html, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png, "
+        "tensions.png, tracking_error.png, diagram.dot"
+    ]
+    for fault in m.get("faults_injected", []):
+        delay = fault["detection_delay_s"]
+        seen = f"detected after {delay * 1e3:.0f} ms" if fault["detected"] else "NOT detected"
+        lines.append(f"  fault {fault['kind']} on {fault['cable']} at {fault['time_s']:g} s: {seen}")
+    if "supervisor_stopped_at_s" in m:
+        stop = m["supervisor_stopped_at_s"]
+        stopped = f"stopped (holding) at {stop:.3f} s" if stop is not None else "no stop"
+        lines.append(f"  supervisor: {stopped}; final speed {m['final_state']['speed_mps'] * 1e3:.2f} mm/s")
+    return "\n".join(lines)

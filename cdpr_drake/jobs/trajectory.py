@@ -1,0 +1,70 @@
+"""The trajectory job (``cdpr-drake trajectory``): plan through waypoints, check, write the CSV and plots.
+
+Writes ``cable_trajectory.csv`` (t, l_i, l_dot_i in SI: a winch controller's
+input), ``trajectory_check.json``, ``cable_lengths.png`` and ``platform_xyz.png``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
+
+from cdpr_drake import plotting
+from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.trajectory_check import TrajectoryReport, check_trajectory
+
+
+def write_cable_csv(path: str, robot: CableRobot, t: np.ndarray, lengths: np.ndarray, rates: np.ndarray) -> None:
+    """CSV of t, l_i and l_dot_i (SI), the input of a winch controller; written atomically."""
+    header = ["t_s"] + [f"l_{c}_m" for c in robot.cable_names] + [f"ldot_{c}_mps" for c in robot.cable_names]
+    rows = np.c_[t, lengths, rates]
+    body = "\n".join(",".join(f"{v:.9g}" for v in row) for row in rows)
+    write_text_atomic(path, ",".join(header) + "\n" + body + "\n")
+
+
+def trajectory_job(
+    robot: CableRobot,
+    traj: PiecewisePolynomial,
+    space: str,
+    out: str,
+    rate_hz: float = 100.0,
+    v_max: float | None = None,
+    a_max: float | None = None,
+) -> TrajectoryReport:
+    """Checks ``traj`` against the robot's limits and writes the job's files into ``out``; the report."""
+    report = check_trajectory(robot, traj, space, rate_hz=rate_hz, v_max=v_max, a_max=a_max)
+    write_cable_csv(os.path.join(out, "cable_trajectory.csv"), robot, report.times, report.lengths, report.rates)
+    finite = np.isfinite(report.tensions).any()
+    summary = {
+        "robot": robot.name,
+        "space": space,
+        "duration_s": float(traj.end_time() - traj.start_time()),
+        "rate_hz": rate_hz,
+        "ok": report.ok,
+        "violations": [dataclasses.asdict(v) for v in report.violations],
+        "max_rate_mps": float(np.abs(report.rates).max()),
+        "min_tension_n": float(np.nanmin(report.tensions)) if finite else None,
+        "max_tension_n": float(np.nanmax(report.tensions)) if finite else None,
+    }
+    write_json_atomic(os.path.join(out, "trajectory_check.json"), summary)
+    plotting.time_series(
+        report.times,
+        [(report.lengths, "-", "")],
+        "cable length (m)",
+        f"{robot.name}: cable lengths ({space} space)",
+        os.path.join(out, "cable_lengths.png"),
+        labels=robot.cable_names,
+    )
+    plotting.time_series(
+        report.times,
+        [(report.poses[:, :3], "-", "")],
+        "platform position (m)",
+        f"{robot.name}: planned platform position",
+        os.path.join(out, "platform_xyz.png"),
+        labels=["x", "y", "z"],
+    )
+    return report

@@ -1,0 +1,54 @@
+"""The workspace job (``cdpr-drake workspace``): compute the wrench-feasible workspace, write its files.
+
+Writes ``workspace.json`` (the summary), ``workspace_slices.png``,
+``workspace_3d.png`` and ``workspace.html`` (a Meshcat point cloud).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from cdpr_drake import plotting
+from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.systems.visualization import frame_the_robot, make_meshcat, workspace_point_cloud
+from cdpr_drake.workspace import WorkspaceResult, compute_workspace, wrench_box
+
+
+def workspace_job(
+    robot: CableRobot,
+    out: str,
+    orientations: np.ndarray,
+    resolution: int = 40,
+    force: float = 0.0,
+    torque: float = 0.0,
+    progress=None,
+) -> tuple[dict, WorkspaceResult]:
+    """Computes the workspace at ``orientations`` (K, 3) rpy (rad) and writes the files; (summary, result)."""
+    t0 = time.perf_counter()
+    result = compute_workspace(
+        robot, resolution, orientations=orientations, wrench_half_widths=wrench_box(force, torque), progress=progress
+    )
+    summary = {"robot": robot.name, **result.summary(), "wall_seconds": time.perf_counter() - t0}
+    write_json_atomic(os.path.join(out, "workspace.json"), summary)
+    plotting.workspace_slices(result, robot, os.path.join(out, "workspace_slices.png"))
+    plotting.workspace_3d(result, robot, os.path.join(out, "workspace_3d.png"))
+    meshcat = make_meshcat("localhost")
+    frame_the_robot(meshcat, robot)
+    workspace_point_cloud(meshcat, result)
+    write_text_atomic(os.path.join(out, "workspace.html"), meshcat.StaticHtml())
+    return summary, result
+
+
+def workspace_summary(summary: dict, result: WorkspaceResult, robot: CableRobot, resolution: int, out: str) -> str:
+    fractions = ", ".join(f"{k} {100 * v:.0f}%" for k, v in summary["fraction_per_criterion"].items())
+    return (
+        f"workspace of '{robot.name}': {result.volume * 1e3:.3f} litres on a {resolution}^3 grid "
+        f"({result.seconds:.2f} s)\n  grid points passing: {fractions}\n"
+        f"  median capacity margin {summary['capacity_margin_median']}, "
+        f"median condition number {summary['condition_number_median']}\n  wrote {out}/workspace.json, "
+        "workspace_slices.png, workspace_3d.png, workspace.html (Meshcat point cloud)"
+    )
