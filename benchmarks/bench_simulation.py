@@ -91,7 +91,7 @@ def profile(robot: CableRobot, traj) -> list[tuple[str, float]]:
         return sum(v[3] for k, v in stats.items() if file_part in k[0] and k[2] == function)
 
     parts = [
-        ("winches (cables, spools, encoders; Python + kernels)", cumulative("systems/winches.py", "_update")),
+        ("winches (cables, spools, encoders) and the PID chain it pulls", cumulative("systems/winches.py", "_update")),
         ("ik (Python + kernel)", cumulative("systems/ik.py", "_calc_spool")),
         ("estimator (FK at 100 Hz)", cumulative("systems/estimator.py", "_update")),
     ]
@@ -141,7 +141,6 @@ def main() -> None:
         ("ideal plant (exact EA, no friction, exact enc.)", SimulationConfig.ideal()),
         ("encoder noise 1 mrad RMS", SimulationConfig(encoder_noise=1e-3)),
         ("cable step 0.25 ms", SimulationConfig(time_step=2.5e-4)),
-        ("RK3, error-controlled (1e-4)", SimulationConfig(integrator="runge_kutta3")),
     ]
     for name, config in configs:
         m = plain[0] if config is None else rtf(robot, traj, config)

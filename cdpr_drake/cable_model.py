@@ -202,6 +202,16 @@ def spool_step(m, spool, torque, tensions, h, out):
 
 
 @njit(**_JIT)
+def winch_step(m, x_P, spool, torque, intact, h, tensions, F_P):
+    """One cable step: the tensions (n,) and their force F_P (6,) at the step's start, then the spools
+    (2n,) stepped in place by :func:`spool_step`; returns the slack count. One call per step (the
+    model's NamedTuple costs a few microseconds to pass from Python)."""
+    slack = cable_tensions(m, x_P, spool, intact, tensions, F_P)
+    spool_step(m, spool, torque, tensions, h, spool)
+    return slack
+
+
+@njit(**_JIT)
 def encoder_sample(theta, offset, q, alpha, gain, old, new):
     """One encoder sample (2n,): [quantised angles (step q; 0 = exact); filtered speed].
 
@@ -249,13 +259,6 @@ def latch_torque(command, limit, out):
         out[i] = min(max(command[i], -limit[i]), limit[i])
 
 
-@njit(**_JIT)
-def unstretched_from_angles(m, spool, out):
-    """Unstretched lengths l0 = L_ref - rho theta (n,) paid out at spool angles spool[:n] (m)."""
-    for i in range(m.U.shape[0]):
-        out[i] = m.L_ref[i] - m.rho[i] * spool[i]
-
-
 def evaluate(
     m: WinchModel, x_P: np.ndarray, spool: np.ndarray, intact: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, int]:
@@ -286,6 +289,6 @@ __all__ = [
     "spool_reference",
     "spool_step",
     "stretched_length",
-    "unstretched_from_angles",
     "unstretched_length",
+    "winch_step",
 ]

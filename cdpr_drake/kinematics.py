@@ -269,11 +269,32 @@ def forward_kinematics(
     return FKBatchResult(out, res, converged, iters, starts)
 
 
+@dataclass(frozen=True)
+class PoseTracker:
+    """What a pose estimator's warm-started FK needs of the robot, computed once (see :func:`track_pose`)."""
+
+    U: np.ndarray
+    S: np.ndarray
+    r: np.ndarray
+    k: np.ndarray
+    rpy_home: np.ndarray  # (3,) the global search's orientation starts are around it
+    z_top: float  # m, the highest frame anchor
+    tolerance: float  # m, the RMS length residual above which a warm solve is redone globally
+
+    @staticmethod
+    def of(robot: CableRobot, tolerance: float) -> PoseTracker:
+        return PoseTracker(
+            *robot.geometry.arrays,
+            np.ascontiguousarray(robot.home_pose[3:]),
+            float(robot.frame_anchors[:, 2].max()),
+            float(tolerance),
+        )
+
+
 def track_pose(
-    robot: CableRobot,
+    tracker: PoseTracker,
     lengths: np.ndarray,
     guess: np.ndarray,
-    tolerance: float,
     max_iterations: int = 50,
     step_tolerance: float = _FK_STEP_TOL,
 ) -> tuple[np.ndarray, bool]:
@@ -281,25 +302,28 @@ def track_pose(
 
     Levenberg-Marquardt from ``guess`` (6,) on ``lengths`` (n,) (m, already
     checked by the caller: a simulation's own signals); if the RMS length
-    residual stays above ``tolerance`` (m) the global cold search is run as
-    well and the better fit kept, and ``restarted`` is True.
+    residual stays above the tracker's tolerance (m) the global cold search is
+    run as well and the better fit kept, and ``restarted`` is True.
     """
-    g = robot.geometry
+    t = tracker
     pose = np.empty((1, 6))
     status, iters, res, starts = (np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1), np.empty(1, np.int64))
     K.fk_batch(
-        *g.arrays,
-        np.ascontiguousarray(lengths, dtype=float)[None],
-        np.ascontiguousarray(guess, dtype=float)[None],
+        t.U,
+        t.S,
+        t.r,
+        t.k,
+        np.ascontiguousarray(lengths, dtype=float).reshape(1, -1),
+        np.ascontiguousarray(guess, dtype=float).reshape(1, 6),
         False,
         False,
         True,
-        np.ascontiguousarray(robot.home_pose[3:]),
-        float(robot.frame_anchors[:, 2].max()),
+        t.rpy_home,
+        t.z_top,
         FK_MAX_STARTS,
         max_iterations,
         step_tolerance,
-        tolerance,
+        t.tolerance,
         pose,
         status,
         iters,

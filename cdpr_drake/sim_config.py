@@ -19,7 +19,11 @@ from pydrake.common.yaml import yaml_load_typed
 from cdpr_drake import validation
 from cdpr_drake.errors import ConfigError
 
-INTEGRATORS = ("semi_explicit_euler", "runge_kutta2", "runge_kutta3", "runge_kutta5", "implicit_euler")
+INTEGRATORS = ("semi_explicit_euler",)
+"""The integration schemes the station supports. The winches hold the cables' force over each cable step
+(explicit coupling, evaluated once per step); with the force held, semi-explicit Euler (velocity first,
+then position: symplectic) is stable at the seed robot's omega h of about 1.3, while a Runge-Kutta scheme
+(its stages seeing a held force) is not."""
 
 
 @dataclass(frozen=True)
@@ -28,11 +32,11 @@ class SimulationConfig:
 
     Attributes:
         control_period: the controller's sample period (s); its output is held (ZOH).
-        integrator: Drake integration scheme of the platform (see :data:`INTEGRATORS`).
+        integrator: Drake integration scheme of the platform (see :data:`INTEGRATORS`: only
+            semi-explicit Euler, fixed step).
         time_step: the cable step (s): the winches evaluate the cables and step
             the spools every time_step, and the integrator's steps are at most
             this long; control_period must be a whole multiple of it.
-        accuracy: target accuracy of error-controlled integrators.
         kp, ki, kd: spool-angle PID gains (N m/rad, N m/(rad s), N m s/rad).
         feedforward: add the planned tension, inertia and friction torques.
         tension_margin: the feed-forward plans tensions within [f_min + margin,
@@ -51,7 +55,6 @@ class SimulationConfig:
     control_period: float = 1e-3
     integrator: str = "semi_explicit_euler"
     time_step: float = 1e-3
-    accuracy: float = 1e-4
     kp: float = 0.5
     ki: float = 5.0
     kd: float = 0.002
@@ -95,7 +98,6 @@ class SimulationConfig:
 _RANGES: dict[str, tuple[float, float, str]] = {
     "control_period": (0.0, 1.0, "s"),
     "time_step": (0.0, 1.0, "s"),
-    "accuracy": (0.0, 1.0, ""),
     "kp": (0.0, 1e6, "N m/rad"),
     "ki": (0.0, 1e8, "N m/(rad s)"),
     "kd": (0.0, 1e4, "N m s/rad"),
@@ -111,7 +113,6 @@ _RANGES: dict[str, tuple[float, float, str]] = {
 _POSITIVE = {
     "control_period",
     "time_step",
-    "accuracy",
     "velocity_filter_hz",
     "log_period",
     "estimator_period",

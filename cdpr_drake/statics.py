@@ -14,8 +14,10 @@ Methods (``method=``):
   * ``"improved_closed_form"``: the closed form, fixing the most violated
     tension at its bound and solving again for the others (Pott 2009), batched.
     Less conservative, still not exact.
-  * ``"qp"``: minimum 2-norm tensions through Drake's MathematicalProgram
-    (Clarabel by default, or OSQP). Exact verdict: infeasible only if no tensions exist.
+  * ``"qp"``: minimum 2-norm tensions. Exact verdict: infeasible only if no tensions
+    exist. For n - 6 <= 2 (the seed and most CASPR robots) solved exactly in the
+    wrench's null space by a compiled kernel (microseconds per pose); otherwise, and at
+    singular poses, through Drake's MathematicalProgram (Clarabel by default, or OSQP).
   * ``"linprog"``: minimum 1-norm (total tension) through scipy's HiGHS. Exact verdict.
 Every solver result is polished on its active set so that A f + w = 0 holds to
 machine precision; infeasible results carry ``violation``, the least uniform
@@ -31,6 +33,7 @@ import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver
 from scipy.optimize import linprog
 
+from cdpr_drake import kernels as K
 from cdpr_drake import validation
 from cdpr_drake.errors import StaticsError
 from cdpr_drake.kinematics import inverse_kinematics, jacobian, structure_matrix
@@ -285,6 +288,26 @@ def _qp_one(A, w, fmin, fmax, solver):
     return f, ok, status if ok else f"{status}, not polished to equilibrium"
 
 
+def _min_norm(A, w, fmin, fmax, solver):
+    """Minimum 2-norm tensions of every pose: exact in the null space for n - 6 <= 2
+    (:func:`cdpr_drake.kernels.min_norm_tensions`, polished like a solver's result if the
+    final clip left a residual), Drake's QP solver for the others (and for singular poses)."""
+    N, n = A.shape[0], A.shape[2]
+    f = np.empty((N, n))
+    codes = np.empty(N, np.int64)
+    K.min_norm_tensions_batch(np.ascontiguousarray(A), np.ascontiguousarray(w), fmin, fmax, f, codes)
+    feasible = codes == 1
+    status = np.where(codes == 1, "exact (null space)", "infeasible (null space)").astype(object)
+    with np.errstate(invalid="ignore"):
+        residual = np.abs(np.einsum("kij,kj->ki", A, f) + w).max(axis=1)
+        scale = np.maximum(np.abs(w).max(axis=1), f.max(axis=1))
+    for j in np.flatnonzero(feasible & (residual > 1e-9 * scale)):
+        f[j], feasible[j] = _polish(A[j], w[j], f[j], fmin, fmax)
+    for j in np.flatnonzero(codes < 0):
+        f[j], feasible[j], status[j] = _qp_one(A[j], w[j], fmin, fmax, solver)
+    return f, feasible, {"status": list(status)}
+
+
 def _linprog_one(A, w, fmin, fmax):
     res = linprog(np.ones(fmin.shape[0]), A_eq=A, b_eq=-w, bounds=np.c_[fmin, fmax], method="highs")
     if res.status != 0:
@@ -372,13 +395,10 @@ def tension_distribution(
         f, feasible, diagnostics = _closed_form(A, w, fmin, fmax)
     elif method == "improved_closed_form":
         f, feasible, diagnostics = _improved_closed_form(A, w, fmin, fmax)
+    elif method == "qp":
+        f, feasible, diagnostics = _min_norm(A, w, fmin, fmax, solver)
     else:
-        solve = (
-            (lambda Aj, wj: _qp_one(Aj, wj, fmin, fmax, solver))
-            if method == "qp"
-            else (lambda Aj, wj: _linprog_one(Aj, wj, fmin, fmax))
-        )
-        rows = [solve(A[j], w[j]) for j in range(A.shape[0])]
+        rows = [_linprog_one(A[j], w[j], fmin, fmax) for j in range(A.shape[0])]
         f = np.array([r[0] for r in rows])
         feasible = np.array([r[1] for r in rows])
         diagnostics = {"status": [r[2] for r in rows]}

@@ -254,3 +254,13 @@ def test_random_simulation_repeats_bit_for_bit_for_a_seed_and_differs_across_see
     assert runs[0] == runs[1]
     # and the run started at the plan's start (SetRandomContext resets to the defaults): it is on the plan.
     assert abs(runs[0] - quiet.trajectory.value(0.25)[2, 0]) < 2e-4
+
+
+def test_only_the_symplectic_fixed_step_integrator_is_offered():
+    # The winches hold the cables' force over a cable step: a Runge-Kutta scheme's stages would see a
+    # held force, which is unstable at the seed's omega h of 1.3 (it diverged: 209 mm RMS, 1715 slack events).
+    with pytest.raises(ConfigError, match="integrator"):
+        SimulationConfig(integrator="runge_kutta3")
+    with pytest.raises(ConfigError, match="whole multiple"):
+        SimulationConfig(time_step=3e-4)
+    assert SimulationConfig(time_step=2.5e-4).time_step == 2.5e-4

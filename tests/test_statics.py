@@ -148,3 +148,50 @@ def test_qp_keeps_a_solution_already_in_equilibrium_near_a_bound():
         A = structure_matrix(seed, pose)
         assert_allclose(A @ result.tensions + wrench, 0.0, atol=1e-9)
         assert np.all(result.tensions >= seed.f_min) and np.all(result.tensions <= seed.f_max)
+
+
+def test_exact_null_space_tensions_match_the_qp_solvers_on_random_robots():
+    from cdpr_drake import kernels
+    from cdpr_drake.kinematics import structure_matrix
+    from cdpr_drake.random_robot import random_robot
+
+    rng = np.random.default_rng(5)
+    compared = 0
+    for k in range(6):
+        robot = random_robot(
+            rng, 6 + k % 3, float(np.exp(rng.uniform(np.log(0.5), np.log(20)))), ["spatial", "suspended"][k % 2]
+        )
+        lo, hi = robot.frame_box
+        poses = np.c_[rng.uniform(lo, hi, (40, 3)), rng.normal(0.0, 0.1, (40, 3))]
+        A = structure_matrix(robot, poses)
+        w = rng.normal(0.0, 2.0 * robot.mass * 9.81, (40, 6))
+        f, codes = np.empty((40, robot.n_cables)), np.empty(40, np.int64)
+        kernels.min_norm_tensions_batch(np.ascontiguousarray(A), w, robot.f_min, robot.f_max, f, codes)
+        for j in range(40):
+            if codes[j] < 0:
+                continue
+            clarabel = tension_distribution_reference(A[j], w[j], robot)
+            osqp = tension_distribution_reference(A[j], w[j], robot, "osqp")
+            if codes[j] == 1:  # the tensions balance the wrench within the limits, and no solver finds better
+                assert np.abs(A[j] @ f[j] + w[j]).max() <= 1e-9 * max(1.0, np.abs(w[j]).max())
+                assert np.all(f[j] >= robot.f_min) and np.all(f[j] <= robot.f_max)
+                assert clarabel[1] or osqp[1]
+                best = clarabel[0] if clarabel[1] else osqp[0]
+                assert np.linalg.norm(f[j]) <= np.linalg.norm(best) + 1e-6 * max(1.0, robot.f_max.max())
+            else:
+                assert not clarabel[1] and not osqp[1]
+            compared += 1
+    assert compared > 100
+
+
+def tension_distribution_reference(A, w, robot, solver="clarabel"):
+    """A Drake QP solver's minimum-norm tensions for one structure matrix and wrench: (f, ok)."""
+    from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver
+
+    prog = MathematicalProgram()
+    f = prog.NewContinuousVariables(robot.n_cables, "f")
+    prog.AddQuadraticCost(2.0 * np.eye(robot.n_cables), np.zeros(robot.n_cables), f, is_convex=True)
+    prog.AddLinearEqualityConstraint(A, -w, f)
+    prog.AddBoundingBoxConstraint(robot.f_min, robot.f_max, f)
+    result = (ClarabelSolver() if solver == "clarabel" else OsqpSolver()).Solve(prog, None, None)
+    return (result.GetSolution(f), result.is_success())

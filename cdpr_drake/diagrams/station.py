@@ -518,7 +518,7 @@ def build_teleop_diagram(robot: CableRobot, meshcat: Meshcat, config: Simulation
 
 
 def make_simulator(station: CdprStation, generator: RandomGenerator | None = None) -> Simulator:
-    """A Drake Simulator of the station, set up by its config (integrator, step, accuracy), at t = 0.
+    """A Drake Simulator of the station, set up by its config (integrator, fixed step), at t = 0.
 
     Every state starts at its system's default (the plan's start); with
     ``generator``, ``SetRandomContext`` draws the random parts (the encoder
@@ -528,12 +528,7 @@ def make_simulator(station: CdprStation, generator: RandomGenerator | None = Non
     cfg = station.config
     simulator = Simulator(station.diagram)
     ApplySimulatorConfig(
-        SimulatorConfig(
-            integration_scheme=cfg.integrator,
-            max_step_size=cfg.time_step,
-            accuracy=cfg.accuracy,
-            use_error_control=cfg.integrator not in ("semi_explicit_euler", "runge_kutta2"),
-        ),
+        SimulatorConfig(integration_scheme=cfg.integrator, max_step_size=cfg.time_step, use_error_control=False),
         simulator,
     )
     if generator is not None:

@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from cdpr_drake.cable_model import stretched_length
-from cdpr_drake.kinematics import frame_diagonal, track_pose
+from cdpr_drake.kinematics import PoseTracker, frame_diagonal, track_pose
 from cdpr_drake.robot import CableRobot
 
 
@@ -46,7 +46,9 @@ class ForwardKinematicsEstimator(LeafSystem):
         super().__init__()
         n = robot.n_cables
         self._robot = robot
-        self._tol = 1e-3 * frame_diagonal(robot) if consistency_tolerance is None else float(consistency_tolerance)
+        tol = 1e-3 * frame_diagonal(robot) if consistency_tolerance is None else float(consistency_tolerance)
+        self._tracker = PoseTracker.of(robot, tol)
+        self._EA = np.ascontiguousarray(robot.cable_EA, dtype=float)
         self._lengths_port = self.DeclareVectorInputPort("cable_lengths", n)
         self._ff_port = self.DeclareVectorInputPort("feedforward_tensions", n)
         self._pose_index = self.DeclareDiscreteState(np.asarray(pose0, float))
@@ -57,9 +59,9 @@ class ForwardKinematicsEstimator(LeafSystem):
 
     def _update(self, context, discrete_state) -> None:
         l0 = self._lengths_port.Eval(context)
-        lengths = stretched_length(l0, self._ff_port.Eval(context), self._robot.cable_EA)
+        lengths = stretched_length(l0, self._ff_port.Eval(context), self._EA)
         guess = context.get_discrete_state(self._pose_index).get_value()
-        pose, restarted = track_pose(self._robot, lengths, guess, self._tol)
+        pose, restarted = track_pose(self._tracker, lengths, guess)
         discrete_state.set_value(self._pose_index, pose)
         if restarted:
             restarts = context.get_discrete_state(self._restarts_index).get_value()[0] + 1

@@ -126,7 +126,7 @@ class CableVisualizer(LeafSystem):
     Each cable is a unit cylinder along z at ``/cables/<name>``, posed and
     scaled to its length; slack cables turn grey. Each spool is a drum at
     ``/winches/<name>`` beside its pulley, outwards from the frame's centre,
-    turned by its angle (a mark shows the turning).
+    turned by its angle (a mark shows the turning), at a third of the frame rate.
 
     Input ports:
         plant_state (13): the platform's [q_WP; p_WPo; w_WP; v_WPo].
@@ -149,6 +149,9 @@ class CableVisualizer(LeafSystem):
         self._spool_port = self.DeclareVectorInputPort("spool_state", 2 * n)
         self.DeclarePeriodicPublishEvent(1.0 / fps, 0.0, self._publish)
         self.DeclareInitializationPublishEvent(self._publish)
+        # The spools turn slowly (a few rad/s at most): a third of the frame rate draws them smoothly.
+        self.DeclarePeriodicPublishEvent(3.0 / fps, 0.0, self._publish_spools)
+        self.DeclareInitializationPublishEvent(self._publish_spools)
         self._paths = [f"/cables/{name}" for name in robot.cable_names]
         for path in self._paths:
             meshcat.SetObject(path, Cylinder(self._radius, 1.0), Rgba(*SLACK_RGBA))
@@ -175,7 +178,6 @@ class CableVisualizer(LeafSystem):
     def _publish(self, context) -> None:
         x = self._state_port.Eval(context)
         tensions = self._tension_port.Eval(context)
-        theta = self._spool_port.Eval(context)
         robot = self._robot
         R = np.empty((3, 3))
         rotation_from_quaternion(x[0], x[1], x[2], x[3], R)
@@ -190,11 +192,13 @@ class CableVisualizer(LeafSystem):
             meshcat.SetTransform(path, RigidTransform(RotationMatrix(R_WC[i]), p_WC[i]), t)
             meshcat.SetProperty(path, "scale", [1.0, 1.0, lengths[i]], t)
             meshcat.SetProperty(path, "color", colors[i], t)
-            meshcat.SetTransform(
-                self._spool_paths[i],
-                RigidTransform(self._R_WS[i] @ RotationMatrix.MakeZRotation(theta[i]), self._p_WS[i]),
-                t,
-            )
+
+    def _publish_spools(self, context) -> None:
+        theta = self._spool_port.Eval(context)
+        t = context.get_time() if self._record else None
+        for i, path in enumerate(self._spool_paths):
+            R_WS = self._R_WS[i] @ RotationMatrix.MakeZRotation(theta[i])
+            self._meshcat.SetTransform(path, RigidTransform(R_WS, self._p_WS[i]), t)
 
 
 @njit(cache=True, nogil=True)

@@ -13,8 +13,7 @@ from cdpr_drake.cable_model import (
     cable_tensions,
     encoder_sample,
     latch_torque,
-    spool_step,
-    unstretched_from_angles,
+    winch_step,
 )
 from cdpr_drake.faults import FaultSchedule
 
@@ -54,8 +53,9 @@ class Winches(LeafSystem):
         spool_state (2n): true [theta; theta_dot] (rad, rad/s).
         spool_torques (n): the latched, limited motor torques (N m).
         measured_spool_state (2n): the encoders' [theta; theta_dot].
-        cable_lengths (n): the encoders' unstretched lengths L_ref - rho theta (m).
-    State: one discrete group per output, with the same name.
+        cable_lengths (n): the encoders' unstretched lengths L_ref - rho theta (m), computed from
+            measured_spool_state (not state: only the estimator reads it, ten times less often).
+    State: one discrete group per output above but cable_lengths, with the output's name.
     """
 
     def __init__(
@@ -109,11 +109,20 @@ class Winches(LeafSystem):
             ("spool_state", spools0),
             ("spool_torques", model.rho * tensions0),
             ("measured_spool_state", encoders0),
-            ("cable_lengths", model.L_ref - model.rho * encoders0[:n]),
         ):
             index = self.DeclareDiscreteState(value)
             self._groups[name] = index
             self.DeclareStateOutputPort(name, index)
+        self.DeclareVectorOutputPort(
+            "cable_lengths", n, self._calc_lengths, prerequisites_of_calc={self.discrete_state_ticket(index)}
+        )
+        g = self._groups
+        self._i_spools, self._i_torques = g["spool_state"], g["spool_torques"]
+        self._i_encoders, self._i_tensions, self._i_force = (
+            g["measured_spool_state"],
+            g["cable_tensions"],
+            g["generalized_force"],
+        )
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
 
     @property
@@ -132,10 +141,9 @@ class Winches(LeafSystem):
     def _update(self, context, discrete_state) -> None:
         # The hot path (every cable step): the groups are updated in place (discrete_state starts
         # as a copy of the state), by compiled kernels, with as few calls into Drake as possible.
-        g, m = self._groups, self._model
         t = context.get_time()
-        spools = discrete_state.get_mutable_value(g["spool_state"])
-        torques = discrete_state.get_mutable_value(g["spool_torques"])
+        spools = discrete_state.get_mutable_value(self._i_spools)
+        torques = discrete_state.get_mutable_value(self._i_torques)
         if self._every == 1 or round(t / self._h) % self._every == 0:
             # The drivers latch the command; the encoders read theta_k.
             limit = self._limit
@@ -147,11 +155,13 @@ class Winches(LeafSystem):
                 std = self._noise_rms + np.where(t >= self._noise_times, self._noise_std, 0.0)
                 offset = offset + std * self._noise_port.Eval(context)
             latch_torque(self._torque_port.Eval(context), limit, torques)
-            encoders = discrete_state.get_mutable_value(g["measured_spool_state"])
+            encoders = discrete_state.get_mutable_value(self._i_encoders)
             encoder_sample(spools, offset, self._q, self._alpha, self._gain, encoders, encoders)
-            unstretched_from_angles(m, encoders, discrete_state.get_mutable_value(g["cable_lengths"]))
         intact = (t < self._break_times).astype(float) if self._has_faults else self._ones
-        tensions = discrete_state.get_mutable_value(g["cable_tensions"])
-        force = discrete_state.get_mutable_value(g["generalized_force"])
-        cable_tensions(m, self._state_port.Eval(context), spools, intact, tensions, force)
-        spool_step(m, spools, torques, tensions, self._h, spools)
+        tensions = discrete_state.get_mutable_value(self._i_tensions)
+        force = discrete_state.get_mutable_value(self._i_force)
+        winch_step(self._model, self._state_port.Eval(context), spools, torques, intact, self._h, tensions, force)
+
+    def _calc_lengths(self, context, output) -> None:
+        theta = context.get_discrete_state(self._groups["measured_spool_state"]).get_value()[: self._model.n]
+        output.SetFromVector(self._model.L_ref - self._model.rho * theta)
