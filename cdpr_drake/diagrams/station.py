@@ -200,6 +200,21 @@ class _Plan:
     torques: OutputPort
 
 
+@dataclass(frozen=True)
+class _Loop:
+    """What :func:`_add_closed_loop` added, for the station's fields."""
+
+    L_ref: np.ndarray
+    winch_model: WinchModel
+    plant: MultibodyPlant
+    platform: RigidBody
+    winches: Winches
+    estimator: ForwardKinematicsEstimator
+    loggers: StationLoggers
+    visualizer: MeshcatVisualizer | None
+    gripper: Gripper | None
+
+
 def _add_closed_loop(
     builder: DiagramBuilder,
     robot: CableRobot,
@@ -214,7 +229,8 @@ def _add_closed_loop(
     payload_mass: float,
     faults: FaultSchedule | None,
     tool_length: float | None,
-) -> dict:
+    target_feasible: OutputPort | None = None,
+) -> _Loop:
     """Adds plant, winches, ik, cable_controller, estimator, loggers, drawing; exports the station's ports."""
     n = robot.n_cables
     L_ref = inverse_kinematics(robot, robot.home_pose)
@@ -313,18 +329,16 @@ def _add_closed_loop(
         return logger
 
     period = config.log_period
-    loggers = dict(
+    loggers = StationLoggers(
         plant_state=log("plant_state", plant.get_state_output_port(), period),
         spool_state=log("spool_state", winches.GetOutputPort("spool_state"), period),
         spool_torques=log("spool_torques", winches.GetOutputPort("spool_torques"), period),
         estimated_pose=log("estimated_pose", estimator.GetOutputPort("estimated_pose"), config.estimator_period),
+        fault_detections=None if supervisor is None else log("fault_detections", detections, period),
+        stopped_at=None if supervisor is None else log("stopped_at", supervisor.GetOutputPort("stopped_at"), period),
+        supervisor_action=None if supervisor is None else log("action", supervisor.GetOutputPort("action"), period),
+        target_feasible=None if target_feasible is None else log("target_feasible", target_feasible, period),
     )
-    if supervisor is not None:
-        loggers.update(
-            fault_detections=log("fault_detections", detections, period),
-            stopped_at=log("stopped_at", supervisor.GetOutputPort("stopped_at"), period),
-            supervisor_action=log("supervisor_action", supervisor.GetOutputPort("action"), period),
-        )
 
     gripper = builder.AddNamedSystem("gripper", Gripper()) if tool_length is not None else None
     visualizer = None
@@ -353,17 +367,7 @@ def _add_closed_loop(
             )
             builder.Connect(plant.get_state_output_port(), brick.GetInputPort("plant_state"))
             builder.Connect(gripper.GetOutputPort("held_brick"), brick.GetInputPort("held_brick"))
-    return dict(
-        L_ref=L_ref,
-        winch_model=real_winches,
-        plant=plant,
-        platform=parts.platform,
-        winches=winches,
-        estimator=estimator,
-        loggers=loggers,
-        visualizer=visualizer,
-        gripper=gripper,
-    )
+    return _Loop(L_ref, real_winches, plant, parts.platform, winches, estimator, loggers, visualizer, gripper)
 
 
 def build_diagram(
@@ -418,7 +422,7 @@ def build_diagram(
     ff_torques = builder.AddNamedSystem("feedforward_torques", TrajectorySource(ff.torques))
     L_ref = inverse_kinematics(robot, robot.home_pose)
     pose0, theta0 = start_state(robot, trajectory, space, ff, L_ref)
-    parts = _add_closed_loop(
+    loop = _add_closed_loop(
         builder,
         robot,
         config,
@@ -434,22 +438,34 @@ def build_diagram(
     )
     diagram = builder.Build()
     diagram.set_name("cdpr_station")
-    loggers = StationLoggers(**parts.pop("loggers"))
+    return _station(diagram, robot, config, trajectory, space, ff, pose0, theta0, loop, faults, meshcat, record, live)
+
+
+def _station(diagram, robot, config, trajectory, space, ff, pose0, theta0, loop: _Loop, faults, meshcat, record, live,
+             teleop=None) -> CdprStation:  # fmt: skip
     return CdprStation(
-        diagram,
-        robot,
-        config,
-        trajectory,
-        space,
-        ff,
+        diagram=diagram,
+        robot=robot,
+        config=config,
+        trajectory=trajectory,
+        space=space,
+        feedforward=ff,
+        L_ref=loop.L_ref,
         pose0=pose0,
         theta0=theta0,
-        loggers=loggers,
+        winch_model=loop.winch_model,
+        plant=loop.plant,
+        platform=loop.platform,
+        winches=loop.winches,
+        estimator=loop.estimator,
+        loggers=loop.loggers,
         faults=faults,
         meshcat=meshcat,
+        visualizer=loop.visualizer,
         record=record,
         live=live,
-        **parts,
+        gripper=loop.gripper,
+        teleop=teleop,
     )
 
 
@@ -481,7 +497,7 @@ def build_teleop_diagram(robot: CableRobot, meshcat: Meshcat, config: Simulation
     ff = plan_feedforward(robot, hold, "task")
     L_ref = inverse_kinematics(robot, home)
     pose0, theta0 = start_state(robot, hold, "task", ff, L_ref)
-    parts = _add_closed_loop(
+    loop = _add_closed_loop(
         builder,
         robot,
         config,
@@ -494,27 +510,12 @@ def build_teleop_diagram(robot: CableRobot, meshcat: Meshcat, config: Simulation
         payload_mass=0.0,
         faults=None,
         tool_length=None,
+        target_feasible=command.GetOutputPort("target_feasible"),
     )
     builder.ExportOutput(command.GetOutputPort("refusals"), "teleop_refusals")
-    loggers = parts.pop("loggers")
-    loggers["target_feasible"] = LogVectorOutput(command.GetOutputPort("target_feasible"), builder, config.log_period)
     diagram = builder.Build()
     diagram.set_name("cdpr_station")
-    return CdprStation(
-        diagram,
-        robot,
-        config,
-        hold,
-        "task",
-        ff,
-        pose0=pose0,
-        theta0=theta0,
-        loggers=StationLoggers(**loggers),
-        meshcat=meshcat,
-        live=True,
-        teleop=command,
-        **parts,
-    )
+    return _station(diagram, robot, config, hold, "task", ff, pose0, theta0, loop, None, meshcat, False, True, command)
 
 
 def make_simulator(station: CdprStation, generator: RandomGenerator | None = None) -> Simulator:
