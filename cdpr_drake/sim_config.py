@@ -42,6 +42,9 @@ class SimulationConfig:
         tension_margin: the feed-forward plans tensions within [f_min + margin,
             f_max - margin] (N), leaving room for the loop's tension errors.
         ea_error: the plant's cable stiffness is (1 + ea_error) times the controller's.
+        ea_uncertainty: each cable's stiffness is further scaled by (1 + ea_uncertainty z),
+            z standard normal drawn once per run by a Drake RandomSource (so
+            ``SetRandomContext`` draws a new robot; at least 0.1 times the stiffness); 0: none.
         coulomb_friction: the plant's spools have Coulomb friction.
         encoder_counts: encoder counts per spool turn (0: exact angles).
         encoder_noise: Gaussian noise on every encoder sample (rad RMS), drawn
@@ -61,6 +64,7 @@ class SimulationConfig:
     feedforward: bool = True
     tension_margin: float = 0.0
     ea_error: float = 0.10
+    ea_uncertainty: float = 0.0
     coulomb_friction: bool = True
     encoder_counts: int = 4096
     encoder_noise: float = 0.0
@@ -103,6 +107,7 @@ _RANGES: dict[str, tuple[float, float, str]] = {
     "kd": (0.0, 1e4, "N m s/rad"),
     "tension_margin": (0.0, 1e6, "N"),
     "ea_error": (-0.9, 10.0, ""),
+    "ea_uncertainty": (0.0, 1.0, ""),
     "encoder_noise": (0.0, 1.0, "rad"),
     "velocity_filter_hz": (0.0, 1e6, "Hz"),
     "log_period": (0.0, 10.0, "s"),

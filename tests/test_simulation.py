@@ -264,3 +264,28 @@ def test_only_the_symplectic_fixed_step_integrator_is_offered():
     with pytest.raises(ConfigError, match="whole multiple"):
         SimulationConfig(time_step=3e-4)
     assert SimulationConfig(time_step=2.5e-4).time_step == 2.5e-4
+
+
+def test_an_uncertain_cable_stiffness_is_drawn_once_per_run_by_the_seed():
+    from pydrake.common import RandomGenerator
+
+    config = SimulationConfig(ea_uncertainty=0.2)
+    station = build_diagram(SEED, default_trajectory(SEED, duration=0.2, hold=0.05), config)
+
+    def drawn(seed: int) -> np.ndarray:
+        simulator = make_simulator(station, RandomGenerator(seed))
+        simulator.AdvanceTo(0.05)
+        first = station.winches.model_in(simulator.get_context()).EA.copy()
+        simulator.AdvanceTo(0.2)  # the same robot throughout the run
+        assert_allclose(station.winches.model_in(simulator.get_context()).EA, first, rtol=0, atol=0)
+        return first
+
+    a, b, c = drawn(3), drawn(3), drawn(4)
+    assert np.array_equal(a, b) and not np.allclose(a, c)
+    nominal = SEED.cable_EA * (1 + config.ea_error)
+    assert np.all(a != nominal) and np.all(np.abs(a / nominal - 1) < 1.0)  # a 20% spread about the plant's EA
+    log = run(station)  # the run's own draw (the default seed's); the log's tensions are the drawn cables'
+    exact = run(build_diagram(SEED, default_trajectory(SEED, duration=0.2, hold=0.05)))
+    assert log.metrics["slack_events"] == 0
+    # Other cables, other tension sharing: at the final hold some cable's tension differs by over 1%.
+    assert np.max(np.abs(log.tensions[-1] / exact.tensions[-1] - 1)) > 0.01

@@ -134,6 +134,7 @@ def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> di
         "control_period_s": cfg.control_period,
         "feedforward": cfg.feedforward,
         "ea_error": cfg.ea_error,
+        "ea_uncertainty": cfg.ea_uncertainty,
         "coulomb_friction": cfg.coulomb_friction,
         "encoder_counts": cfg.encoder_counts,
         "encoder_noise_rad": cfg.encoder_noise,
@@ -196,6 +197,7 @@ def run(
     planned, planned_lengths = _planned(station, t)
     n = station.robot.n_cables
     estimates = loggers.estimated_pose.FindLog(context)
+    breaks = station.winches.break_times if station.faults else None
     log = SimulationLog(
         t=t,
         actual_pose=_poses_from_states(states),
@@ -204,9 +206,7 @@ def run(
         spool_angles=spools[:, :n],
         torques=loggers.spool_torques.FindLog(context).data().T,
         t_tension=t,
-        tensions=tensions_from_states(
-            station.winch_model, states, spools, t, station.winches.break_times if station.faults else None
-        ),
+        tensions=tensions_from_states(station.winches.model_in(context), states, spools, t, breaks),
         # An estimate is published one estimator period after the sample it was computed from.
         t_estimate=estimates.sample_times()[1:] - station.config.estimator_period,
         estimated_pose=estimates.data().T[1:],

@@ -113,7 +113,8 @@ class CdprStation:
         feedforward: the offline feed-forward plan.
         L_ref: (n,) unstretched lengths at theta = 0 (the home pose's), m.
         pose0: (6,) the start pose; theta0: (n,) the spools' start angles (rad).
-        winch_model: the real plant's cables and spools (EA mismatch, friction).
+        winch_model: the real plant's cables and spools (EA mismatch, friction; before a run's EA draw,
+            see :meth:`Winches.model_in`).
         plant, platform: the MultibodyPlant and the platform body.
         winches, estimator: the named parts run() reads after a run.
         loggers: the signal loggers.
@@ -256,6 +257,7 @@ def _add_closed_loop(
             x_P0,
             faults,
             config.encoder_noise,
+            config.ea_uncertainty,
         ),
     )
     if winches.HasInputPort("encoder_noise"):
@@ -263,6 +265,9 @@ def _add_closed_loop(
             "encoder_noise", RandomSource(RandomDistribution.kGaussian, n, config.control_period)
         )
         builder.Connect(noise.get_output_port(), winches.GetInputPort("encoder_noise"))
+    if winches.HasInputPort("ea_draw"):  # one draw per run: the first sample at t = 0, then none
+        draw = builder.AddNamedSystem("ea_draw", RandomSource(RandomDistribution.kGaussian, n, 1e12))
+        builder.Connect(draw.get_output_port(), winches.GetInputPort("ea_draw"))
     builder.Connect(plant.get_state_output_port(), winches.GetInputPort("plant_state"))
     builder.Connect(winches.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
 

@@ -42,11 +42,14 @@ class Winches(LeafSystem):
             slips and noise), each from its time on.
         noise_rms: encoder noise (rad RMS) on every sample; with it, or an
             encoder_noise fault, the ``encoder_noise`` input port exists.
+        ea_uncertainty: with it > 0 the ``ea_draw`` input port exists and each cable's
+            EA is the model's times max(0.1, 1 + ea_uncertainty z_i) (:meth:`model_in`).
 
     Input ports:
         plant_state (13): the platform's [q_WP; p_WPo; w_WP; v_WPo] (see cable_model).
         spool_torque (n): commanded motor torques (N m).
         encoder_noise (n): standard normal samples (only with noise, see above).
+        ea_draw (n): standard normal samples, constant over a run (only with ea_uncertainty).
     Output ports (all state, held over a step):
         generalized_force (6): the cables' force on the platform [tau_Po_W; f_Po_W] (N m, N).
         cable_tensions (n): tensions at the step's start (N), exactly 0 when slack.
@@ -70,6 +73,7 @@ class Winches(LeafSystem):
         x_P0: np.ndarray,
         faults: FaultSchedule | None = None,
         noise_rms: float = 0.0,
+        ea_uncertainty: float = 0.0,
     ) -> None:
         super().__init__()
         n = model.n
@@ -95,6 +99,8 @@ class Winches(LeafSystem):
         self._torque_port = self.DeclareVectorInputPort("spool_torque", n)
         self._noisy = self._noise_rms > 0 or bool(np.any(self._noise_std > 0))
         self._noise_port = self.DeclareVectorInputPort("encoder_noise", n) if self._noisy else None
+        self._ea_uncertainty = float(ea_uncertainty)
+        self._ea_port = self.DeclareVectorInputPort("ea_draw", n) if self._ea_uncertainty > 0 else None
 
         theta0 = np.asarray(theta0, float)
         spools0 = np.r_[theta0, np.zeros(n)]
@@ -134,6 +140,16 @@ class Winches(LeafSystem):
         """(n,) when each cable breaks (inf: never)."""
         return self._break_times
 
+    def model_in(self, root_context) -> WinchModel:
+        """The cables and spools this run simulates: the model, its EA scaled by the run's draw if any."""
+        return self._model_for(self.GetMyContextFromRoot(root_context))
+
+    def _model_for(self, context) -> WinchModel:
+        if self._ea_port is None:
+            return self._model
+        factor = np.maximum(0.1, 1.0 + self._ea_uncertainty * self._ea_port.Eval(context))
+        return self._model._replace(EA=np.ascontiguousarray(self._model.EA * factor))
+
     def state_index(self, name: str):
         """The DiscreteStateIndex of the group ``name`` (an output port's name)."""
         return self._groups[name]
@@ -160,7 +176,8 @@ class Winches(LeafSystem):
         intact = (t < self._break_times).astype(float) if self._has_faults else self._ones
         tensions = discrete_state.get_mutable_value(self._i_tensions)
         force = discrete_state.get_mutable_value(self._i_force)
-        winch_step(self._model, self._state_port.Eval(context), spools, torques, intact, self._h, tensions, force)
+        m = self._model if self._ea_port is None else self._model_for(context)
+        winch_step(m, self._state_port.Eval(context), spools, torques, intact, self._h, tensions, force)
 
     def _calc_lengths(self, context, output) -> None:
         theta = context.get_discrete_state(self._groups["measured_spool_state"]).get_value()[: self._model.n]
