@@ -83,8 +83,7 @@ class Winches(LeafSystem):
         self._q = 2 * math.pi / encoder_counts if encoder_counts else 0.0
         self._alpha = math.exp(-2 * math.pi * filter_hz * control_period)
         self._gain = (1 - self._alpha) / control_period
-        none = FaultSchedule(())
-        f = faults or none
+        f = faults or FaultSchedule(())
         self._break_times = f.times("cable_break", n)
         self._limit = np.asarray(torque_limit, float).copy()
         self._limit_times = f.times("winch_saturation", n)
@@ -119,10 +118,13 @@ class Winches(LeafSystem):
             index = self.DeclareDiscreteState(value)
             self._groups[name] = index
             self.DeclareStateOutputPort(name, index)
-        self.DeclareVectorOutputPort(
-            "cable_lengths", n, self._calc_lengths, prerequisites_of_calc={self.discrete_state_ticket(index)}
-        )
         g = self._groups
+        self.DeclareVectorOutputPort(
+            "cable_lengths",
+            n,
+            self._calc_lengths,
+            prerequisites_of_calc={self.discrete_state_ticket(g["measured_spool_state"])},
+        )
         self._i_spools, self._i_torques = g["spool_state"], g["spool_torques"]
         self._i_encoders, self._i_tensions, self._i_force = (
             g["measured_spool_state"],
