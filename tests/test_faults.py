@@ -46,7 +46,9 @@ def test_no_fault_no_alarm():
 
 def test_broken_cable_carries_no_tension_in_the_log():
     m = run(build_diagram(SEED, TRAJ, faults=FaultSchedule((Fault("cable_break", 1, 1.0),))), t_final=1.5)
-    after = m.t_tension >= 1.0
+    # A logged tension is the one that acted over the cable step ending at the sample: zero once the
+    # cable has broken before that step began.
+    after = m.t_tension > 1.0
     assert np.all(m.tensions[after, 1] == 0.0) and np.all(m.tensions[~after, 1] > 0.0)
 
 

@@ -11,7 +11,6 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.cable_model import WinchModel, evaluate
 from cdpr_drake.diagrams.station import CdprStation, build_diagram, make_simulator
 from cdpr_drake.faults import KINDS, FaultSchedule
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
@@ -60,25 +59,6 @@ def _planned(station: CdprStation, t: np.ndarray) -> tuple[np.ndarray, np.ndarra
     # Cable-space lengths are inconsistent mid-move: follow the least-squares pose along the path.
     poses = forward_kinematics(station.robot, values, initial_guess=start.pose, track=True, fallback=False).pose
     return poses, values
-
-
-def tensions_from_states(
-    model: WinchModel,
-    states: np.ndarray,
-    spools: np.ndarray,
-    t: np.ndarray | None = None,
-    break_times: np.ndarray | None = None,
-) -> np.ndarray:
-    """Cable tensions (T, n) at logged platform states (T, 13) and spool states (T, 2n), offline.
-
-    The kernel the winches evaluate each step (broken cables, at times ``t``
-    past their ``break_times``, carry nothing), at the logged instants.
-    """
-    if break_times is None or t is None:
-        return np.array([evaluate(model, x, s)[0] for x, s in zip(states, spools, strict=True)])
-    return np.array(
-        [evaluate(model, x, s, (ti < break_times).astype(float))[0] for ti, x, s in zip(t, states, spools, strict=True)]
-    )
 
 
 def limit_violations(slack_events: int, max_tension: float, robot: CableRobot) -> list[str]:
@@ -197,7 +177,7 @@ def run(
     planned, planned_lengths = _planned(station, t)
     n = station.robot.n_cables
     estimates = loggers.estimated_pose.FindLog(context)
-    breaks = station.winches.break_times if station.faults else None
+    tension_log = loggers.cable_tensions.FindLog(context)
     log = SimulationLog(
         t=t,
         actual_pose=_poses_from_states(states),
@@ -205,8 +185,9 @@ def run(
         planned_lengths=planned_lengths,
         spool_angles=spools[:, :n],
         torques=loggers.spool_torques.FindLog(context).data().T,
-        t_tension=t,
-        tensions=tensions_from_states(station.winches.model_in(context), states, spools, t, breaks),
+        # The winches' tensions, logged: those that acted over the cable step that ended at each sample.
+        t_tension=tension_log.sample_times(),
+        tensions=tension_log.data().T,
         # An estimate is published one estimator period after the sample it was computed from.
         t_estimate=estimates.sample_times()[1:] - station.config.estimator_period,
         estimated_pose=estimates.data().T[1:],
@@ -302,5 +283,4 @@ __all__ = [
     "run",
     "simulate",
     "slack_events",
-    "tensions_from_states",
 ]

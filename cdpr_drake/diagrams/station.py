@@ -94,6 +94,7 @@ class StationLoggers:
     plant_state: VectorLogSink
     spool_state: VectorLogSink
     spool_torques: VectorLogSink
+    cable_tensions: VectorLogSink
     estimated_pose: VectorLogSink
     fault_detections: VectorLogSink | None = None
     stopped_at: VectorLogSink | None = None
@@ -113,10 +114,9 @@ class CdprStation:
         feedforward: the offline feed-forward plan.
         L_ref: (n,) unstretched lengths at theta = 0 (the home pose's), m.
         pose0: (6,) the start pose; theta0: (n,) the spools' start angles (rad).
-        winch_model: the real plant's cables and spools (EA mismatch, friction; before a run's EA draw,
-            see :meth:`Winches.model_in`).
         plant, platform: the MultibodyPlant and the platform body.
-        winches, estimator: the named parts run() reads after a run.
+        winches, estimator: the named parts run() reads after a run (the real plant's cables and
+            spools: ``winches.model``, or ``winches.model_in(context)`` with an EA draw).
         loggers: the signal loggers.
         faults: the injected faults (None: no fault monitor or supervisor).
         meshcat, visualizer, record: the drawing (None without Meshcat).
@@ -134,7 +134,6 @@ class CdprStation:
     L_ref: np.ndarray
     pose0: np.ndarray
     theta0: np.ndarray
-    winch_model: WinchModel
     plant: MultibodyPlant
     platform: RigidBody
     winches: Winches
@@ -206,7 +205,6 @@ class _Loop:
     """What :func:`_add_closed_loop` added, for the station's fields."""
 
     L_ref: np.ndarray
-    winch_model: WinchModel
     plant: MultibodyPlant
     platform: RigidBody
     winches: Winches
@@ -338,6 +336,7 @@ def _add_closed_loop(
         plant_state=log("plant_state", plant.get_state_output_port(), period),
         spool_state=log("spool_state", winches.GetOutputPort("spool_state"), period),
         spool_torques=log("spool_torques", winches.GetOutputPort("spool_torques"), period),
+        cable_tensions=log("cable_tensions", winches.GetOutputPort("cable_tensions"), period),
         estimated_pose=log("estimated_pose", estimator.GetOutputPort("estimated_pose"), config.estimator_period),
         fault_detections=None if supervisor is None else log("fault_detections", detections, period),
         stopped_at=None if supervisor is None else log("stopped_at", supervisor.GetOutputPort("stopped_at"), period),
@@ -372,7 +371,7 @@ def _add_closed_loop(
             )
             builder.Connect(plant.get_state_output_port(), brick.GetInputPort("plant_state"))
             builder.Connect(gripper.GetOutputPort("held_brick"), brick.GetInputPort("held_brick"))
-    return _Loop(L_ref, real_winches, plant, parts.platform, winches, estimator, loggers, visualizer, gripper)
+    return _Loop(L_ref, plant, parts.platform, winches, estimator, loggers, visualizer, gripper)
 
 
 def build_diagram(
@@ -458,7 +457,6 @@ def _station(diagram, robot, config, trajectory, space, ff, pose0, theta0, loop:
         L_ref=loop.L_ref,
         pose0=pose0,
         theta0=theta0,
-        winch_model=loop.winch_model,
         plant=loop.plant,
         platform=loop.platform,
         winches=loop.winches,
