@@ -44,6 +44,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from cdpr_drake.catenary import CatenaryResult, elastic_catenary
 from cdpr_drake.kernels import cable_geometry, ik_with_rates
 from cdpr_drake.robot import CableRobot
 
@@ -277,6 +278,8 @@ def evaluate(
 
 __all__ = [
     "PLATFORM_STATE_SIZE",
+    "CatenaryResult",
+    "elastic_catenary",
     "WinchModel",
     "cable_tensions",
     "encoder_sample",
