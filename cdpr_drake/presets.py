@@ -1,4 +1,4 @@
-"""Built-in robots: the paper's seed robot, its crossed variant, and IPAnema 2.
+"""Built-in robots: the paper's seed robot, its crossed variant, IPAnema 2, CoGiRo and ``building``.
 
 The seed robot (docs/robots.md has the reasoning behind every number):
   * frame 660 x 480 x 300 mm (x, y, z), W at the centre of the frame's floor,
@@ -113,8 +113,72 @@ def ipanema2() -> dict:
     return {**fields, "name": "ipanema2"}
 
 
+def cogiro() -> dict:
+    """CoGiRo (LIRMM / Tecnalia, about 15 x 11 x 5.5 m, suspended) read from CASPR's model files, shipped in
+    ``cdpr_drake/data/caspr``."""
+    folder = os.path.join(SHIPPED_CASPR_DIR, "CoGiRo")
+    fields = fields_from_caspr(os.path.join(folder, "CoGiRo_bodies.xml"), os.path.join(folder, "CoGiRo_cables.xml"))
+    return {**fields, "name": "cogiro"}
+
+
+# The building-scale robot (docs/robots.md gives each number's source).
+BUILDING_PYLONS = (7.5, 6.3, 6.0)  # pylon tops at (+-x, +-y), cable exits at height z (m)
+BUILDING_EXIT_OFFSET = 0.3  # the two cable exits on a pylon top, 0.3 m apart along x and y (m)
+BUILDING_PLATFORM_SIZE = (1.1, 1.0, 1.0)  # x, y, z (m); P at the centre of its bottom face
+STEEL_ROPE_6MM = dict(cable_EA=1.5e6, cable_weight=1.28)  # 6x19 class wire rope: N, N/m
+
+
+def building() -> dict:
+    """A suspended 8-cable robot for a single-storey house foundation of about 10 x 8 m.
+
+    CoGiRo's layout (four pylons, two cables from each top, crossed to the top
+    and bottom of the platform) made symmetric and sized so that the platform
+    reaches 2.5 m past each wall of a 10 x 8 m house at floor level: pylon tops
+    at (+-7.5, +-6.3, 6.0) m. A 1.1 x 1.0 x 1.0 m platform of 120 kg (a
+    CoGiRo-size platform with a brick gripper and a mortar pump), 6 mm steel
+    wire rope (EA 1.5 MN, 1.28 N/m: it sags), 3 kN winches (100 N minimum
+    tension as CoGiRo's) on 60 mm drums, 2 m/s cable speed.
+    """
+    X, Y, Z = BUILDING_PYLONS
+    a = BUILDING_EXIT_OFFSET
+    # Per pylon (counter-clockwise from -x-y) the exit nearer the x side goes to a bottom corner across
+    # in x, the other to a top corner across in y (CoGiRo's crossing).
+    U, S = [], []
+    sx, sy, sz = BUILDING_PLATFORM_SIZE[0] / 2, BUILDING_PLATFORM_SIZE[1] / 2, BUILDING_PLATFORM_SIZE[2]
+    for cx, cy in ((-1, -1), (-1, 1), (1, 1), (1, -1)):
+        U.append([cx * (X - a), cy * Y, Z])
+        S.append([-cx * sx, cy * (sy - 0.01), 0.0])
+        U.append([cx * X, cy * (Y - a), Z])
+        S.append([cx * sx, -cy * (sy - 0.15), sz])
+    return dict(
+        frame_anchors=np.array(U),
+        platform_anchors=np.array(S),
+        name="building",
+        pulley_radii=0.0,
+        f_min=100.0,
+        f_max=3000.0,
+        length_min=0.5,
+        length_max=25.0,
+        mass=120.0,
+        p_PoPcm_P=(0.0, 0.0, 0.3),
+        frame_box=[[-X, -Y, 0.0], [X, Y, Z]],
+        platform_box=[[-sx, -sy, 0.0], [sx, sy, sz]],
+        home_pose=[0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        cable_names=[f"{c}_{level}" for c in ("mm", "mp", "pp", "pm") for level in ("low", "high")],
+        cable_damping=3000.0,
+        spool_radius=0.060,
+        rotor_inertia=0.15,
+        spool_viscous_friction=0.5,
+        spool_coulomb_friction=2.0,
+        torque_max=220.0,
+        **STEEL_ROPE_6MM,
+    )
+
+
 PRESETS: dict[str, Callable[[], dict]] = {
     "seed": seed,
     "seed_crossed": seed_crossed,
     "ipanema2": ipanema2,
+    "cogiro": cogiro,
+    "building": building,
 }

@@ -39,6 +39,7 @@ PER_CABLE_SCALARS = (
     "spool_viscous_friction",
     "spool_coulomb_friction",
     "torque_max",
+    "cable_weight",
 )
 """The fields holding one number per cable, (n,)."""
 
@@ -68,6 +69,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "spool_viscous_friction": (0.0, 1e6, "N m s/rad"),
     "spool_coulomb_friction": (0.0, 1e6, "N m"),
     "torque_max": (0.0, 1e9, "N m"),
+    "cable_weight": (0.0, 1e4, "N/m"),
 }
 """The physical range [lo, hi] and unit of every numeric field: beyond it a value is a typo, not a robot."""
 
@@ -147,6 +149,8 @@ class CableRobot:
         spool_viscous_friction: (n,) (N m s/rad).
         spool_coulomb_friction: (n,) (N m).
         torque_max: (n,) winch torque limit (N m).
+        cable_weight: (n,) the cable's weight per unstretched metre w (N/m); 0 (the default): a
+            massless cable. With it the cables sag (:mod:`cdpr_drake.catenary`, :mod:`cdpr_drake.sag`).
     """
 
     frame_anchors: np.ndarray
@@ -172,6 +176,7 @@ class CableRobot:
     spool_viscous_friction: Any = 1e-4
     spool_coulomb_friction: Any = 2e-3
     torque_max: Any = 1.0
+    cable_weight: Any = 0.0
     extra: dict = field(default_factory=dict, repr=False)
 
     # ------------------------------------------------------------------ set-up

@@ -308,6 +308,21 @@ def _min_norm(A, w, fmin, fmax, solver):
     return f, feasible, {"status": list(status)}
 
 
+def min_norm_tensions_for(
+    A: np.ndarray, wrench: np.ndarray, f_min: np.ndarray, f_max: np.ndarray, solver: str = "clarabel"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum 2-norm tensions (N, n) in [f_min, f_max] with A f + w = 0 for given structure matrices
+    A (N, 6, n) and wrenches (N, 6), and where they exist (N,) (as ``method="qp"`` solves them)."""
+    f, feasible, _ = _min_norm(
+        np.ascontiguousarray(A, float),
+        np.ascontiguousarray(wrench, float),
+        np.ascontiguousarray(f_min, float),
+        np.ascontiguousarray(f_max, float),
+        solver,
+    )
+    return f, feasible
+
+
 def _linprog_one(A, w, fmin, fmax):
     res = linprog(np.ones(fmin.shape[0]), A_eq=A, b_eq=-w, bounds=np.c_[fmin, fmax], method="highs")
     if res.status != 0:
