@@ -44,7 +44,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from cdpr_drake.catenary import CatenaryResult, elastic_catenary
+from cdpr_drake.catenary import CatenaryResult, catenary_solve, elastic_catenary
 from cdpr_drake.kernels import cable_geometry, ik_with_rates
 from cdpr_drake.robot import CableRobot
 
@@ -87,6 +87,7 @@ class WinchModel(NamedTuple):
     inertia: np.ndarray  # rotor and drum inertia J (kg m^2)
     viscous: np.ndarray  # b (N m s/rad)
     coulomb: np.ndarray  # tau_c (N m)
+    weight: np.ndarray  # the cable's weight per unstretched metre w (N/m), for the catenary law
     omega_eps: float  # smoothing speed of the Coulomb friction (rad/s)
 
     @staticmethod
@@ -108,6 +109,7 @@ class WinchModel(NamedTuple):
             c(robot.rotor_inertia),
             c(robot.spool_viscous_friction),
             c(robot.spool_coulomb_friction if coulomb else np.zeros(n)),
+            c(robot.cable_weight),
             float(omega_eps),
         )
 
@@ -182,6 +184,68 @@ def cable_tensions(m, x_P, spool, intact, tensions, F_P):
 
 
 @njit(**_JIT)
+def cable_tensions_catenary(m, x_P, spool, intact, HV, tensions, F_P):
+    """As :func:`cable_tensions` with each cable an elastic catenary (:mod:`cdpr_drake.catenary`).
+
+    Cable i pulls the platform along its end tangent with the catenary's force
+    f_B plus the damper c / l0 (c_dot - l0_dot) along it (c the chord), and
+    its winch with the frame-end tension T_A plus the damper: ``tensions``
+    (n,) are those winch-side tensions. ``HV`` (n, 2), each catenary's (H, V),
+    is the warm start in and the solution out. A cable counts as slack when it
+    pulls the platform with less than its own weight w l0 (a straight one:
+    when its tension is 0). Returns the number of slack cables.
+    """
+    n = m.U.shape[0]
+    R = np.empty((3, 3))
+    rotation_from_quaternion(x_P[0], x_P[1], x_P[2], x_P[3], R)
+    p = x_P[4:7]
+    w = x_P[7:10]
+    v = x_P[10:13]
+    sol = np.empty(2)
+    for a in range(6):
+        F_P[a] = 0.0
+    slack = 0
+    for i in range(n):
+        b0 = R[0, 0] * m.S[i, 0] + R[0, 1] * m.S[i, 1] + R[0, 2] * m.S[i, 2]
+        b1 = R[1, 0] * m.S[i, 0] + R[1, 1] * m.S[i, 1] + R[1, 2] * m.S[i, 2]
+        b2 = R[2, 0] * m.S[i, 0] + R[2, 1] * m.S[i, 1] + R[2, 2] * m.S[i, 2]
+        d0, d1, d2 = p[0] + b0 - m.U[i, 0], p[1] + b1 - m.U[i, 1], p[2] + b2 - m.U[i, 2]
+        l0 = m.L_ref[i] - m.rho[i] * spool[i]
+        if l0 <= 0.0 or intact[i] == 0.0:
+            tensions[i] = 0.0
+            slack += 1
+            continue
+        h = math.sqrt(d0 * d0 + d1 * d1)
+        c = math.sqrt(h * h + d2 * d2)
+        catenary_solve(h, d2, l0, m.EA[i], m.weight[i], HV[i, 0], HV[i, 1], sol)
+        H, V = sol[0], sol[1]
+        HV[i, 0], HV[i, 1] = H, V
+        ex, ey = (d0 / h, d1 / h) if h > 0.0 else (0.0, 0.0)
+        f0, f1, f2 = -H * ex, -H * ey, -V
+        T_B = math.sqrt(H * H + V * V)
+        T_A = math.sqrt(H * H + (V - m.weight[i] * l0) ** 2)
+        vb0 = v[0] + w[1] * b2 - w[2] * b1
+        vb1 = v[1] + w[2] * b0 - w[0] * b2
+        vb2 = v[2] + w[0] * b1 - w[1] * b0
+        c_dot = (d0 * vb0 + d1 * vb1 + d2 * vb2) / c
+        damper = m.damping[i] * (c_dot + m.rho[i] * spool[n + i]) / l0
+        if T_B > 0.0:
+            scale = max(T_B + damper, 0.0) / T_B
+            f0, f1, f2 = f0 * scale, f1 * scale, f2 * scale
+            T_B *= scale
+        tensions[i] = max(T_A + damper, 0.0)
+        if T_B <= m.weight[i] * l0:
+            slack += 1
+        F_P[0] += b1 * f2 - b2 * f1
+        F_P[1] += b2 * f0 - b0 * f2
+        F_P[2] += b0 * f1 - b1 * f0
+        F_P[3] += f0
+        F_P[4] += f1
+        F_P[5] += f2
+    return slack
+
+
+@njit(**_JIT)
 def spool_acceleration(m, spool, torque, tensions, out):
     """theta_ddot (n,) of the spools under motor torques (n,) and cable tensions (n,)."""
     n = m.U.shape[0]
@@ -208,6 +272,14 @@ def winch_step(m, x_P, spool, torque, intact, h, tensions, F_P):
     (2n,) stepped in place by :func:`spool_step`; returns the slack count. One call per step (the
     model's NamedTuple costs a few microseconds to pass from Python)."""
     slack = cable_tensions(m, x_P, spool, intact, tensions, F_P)
+    spool_step(m, spool, torque, tensions, h, spool)
+    return slack
+
+
+@njit(**_JIT)
+def winch_step_catenary(m, x_P, spool, torque, intact, HV, h, tensions, F_P):
+    """:func:`winch_step` with the catenary law (:func:`cable_tensions_catenary`); HV (n, 2) is updated."""
+    slack = cable_tensions_catenary(m, x_P, spool, intact, HV, tensions, F_P)
     spool_step(m, spool, torque, tensions, h, spool)
     return slack
 
@@ -261,18 +333,21 @@ def latch_torque(command, limit, out):
 
 
 def evaluate(
-    m: WinchModel, x_P: np.ndarray, spool: np.ndarray, intact: np.ndarray | None = None
+    m: WinchModel, x_P: np.ndarray, spool: np.ndarray, intact: np.ndarray | None = None, catenary: bool = False
 ) -> tuple[np.ndarray, np.ndarray, int]:
-    """Tensions (n,), the platform force F_P (6,) and the slack count, at one state."""
+    """Tensions (n,), the platform force F_P (6,) and the slack count, at one state (cold-started
+    catenaries with ``catenary``)."""
     tensions, F_P = np.empty(m.n), np.empty(6)
-    slack = cable_tensions(
+    args = (
         m,
         np.ascontiguousarray(x_P, dtype=float),
         np.ascontiguousarray(spool, dtype=float),
         np.ones(m.n) if intact is None else np.ascontiguousarray(intact, dtype=float),
-        tensions,
-        F_P,
     )
+    if catenary:
+        slack = cable_tensions_catenary(*args, np.full((m.n, 2), -1.0), tensions, F_P)
+    else:
+        slack = cable_tensions(*args, tensions, F_P)
     return tensions, F_P, slack
 
 
@@ -282,6 +357,7 @@ __all__ = [
     "elastic_catenary",
     "WinchModel",
     "cable_tensions",
+    "cable_tensions_catenary",
     "encoder_sample",
     "evaluate",
     "latch_torque",
@@ -294,4 +370,5 @@ __all__ = [
     "stretched_length",
     "unstretched_length",
     "winch_step",
+    "winch_step_catenary",
 ]

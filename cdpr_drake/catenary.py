@@ -190,16 +190,22 @@ def catenary_solve(h, v, L0, EA, w, H0, V0, out):
 def catenary_for_tension(h, v, T_B, EA, w, out):
     """The catenary whose platform end carries the tension T_B (N): out (3,) = [H, V, L0].
 
+    ``out`` is also the warm start: with out[2] > 0 and out[0] > 0 on entry (a nearby solution),
+    Newton starts from it; otherwise from the straight cable.
+
     Newton on L0 (the tension at B falls as L0 grows), each step a warm-started
     :func:`catenary_solve`; dT_B/dL0 from the flexibility, since with (H, V)
     held at B a longer cable adds its length at A: d(h, v)/dL0 = (1/EA + 1/T_A) (H, V - W).
     Returns the iterations, -1 if it failed.
     """
     c = math.sqrt(h * h + v * v)
-    L0 = c / (1.0 + T_B / EA)
     HV = np.empty(2)
-    HV[0] = -1.0
-    HV[1] = 0.0
+    if out[2] > 0.0 and out[0] > 0.0:
+        L0 = out[2]
+        HV[0], HV[1] = out[0], out[1]
+    else:
+        L0 = c / (1.0 + T_B / EA)
+        HV[0], HV[1] = -1.0, 0.0
     s = np.empty(6)
     for it in range(1, MAX_ITERATIONS + 1):
         if catenary_solve(h, v, L0, EA, w, HV[0], HV[1], HV) < 0:

@@ -132,7 +132,8 @@ def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, con
         raise CdprError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
     plan = load_plan(plan_file or build_job.default_plan_path())
     print(f"planning the build of '{plan.name}' ({plan_file or 'the default plan'}) and checking every move ...")
-    planned = build_job.plan_and_check(robot, plan, layers)
+    config = config or build_job.build_config(robot)
+    planned = build_job.plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
     sequence = planned[0]
     bar = ProgressBar(f"build {plan.name}")
     started: list[bool] = []

@@ -10,7 +10,7 @@ L0 that the straight law does not give. Here:
     the current tensions give a structure matrix A(f), whose minimum-norm QP
     gives the next tensions (the straight QP's tensions start it); a heavier
     cable sags less under more tension, so the map contracts and a few
-    iterations reach 1e-6 of f_max.
+    iterations reach 1e-5 of f_max.
   * :func:`sag_inverse_kinematics`: the unstretched lengths L0 (m) to command
     for poses under given platform-end tensions.
   * :func:`sag_forward_kinematics`: the pose where cables of given unstretched
@@ -33,27 +33,27 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy.optimize import least_squares
 
-from cdpr_drake.catenary import catenary_for_tension, catenary_sag, catenary_solve
+from cdpr_drake.catenary import catenary_for_tension, catenary_point, catenary_sag, catenary_solve
 from cdpr_drake.kernels import rpy_to_R
 from cdpr_drake.kinematics import forward_kinematics
-from cdpr_drake.pose import PoseLike, as_pose_array
+from cdpr_drake.pose import PoseLike, as_pose_array, rotation_matrices
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.statics import gravity_wrench, min_norm_tensions_for, tension_distribution
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
-@njit(**_JIT)
-def sag_columns(U, S, EA, w, poses, tensions, A, L0, T_A, sag, ok):
+@njit(parallel=True, **_JIT)
+def sag_columns(U, S, EA, w, poses, tensions, A, L0, T_A, sag, ok, warm):
     """Per pose j and cable i at platform-end tension tensions[j, i] (N): the structure matrix column
-    A[j, :, i] = [u; b x u] (u the unit force on the platform), L0, the frame-end tension T_A, the sag."""
+    A[j, :, i] = [u; b x u] (u the unit force on the platform), L0, the frame-end tension T_A, the sag.
+    ``warm`` (N, n, 3): each catenary's [H, V, L0], the warm start in (zeros: none) and the solution out."""
     N, n = poses.shape[0], U.shape[0]
-    R = np.empty((3, 3))
-    HVL = np.empty(3)
-    for j in range(N):
+    for j in prange(N):
+        R = np.empty((3, 3))
         rpy_to_R(poses[j, 3], poses[j, 4], poses[j, 5], R)
         for i in range(n):
             b0 = R[0, 0] * S[i, 0] + R[0, 1] * S[i, 1] + R[0, 2] * S[i, 2]
@@ -63,6 +63,7 @@ def sag_columns(U, S, EA, w, poses, tensions, A, L0, T_A, sag, ok):
             h = math.sqrt(d0 * d0 + d1 * d1)
             c = math.sqrt(h * h + d2 * d2)
             T = tensions[j, i]
+            HVL = warm[j, i]
             it = catenary_for_tension(h, d2, T, EA[i], w[i], HVL) if T > 0.0 else -1
             ok[j, i] = it >= 0
             if it >= 0:
@@ -73,6 +74,7 @@ def sag_columns(U, S, EA, w, poses, tensions, A, L0, T_A, sag, ok):
                 T_A[j, i] = math.sqrt(H * H + (V - w[i] * L) ** 2)
                 sag[j, i] = catenary_sag(h, d2, H, V, L, EA[i], w[i])
             else:  # no tension: along the chord, the straight law
+                HVL[0], HVL[1], HVL[2] = 0.0, 0.0, 0.0
                 u0, u1, u2 = -d0 / c, -d1 / c, -d2 / c
                 L0[j, i] = c / (1.0 + max(T, 0.0) / EA[i])
                 T_A[j, i] = T
@@ -131,14 +133,18 @@ class SagColumns:
     solved: np.ndarray  # (N, n) bool: the catenary was found
 
 
-def sag_columns_at(robot: CableRobot, poses: PoseLike, tensions: np.ndarray) -> SagColumns:
-    """The catenaries of ``robot``'s cables at ``poses`` (N, 6) under platform-end ``tensions`` (N, n)."""
+def sag_columns_at(
+    robot: CableRobot, poses: PoseLike, tensions: np.ndarray, warm: np.ndarray | None = None
+) -> SagColumns:
+    """The catenaries of ``robot``'s cables at ``poses`` (N, 6) under platform-end ``tensions`` (N, n);
+    ``warm`` (N, n, 3), nearby catenaries' [H, V, L0], is updated in place."""
     x = np.atleast_2d(as_pose_array(poses))
     f = np.ascontiguousarray(np.broadcast_to(tensions, (x.shape[0], robot.n_cables)), float)
     N, n = f.shape
     A, L0, TA, sag = np.empty((N, 6, n)), np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
     ok = np.empty((N, n), np.bool_)
-    sag_columns(*_arrays(robot), np.ascontiguousarray(x, float), f, A, L0, TA, sag, ok)
+    warm = np.zeros((N, n, 3)) if warm is None else warm
+    sag_columns(*_arrays(robot), np.ascontiguousarray(x, float), f, A, L0, TA, sag, ok, warm)
     return SagColumns(A, L0, TA, sag, ok)
 
 
@@ -172,11 +178,12 @@ def sag_tension_distribution(
     *,
     f_min: np.ndarray | None = None,
     f_max: np.ndarray | None = None,
-    tol: float = 1e-6,
+    tol: float = 1e-5,
     max_iterations: int = 30,
 ) -> SagTensionResult:
     """Minimum-norm platform-end tensions in [f_min, f_max] holding ``poses`` against ``wrench`` with the
-    cables pulling along their catenaries' end tangents (fixed-point iteration, see the module docstring).
+    cables pulling along their catenaries' end tangents (fixed-point iteration, see the module docstring),
+    until no tension moves by more than ``tol`` times the largest f_max.
 
     ``wrench``: (N, 6) external wrench (None: gravity on the platform).
     """
@@ -191,10 +198,13 @@ def sag_tension_distribution(
     feasible = straight.feasible.copy()
     iterations = 0
     scale = tol * float(np.max(fmax))
+    warm = np.zeros((x.shape[0], robot.n_cables, 3))
     while active.any() and iterations < max_iterations:
         iterations += 1
         idx = np.flatnonzero(active)
-        cols = sag_columns_at(robot, x[idx], f[idx])
+        sub = warm[idx]
+        cols = sag_columns_at(robot, x[idx], f[idx], sub)
+        warm[idx] = sub
         f_new, ok = min_norm_tensions_for(cols.A, w[idx], fmin, fmax)
         ok &= cols.solved.all(axis=1)
         f_new = np.where(ok[:, None], f_new, f[idx])
@@ -204,7 +214,7 @@ def sag_tension_distribution(
         done = (moved <= scale) | ~ok
         converged[idx[done & ok]] = True
         active[idx[done]] = False
-    final = sag_columns_at(robot, x, f)
+    final = sag_columns_at(robot, x, f, warm)
     ends_ok = np.all((final.tensions_A >= fmin - 1e-9) & (final.tensions_A <= fmax + 1e-9), axis=1)
     feasible &= ends_ok & converged
     return SagTensionResult(
@@ -216,6 +226,25 @@ def sag_tension_distribution(
         converged,
         iterations,
     )
+
+
+def cable_curve(robot: CableRobot, pose: np.ndarray, cable: int, tension: float, segments: int) -> np.ndarray:
+    """Points (segments + 1, 3) in W along cable ``cable``'s catenary from U_i to B_i at ``pose`` under the
+    platform-end ``tension`` (N), evenly spaced in unstretched length."""
+    U = robot.frame_anchors[cable]
+    R = rotation_matrices(np.asarray(pose, float)[3:])
+    B = np.asarray(pose, float)[:3] + R @ robot.platform_anchors[cable]
+    d = B - U
+    h = float(np.hypot(d[0], d[1]))
+    HVL = np.zeros(3)
+    EA, w = float(robot.cable_EA[cable]), float(robot.cable_weight[cable])
+    s = np.linspace(0.0, 1.0, segments + 1)
+    if tension <= 0 or catenary_for_tension(h, float(d[2]), float(tension), EA, w, HVL) < 0:
+        return U + s[:, None] * d
+    H, V, L0 = HVL
+    e_h = d[:2] / h if h > 0 else np.zeros(2)
+    xz = np.array([catenary_point(H, V, L0, EA, w, si * L0) for si in s])
+    return np.c_[U[0] + xz[:, 0] * e_h[0], U[1] + xz[:, 0] * e_h[1], U[2] + xz[:, 1]]
 
 
 def sag_inverse_kinematics(robot: CableRobot, poses: PoseLike, tensions: np.ndarray) -> np.ndarray:
@@ -287,6 +316,7 @@ __all__ = [
     "SagColumns",
     "SagFKResult",
     "SagTensionResult",
+    "cable_curve",
     "sag_columns",
     "sag_columns_at",
     "sag_forward_kinematics",

@@ -10,6 +10,7 @@ have Coulomb friction and its encoders count 4096 per spool turn.
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 import typing
 from dataclasses import dataclass
@@ -18,6 +19,10 @@ from pydrake.common.yaml import yaml_load_typed
 
 from cdpr_drake import validation
 from cdpr_drake.errors import ConfigError
+
+CABLE_MODELS = ("straight", "catenary")
+"""The cable laws: the straight elastic cable, and Irvine's elastic catenary (heavy, sagging cables; with a
+robot's ``cable_weight`` of 0 it is the straight cable)."""
 
 INTEGRATORS = ("semi_explicit_euler",)
 """The integration schemes the station supports. The winches hold the cables' force over each cable step
@@ -53,6 +58,11 @@ class SimulationConfig:
         log_period: period of the signal loggers (s).
         estimator_period: period of the forward-kinematics estimator (s).
         visual_fps: frames per second of the Meshcat drawing and recording.
+        cable_model: the plant's cable law, one of :data:`CABLE_MODELS`.
+        nominal_cable_model: the controller's: "catenary" plans the tensions on the
+            catenaries' end tangents and pays out the sag-aware unstretched lengths
+            (:mod:`cdpr_drake.sag`), "straight" the straight stretched lengths.
+        feedforward_rate_hz: how often the feed-forward samples the plan (Hz).
     """
 
     control_period: float = 1e-3
@@ -72,6 +82,9 @@ class SimulationConfig:
     log_period: float = 2e-3
     estimator_period: float = 1e-2
     visual_fps: float = 30.0
+    cable_model: str = "straight"
+    nominal_cable_model: str = "straight"
+    feedforward_rate_hz: float = 200.0
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit) in _RANGES.items():
@@ -80,6 +93,8 @@ class SimulationConfig:
             )
             object.__setattr__(self, name, value)
         validation.choice(self.integrator, "field 'integrator'", ConfigError, INTEGRATORS)
+        validation.choice(self.cable_model, "field 'cable_model'", ConfigError, CABLE_MODELS)
+        validation.choice(self.nominal_cable_model, "field 'nominal_cable_model'", ConfigError, CABLE_MODELS)
         for name in ("feedforward", "coulomb_friction"):
             validation.boolean(getattr(self, name), f"field '{name}'", ConfigError)
         validation.integer(self.encoder_counts, "field 'encoder_counts'", ConfigError, 0, 2**32)
@@ -113,6 +128,7 @@ _RANGES: dict[str, tuple[float, float, str]] = {
     "log_period": (0.0, 10.0, "s"),
     "estimator_period": (0.0, 10.0, "s"),
     "visual_fps": (0.0, 1000.0, "Hz"),
+    "feedforward_rate_hz": (0.0, 1e4, "Hz"),
 }
 """The range [lo, hi] and unit of each numeric setting (beyond it a value is a typo)."""
 _POSITIVE = {
@@ -122,6 +138,7 @@ _POSITIVE = {
     "log_period",
     "estimator_period",
     "visual_fps",
+    "feedforward_rate_hz",
 }
 
 
@@ -156,6 +173,16 @@ def _plain(message: str) -> str:
     shown = value.group(1) if value else got.replace("non-scalar yaml data of type", "a").replace("<class '", "")
     shown = shown.strip("'>")[:60]
     return f"field '{name}': expected {_TYPE_NAMES.get(kind, kind)}, got {shown}"
+
+
+PRESET_SETTINGS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "settings")
+"""Settings files shipped for presets whose station differs from the defaults (``building.yaml``)."""
+
+
+def config_for_robot(robot_name: str) -> SimulationConfig:
+    """The shipped settings of preset ``robot_name`` (``data/settings/NAME.yaml``), else the defaults."""
+    path = os.path.join(PRESET_SETTINGS_DIR, f"{robot_name}.yaml")
+    return load_config(path) if os.path.exists(path) else SimulationConfig()
 
 
 def load_config(path: str) -> SimulationConfig:

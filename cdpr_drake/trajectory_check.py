@@ -19,6 +19,7 @@ from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics, jacobi
 from cdpr_drake.payload import PayloadSchedule, motion_wrench
 from cdpr_drake.pose import angular_velocity_from_rpy_rate, rotation_error
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.sag import sag_tension_distribution
 from cdpr_drake.statics import tension_distribution
 from cdpr_drake.trajectory import sample_times
 from cdpr_drake.workspace import pose_inside_frame
@@ -56,6 +57,7 @@ class TrajectoryReport:
     accelerations: np.ndarray  # (T, n) l_ddot
     tensions: np.ndarray  # (T, n), NaN where infeasible
     settings: dict = field(default_factory=dict)
+    max_sag: float = 0.0  # m: the largest sag of any cable at any sample (0 for straight cables)
 
     def summary(self) -> str:
         if self.ok:
@@ -144,6 +146,7 @@ def check_trajectory(
     length_tolerance: float = 1e-5,
     loop_bandwidth_hz: float | None = 24.0,
     max_following_error: float = 1.5e-3,
+    cable_model: str = "straight",
 ) -> TrajectoryReport:
     """Checks a trajectory against the robot's limits at ``rate_hz`` samples.
 
@@ -169,6 +172,9 @@ def check_trajectory(
             default 24 Hz is the default controller's, fitted to the seed robot's
             simulated following errors (e / a = 3.4e-5 to 5.6e-5 s^2 over 24 moves;
             every move that went slack had e >= 2.3 mm). None disables the check.
+        cable_model: "catenary" plans the tensions on the sagging cables' end tangents
+            (:func:`cdpr_drake.sag.sag_tension_distribution`; both ends within the limits,
+            the winch torque from the frame-end tension); "straight" on the chords.
     """
 
     t, poses, twists, acc, lengths, rates, accel, mismatch = sample_motion(robot, traj, space, rate_hz)
@@ -194,9 +200,17 @@ def check_trajectory(
     add("outside_frame", "platform", ~inside, np.zeros(t.size), 0.0, np.max)
 
     wrench = motion_wrench(robot, t, poses, twists, acc, payload_mass, include_inertia)
+    max_sag = 0.0
     result = tension_distribution(robot, poses, wrench, method="qp", compute_violation=False)
-    tensions = np.where(result.feasible[:, None], result.tensions, np.nan)
-    bad = ~result.feasible
+    feasible = result.feasible
+    winch_side = tensions = np.where(feasible[:, None], result.tensions, np.nan)
+    if cable_model == "catenary":
+        sag = sag_tension_distribution(robot, poses, wrench)
+        feasible = sag.feasible
+        tensions = sag.tensions
+        winch_side = np.where(feasible[:, None], sag.tensions_A, np.nan)
+        max_sag = float(np.max(sag.sag, initial=0.0))
+    bad = ~feasible
     if bad.any():
         # Slack if even unbounded tensions cannot help; over-tension otherwise.
         loose = tension_distribution(
@@ -213,7 +227,7 @@ def check_trajectory(
     # The winch must produce tau = rho f + J theta_ddot + b theta_dot (theta = (L_ref - l0) / rho).
     rho = robot.spool_radius
     torque = (
-        rho * np.nan_to_num(tensions, nan=0.0)
+        rho * np.nan_to_num(winch_side, nan=0.0)
         + robot.rotor_inertia * (-accel / rho)
         + (robot.spool_viscous_friction * (-rates / rho))
     )
@@ -227,8 +241,14 @@ def check_trajectory(
             np.max,
         )
     violations.sort(key=lambda v: v.time)
-    settings = {"rate_hz": rate_hz, "v_max": v_max, "a_max": a_max, "payload_mass": payload_mass}
-    return TrajectoryReport(not violations, violations, t, poses, lengths, rates, accel, tensions, settings)
+    settings = {
+        "rate_hz": rate_hz,
+        "v_max": v_max,
+        "a_max": a_max,
+        "payload_mass": payload_mass,
+        "cable_model": cable_model,
+    }
+    return TrajectoryReport(not violations, violations, t, poses, lengths, rates, accel, tensions, settings, max_sag)
 
 
 def minimum_duration(

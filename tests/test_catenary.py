@@ -112,12 +112,12 @@ def test_irvine_equivalent_modulus_of_an_inclined_cable():
     c = np.linalg.norm(B)
     u = B / c
     for T in (300.0, 1000.0, 3000.0):
-        HV = np.empty(3)
+        HV = np.zeros(3)  # no warm start
         assert catenary_for_tension(10.0, 4.0, T, EA, w, HV) > 0
         L0 = HV[2]
         dc = 1e-5
 
-        def chord_tension(s):
+        def chord_tension(s, L0=L0, dc=dc):
             return elastic_catenary(A, B * (1 + s * dc / c), L0, EA, w).f_B_W @ -u
 
         k = (chord_tension(1) - chord_tension(-1)) / (2 * dc)
@@ -166,7 +166,7 @@ def test_lumped_mass_chain_converges_to_the_catenary():
 
 
 def test_catenary_for_tension_gives_the_unstretched_length_for_a_platform_tension():
-    HV = np.empty(3)
+    HV = np.zeros(3)
     for T in (50.0, 500.0, 5000.0):
         assert catenary_for_tension(10.0, -3.0, T, 1.5e6, 1.5, HV) > 0
         assert_allclose(np.hypot(HV[0], HV[1]), T, rtol=1e-10)

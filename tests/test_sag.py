@@ -26,7 +26,11 @@ def test_sag_tensions_balance_the_platform_along_the_end_tangents():
         for i in range(BUILDING.n_cables):
             B = pose[:3] + R @ BUILDING.platform_anchors[i]
             cat = elastic_catenary(
-                BUILDING.frame_anchors[i], B, res.unstretched_lengths[j, i], BUILDING.cable_EA[i], BUILDING.cable_weight[i]
+                BUILDING.frame_anchors[i],
+                B,
+                res.unstretched_lengths[j, i],
+                BUILDING.cable_EA[i],
+                BUILDING.cable_weight[i],
             )
             assert_allclose(cat.tension_B, res.tensions[j, i], rtol=1e-7)
             total += np.r_[cat.f_B_W, np.cross(B - pose[:3], cat.f_B_W)]

@@ -12,8 +12,9 @@ from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from cdpr_drake import CableRobot, inverse_kinematics
-from cdpr_drake.cable_model import WinchModel, nominal_unstretched_length
+from cdpr_drake.cable_model import WinchModel, elastic_catenary, nominal_unstretched_length
 from cdpr_drake.faults import KINDS, Fault, FaultSchedule
+from cdpr_drake.sag import sag_tension_distribution
 from cdpr_drake.statics import tension_distribution
 from cdpr_drake.systems import (
     CableSpaceReference,
@@ -249,3 +250,54 @@ def test_carried_brick_visualizer_shows_the_held_brick():
     system.GetInputPort("held_brick").FixValue(context, HeldBrick(np.array([0.2, 0.1, 0.05]), RigidTransform()))
     system.ForcedPublish(context)
     assert meshcat.HasPath("/build/carried") and meshcat.HasPath("/build/tool")
+
+
+BUILDING = CableRobot.preset("building")
+B_POSE = np.array([2.0, -1.0, 1.5, 0.0, 0.0, 0.0])
+
+
+def test_catenary_winches_pull_with_each_cables_catenary_and_keep_it_as_warm_start():
+    """The catenary winches' force on the platform is the sum of the cables' end forces (elastic_catenary),
+    their tensions are the frame-end ones, and each cable's (H, V) is state."""
+    L_ref = inverse_kinematics(BUILDING, BUILDING.home_pose)
+    model = WinchModel.from_robot(BUILDING, L_ref, coulomb=False)
+    sag = sag_tension_distribution(BUILDING, B_POSE)
+    theta0 = (L_ref - sag.unstretched_lengths[0]) / BUILDING.spool_radius
+    n = BUILDING.n_cables
+    winches = Winches(model, BUILDING.torque_max, 2e-3, 2e-3, 0, 100.0, theta0, _x_P(B_POSE), catenary=True)
+    context = winches.CreateDefaultContext()
+    force = winches.GetOutputPort("generalized_force").Eval(context)
+    total = np.zeros(6)
+    tensions_A = []
+    for i in range(n):
+        B = B_POSE[:3] + BUILDING.platform_anchors[i]
+        cat = elastic_catenary(
+            BUILDING.frame_anchors[i], B, sag.unstretched_lengths[0, i], model.EA[i], model.weight[i]
+        )
+        total += np.r_[np.cross(BUILDING.platform_anchors[i], cat.f_B_W), cat.f_B_W]
+        tensions_A.append(cat.tension_A)
+    assert_allclose(force, total, rtol=1e-9, atol=1e-6)
+    weight = BUILDING.mass * 9.81
+    assert_allclose(force[5], weight, rtol=1e-6)  # the planned tensions hold the platform up
+    assert_allclose(winches.GetOutputPort("cable_tensions").Eval(context), tensions_A, rtol=1e-9)
+    HV = context.get_discrete_state(winches.state_index("catenary_state")).get_value().reshape(n, 2)
+    assert np.all(HV[:, 0] > 0)
+    winches.GetInputPort("plant_state").FixValue(context, _x_P(B_POSE))
+    winches.GetInputPort("spool_torque").FixValue(context, BUILDING.spool_radius * np.array(tensions_A))
+    after = winches.EvalUniquePeriodicDiscreteUpdate(context)
+    assert_allclose(after.get_value(winches.state_index("catenary_state")).reshape(n, 2), HV, rtol=1e-9)
+
+
+def test_ik_system_adds_the_sag_correction():
+    model = WinchModel.from_robot(SEED, L_REF, coulomb=False)
+    plain, corrected = InverseKinematicsSystem(model), InverseKinematicsSystem(model, corrected=True)
+    out = []
+    for system in (plain, corrected):
+        context = system.CreateDefaultContext()
+        system.GetInputPort("pose_trajectory").FixValue(context, np.r_[HOME, np.zeros(6)])
+        system.GetInputPort("feedforward_tensions").FixValue(context, np.full(N, 10.0))
+        if system is corrected:
+            system.GetInputPort("length_correction").FixValue(context, np.full(N, 1e-3))
+        out.append(system.GetOutputPort("spool_state").Eval(context).copy())
+    assert_allclose(out[1][:N], out[0][:N] - 1e-3 / SEED.spool_radius)
+    assert_allclose(out[1][N:], out[0][N:])

@@ -6,7 +6,9 @@ brick (or mortar bead) whose move it happens in:
     finds (lengths, winch speeds and torques, slack, over-tension, leaving
     the frame, predicted following error), with each brick's mass carried
     from its pick to its release;
-  * a cable passing through a laid brick or the carried one;
+  * a cable passing through a laid brick (along its chord, or along its catenary's curve
+    with ``cable_model="catenary"``) or the carried one (along the chord: the carried brick
+    hangs below the platform, within a metre of the cables' platform ends);
   * the carried brick dipping into a laid one (its clearance).
 """
 
@@ -20,9 +22,11 @@ from cdpr_drake.construction.layout import Brick
 from cdpr_drake.construction.sequence import BuildSequence
 from cdpr_drake.pose import rotation_matrices
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.sag import cable_curve, sag_columns_at
 from cdpr_drake.trajectory_check import TrajectoryReport, check_trajectory
 
-CABLE_RADIUS = 0.0005  # m: the seed's 0.8 mm cable, with a little margin
+CURVE_SEGMENTS = 24
+"""A sagging cable is tested against the bricks as this many straight pieces of its catenary."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,29 @@ def segments_hit_boxes(
     return lo <= hi
 
 
+def segments_hit_own_box(
+    A: np.ndarray, B: np.ndarray, centres: np.ndarray, yaws: np.ndarray, half: np.ndarray
+) -> np.ndarray:
+    """Slab test of each sample's segments A[s, i]B[s, i] (S, n, 3) against that sample's own box s
+    (centres (S, 3), yaws (S,), half sizes (S, 3)) -> (S, n) bool."""
+    c, s = np.cos(yaws)[:, None], np.sin(yaws)[:, None]
+
+    def to_box(p):
+        r = p - centres[:, None, :]
+        return np.stack([c * r[..., 0] + s * r[..., 1], -s * r[..., 0] + c * r[..., 1], r[..., 2]], axis=-1)
+
+    a = to_box(A)
+    d = to_box(B) - a
+    h = half[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (-h - a) / d, (h - a) / d
+    parallel = np.abs(d) < 1e-15
+    inside = np.abs(a) <= h
+    t_in = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+    t_out = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+    return np.maximum(t_in.max(axis=-1), 0.0) <= np.minimum(t_out.min(axis=-1), 1.0)
+
+
 def _carried_boxes(seq: BuildSequence, poses: np.ndarray, index: np.ndarray):
     """Centres (T, 3), yaws (T,) and half sizes (T, 3) of the brick held at each sample (index >= 0)."""
     R = rotation_matrices(poses[:, 3:])
@@ -113,43 +140,73 @@ def _footprints_overlap(c1, yaw1, h1, c2, yaw2, h2) -> np.ndarray:
     return overlap
 
 
-def check_build(robot: CableRobot, seq: BuildSequence, rate_hz: float = 100.0) -> BuildCheck:
-    """Checks every move of ``seq`` (see the module docstring) at ``rate_hz`` samples."""
-    report = check_trajectory(robot, seq.trajectory, "task", rate_hz=rate_hz, payload_mass=seq.payload)
+def check_build(
+    robot: CableRobot, seq: BuildSequence, rate_hz: float = 100.0, cable_model: str = "straight"
+) -> BuildCheck:
+    """Checks every move of ``seq`` (see the module docstring) at ``rate_hz`` samples.
+
+    ``cable_model`` "catenary": the tensions on the sagging cables (sag included, both ends within the
+    limits), and the cables against the bricks along their catenary curves rather than their chords.
+    """
+    settings = seq.settings
+    report = check_trajectory(
+        robot,
+        seq.trajectory,
+        "task",
+        rate_hz=rate_hz,
+        payload_mass=seq.payload,
+        v_max=settings.winch_speed,
+        a_max=settings.winch_acceleration,
+        cable_model=cable_model,
+    )
     problems = [f"{seq.move_at(v.time).label}: {v}" for v in report.violations]
     t, poses = report.times, report.poses
     carried = seq.payload.index_at(t)
     laid_count = np.searchsorted(seq.release_times, t, side="right")  # bricks released by t
     centres, yaws, half = _boxes(seq.bricks)
-    grown = half + CABLE_RADIUS
 
-    # Cables against laid bricks (and the carried one), in chunks of samples.
+    # Cables against laid bricks, in chunks of samples: only the (sample, cable) pairs whose cable reaches
+    # down to the highest laid brick's top are tested, each along its chord or its catenary's curve.
     R = rotation_matrices(poses[:, 3:])
     B = poses[:, None, :3] + np.einsum("tij,kj->tki", R, robot.platform_anchors)  # (T, n, 3)
     U = np.broadcast_to(robot.frame_anchors, B.shape)
-    n = robot.n_cables
+    radius = settings.cable_radius
+    grown = half + radius
+    tops = centres[:, 2] + half[:, 2]
+    top_so_far = np.maximum.accumulate(tops) if tops.size else tops
+    planned = np.where(np.isfinite(report.tensions), report.tensions, robot.f_min)
     hits, first_hit = 0, None
-    for c0 in range(0, t.size, 500):
-        sl = slice(c0, min(c0 + 500, t.size))
-        m = int(laid_count[sl].max()) if t[sl].size else 0
-        if m:
-            hit = segments_hit_boxes(U[sl].reshape(-1, 3), B[sl].reshape(-1, 3), centres[:m], yaws[:m], grown[:m])
-            hit = hit.reshape(-1, n, m) & (np.arange(m)[None, None, :] < laid_count[sl, None, None])
-            rows = np.flatnonzero(hit.any(axis=(1, 2)))
-            hits += rows.size
-            if rows.size and first_hit is None:
-                s = int(sl.start + rows[0])
-                cable, k = np.argwhere(hit[rows[0]])[0]
-                first_hit = (s, int(cable), int(k))
+    hit_samples: set[int] = set()
+    for c0 in range(0, t.size, 2000):
+        sl = slice(c0, min(c0 + 2000, t.size))
+        m_laid = laid_count[sl]
+        if not m_laid.max(initial=0):
+            continue
+        highest = np.where(m_laid > 0, top_so_far[np.maximum(m_laid - 1, 0)], -np.inf)
+        low = np.minimum(U[sl, :, 2], B[sl, :, 2])
+        sag = np.zeros(low.shape)
+        if cable_model == "catenary":
+            sag = sag_columns_at(robot, poses[sl], planned[sl]).sag
+        for j, i in np.argwhere(low - sag <= highest[:, None] + radius):
+            sample, m = sl.start + int(j), int(m_laid[j])
+            if cable_model == "catenary":
+                points = cable_curve(robot, poses[sample], i, planned[sample, i], CURVE_SEGMENTS)
+            else:
+                points = np.array([U[sample, i], B[sample, i]])
+            hit = segments_hit_boxes(points[:-1], points[1:], centres[:m], yaws[:m], grown[:m]).any(axis=0)
+            if hit.any():
+                hit_samples.add(sample)
+                if first_hit is None or sample < first_hit[0]:
+                    first_hit = (sample, int(i), int(np.flatnonzero(hit)[0]))
+    hits = len(hit_samples)
     on = np.flatnonzero(carried >= 0)
     if on.size:
         cc, cy, ch = _carried_boxes(seq, poses[on], carried[on])
-        for j, sample in enumerate(on):
-            hit = segments_hit_boxes(U[sample], B[sample], cc[j : j + 1], cy[j : j + 1], ch[j : j + 1] + CABLE_RADIUS)
-            if hit.any():
-                hits += 1
-                if first_hit is None:
-                    first_hit = (int(sample), int(np.flatnonzero(hit[:, 0])[0]), -1)
+        own = segments_hit_own_box(U[on], B[on], cc, cy, ch + radius)  # (S, n)
+        for j in np.flatnonzero(own.any(axis=1)):
+            hits += 1
+            if first_hit is None or on[j] < first_hit[0]:
+                first_hit = (int(on[j]), int(np.flatnonzero(own[j])[0]), -1)
     if first_hit is not None:
         s, cable, k = first_hit
         what = "the carried brick" if k < 0 else f"brick {seq.bricks[k].index} of layer {seq.bricks[k].layer + 1}"

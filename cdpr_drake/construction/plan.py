@@ -4,6 +4,7 @@ Schema (YAML, safe loader; SI units: m, kg)::
 
     name: small_house
     brick: {length: 0.040, width: 0.019, height: 0.012, mass: 0.017}   # mass optional
+    # or a standard format by name (:data:`BRICK_FORMATS`): brick: NF
     mortar_joint: 0.002         # head and bed joint thickness
     layers: 2                   # optional, default 2
     supply: [0.21, 0.0]         # optional: where the feeder presents bricks (x, y in W)
@@ -35,6 +36,18 @@ from cdpr_drake.construction.dxf import walls_from_dxf
 from cdpr_drake.errors import PlanError
 
 BRICK_DENSITY = 1900.0  # kg/m^3, fired clay
+
+BRICK_FORMATS: dict[str, dict[str, float]] = {
+    # German formats (DIN 105-100 for clay, DIN V 106 / EN 771-2 for sand-lime), length x width x height (m)
+    # and a typical mass (kg): solid clay bricks of about 1.8 t/m^3, sand-lime blocks of about 1.8 t/m^3 with
+    # grip holes. docs/construction.md lists the sources.
+    "DF": dict(length=0.240, width=0.115, height=0.052, mass=2.6),  # Dünnformat
+    "NF": dict(length=0.240, width=0.115, height=0.071, mass=3.6),  # Normalformat
+    "2DF": dict(length=0.240, width=0.115, height=0.113, mass=5.6),
+    "sand_lime_8DF": dict(length=0.248, width=0.240, height=0.238, mass=24.0),  # a KS block, 8DF
+    "imperial": dict(length=0.215, width=0.1025, height=0.065, mass=2.8),  # UK, BS EN 771-1
+}
+"""Standard brick formats a plan may name instead of giving the sizes: ``brick: NF``."""
 TOLERANCE = 1e-6  # m: points closer than this are the same point
 
 _TOP_KEYS = {"name", "brick", "mortar_joint", "layers", "supply", "walls", "dxf"}
@@ -199,7 +212,15 @@ def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingP
         }
     elif "walls" not in data:
         raise PlanError(f"{source}: missing field 'walls' (or 'dxf', a drawing of them)")
-    b = _mapping(data["brick"], _BRICK_KEYS, f"{source}: brick", ("length", "width", "height"))
+    brick_data = data["brick"]
+    if isinstance(brick_data, str):
+        if brick_data not in BRICK_FORMATS:
+            raise PlanError(
+                f"{source}: brick: unknown format {validation.short(brick_data)}; name one of "
+                f"{', '.join(BRICK_FORMATS)} or give {{length, width, height, mass}}"
+            )
+        brick_data = BRICK_FORMATS[brick_data]
+    b = _mapping(brick_data, _BRICK_KEYS, f"{source}: brick", ("length", "width", "height"))
     dims = [_number(b[k], f"{source}: brick {k}") for k in ("length", "width", "height")]
     mass = (
         _number(b["mass"], f"{source}: brick mass", hi=1e4, unit="kg")

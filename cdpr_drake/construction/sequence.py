@@ -53,6 +53,43 @@ class BuildSettings:
     settle_time: float = 0.4  # s at the target before releasing
     release_time: float = 0.2  # s after releasing before retreating
     min_move_time: float = 0.2  # s
+    winch_speed: float | None = None  # the winches' cable speed limit (m/s), checked; None: not checked
+    winch_acceleration: float | None = None  # their cable acceleration limit (m/s^2); None: not checked
+    cable_radius: float = 0.0005  # m: the cable's radius with a margin, for the cable-brick clearance
+    check_rate_hz: float = 100.0  # how often the check samples the build's moves (Hz)
+
+
+FULL_SIZE_SETTINGS = BuildSettings(
+    tool_length=0.35,
+    feeder_height=0.80,
+    clearance=0.05,
+    approach_height=0.03,
+    speed=2.0,
+    acceleration=2.0,
+    approach_speed=0.10,
+    bead_speed=0.25,
+    grip_time=0.8,
+    settle_time=0.8,
+    release_time=0.4,
+    min_move_time=0.5,
+    winch_speed=2.0,
+    winch_acceleration=3.0,
+    cable_radius=0.004,
+    check_rate_hz=20.0,
+)
+"""How the building robot builds with full-size bricks: a 0.35 m tool, a feeder table at 0.8 m,
+moves at the winches' 2 m/s (a translation's cable speeds are at most the platform's speed) and
+2 m/s^2 (cable accelerations add v^2 / l, so the winches are checked against 3 m/s^2), 0.8 s to grip
+and to settle (docs/construction.md)."""
+
+FULL_SIZE_BRICK = 0.10
+"""A plan whose brick is at least this long (m) is built with :data:`FULL_SIZE_SETTINGS`."""
+
+
+def settings_for(plan: BuildingPlan) -> BuildSettings:
+    """The build settings for a plan: :data:`FULL_SIZE_SETTINGS` for full-size bricks, else the defaults
+    (the seed robot's 1:5 bricks)."""
+    return FULL_SIZE_SETTINGS if plan.brick.length >= FULL_SIZE_BRICK else BuildSettings()
 
 
 @dataclass(frozen=True)
@@ -236,9 +273,9 @@ def plan_build(
     robot: CableRobot, plan: BuildingPlan, settings: BuildSettings | None = None, layers: int | None = None
 ) -> BuildSequence:
     """Lays out the plan's courses and plans every move of the build (see the module docstring)."""
-    settings = settings or BuildSettings()
     if layers is not None:
         plan = plan.with_layers(int(layers))
+    settings = settings or settings_for(plan)
     courses = lay_bricks(plan)
     supply = default_supply(plan, courses) if plan.supply is None else np.asarray(plan.supply, float)
     _check_supply_clear(plan, courses, supply)

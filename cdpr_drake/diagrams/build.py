@@ -70,8 +70,11 @@ def simulate_build(
     meshcat=None,
     record: bool = False,
     progress=None,
+    t_final: float | None = None,
 ) -> BuildResult:
-    """Runs the build in the Drake station and returns where each brick was laid (see the module docstring)."""
+    """Runs the build in the Drake station and returns where each brick was laid (see the module docstring).
+
+    ``t_final``: stop there (s; default: the sequence's end); bricks not yet released stay NaN."""
     config = config or SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
     if meshcat is not None and config.visual_fps > BUILD_VISUAL_FPS:
         config = config.replace(visual_fps=BUILD_VISUAL_FPS)
@@ -159,7 +162,7 @@ def simulate_build(
     events += [(float(t), release(k)) for k, t in enumerate(sequence.release_times)]
     if meshcat is not None:  # a bead is drawn once traced (created while recording, so hidden before)
         events += [(float(b.t_end), bead_done(k)) for k, b in enumerate(sequence.beads)]
-    log = run(station, progress=progress, chunks=max(50, int(sequence.duration)), events=events)
+    log = run(station, t_final, progress=progress, chunks=max(50, int(sequence.duration)), events=events)
     return BuildResult(sequence, log, placed, planned, time.perf_counter() - wall0)
 
 

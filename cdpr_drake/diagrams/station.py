@@ -48,6 +48,7 @@ from pydrake.visualization import MeshcatPoseSliders
 
 from cdpr_drake.cable_model import WinchModel, nominal_unstretched_length
 from cdpr_drake.diagrams.plant import add_cdpr_plant
+from cdpr_drake.errors import ConfigError
 from cdpr_drake.faults import KINDS, FaultSchedule
 from cdpr_drake.feedforward import FeedforwardPlan, plan_feedforward
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
@@ -187,7 +188,10 @@ def start_state(
     pose0 = x0[:6] if space == "task" else forward_kinematics(robot, x0).pose
     l = inverse_kinematics(robot, pose0) if space == "task" else x0
     f = feedforward.tensions.value(t0).ravel()
-    theta0 = (L_ref - nominal_unstretched_length(l, f, robot.cable_EA)) / robot.spool_radius
+    l0 = nominal_unstretched_length(l, f, robot.cable_EA)
+    if feedforward.length_correction is not None:
+        l0 = l0 + feedforward.length_correction.value(t0).ravel()
+    theta0 = (L_ref - l0) / robot.spool_radius
     return np.asarray(pose0, float), theta0
 
 
@@ -198,6 +202,7 @@ class _Plan:
     plan: OutputPort
     tensions: OutputPort
     torques: OutputPort
+    length_correction: OutputPort | None = None
 
 
 @dataclass(frozen=True)
@@ -256,6 +261,7 @@ def _add_closed_loop(
             faults,
             config.encoder_noise,
             config.ea_uncertainty,
+            catenary=config.cable_model == "catenary",
         ),
     )
     if winches.HasInputPort("encoder_noise"):
@@ -282,9 +288,13 @@ def _add_closed_loop(
         ff_tensions = supervisor.GetOutputPort("feedforward_tensions")
         ff_torques = supervisor.GetOutputPort("feedforward_torques")
 
+    corrected = source.length_correction is not None
     ik = builder.AddNamedSystem(
-        "ik", InverseKinematicsSystem(nominal) if space == "task" else CableSpaceReference(nominal)
+        "ik",
+        InverseKinematicsSystem(nominal, corrected) if space == "task" else CableSpaceReference(nominal, corrected),
     )
+    if source.length_correction is not None:
+        builder.Connect(source.length_correction, ik.GetInputPort("length_correction"))
     builder.Connect(plan, ik.GetInputPort("pose_trajectory" if space == "task" else "cable_trajectory"))
     builder.Connect(ff_tensions, ik.GetInputPort("feedforward_tensions"))
     controller = builder.AddSystem(_controller(robot, config))
@@ -412,18 +422,28 @@ def build_diagram(
     space = trajectory_space(robot, trajectory, space)
     if faults is not None:
         faults.check(robot.n_cables)
+    if robot.has_pulleys and "catenary" in (config.cable_model, config.nominal_cable_model):
+        raise ConfigError(
+            f"cable_model 'catenary': robot '{robot.name}' has pulleys, and the catenary law takes point anchors; "
+            "use 'straight'"
+        )
     ff = plan_feedforward(
         robot,
         trajectory,
         space,
+        rate_hz=config.feedforward_rate_hz,
         enabled=config.feedforward,
         payload_mass=payload_mass,
         tension_margin=config.tension_margin,
+        nominal=config.nominal_cable_model,
     )
     builder = DiagramBuilder()
     source = builder.AddNamedSystem("trajectory", TrajectorySource(trajectory, output_derivative_order=1))
     ff_tensions = builder.AddNamedSystem("feedforward_tensions", TrajectorySource(ff.tensions))
     ff_torques = builder.AddNamedSystem("feedforward_torques", TrajectorySource(ff.torques))
+    correction = None
+    if ff.length_correction is not None:
+        correction = builder.AddNamedSystem("sag_correction", TrajectorySource(ff.length_correction)).get_output_port()
     L_ref = inverse_kinematics(robot, robot.home_pose)
     pose0, theta0 = start_state(robot, trajectory, space, ff, L_ref)
     loop = _add_closed_loop(
@@ -431,7 +451,7 @@ def build_diagram(
         robot,
         config,
         space,
-        _Plan(source.get_output_port(), ff_tensions.get_output_port(), ff_torques.get_output_port()),
+        _Plan(source.get_output_port(), ff_tensions.get_output_port(), ff_torques.get_output_port(), correction),
         pose0,
         theta0,
         meshcat=meshcat,

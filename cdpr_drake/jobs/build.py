@@ -23,12 +23,12 @@ from cdpr_drake import interrupts, plotting
 from cdpr_drake.construction.checks import BuildCheck, check_build
 from cdpr_drake.construction.plan import BuildingPlan
 from cdpr_drake.construction.sequence import BuildSequence, BuildSettings, plan_build
-from cdpr_drake.diagrams.build import BuildResult, build_report, simulate_build
+from cdpr_drake.diagrams.build import BUILD_TENSION_MARGIN, BuildResult, build_report, simulate_build
 from cdpr_drake.diagrams.simulation import limit_violations
 from cdpr_drake.errors import PlanError
 from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.sim_config import PRESET_SETTINGS_DIR, SimulationConfig, config_for_robot
 from cdpr_drake.systems.visualization import make_meshcat
 
 DEFAULT_PLAN = os.path.join(
@@ -55,12 +55,25 @@ def bricks_csv(result: BuildResult) -> str:
     return "\n".join(rows) + "\n"
 
 
+def build_config(robot: CableRobot) -> SimulationConfig:
+    """The station's settings for a build when none are given: the robot's shipped settings
+    (:func:`cdpr_drake.sim_config.config_for_robot`), else the defaults with the build's tension margin."""
+    if os.path.exists(os.path.join(PRESET_SETTINGS_DIR, f"{robot.name}.yaml")):
+        return config_for_robot(robot.name)
+    return SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
+
+
 def plan_and_check(
-    robot: CableRobot, plan: BuildingPlan, layers: int | None = None, settings: BuildSettings | None = None
+    robot: CableRobot,
+    plan: BuildingPlan,
+    layers: int | None = None,
+    settings: BuildSettings | None = None,
+    cable_model: str = "straight",
 ) -> tuple[BuildSequence, BuildCheck]:
-    """The build sequence and its check; raises PlanError listing the infeasible moves with their bricks."""
+    """The build sequence and its check (tensions and clearances with ``cable_model``'s cables); raises
+    PlanError listing the infeasible moves with their bricks."""
     sequence = plan_build(robot, plan, settings, layers)
-    check = check_build(robot, sequence)
+    check = check_build(robot, sequence, sequence.settings.check_rate_hz, cable_model)
     if not check.ok:
         count = len(check.problems)
         more = f" (and {count - 3} more)" if count > 3 else ""
@@ -90,16 +103,19 @@ def run_build(
     ``planned``: the result of :func:`plan_and_check`, if the caller has it.
     """
     wall0 = time.perf_counter()
-    sequence, check = plan_and_check(robot, plan, layers) if planned is None else planned
+    config = config or build_config(robot)
+    if planned is None:
+        planned = plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
+    sequence, check = planned
     t_plan = time.perf_counter() - wall0
     if meshcat is None:
         meshcat = make_meshcat()
     result = simulate_build(robot, sequence, config, meshcat=meshcat, record=True, progress=progress)
     with interrupts.deferred():  # a signal now waits until the set is written (the report last)
-        return _write_results(robot, sequence, check, result, out, meshcat, t_plan, wall0)
+        return _write_results(robot, sequence, check, result, out, meshcat, t_plan, wall0, config)
 
 
-def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, wall0: float) -> dict:
+def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, wall0: float, config) -> dict:
     os.makedirs(out, exist_ok=True)
     report_path = os.path.join(out, "build_report.json")
     if os.path.exists(report_path):
@@ -109,6 +125,11 @@ def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, 
     report["wall_seconds"] = time.perf_counter() - wall0  # planning, checking, simulating (with drawing)
     report["simulation_wall_seconds"] = result.wall_seconds
     report["planned_tension_range_n"] = [check.min_tension, check.max_tension]
+    report["planned_with_cable_model"] = config.nominal_cable_model
+    report["simulated_with_cable_model"] = config.cable_model
+    report["bricks_per_hour"] = (
+        3600.0 * report["bricks_placed"] / report["sim_seconds"] if report["sim_seconds"] > 0 else None
+    )
     report["carried_brick_min_clearance_m"] = check.min_carried_clearance
     report["targets"] = {
         "placement_within_1mm": bool(
@@ -172,6 +193,8 @@ def summary(report: dict, out: str) -> str:
         f"  tensions {report['min_tension_n']:.2f} .. {report['max_tension_n']:.2f} N "
         f"({mark(t['tensions_within_limits'])}: within limits), slack events {report['slack_events']} "
         f"({mark(t['no_slack'])}: none)\n"
+        f"  cables: planned as {report['planned_with_cable_model']}, simulated as "
+        f"{report['simulated_with_cable_model']}; {report['bricks_per_hour'] or 0:.0f} bricks per hour of robot time\n"
         f"  simulated {report['sim_seconds']:.1f} s in {report['wall_seconds']:.1f} s wall "
         f"({'-' if rate is None else f'{rate:.1f}'} simulated s per wall s while simulating, with drawing)\n"
         f"  wrote {out}/recording.html, bricks.csv, build_report.json, build_layers.png, placement_errors.png, "

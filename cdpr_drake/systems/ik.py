@@ -16,28 +16,35 @@ class InverseKinematicsSystem(LeafSystem):
 
     Args:
         model: the controller's (nominal) winch model.
+        corrected: adds the ``length_correction`` input (the catenary nominal model's).
 
     Input ports:
         pose_trajectory (12): [pose; pose_dot], pose = [p_WPo; rpy], from a TrajectorySource.
         feedforward_tensions (n): planned tensions (N), for the stretch compensation.
+        length_correction (n): added to the unstretched lengths paid out (m): the sag's
+            (:class:`cdpr_drake.feedforward.FeedforwardPlan`); only with ``corrected``.
     Output ports:
         spool_state (2n): desired [theta; theta_dot] of the spools (rad, rad/s).
         desired_pose (6): the planned pose.
     """
 
-    def __init__(self, model: WinchModel) -> None:
+    def __init__(self, model: WinchModel, corrected: bool = False) -> None:
         super().__init__()
         n = model.n
         self._model = model
         self._pose_port = self.DeclareVectorInputPort("pose_trajectory", 12)
         self._ff_port = self.DeclareVectorInputPort("feedforward_tensions", n)
+        self._correction_port = self.DeclareVectorInputPort("length_correction", n) if corrected else None
         inputs = {self.all_input_ports_ticket()}  # not the time or the state: one evaluation per plan sample
         self.DeclareVectorOutputPort("spool_state", 2 * n, self._calc_spool, prerequisites_of_calc=inputs)
         self.DeclareVectorOutputPort("desired_pose", 6, self._calc_pose, prerequisites_of_calc=inputs)
 
     def _calc_spool(self, context, output: BasicVector) -> None:
         x = self._pose_port.Eval(context)
-        spool_reference(self._model, x[:6], x[6:], self._ff_port.Eval(context), output.get_mutable_value())
+        out = output.get_mutable_value()
+        spool_reference(self._model, x[:6], x[6:], self._ff_port.Eval(context), out)
+        if self._correction_port is not None:
+            out[: self._model.n] -= self._correction_port.Eval(context) / self._model.rho
 
     def _calc_pose(self, context, output: BasicVector) -> None:
         output.SetFromVector(self._pose_port.Eval(context)[:6])
@@ -49,15 +56,17 @@ class CableSpaceReference(LeafSystem):
     Input ports:
         cable_trajectory (2n): [l; l_dot] from a TrajectorySource.
         feedforward_tensions (n).
+        length_correction (n): only with ``corrected``, as :class:`InverseKinematicsSystem`.
     Output port: spool_state (2n), as :class:`InverseKinematicsSystem`.
     """
 
-    def __init__(self, model: WinchModel) -> None:
+    def __init__(self, model: WinchModel, corrected: bool = False) -> None:
         super().__init__()
         n = model.n
         self._model, self._n = model, n
         self._traj_port = self.DeclareVectorInputPort("cable_trajectory", 2 * n)
         self._ff_port = self.DeclareVectorInputPort("feedforward_tensions", n)
+        self._correction_port = self.DeclareVectorInputPort("length_correction", n) if corrected else None
         inputs = {self.all_input_ports_ticket()}
         self.DeclareVectorOutputPort("spool_state", 2 * n, self._calc_spool, prerequisites_of_calc=inputs)
 
@@ -71,3 +80,5 @@ class CableSpaceReference(LeafSystem):
             self._ff_port.Eval(context),
             output.get_mutable_value(),
         )
+        if self._correction_port is not None:
+            output.get_mutable_value()[:n] -= self._correction_port.Eval(context) / self._model.rho

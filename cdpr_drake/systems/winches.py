@@ -11,9 +11,11 @@ from cdpr_drake.cable_model import (
     PLATFORM_STATE_SIZE,
     WinchModel,
     cable_tensions,
+    cable_tensions_catenary,
     encoder_sample,
     latch_torque,
     winch_step,
+    winch_step_catenary,
 )
 from cdpr_drake.faults import FaultSchedule
 
@@ -44,6 +46,9 @@ class Winches(LeafSystem):
             encoder_noise fault, the ``encoder_noise`` input port exists.
         ea_uncertainty: with it > 0 the ``ea_draw`` input port exists and each cable's
             EA is the model's times max(0.1, 1 + ea_uncertainty z_i) (:meth:`model_in`).
+        catenary: the cables are elastic catenaries of the model's weight per metre
+            (:func:`cdpr_drake.cable_model.cable_tensions_catenary`), each warm-started
+            from its previous step (the ``catenary_state`` group); else straight.
 
     Input ports:
         plant_state (13): the platform's [q_WP; p_WPo; w_WP; v_WPo] (see cable_model).
@@ -52,13 +57,15 @@ class Winches(LeafSystem):
         ea_draw (n): standard normal samples, constant over a run (only with ea_uncertainty).
     Output ports (all state, held over a step):
         generalized_force (6): the cables' force on the platform [tau_Po_W; f_Po_W] (N m, N).
-        cable_tensions (n): tensions at the step's start (N), exactly 0 when slack.
+        cable_tensions (n): tensions at the step's start (N), exactly 0 when slack; with catenaries,
+            at the winch (frame) end.
         spool_state (2n): true [theta; theta_dot] (rad, rad/s).
         spool_torques (n): the latched, limited motor torques (N m).
         measured_spool_state (2n): the encoders' [theta; theta_dot].
         cable_lengths (n): the encoders' unstretched lengths L_ref - rho theta (m), computed from
             measured_spool_state (not state: only the estimator reads it, ten times less often).
-    State: one discrete group per output above but cable_lengths, with the output's name.
+    State: one discrete group per output above but cable_lengths, with the output's name; with
+        catenaries also ``catenary_state`` (2n): each cable's (H, V) (N), interleaved.
     """
 
     def __init__(
@@ -74,6 +81,7 @@ class Winches(LeafSystem):
         faults: FaultSchedule | None = None,
         noise_rms: float = 0.0,
         ea_uncertainty: float = 0.0,
+        catenary: bool = False,
     ) -> None:
         super().__init__()
         n = model.n
@@ -106,8 +114,15 @@ class Winches(LeafSystem):
         encoders0 = np.zeros(2 * n)
         encoder_sample(theta0, np.zeros(n), self._q, 0.0, 0.0, np.r_[theta0, np.zeros(n)], encoders0)
         tensions0, force0 = np.empty(n), np.empty(6)
-        cable_tensions(model, np.asarray(x_P0, float), spools0, np.ones(n), tensions0, force0)
+        self._catenary = bool(catenary)
+        HV0 = np.full((n, 2), -1.0)
+        if self._catenary:
+            cable_tensions_catenary(model, np.asarray(x_P0, float), spools0, np.ones(n), HV0, tensions0, force0)
+        else:
+            cable_tensions(model, np.asarray(x_P0, float), spools0, np.ones(n), tensions0, force0)
         self._groups = {}
+        if self._catenary:
+            self._groups["catenary_state"] = self.DeclareDiscreteState(HV0.ravel())
         for name, value in (
             ("generalized_force", force0),
             ("cable_tensions", tensions0),
@@ -179,7 +194,13 @@ class Winches(LeafSystem):
         tensions = discrete_state.get_mutable_value(self._i_tensions)
         force = discrete_state.get_mutable_value(self._i_force)
         m = self._model if self._ea_port is None else self._model_for(context)
-        winch_step(m, self._state_port.Eval(context), spools, torques, intact, self._h, tensions, force)
+        if self._catenary:
+            HV = discrete_state.get_mutable_value(self._groups["catenary_state"]).reshape(-1, 2)
+            winch_step_catenary(
+                m, self._state_port.Eval(context), spools, torques, intact, HV, self._h, tensions, force
+            )
+        else:
+            winch_step(m, self._state_port.Eval(context), spools, torques, intact, self._h, tensions, force)
 
     def _calc_lengths(self, context, output) -> None:
         theta = context.get_discrete_state(self._groups["measured_spool_state"]).get_value()[: self._model.n]

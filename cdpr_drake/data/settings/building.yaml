@@ -1,0 +1,17 @@
+# The station's settings for the `building` robot (used when no --config is given; docs/simulation.md,
+# "Building scale"). Gains from the linearised loop (cdpr_drake.diagrams.stability) at the home pose and
+# at the house's corners: spectral radius 0.996-0.999, gain margin 2.9 at a 2 ms control period.
+control_period: 0.002
+time_step: 0.002
+kp: 1000.0
+ki: 3000.0
+kd: 15.0
+velocity_filter_hz: 100.0
+encoder_counts: 16384
+tension_margin: 20.0
+cable_model: catenary
+nominal_cable_model: catenary
+feedforward_rate_hz: 50.0
+log_period: 0.02
+estimator_period: 0.05
+visual_fps: 5.0

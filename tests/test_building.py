@@ -1,0 +1,96 @@
+"""Building scale: the building robot's station with sagging cables, its settings, full-size bricks."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from cdpr_drake import CableRobot
+from cdpr_drake.cable_model import nominal_unstretched_length
+from cdpr_drake.construction.layout import lay_bricks
+from cdpr_drake.construction.plan import BRICK_FORMATS, PlanError, load_plan, plan_from_dict
+from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, settings_for
+from cdpr_drake.diagrams import build_diagram, run
+from cdpr_drake.kinematics import inverse_kinematics
+from cdpr_drake.sag import sag_forward_kinematics
+from cdpr_drake.sim_config import ConfigError, SimulationConfig, config_for_robot
+from cdpr_drake.statics import tension_distribution
+from cdpr_drake.trajectory import stop_and_go_path
+
+BUILDING = CableRobot.preset("building")
+CORNER = np.array([-4.5, -3.5, 0.6, 0.0, 0.0, 0.0])
+EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
+
+
+def _hold(config: SimulationConfig, seconds: float = 6.0):
+    traj = stop_and_go_path(np.array([CORNER, CORNER]), np.array([0.0, seconds]))
+    station = build_diagram(BUILDING, traj, config)
+    log = run(station)
+    return log
+
+
+def test_catenary_plan_on_a_catenary_plant_holds_the_pose():
+    config = config_for_robot("building").replace(ea_error=0.0, coulomb_friction=False, encoder_counts=0)
+    log = _hold(config)
+    assert log.metrics["slack_events"] == 0
+    assert log.metrics["max_position_error_m"] < 1e-4
+
+
+def test_straight_plan_on_a_catenary_plant_settles_where_the_sagging_statics_say():
+    """The spools hold the straight plan's lengths; the sagging cables put the platform where
+    sag_forward_kinematics puts cables of those lengths: the simulation and the statics agree."""
+    config = config_for_robot("building").replace(
+        ea_error=0.0, coulomb_friction=False, encoder_counts=0, nominal_cable_model="straight"
+    )
+    log = _hold(config, 10.0)
+    final = log.actual_pose[-1]
+    f = tension_distribution(BUILDING, CORNER, None, "qp", compute_violation=False).tensions
+    L0 = nominal_unstretched_length(inverse_kinematics(BUILDING, CORNER), f, BUILDING.cable_EA)
+    fk = sag_forward_kinematics(BUILDING, L0, initial_guess=CORNER)
+    assert fk.converged
+    off = np.linalg.norm(fk.pose[:3] - CORNER[:3])
+    assert off > 2e-3  # the sag moves it millimetres
+    assert_allclose(final[:3], fk.pose[:3], atol=0.05 * off)
+
+
+def test_building_settings_are_shipped_and_checked():
+    config = config_for_robot("building")
+    assert config.cable_model == "catenary" and config.nominal_cable_model == "catenary"
+    assert config_for_robot("seed") == SimulationConfig()
+    with pytest.raises(ConfigError, match="cable_model"):
+        SimulationConfig(cable_model="rope")
+
+
+def test_catenary_refuses_a_robot_with_pulleys():
+    robot = CableRobot.preset("seed").replace(pulley_radii=0.01)
+    traj = stop_and_go_path(np.array([robot.home_pose, robot.home_pose]), np.array([0.0, 1.0]))
+    with pytest.raises(ConfigError, match="pulleys"):
+        build_diagram(robot, traj, SimulationConfig(cable_model="catenary"))
+
+
+def test_presets_from_caspr_and_the_building_robot_load():
+    cogiro = CableRobot.preset("cogiro")
+    assert cogiro.n_cables == 8 and cogiro.mass == pytest.approx(91.058)
+    assert BUILDING.cable_weight.min() > 0 and np.ptp(BUILDING.frame_anchors[:, 0]) == pytest.approx(15.0)
+    again = CableRobot.from_dict(yaml.safe_load(BUILDING.to_yaml()))
+    assert_allclose(again.cable_weight, BUILDING.cable_weight)
+
+
+def test_a_plan_names_a_standard_brick_format():
+    plan = load_plan(os.path.join(EXAMPLES, "plan_house_full.yaml"))
+    assert plan.brick.length == BRICK_FORMATS["NF"]["length"] and plan.brick.mass == BRICK_FORMATS["NF"]["mass"]
+    assert settings_for(plan) == FULL_SIZE_SETTINGS
+    with pytest.raises(PlanError, match="unknown format"):
+        plan_from_dict({"brick": "XXL", "mortar_joint": 0.01, "walls": [{"points": [[0, 0], [1, 0]]}]})
+
+
+def test_full_house_plan_is_several_hundred_bricks_in_stretcher_bond():
+    plan = load_plan(os.path.join(EXAMPLES, "plan_house_full.yaml"))
+    courses = lay_bricks(plan)
+    counts = [len(c.bricks) for c in courses]
+    assert len(courses) == 2 and sum(counts) > 300
+    assert len(plan.walls) >= 3 and len(plan.walls[0].openings) == 2
