@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from cdpr_drake.errors import CableModelError
+
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 MAX_ITERATIONS = 60
 VERTICAL_TOL = 1e-13  # a chord whose horizontal span is below this fraction of its length is vertical
@@ -311,7 +313,7 @@ def elastic_catenary(
     p_WA, p_WB = np.asarray(p_WA, float), np.asarray(p_WB, float)
     L0, EA, w = float(unstretched_length), float(EA), float(weight_per_length)
     if not (L0 > 0 and EA > 0 and w >= 0) or not (np.all(np.isfinite(p_WA)) and np.all(np.isfinite(p_WB))):
-        raise ValueError(
+        raise CableModelError(
             f"elastic_catenary: need finite ends, unstretched_length > 0, EA > 0, weight_per_length >= 0 "
             f"(got L0={L0:g} m, EA={EA:g} N, w={w:g} N/m)"
         )

@@ -11,6 +11,7 @@ import signal
 import sys
 import textwrap
 import threading
+import time
 import traceback
 import warnings
 from collections.abc import Callable, Sequence
@@ -133,7 +134,9 @@ def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, con
     plan = load_plan(plan_file or build_job.default_plan_path())
     print(f"planning the build of '{plan.name}' ({plan_file or 'the default plan'}) and checking every move ...")
     config = config or build_job.build_config(robot)
+    t0 = time.perf_counter()
     planned = build_job.plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
+    planning_seconds = time.perf_counter() - t0
     sequence = planned[0]
     bar = ProgressBar(f"build {plan.name}")
     started: list[bool] = []
@@ -149,7 +152,9 @@ def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, con
         bar(fraction, note)
 
     try:
-        report = build_job.run_build(robot, plan, out, layers, config, progress=progress, planned=planned)
+        report = build_job.run_build(
+            robot, plan, out, layers, config, progress=progress, planned=planned, planning_seconds=planning_seconds
+        )
     finally:
         bar.close()
     print(build_job.summary(report, out))

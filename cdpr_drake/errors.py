@@ -30,6 +30,10 @@ class StaticsError(CdprError, ValueError):
     """A tension-distribution request is invalid."""
 
 
+class CableModelError(CdprError, ValueError):
+    """A cable or catenary asked for with impossible parameters (a non-positive length or stiffness)."""
+
+
 class PlanError(CdprError, ValueError):
     """A building plan is invalid, or cannot be built by the robot; the message names the wall."""
 

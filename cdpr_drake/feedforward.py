@@ -23,10 +23,11 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.cable_model import nominal_unstretched_length
+from cdpr_drake.kinematics import structure_matrix
 from cdpr_drake.payload import PayloadSchedule, motion_wrench
 from cdpr_drake.robot import CableRobot
-from cdpr_drake.sag import sag_tension_distribution
-from cdpr_drake.statics import tension_distribution
+from cdpr_drake.sag import sag_columns_at, sag_tension_distribution
+from cdpr_drake.statics import min_norm_tensions_for, tension_distribution
 from cdpr_drake.trajectory_check import sample_motion
 
 
@@ -39,6 +40,48 @@ class FeedforwardPlan:
     torques: PiecewisePolynomial
     feasible_fraction: float
     length_correction: PiecewisePolynomial | None = None
+
+
+MARGIN_BISECTIONS = 8
+"""Where the full tension margin is infeasible, the largest feasible one is found to margin / 2^8."""
+
+
+def _straight_tensions(robot, poses, wrench, lo, hi):
+    """Minimum-norm tensions on the chords within per-sample limits lo, hi (N, n): (f, f_winch, l0, ok)."""
+    f, ok = min_norm_tensions_for(structure_matrix(robot, poses), wrench, lo, hi)
+    return f, f, np.zeros_like(f), ok
+
+
+def _sag_tensions(robot, poses, wrench, lo, hi):
+    """The same on the catenaries' end tangents, with the winch-end tensions and the unstretched lengths."""
+    sag = sag_tension_distribution(robot, poses, wrench, f_min=lo, f_max=hi)
+    return sag.tensions, sag.tensions_A, sag.unstretched_lengths, sag.feasible
+
+
+def _with_margin(robot, poses, wrench, margin, solve):
+    """Tensions within [f_min + m_k, f_max - m_k] with, at each sample k, m_k the full ``margin`` where that
+    is feasible and else the largest feasible one (bisection), so that the planned tensions stay continuous
+    where the margin runs out (a hard switch to [f_min, f_max] steps them by the margin in one sample)."""
+    N = poses.shape[0]
+
+    def limits(m):
+        m = np.asarray(m, float).reshape(-1, 1)
+        return robot.f_min + m, np.maximum(robot.f_max - m, robot.f_min + m)
+
+    f, winch, l0, ok = (np.array(a, copy=True) for a in solve(robot, poses, wrench, *limits(np.full(N, margin))))
+    if margin > 0 and not ok.all():
+        bad = np.flatnonzero(~ok)
+        g, gw, gl, gok = solve(robot, poses[bad], wrench[bad], *limits(np.zeros(bad.size)))
+        f[bad], winch[bad], l0[bad], ok[bad] = g, gw, gl, gok
+        bad = bad[gok]
+        lo_m, hi_m = np.zeros(bad.size), np.full(bad.size, float(margin))
+        for _ in range(MARGIN_BISECTIONS):
+            mid = (lo_m + hi_m) / 2
+            g, gw, gl, gok = solve(robot, poses[bad], wrench[bad], *limits(mid))
+            keep = bad[gok]
+            f[keep], winch[keep], l0[keep] = g[gok], gw[gok], gl[gok]
+            lo_m, hi_m = np.where(gok, mid, lo_m), np.where(gok, hi_m, mid)
+    return f, winch, l0, ok
 
 
 def plan_feedforward(
@@ -54,7 +97,7 @@ def plan_feedforward(
     """The feed-forward of ``traj`` (with a fixed payload or a schedule); zeros when ``enabled`` is False.
 
     Tensions are planned within [f_min + tension_margin, f_max - tension_margin] (N)
-    where that is feasible, within [f_min, f_max] where it is not. ``nominal``: "straight" or
+    where that is feasible, and with the largest feasible margin where it is not. ``nominal``: "straight" or
     "catenary" (see the module docstring).
     """
     t, poses, twists, acc, lengths, rates, accel, _ = sample_motion(robot, traj, space, rate_hz)
@@ -63,44 +106,22 @@ def plan_feedforward(
         zero = PiecewisePolynomial.ZeroOrderHold([t[0], t[-1]], np.zeros((n, 2)))
         return FeedforwardPlan(zero, zero, 1.0)
     wrench = motion_wrench(robot, t, poses, twists, acc, payload_mass)
-    qp = tension_distribution(robot, poses, wrench, method="qp", compute_violation=False)
-    if tension_margin > 0:
-        inner = tension_distribution(
-            robot,
-            poses,
-            wrench,
-            method="qp",
-            f_min=robot.f_min + tension_margin,
-            f_max=np.maximum(robot.f_max - tension_margin, robot.f_min + tension_margin),
-            compute_violation=False,
-        )
-        qp.tensions[inner.feasible] = inner.tensions[inner.feasible]
-    f = qp.tensions.copy()
-    bad = ~qp.feasible
+    solve = _sag_tensions if nominal == "catenary" else _straight_tensions
+    f, winch_side, l0, feasible = _with_margin(robot, poses, wrench, tension_margin, solve)
+    bad = ~feasible
     if bad.any():
         fallback = tension_distribution(
             robot, poses[bad], wrench[bad], method="improved_closed_form", compute_violation=False
         )
         f[bad] = np.clip(fallback.tensions, robot.f_min, robot.f_max)
-    feasible = qp.feasible
-    winch_side, correction = f, None
+        if nominal == "catenary":  # the sag of the clipped tensions: the correction stays continuous
+            cols = sag_columns_at(robot, poses[bad], f[bad])
+            winch_side[bad], l0[bad] = cols.tensions_A, cols.unstretched_lengths
+        else:
+            winch_side[bad] = f[bad]
+    correction = None
     if nominal == "catenary":
-        inner_limits = dict(
-            f_min=robot.f_min + tension_margin,
-            f_max=np.maximum(robot.f_max - tension_margin, robot.f_min + tension_margin),
-        )
-        sag = sag_tension_distribution(robot, poses, wrench, **inner_limits)
-        if tension_margin > 0 and not sag.feasible.all():
-            wide = sag_tension_distribution(robot, poses[~sag.feasible], wrench[~sag.feasible])
-            for name in ("tensions", "tensions_A", "unstretched_lengths"):
-                getattr(sag, name)[~sag.feasible] = getattr(wide, name)
-            sag.feasible[~sag.feasible] = wide.feasible
-        ok = sag.feasible & np.isfinite(sag.tensions).all(axis=1)
-        f = np.where(ok[:, None], sag.tensions, f)
-        winch_side = np.where(ok[:, None], sag.tensions_A, f)
-        straight_l0 = nominal_unstretched_length(lengths, f, robot.cable_EA)
-        correction = np.where(ok[:, None], sag.unstretched_lengths - straight_l0, 0.0)
-        feasible = ok
+        correction = l0 - nominal_unstretched_length(lengths, f, robot.cable_EA)
     rho = robot.spool_radius
     theta_dot, theta_ddot = -rates / rho, -accel / rho
     torques = rho * winch_side + robot.rotor_inertia * theta_ddot + robot.spool_viscous_friction * theta_dot

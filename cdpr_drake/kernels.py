@@ -654,6 +654,13 @@ def min_norm_tensions(A, w, fmin, fmax, out):
 
 
 @njit(**_JIT)
+def min_norm_tensions_batch_bounds(A, w, fmin, fmax, out, codes):
+    """:func:`min_norm_tensions` over poses with each pose's own limits: fmin, fmax (N, n)."""
+    for j in range(A.shape[0]):
+        codes[j] = min_norm_tensions(A[j], w[j], fmin[j], fmax[j], out[j])
+
+
+@njit(**_JIT)
 def min_norm_tensions_batch(A, w, fmin, fmax, out, codes):
     """:func:`min_norm_tensions` over poses: A (N, 6, n), w (N, 6); out (N, n), codes (N,)."""
     for j in range(A.shape[0]):

@@ -38,10 +38,10 @@ from scipy.optimize import least_squares
 
 from cdpr_drake.catenary import catenary_for_tension, catenary_point, catenary_sag, catenary_solve
 from cdpr_drake.kernels import rpy_to_R
-from cdpr_drake.kinematics import forward_kinematics
+from cdpr_drake.kinematics import forward_kinematics, structure_matrix
 from cdpr_drake.pose import PoseLike, as_pose_array, rotation_matrices
 from cdpr_drake.robot import CableRobot
-from cdpr_drake.statics import gravity_wrench, min_norm_tensions_for, tension_distribution
+from cdpr_drake.statics import gravity_wrench, min_norm_tensions_for
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -185,19 +185,21 @@ def sag_tension_distribution(
     cables pulling along their catenaries' end tangents (fixed-point iteration, see the module docstring),
     until no tension moves by more than ``tol`` times the largest f_max.
 
-    ``wrench``: (N, 6) external wrench (None: gravity on the platform).
+    ``wrench``: (N, 6) external wrench (None: gravity on the platform). ``f_min``, ``f_max``: (n,) or
+    (N, n), each pose its own limits (default: the robot's).
     """
     x = np.atleast_2d(as_pose_array(poses))
     w = gravity_wrench(robot, x) if wrench is None else np.atleast_2d(np.asarray(wrench, float))
-    fmin = robot.f_min if f_min is None else np.asarray(f_min, float)
-    fmax = robot.f_max if f_max is None else np.asarray(f_max, float)
-    straight = tension_distribution(robot, x, w, "qp", f_min=fmin, f_max=fmax, compute_violation=False)
-    f = np.where(straight.feasible[:, None], straight.tensions, (fmin + fmax) / 2)
+    shape = (x.shape[0], robot.n_cables)
+    fmin = np.broadcast_to(robot.f_min if f_min is None else np.asarray(f_min, float), shape)
+    fmax = np.broadcast_to(robot.f_max if f_max is None else np.asarray(f_max, float), shape)
+    f0, ok0 = min_norm_tensions_for(structure_matrix(robot, x), w, fmin, fmax)
+    f = np.where(ok0[:, None], f0, (fmin + fmax) / 2)
     active = np.ones(x.shape[0], bool)
     converged = np.zeros(x.shape[0], bool)
-    feasible = straight.feasible.copy()
+    feasible = ok0.copy()
     iterations = 0
-    scale = tol * float(np.max(fmax))
+    scale = tol * float(np.max(fmax, initial=0.0))
     warm = np.zeros((x.shape[0], robot.n_cables, 3))
     while active.any() and iterations < max_iterations:
         iterations += 1
@@ -205,7 +207,7 @@ def sag_tension_distribution(
         sub = warm[idx]
         cols = sag_columns_at(robot, x[idx], f[idx], sub)
         warm[idx] = sub
-        f_new, ok = min_norm_tensions_for(cols.A, w[idx], fmin, fmax)
+        f_new, ok = min_norm_tensions_for(cols.A, w[idx], fmin[idx], fmax[idx])
         ok &= cols.solved.all(axis=1)
         f_new = np.where(ok[:, None], f_new, f[idx])
         moved = np.abs(f_new - f[idx]).max(axis=1)

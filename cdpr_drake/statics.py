@@ -312,14 +312,30 @@ def min_norm_tensions_for(
     A: np.ndarray, wrench: np.ndarray, f_min: np.ndarray, f_max: np.ndarray, solver: str = "clarabel"
 ) -> tuple[np.ndarray, np.ndarray]:
     """Minimum 2-norm tensions (N, n) in [f_min, f_max] with A f + w = 0 for given structure matrices
-    A (N, 6, n) and wrenches (N, 6), and where they exist (N,) (as ``method="qp"`` solves them)."""
-    f, feasible, _ = _min_norm(
-        np.ascontiguousarray(A, float),
-        np.ascontiguousarray(wrench, float),
-        np.ascontiguousarray(f_min, float),
-        np.ascontiguousarray(f_max, float),
-        solver,
-    )
+    A (N, 6, n) and wrenches (N, 6), and where they exist (N,) (as ``method="qp"`` solves them).
+
+    The limits are (n,), or (N, n): each pose its own.
+    """
+    A = np.ascontiguousarray(A, float)
+    w = np.ascontiguousarray(wrench, float)
+    lo, hi = np.asarray(f_min, float), np.asarray(f_max, float)
+    if lo.ndim == 1 and hi.ndim == 1:
+        f, feasible, _ = _min_norm(A, w, np.ascontiguousarray(lo), np.ascontiguousarray(hi), solver)
+        return f, feasible
+    N, n = A.shape[0], A.shape[2]
+    lo = np.ascontiguousarray(np.broadcast_to(lo, (N, n)))
+    hi = np.ascontiguousarray(np.broadcast_to(hi, (N, n)))
+    f = np.empty((N, n))
+    codes = np.empty(N, np.int64)
+    K.min_norm_tensions_batch_bounds(A, w, lo, hi, f, codes)
+    feasible = codes == 1
+    with np.errstate(invalid="ignore"):
+        residual = np.abs(np.einsum("kij,kj->ki", A, f) + w).max(axis=1)
+        scale = np.maximum(np.abs(w).max(axis=1), f.max(axis=1))
+    for j in np.flatnonzero(feasible & (residual > 1e-9 * scale)):
+        f[j], feasible[j] = _polish(A[j], w[j], f[j], lo[j], hi[j])
+    for j in np.flatnonzero(codes < 0):
+        f[j], feasible[j], _ = _qp_one(A[j], w[j], lo[j], hi[j], solver)
     return f, feasible
 
 

@@ -11,6 +11,7 @@ from scipy.optimize import minimize
 
 from cdpr_drake.cable_model import elastic_catenary
 from cdpr_drake.catenary import catenary_for_tension, catenary_solve
+from cdpr_drake.errors import CableModelError
 
 A = np.zeros(3)
 
@@ -176,5 +177,5 @@ def test_catenary_for_tension_gives_the_unstretched_length_for_a_platform_tensio
 
 
 def test_bad_arguments_are_refused():
-    with pytest.raises(ValueError, match="unstretched_length"):
+    with pytest.raises(CableModelError, match="unstretched_length"):
         elastic_catenary(A, [1, 0, 0], -1.0, 1e6, 1.0)

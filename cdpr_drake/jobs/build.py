@@ -94,15 +94,17 @@ def run_build(
     meshcat=None,
     progress=None,
     planned: tuple[BuildSequence, BuildCheck] | None = None,
+    planning_seconds: float = 0.0,
 ) -> dict:
     """Plans, checks and simulates the build of ``plan``; writes the results into ``out``; returns the report.
 
     ``build_report.json`` is written last (and an older one removed first), so
     a folder holding one holds the whole set; ``interrupted`` in it is true when
     the run was stopped early or a signal came while the files were written.
-    ``planned``: the result of :func:`plan_and_check`, if the caller has it.
+    ``planned``: the result of :func:`plan_and_check`, if the caller has it, and ``planning_seconds``
+    the time it took (counted in the report's times).
     """
-    wall0 = time.perf_counter()
+    wall0 = time.perf_counter() - planning_seconds
     config = config or build_config(robot)
     if planned is None:
         planned = plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
