@@ -122,9 +122,9 @@ def cogiro() -> dict:
 
 
 # The building-scale robot (docs/robots.md gives each number's source).
-BUILDING_PYLONS = (7.5, 6.3, 6.0)  # pylon tops at (+-x, +-y), cable exits at height z (m)
+BUILDING_PYLONS = (8.0, 6.8, 6.0)  # pylon tops at (+-x, +-y), cable exits at height z (m)
 BUILDING_EXIT_OFFSET = 0.3  # the two cable exits on a pylon top, 0.3 m apart along x and y (m)
-BUILDING_PLATFORM_SIZE = (1.1, 1.0, 1.0)  # x, y, z (m); P at the centre of its bottom face
+BUILDING_PLATFORM_SIZE = (1.1, 1.0, 1.5)  # x, y, z (m); P at the centre of its bottom face
 STEEL_ROPE_6MM = dict(cable_EA=1.5e6, cable_weight=1.28)  # 6x19 class wire rope: N, N/m
 
 
@@ -133,9 +133,10 @@ def building() -> dict:
 
     CoGiRo's layout (four pylons, two cables from each top, crossed to the top
     and bottom of the platform) made symmetric and sized so that the platform
-    reaches 2.5 m past each wall of a 10 x 8 m house at floor level: pylon tops
-    at (+-7.5, +-6.3, 6.0) m. A 1.1 x 1.0 x 1.0 m platform of 120 kg (a
-    CoGiRo-size platform with a brick gripper and a mortar pump), 6 mm steel
+    holds a brick over the whole of a 10 x 8 m house at floor level with at
+    least 100 N of capacity margin: pylon tops at (+-8.0, +-6.8, 6.0) m, a
+    1.1 x 1.0 x 1.5 m platform of 120 kg (a CoGiRo-size platform, made taller,
+    with a brick gripper and a mortar pump), 6 mm steel
     wire rope (EA 1.5 MN, 1.28 N/m: it sags), 3 kN winches (100 N minimum
     tension as CoGiRo's) on 60 mm drums, 2 m/s cable speed.
     """

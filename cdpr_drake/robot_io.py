@@ -7,6 +7,7 @@ YAML schema (SI units, angles in degrees at this edge only)::
     platform_anchors: [[x, y, z], ...]     # S_i in P (m)
     home_pose: {xyz: [x, y, z], rpy_deg: [roll, pitch, yaw]}
     f_min: 2.0                             # N, a number or n numbers
+    cable_weight: 1.28                     # N per unstretched metre (0: massless cables, the default)
     ...                                    # any other CableRobot field
 
 Every error is a :class:`RobotFileError` whose message starts with the file

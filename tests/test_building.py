@@ -75,7 +75,7 @@ def test_catenary_refuses_a_robot_with_pulleys():
 def test_presets_from_caspr_and_the_building_robot_load():
     cogiro = CableRobot.preset("cogiro")
     assert cogiro.n_cables == 8 and cogiro.mass == pytest.approx(91.058)
-    assert BUILDING.cable_weight.min() > 0 and np.ptp(BUILDING.frame_anchors[:, 0]) == pytest.approx(15.0)
+    assert BUILDING.cable_weight.min() > 0 and np.ptp(BUILDING.frame_anchors[:, 0]) == pytest.approx(16.0)
     again = CableRobot.from_dict(yaml.safe_load(BUILDING.to_yaml()))
     assert_allclose(again.cable_weight, BUILDING.cable_weight)
 

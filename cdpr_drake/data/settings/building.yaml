@@ -1,6 +1,6 @@
 # The station's settings for the `building` robot (used when no --config is given; docs/simulation.md,
 # "Building scale"). Gains from the linearised loop (cdpr_drake.diagrams.stability) at the home pose and
-# at the house's corners: spectral radius 0.996-0.999, gain margin 2.9 at a 2 ms control period.
+# at the house's corners: spectral radius 0.996-0.999, gain margin 2.86 at a 2 ms control period.
 control_period: 0.002
 time_step: 0.002
 kp: 1000.0
