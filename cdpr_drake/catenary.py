@@ -189,33 +189,20 @@ def catenary_solve(h, v, L0, EA, w, H0, V0, out):
 
 
 @njit(**_JIT)
-def catenary_for_tension(h, v, T_B, EA, w, out):
-    """The catenary whose platform end carries the tension T_B (N): out (3,) = [H, V, L0].
-
-    ``out`` is also the warm start: with out[2] > 0 and out[0] > 0 on entry (a nearby solution),
-    Newton starts from it; otherwise from the straight cable.
-
-    Newton on L0 (the tension at B falls as L0 grows), each step a warm-started
-    :func:`catenary_solve`; dT_B/dL0 from the flexibility, since with (H, V)
-    held at B a longer cable adds its length at A: d(h, v)/dL0 = (1/EA + 1/T_A) (H, V - W).
-    Returns the iterations, -1 if it failed.
-    """
-    c = math.sqrt(h * h + v * v)
+def _for_tension_from(h, v, T_B, EA, w, L0, H0, V0, out):
+    """Newton on L0 for :func:`catenary_for_tension` from L0 and the catenary (H0, V0) (H0 <= 0: cold)."""
     HV = np.empty(2)
-    if out[2] > 0.0 and out[0] > 0.0:
-        L0 = out[2]
-        HV[0], HV[1] = out[0], out[1]
-    else:
-        L0 = c / (1.0 + T_B / EA)
-        HV[0], HV[1] = -1.0, 0.0
+    HV[0], HV[1] = H0, V0
     s = np.empty(6)
+    # The tension resolves to about EA times the round-off of a strain: ask for no more.
+    tol = 1e-11 * max(T_B, 1.0) + 1e-13 * EA
     for it in range(1, MAX_ITERATIONS + 1):
         if catenary_solve(h, v, L0, EA, w, HV[0], HV[1], HV) < 0:
             break
         H, V = HV[0], HV[1]
         TB = math.sqrt(H * H + V * V)
         g = TB - T_B
-        if abs(g) <= 1e-11 * max(T_B, 1.0):
+        if abs(g) <= tol:
             out[0], out[1], out[2] = H, V, L0
             return it
         W = w * L0
@@ -230,10 +217,30 @@ def catenary_for_tension(h, v, T_B, EA, w, out):
         dT = (H * dH + V * dV) / TB if TB > 0 and H > 0 else -EA / L0
         if dT >= 0.0:
             dT = -EA / L0
-        dL = -g / dT
-        L0 = max(L0 + dL, 0.5 * L0)
+        L0 = min(max(L0 - g / dT, 0.5 * L0), 2.0 * L0)
     out[0], out[1], out[2] = HV[0], HV[1], L0
     return -1
+
+
+@njit(**_JIT)
+def catenary_for_tension(h, v, T_B, EA, w, out):
+    """The catenary whose platform end carries the tension T_B (N): out (3,) = [H, V, L0].
+
+    ``out`` is also the warm start: with out[2] > 0 and out[0] > 0 on entry (a nearby solution),
+    Newton starts from it (and from the straight cable if that fails); otherwise from the straight cable.
+
+    Newton on L0 (the tension at B falls as L0 grows), each step a warm-started
+    :func:`catenary_solve`; dT_B/dL0 from the flexibility, since with (H, V)
+    held at B a longer cable adds its length at A: d(h, v)/dL0 = (1/EA + 1/T_A) (H, V - W).
+    Returns the iterations, -1 if it failed (no catenary of that tension spans the chord: a heavy
+    cable hanging below its platform end needs more than its hanging weight).
+    """
+    if out[2] > 0.0 and out[0] > 0.0:
+        it = _for_tension_from(h, v, T_B, EA, w, out[2], out[0], out[1], out)
+        if it >= 0:
+            return it
+    c = math.sqrt(h * h + v * v)
+    return _for_tension_from(h, v, T_B, EA, w, c / (1.0 + T_B / EA), -1.0, 0.0, out)
 
 
 @njit(**_JIT)

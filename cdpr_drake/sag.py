@@ -8,7 +8,8 @@ L0 that the straight law does not give. Here:
     platform ends) that hold a pose against a wrench when each cable pulls
     along its end tangent. Solved by fixed-point iteration: the tangents of
     the current tensions give a structure matrix A(f), whose minimum-norm QP
-    gives the next tensions (the straight QP's tensions start it); a heavier
+    gives the next tensions (the straight QP's tensions start it), within
+    limits that keep both ends of every cable in [f_min, f_max]; a heavier
     cable sags less under more tension, so the map contracts and a few
     iterations reach 1e-5 of f_max.
   * :func:`sag_inverse_kinematics`: the unstretched lengths L0 (m) to command
@@ -38,7 +39,7 @@ from scipy.optimize import least_squares
 
 from cdpr_drake.catenary import catenary_for_tension, catenary_point, catenary_sag, catenary_solve
 from cdpr_drake.kernels import rpy_to_R
-from cdpr_drake.kinematics import forward_kinematics, structure_matrix
+from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics, structure_matrix
 from cdpr_drake.pose import PoseLike, as_pose_array, rotation_matrices
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.statics import gravity_wrench, min_norm_tensions_for
@@ -201,24 +202,36 @@ def sag_tension_distribution(
     iterations = 0
     scale = tol * float(np.max(fmax, initial=0.0))
     warm = np.zeros((x.shape[0], robot.n_cables, 3))
+    chords = inverse_kinematics(robot, x)
+    weights = np.asarray(robot.cable_weight, float)
     while active.any() and iterations < max_iterations:
         iterations += 1
         idx = np.flatnonzero(active)
         sub = warm[idx]
         cols = sag_columns_at(robot, x[idx], f[idx], sub)
         warm[idx] = sub
-        f_new, ok = min_norm_tensions_for(cols.A, w[idx], fmin[idx], fmax[idx])
-        ok &= cols.solved.all(axis=1)
+        # Both ends within the limits: the platform end's bounds shifted by T_A - T_B of the current
+        # catenaries (a cable rising from the platform is tighter at its frame end, one falling to a
+        # low anchor slacker). A cable with no catenary at its tension (too light to hold its own
+        # hanging weight) is asked for its weight more.
+        d = np.where(cols.solved, cols.tensions_A - f[idx], 0.0)
+        lo = np.maximum(fmin[idx], fmin[idx] - d)
+        hi = np.minimum(fmax[idx], fmax[idx] - d)
+        lo = np.where(cols.solved, lo, np.maximum(lo, f[idx] + weights * chords[idx]))
+        room = np.all(lo <= hi, axis=1)
+        f_new, ok = min_norm_tensions_for(cols.A, w[idx], np.minimum(lo, hi), hi)
+        ok &= room
         f_new = np.where(ok[:, None], f_new, f[idx])
         moved = np.abs(f_new - f[idx]).max(axis=1)
         f[idx] = f_new
         feasible[idx] = ok
-        done = (moved <= scale) | ~ok
+        done = ((moved <= scale) & cols.solved.all(axis=1)) | ~ok
         converged[idx[done & ok]] = True
         active[idx[done]] = False
     final = sag_columns_at(robot, x, f, warm)
-    ends_ok = np.all((final.tensions_A >= fmin - 1e-9) & (final.tensions_A <= fmax + 1e-9), axis=1)
-    feasible &= ends_ok & converged
+    slack = 10 * scale  # the last iteration's bounds used the tangents before it
+    ends_ok = np.all((final.tensions_A >= fmin - slack) & (final.tensions_A <= fmax + slack), axis=1)
+    feasible &= ends_ok & converged & final.solved.all(axis=1)
     return SagTensionResult(
         np.where(feasible[:, None], f, np.nan),
         final.tensions_A,
@@ -274,14 +287,15 @@ def sag_forward_kinematics(
     payload_mass: float = 0.0,
     wrench: np.ndarray | None = None,
     initial_guess: PoseLike | None = None,
-    tol: float = 1e-9,
+    tol: float = 1e-7,
 ) -> SagFKResult:
     """The pose (6,) where cables of ``unstretched_lengths`` (n,) (m) hold the platform (and a payload of
     ``payload_mass`` kg at Po, or against a fixed external ``wrench`` (6,)) in static equilibrium.
 
     Least squares on the wrench balance (forces in N, torques in N m, the torques divided by the
     platform's size), from ``initial_guess`` or the straight FK of the stretched lengths.
-    ``converged``: the balance holds to ``tol`` times the weight carried.
+    ``converged``: the balance holds to ``tol`` times the weight carried. Cables heavy enough to hang
+    loose can hold a platform in more than one pose; this is the one the iteration reaches from the guess.
     """
     L0 = np.ascontiguousarray(unstretched_lengths, float)
     U, S, EA, w = _arrays(robot)

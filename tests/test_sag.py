@@ -8,6 +8,7 @@ from numpy.testing import assert_allclose
 from cdpr_drake.cable_model import unstretched_length
 from cdpr_drake.catenary import elastic_catenary
 from cdpr_drake.kinematics import inverse_kinematics
+from cdpr_drake.random_robot import random_robot
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sag import sag_forward_kinematics, sag_inverse_kinematics, sag_tension_distribution
 from cdpr_drake.statics import gravity_wrench, tension_distribution
@@ -53,7 +54,7 @@ def test_sag_ik_then_sag_fk_returns_the_pose():
     res = sag_tension_distribution(BUILDING, POSES[[0, 8, 13]])
     for j, pose in enumerate(POSES[[0, 8, 13]]):
         L0 = sag_inverse_kinematics(BUILDING, pose, res.tensions[j])
-        assert_allclose(L0, res.unstretched_lengths[j], rtol=1e-12)
+        assert_allclose(L0, res.unstretched_lengths[j], rtol=1e-10)  # both solve T_B to 1e-13 EA
         fk = sag_forward_kinematics(BUILDING, L0)
         assert fk.converged
         assert_allclose(fk.pose[:3], pose[:3], atol=1e-6)
@@ -68,3 +69,34 @@ def test_straight_lengths_on_sagging_cables_miss_the_pose_by_millimetres():
     fk = sag_forward_kinematics(BUILDING, L0)
     assert fk.converged
     assert 2e-3 < np.linalg.norm(fk.pose[:3] - pose[:3]) < 5e-2
+
+
+def test_random_heavy_cable_robots_balance_with_both_ends_in_limits():
+    """Random spatial and suspended robots (0.5-20 m, cables weighing up to a quarter of the platform):
+    where straight cables hold a pose, sagging ones nearly always do too, and every pose said feasible
+    is held by the catenaries of its unstretched lengths with both ends within the limits."""
+    rng = np.random.default_rng(11)
+    straight_ok = sag_ok = 0
+    for k in range(24):
+        size = float(np.exp(rng.uniform(np.log(0.5), np.log(20))))
+        robot = random_robot(rng, int(rng.choice([6, 7, 8, 10])), size, "suspended" if k % 2 else "spatial")
+        weight = robot.mass * 9.81
+        robot = robot.replace(cable_weight=weight * rng.uniform(0.002, 0.03) / size, cable_EA=weight * 1e4)
+        poses = np.array([robot.home_pose + np.r_[rng.uniform(-0.1, 0.1, 3) * size, 0, 0, 0] for _ in range(20)])
+        straight = tension_distribution(robot, poses, None, "qp", compute_violation=False)
+        res = sag_tension_distribution(robot, poses)
+        straight_ok += int(straight.feasible.sum())
+        sag_ok += int(res.feasible.sum())
+        w = gravity_wrench(robot, poses)
+        for j in np.flatnonzero(res.feasible)[:4]:
+            total = np.zeros(6)
+            for i in range(robot.n_cables):
+                B = poses[j, :3] + robot.platform_anchors[i]
+                cat = elastic_catenary(
+                    robot.frame_anchors[i], B, res.unstretched_lengths[j, i], robot.cable_EA[i], robot.cable_weight[i]
+                )
+                assert robot.f_min[i] - 1e-3 <= cat.tension_A <= robot.f_max[i] + 1e-3
+                assert robot.f_min[i] - 1e-3 <= cat.tension_B <= robot.f_max[i] + 1e-3
+                total += np.r_[cat.f_B_W, np.cross(B - poses[j, :3], cat.f_B_W)]
+            assert_allclose(total + w[j], 0, atol=1e-4 * np.abs(w[j]).max())
+    assert straight_ok > 60 and sag_ok >= 0.9 * straight_ok, (straight_ok, sag_ok)
