@@ -15,8 +15,9 @@ from cdpr_drake.construction.layout import lay_bricks
 from cdpr_drake.construction.plan import BRICK_FORMATS, PlanError, load_plan, plan_from_dict
 from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, settings_for
 from cdpr_drake.diagrams import build_diagram, run
+from cdpr_drake.jobs.build import plan_and_check
 from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.sag import sag_forward_kinematics
+from cdpr_drake.sag import cable_curve, sag_columns_at, sag_forward_kinematics
 from cdpr_drake.sim_config import ConfigError, SimulationConfig, config_for_robot
 from cdpr_drake.statics import tension_distribution
 from cdpr_drake.trajectory import stop_and_go_path
@@ -94,3 +95,28 @@ def test_full_house_plan_is_several_hundred_bricks_in_stretcher_bond():
     counts = [len(c.bricks) for c in courses]
     assert len(courses) == 2 and sum(counts) > 300
     assert len(plan.walls) >= 3 and len(plan.walls[0].openings) == 2
+
+
+def test_a_sagging_cables_curve_runs_from_its_frame_anchor_to_the_platform_below_its_chord():
+    pose = CORNER
+    tension = 150.0
+    points = cable_curve(BUILDING, pose, 4, tension, 24)  # the far pylon's low exit: a 17 m cable
+    U, B = BUILDING.frame_anchors[4], pose[:3] + BUILDING.platform_anchors[4]
+    assert_allclose(points[0], U, atol=1e-9)
+    assert_allclose(points[-1], B, atol=1e-6)
+    chord = (B - U) / np.linalg.norm(B - U)
+    below = [np.linalg.norm(np.cross(p - U, chord)) for p in points]
+    sag = sag_columns_at(BUILDING, pose, np.full(BUILDING.n_cables, tension)).sag[0, 4]
+    assert 0.1 < sag and max(below) == pytest.approx(sag, rel=0.01)  # 24 pieces resolve the sag to 1 %
+
+
+def test_a_full_size_wall_is_planned_and_checked_with_sagging_cables():
+    plan = plan_from_dict(
+        {"name": "wall", "brick": "NF", "mortar_joint": 0.01, "supply": [0.5, 1.5],
+         "walls": [{"points": [[-1.0, -2.0], [1.0, -2.0]]}]}
+    )  # fmt: skip
+    sequence, check = plan_and_check(BUILDING, plan, cable_model="catenary")
+    assert check.ok and check.report.settings["cable_model"] == "catenary"
+    assert sequence.settings == FULL_SIZE_SETTINGS and len(sequence.bricks) == 17  # two courses of a 2 m wall
+    assert check.report.max_sag > 0.05 and check.cable_hits == 0
+    assert check.min_tension >= BUILDING.f_min.min() - 1e-6
