@@ -76,8 +76,8 @@ def _info(args: argparse.Namespace) -> int:
 @_command("simulate")
 def _simulate(args: argparse.Namespace) -> int:
     check_output_folder(args.out)
-    config = load_settings(args.config)
     robot, traj, space = plan_motion(args.robot, args.waypoints, args.mode, args.space)
+    config = load_settings(args.config, robot.name)
     if args.no_feedforward:
         config = config.replace(feedforward=False)
     faults = parse_faults(args.fault, robot) if args.fault else None

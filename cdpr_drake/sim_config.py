@@ -180,7 +180,12 @@ PRESET_SETTINGS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "
 
 
 def config_for_robot(robot_name: str) -> SimulationConfig:
-    """The shipped settings of preset ``robot_name`` (``data/settings/NAME.yaml``), else the defaults."""
+    """The shipped settings of preset ``robot_name`` (``data/settings/NAME.yaml``), else the defaults.
+
+    Only a plain name (letters, digits, underscores) is looked up: a robot file's name is the user's.
+    """
+    if not re.fullmatch(r"[A-Za-z0-9_]{1,80}", str(robot_name)):
+        return SimulationConfig()
     path = os.path.join(PRESET_SETTINGS_DIR, f"{robot_name}.yaml")
     return load_config(path) if os.path.exists(path) else SimulationConfig()
 

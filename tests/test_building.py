@@ -15,7 +15,8 @@ from cdpr_drake.construction.layout import lay_bricks
 from cdpr_drake.construction.plan import BRICK_FORMATS, PlanError, load_plan, plan_from_dict
 from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, settings_for
 from cdpr_drake.diagrams import build_diagram, run
-from cdpr_drake.jobs.build import plan_and_check
+from cdpr_drake.jobs.build import build_config, plan_and_check
+from cdpr_drake.jobs.simulate import load_settings
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.sag import cable_curve, sag_columns_at, sag_forward_kinematics
 from cdpr_drake.sim_config import ConfigError, SimulationConfig, config_for_robot
@@ -64,6 +65,9 @@ def test_building_settings_are_shipped_and_checked():
     assert config_for_robot("seed") == SimulationConfig()
     with pytest.raises(ConfigError, match="cable_model"):
         SimulationConfig(cable_model="rope")
+    assert load_settings(None, "building") == config
+    assert config_for_robot("../data/settings/building") == SimulationConfig()  # a file's name is not a path
+    assert build_config(CableRobot.preset("seed")).tension_margin == 1.0
 
 
 def test_catenary_refuses_a_robot_with_pulleys():

@@ -28,7 +28,7 @@ from cdpr_drake.diagrams.simulation import limit_violations
 from cdpr_drake.errors import PlanError
 from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import PRESET_SETTINGS_DIR, SimulationConfig, config_for_robot
+from cdpr_drake.sim_config import SimulationConfig, config_for_robot
 from cdpr_drake.systems.visualization import make_meshcat
 
 DEFAULT_PLAN = os.path.join(
@@ -58,9 +58,8 @@ def bricks_csv(result: BuildResult) -> str:
 def build_config(robot: CableRobot) -> SimulationConfig:
     """The station's settings for a build when none are given: the robot's shipped settings
     (:func:`cdpr_drake.sim_config.config_for_robot`), else the defaults with the build's tension margin."""
-    if os.path.exists(os.path.join(PRESET_SETTINGS_DIR, f"{robot.name}.yaml")):
-        return config_for_robot(robot.name)
-    return SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
+    shipped = config_for_robot(robot.name)
+    return shipped if shipped != SimulationConfig() else SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
 
 
 def plan_and_check(

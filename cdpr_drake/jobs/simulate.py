@@ -20,7 +20,7 @@ from cdpr_drake.errors import CdprError
 from cdpr_drake.faults import Fault, FaultSchedule
 from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig, load_config
+from cdpr_drake.sim_config import SimulationConfig, config_for_robot, load_config
 from cdpr_drake.systems.visualization import make_meshcat
 from cdpr_drake.trajectory import default_trajectory
 from cdpr_drake.validation import short
@@ -35,9 +35,13 @@ class SimulateResult:
     meshcat: Meshcat
 
 
-def load_settings(path: str | None) -> SimulationConfig:
-    """The settings file at ``path`` (:func:`cdpr_drake.sim_config.load_config`), or the defaults."""
-    return SimulationConfig() if path is None else load_config(path)
+def load_settings(path: str | None, robot_name: str | None = None) -> SimulationConfig:
+    """The settings file at ``path`` (:func:`cdpr_drake.sim_config.load_config`); without one, the
+    settings shipped for the preset ``robot_name`` (:func:`cdpr_drake.sim_config.config_for_robot`),
+    else the defaults."""
+    if path is not None:
+        return load_config(path)
+    return SimulationConfig() if robot_name is None else config_for_robot(robot_name)
 
 
 def plan_motion(
