@@ -201,15 +201,16 @@ def check_trajectory(
 
     wrench = motion_wrench(robot, t, poses, twists, acc, payload_mass, include_inertia)
     max_sag = 0.0
-    result = tension_distribution(robot, poses, wrench, method="qp", compute_violation=False)
-    feasible = result.feasible
-    winch_side = tensions = np.where(feasible[:, None], result.tensions, np.nan)
     if cable_model == "catenary":
         sag = sag_tension_distribution(robot, poses, wrench)
         feasible = sag.feasible
         tensions = sag.tensions
         winch_side = np.where(feasible[:, None], sag.tensions_A, np.nan)
         max_sag = float(np.max(sag.sag, initial=0.0))
+    else:
+        result = tension_distribution(robot, poses, wrench, method="qp", compute_violation=False)
+        feasible = result.feasible
+        winch_side = tensions = np.where(feasible[:, None], result.tensions, np.nan)
     bad = ~feasible
     if bad.any():
         # Slack if even unbounded tensions cannot help; over-tension otherwise.

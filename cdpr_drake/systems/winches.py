@@ -141,6 +141,7 @@ class Winches(LeafSystem):
             prerequisites_of_calc={self.discrete_state_ticket(g["measured_spool_state"])},
         )
         self._i_spools, self._i_torques = g["spool_state"], g["spool_torques"]
+        self._i_catenary = g.get("catenary_state")
         self._i_encoders, self._i_tensions, self._i_force = (
             g["measured_spool_state"],
             g["cable_tensions"],
@@ -195,7 +196,7 @@ class Winches(LeafSystem):
         force = discrete_state.get_mutable_value(self._i_force)
         m = self._model if self._ea_port is None else self._model_for(context)
         if self._catenary:
-            HV = discrete_state.get_mutable_value(self._groups["catenary_state"]).reshape(-1, 2)
+            HV = discrete_state.get_mutable_value(self._i_catenary).reshape(-1, 2)
             winch_step_catenary(
                 m, self._state_port.Eval(context), spools, torques, intact, HV, self._h, tensions, force
             )
