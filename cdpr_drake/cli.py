@@ -7,6 +7,8 @@ Errors a user can cause are printed as one line starting with ``error:``
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import signal
 import sys
 import textwrap
@@ -22,8 +24,10 @@ from cdpr_drake import interrupts
 from cdpr_drake.construction import load_plan
 from cdpr_drake.construction.plan import MAX_LAYERS
 from cdpr_drake.errors import CdprError
-from cdpr_drake.io_utils import check_output_file, check_output_folder, write_text_atomic
+from cdpr_drake.experiments.spec import load_spec
+from cdpr_drake.io_utils import check_output_file, check_output_folder, finite_or_none, write_text_atomic
 from cdpr_drake.jobs import build as build_job
+from cdpr_drake.jobs import sweep as sweep_job
 from cdpr_drake.jobs.calibrate import CalibrationJob, calibrate_job
 from cdpr_drake.jobs.info import robot_summary
 from cdpr_drake.jobs.simulate import load_settings, parse_faults, plan_motion, simulate_job, simulation_summary
@@ -263,6 +267,55 @@ def _calibrate(args: argparse.Namespace) -> int:
     return 0 if outcome.fit_ok else 1
 
 
+@_command("sweep")
+def _sweep(args: argparse.Namespace) -> int:
+    spec = load_spec(args.spec)
+    if args.run is not None:
+        row = sweep_job.run_alone(spec, args.run)
+        print(json.dumps(finite_or_none(row), indent=2))
+        return 0 if not row["error"] else 1
+    check_output_folder(args.out)
+    if args.workers is not None:
+        if args.scheduler:
+            raise CdprError("--workers sizes the local cluster; with --scheduler the workers are the cluster's")
+        if not 1 <= args.workers <= 1024:
+            raise CdprError(f"--workers: expected 1 .. 1024, got {args.workers}")
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise CdprError("--scheduler: an empty address (expected tcp://host:8786)")
+    where = (
+        f"the Dask scheduler at {args.scheduler}"
+        if args.scheduler
+        else "this process (serial)"
+        if args.workers == 1
+        else f"a local Dask cluster of {args.workers or 'one worker per core'}"
+    )
+    robots = dict(spec.grid).get("robot")
+    of = f"{len(robots)} robots" if robots else os.path.basename(spec.robot)
+    print(
+        f"sweep '{spec.name}': {spec.total_runs} {spec.job} runs of {of} on {where} (Ctrl-C keeps what finished)",
+        flush=True,
+    )
+    # Dask's sockets closed late by its own clean-up are not the user's business.
+    warnings.filterwarnings("ignore", category=ResourceWarning)
+    bar = ProgressBar(f"sweep {spec.name}")
+    try:
+        result = sweep_job.sweep_job(
+            spec,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=bar,
+            announce=lambda text: print(text, flush=True),
+        )
+    finally:
+        bar.close()
+    print(sweep_job.sweep_report(result), flush=True)
+    outcome = result.outcome
+    if outcome.interrupted:
+        return interrupts.exit_code()
+    return 0 if outcome.complete else 1
+
+
 # ----------------------------------------------------------------------- main
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -396,6 +449,28 @@ def _parser() -> argparse.ArgumentParser:
         help="exit 0 even when a target (1 mm, 1 deg, no slack, tensions within limits) is missed (default: 1)",
     )
     bld.add_argument("--out", default="results/build", help="output folder")
+    swp = sub.add_parser(
+        "sweep",
+        help="Run a sweep or Monte Carlo study (a spec file) serially or on a Dask cluster.",
+        description="Run a sweep or Monte Carlo study (a spec file) serially or on a Dask cluster; write "
+        "results.parquet (as the runs arrive; the same command resumes), summary.json and plots.",
+        epilog=textwrap.dedent(
+            """\
+            Examples:
+              cdpr-drake sweep examples/sweep_tracking.yaml --out results/tracking
+              cdpr-drake sweep examples/sweep_tracking.yaml --out results/tracking --scheduler tcp://host:8786
+              cdpr-drake sweep examples/sweep_tracking.yaml --run 17   (one run alone, its row printed)"""
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    swp.add_argument("spec", help="the sweep's spec YAML (see examples/sweep_*.yaml, docs/experiments.md)")
+    swp.add_argument("--out", default="results/sweep", help="output folder (default results/sweep)")
+    swp.add_argument(
+        "--scheduler", help="a running Dask scheduler's address, tcp://host:8786 (default: a local cluster)"
+    )
+    swp.add_argument("--workers", type=int, help="local cluster size (default: one per core; 1: serial, no Dask)")
+    swp.add_argument("--run", type=int, help="run only this run_id, here, and print its row (nothing written)")
+    swp.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors")
     demo = add(
         "demo",
         "Run the main job on the built-in defaults: build the default house plan.",

@@ -56,3 +56,7 @@ class WorkspaceError(CdprError, ValueError):
 
 class OutputError(CdprError, OSError):
     """An output location cannot be written."""
+
+
+class ExperimentError(CdprError, ValueError):
+    """A sweep specification is invalid, or its output folder holds another sweep."""

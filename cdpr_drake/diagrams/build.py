@@ -20,12 +20,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common import RandomGenerator
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import SpatialInertia
 
 from cdpr_drake.construction.sequence import BuildSequence
 from cdpr_drake.diagrams.simulation import SimulationLog, run
-from cdpr_drake.diagrams.station import build_diagram
+from cdpr_drake.diagrams.station import build_diagram, make_simulator
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
 from cdpr_drake.systems.bricks import brick_path
@@ -71,10 +72,13 @@ def simulate_build(
     record: bool = False,
     progress=None,
     t_final: float | None = None,
+    generator: RandomGenerator | None = None,
 ) -> BuildResult:
     """Runs the build in the Drake station and returns where each brick was laid (see the module docstring).
 
-    ``t_final``: stop there (s; default: the sequence's end); bricks not yet released stay NaN."""
+    ``t_final``: stop there (s; default: the sequence's end); bricks not yet released stay NaN.
+    ``generator``: draws the station's random parts (encoder noise, stiffness spread) as in
+    :func:`~cdpr_drake.diagrams.station.make_simulator`; without one they keep their defaults."""
     config = config or SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
     if meshcat is not None and config.visual_fps > BUILD_VISUAL_FPS:
         config = config.replace(visual_fps=BUILD_VISUAL_FPS)
@@ -162,7 +166,14 @@ def simulate_build(
     events += [(float(t), release(k)) for k, t in enumerate(sequence.release_times)]
     if meshcat is not None:  # a bead is drawn once traced (created while recording, so hidden before)
         events += [(float(b.t_end), bead_done(k)) for k, b in enumerate(sequence.beads)]
-    log = run(station, t_final, progress=progress, chunks=max(50, int(sequence.duration)), events=events)
+    log = run(
+        station,
+        t_final,
+        progress=progress,
+        chunks=max(50, int(sequence.duration)),
+        events=events,
+        simulator=make_simulator(station, generator),
+    )
     return BuildResult(sequence, log, placed, planned, time.perf_counter() - wall0)
 
 

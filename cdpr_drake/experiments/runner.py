@@ -1,0 +1,305 @@
+"""Running a sweep: serially in this process, on a local Dask cluster, or on a user's Dask scheduler.
+
+Every run is one Dask task, :func:`execute` (spec, run_id) -> row, a pure
+function of the spec and the index: the same spec gives the same table however
+it is run, up to ``wall_seconds`` and ``worker``. A run that raises is a row
+with its ``error``; a worker that dies mid-run is Dask's to handle (it
+reschedules the run on another worker; a run that kills
+``distributed.scheduler.allowed-failures`` + 1 workers is recorded as failed).
+Rows are written as they arrive (:class:`~cdpr_drake.experiments.store.ResultStore`),
+so Ctrl-C, a dead worker or a lost scheduler keep what finished, and the same
+call with the same folder runs only what is missing.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from concurrent.futures import CancelledError
+from dataclasses import dataclass
+
+import dask
+import pyarrow as pa
+from distributed import Client, KilledWorker, LocalCluster, as_completed, get_worker
+
+from cdpr_drake.experiments.kinds import coerce
+from cdpr_drake.experiments.spec import SweepSpec
+from cdpr_drake.experiments.store import ResultStore
+from cdpr_drake.validation import short
+
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+"""The local cluster's workers each run one run at a time on one core: numba's and BLAS's thread pools
+are kept to one thread (else two workers on two cores fight over four threads)."""
+
+WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.tick.limit": "30s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+"""Dask's watchers, made lazy for one-run-per-core work: the statistical profiler samples every worker
+thread's stack each 10 ms, the event-loop tick wakes each worker every 20 ms, the system monitor every
+0.5 s. With them the station's Python systems ran 15 to 30% slower on two busy workers (1.2 to 2.0 s a
+run instead of 1.1 to 1.2 s; benchmarks/bench_sweep.py). A user's cluster is told the same by the
+environment variables of docs/experiments.md."""
+
+FLUSH_SECONDS = 0.5
+"""Rows that arrived are written at least this often (a batch per write)."""
+CONSOLIDATE_SECONDS = 10.0
+"""results.parquet is rewritten with the parts folded in at least this often, and at the end."""
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What a sweep did: ``table`` every finished run (this call's and earlier ones'); ``ran`` the runs
+    this call finished; ``skipped`` those already in the folder; ``errors`` the failed rows in the table;
+    ``interrupted`` stopped by Ctrl-C (or a signal); ``lost`` why the cluster went away, if it did;
+    ``dashboard`` the Dask dashboard's address (None when serial)."""
+
+    out: str
+    total: int
+    table: pa.Table
+    ran: int
+    skipped: int
+    errors: int
+    interrupted: bool
+    lost: str | None
+    wall_seconds: float
+    dashboard: str | None
+
+    @property
+    def complete(self) -> bool:
+        return self.table.num_rows == self.total
+
+
+def _worker_name() -> str:
+    try:
+        return str(get_worker().address)
+    except ValueError:  # not on a Dask worker
+        return f"serial:{socket.gethostname()}:{os.getpid()}"
+
+
+def _error_text(e: BaseException, limit: int = 400) -> str:
+    """``Type: message`` on one line, at most ``limit`` characters of the message."""
+    message = " ".join(str(e).split())
+    return f"{type(e).__name__}: {message[:limit]}{'...' if len(message) > limit else ''}"
+
+
+def execute(spec: SweepSpec, run_id: int) -> dict:
+    """Run ``run_id`` of ``spec`` (a Dask task): its row, the run's error in ``error`` if it raised."""
+    run = spec.run(run_id)
+    kind = spec.kind
+    robot = run.params.get("robot", spec.robot)
+    params = {k: v for k, v in run.params.items() if k != "robot"}
+    t0 = time.perf_counter()
+    try:
+        metrics = kind.run(robot, params, run.seed)
+        error = ""
+    except Exception as e:  # noqa: BLE001 - a run's failure is its result; the sweep goes on
+        metrics, error = {}, _error_text(e)
+    declared = kind.metrics
+    row = {"run_id": run_id, "seed": run.seed, **run.params}
+    for m in spec.metrics:
+        try:
+            row[m] = coerce(metrics.get(m), None if declared is None else declared[m])
+        except (TypeError, ValueError):
+            row[m] = None
+            error = error or f"metric {m}: {short(metrics.get(m))} is not a number, flag or name"
+    if not error and declared is None:
+        missing = [m for m in spec.metrics if m not in metrics]
+        if missing:
+            error = f"the function returned no {', '.join(missing)}"
+    row.update(wall_seconds=time.perf_counter() - t0, worker=_worker_name(), error=error)
+    return row
+
+
+def local_cluster(workers: int | None = None, dashboard_address: str = ":8787") -> LocalCluster:
+    """A Dask cluster on this machine: ``workers`` processes (default: one per core), one thread each."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    count = workers or cores
+    with dask.config.set(WORKER_CONFIG):  # the nannies hand the config to their workers (and restarted ones)
+        return LocalCluster(
+            n_workers=count,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=dashboard_address,
+            silence_logs=logging.ERROR,
+            env=WORKER_ENV,
+        )
+
+
+class _Writer:
+    """Buffers arriving rows; writes a batch every FLUSH_SECONDS, folds the parts in every CONSOLIDATE_SECONDS."""
+
+    def __init__(self, store: ResultStore) -> None:
+        self.store = store
+        self.rows: list[dict] = []
+        self.flushed = self.consolidated = time.monotonic()
+        self.count = 0
+        self.errors = 0
+
+    def add(self, row: dict) -> None:
+        self.rows.append(row)
+        self.count += 1
+        self.errors += bool(row["error"])
+        now = time.monotonic()
+        if now - self.flushed >= FLUSH_SECONDS:
+            self.flush()
+        if now - self.consolidated >= CONSOLIDATE_SECONDS:
+            self.store.consolidate()
+            self.consolidated = now
+
+    def flush(self) -> None:
+        self.store.append(self.rows)
+        self.rows = []
+        self.flushed = time.monotonic()
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Client | None = None,
+    progress: Callable[[float, str], None] | None = None,
+    announce: Callable[[str], None] = print,
+) -> SweepOutcome:
+    """Runs the runs of ``spec`` not yet in ``out``; returns the outcome (the table: every finished run).
+
+    ``workers=1`` (and no scheduler or client): serially, in this process, no Dask. Otherwise on
+    ``client`` if given, else on the Dask scheduler at ``scheduler`` (``tcp://host:8786``), else on a
+    local cluster of ``workers`` processes (default one per core), started and stopped here.
+    ``announce`` is told the dashboard's address; ``progress(fraction, note)`` follows the runs.
+    """
+    t0 = time.perf_counter()
+    store = ResultStore.open(out, spec)
+    done = store.finished()
+    pending = [k for k in range(spec.total_runs) if k not in done]
+    writer = _Writer(store)
+    total = spec.total_runs
+
+    def arrived(row: dict) -> None:
+        writer.add(row)
+        if progress:
+            progress((len(done) + writer.count) / total, f"{len(done) + writer.count}/{total} runs")
+
+    interrupted, lost, dashboard = False, None, None
+    try:
+        if not pending:
+            pass
+        elif workers == 1 and scheduler is None and client is None:
+            for k in pending:
+                arrived(execute(spec, k))
+        else:
+            own_cluster = own_client = None
+            if client is None and scheduler is None:
+                # Runs go on here while the local cluster starts (its workers import Drake for seconds).
+                own_cluster, pending = _start_cluster_running(spec, pending, workers, arrived)
+            if client is None:
+                client = own_client = Client(scheduler or own_cluster, set_as_default=False)
+            try:
+                dashboard = _dashboard(client)
+                announce(f"Dask dashboard: {dashboard or 'none (the scheduler serves no dashboard)'}")
+                lost = _run_on(client, spec, pending, arrived) if pending else None
+            finally:
+                if own_client is not None:
+                    own_client.close()
+                if own_cluster is not None:
+                    own_cluster.close()
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        writer.flush()
+        table = store.consolidate()
+    errors = sum(1 for e in table.column("error").to_pylist() if e)
+    return SweepOutcome(
+        out=out,
+        total=total,
+        table=table,
+        ran=writer.count,
+        skipped=len(done),
+        errors=errors,
+        interrupted=interrupted,
+        lost=lost,
+        wall_seconds=time.perf_counter() - t0,
+        dashboard=dashboard,
+    )
+
+
+def _start_cluster_running(
+    spec: SweepSpec, pending: list[int], workers: int | None, arrived: Callable[[dict], None]
+) -> tuple[LocalCluster, list[int]]:
+    """Starts the local cluster in a thread while this process runs pending runs; (cluster, runs left).
+
+    On two cores the cluster takes 4 to 5 s to start (two processes importing Drake); a run is about 1 s.
+    """
+    box: dict = {}
+
+    def start() -> None:
+        try:
+            box["cluster"] = local_cluster(workers)
+        except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
+            box["error"] = e
+
+    thread = threading.Thread(target=start, name="cdpr-start-cluster", daemon=True)
+    thread.start()
+    left = list(pending)
+    try:
+        while left and thread.is_alive():
+            arrived(execute(spec, left.pop(0)))
+    finally:
+        thread.join()
+    if "error" in box:
+        raise box["error"]
+    return box["cluster"], left
+
+
+def _dashboard(client: Client) -> str | None:
+    """The dashboard's address, or None when the scheduler runs none (``dask scheduler --no-dashboard``)."""
+    try:
+        services = client.scheduler_info().get("services", {})
+    except (OSError, TimeoutError):
+        return None
+    return client.dashboard_link if "dashboard" in services else None
+
+
+def _run_on(client: Client, spec: SweepSpec, pending: list[int], arrived: Callable[[dict], None]) -> str | None:
+    """Submits the pending runs and hands each row to ``arrived`` as it comes; why the cluster was lost, or None."""
+    token = uuid.uuid4().hex[:8]
+    # The spec goes in every task (a few kB), not scattered: data scattered to a worker dies with it, and
+    # Dask cannot recompute it, while a task's own arguments are rescheduled with it.
+    futures = [client.submit(execute, spec, k, key=f"cdpr-run-{k}-{token}", pure=False) for k in pending]
+    run_of = {f.key: k for f, k in zip(futures, pending, strict=True)}
+    lost = None
+    try:
+        for future, result in as_completed(futures, loop=client.loop, with_results=True, raise_errors=False):
+            if isinstance(result, dict):
+                arrived(result)
+            elif isinstance(result, KilledWorker):
+                k = run_of[future.key]
+                arrived(_failed_row(spec, k, f"KilledWorker: the run killed every worker it was given ({result})"))
+            elif isinstance(result, CancelledError) or future.cancelled():
+                lost = lost or "the scheduler cancelled the runs (it was lost or shut down)"
+            else:
+                k = run_of[future.key]
+                arrived(_failed_row(spec, k, _error_text(result)))
+    except (OSError, TimeoutError) as e:  # distributed's CommClosedError is an OSError
+        lost = f"lost the scheduler ({type(e).__name__}: {short(str(e), 200)})"
+    finally:
+        try:
+            client.cancel(futures)
+        except (OSError, TimeoutError, RuntimeError):
+            pass  # a lost scheduler has no runs left to cancel
+    return lost
+
+
+def _failed_row(spec: SweepSpec, run_id: int, error: str) -> dict:
+    run = spec.run(run_id)
+    return {"run_id": run_id, "seed": run.seed, **run.params, "wall_seconds": None, "worker": "", "error": error}
