@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import signal
 import sys
@@ -295,8 +296,14 @@ def _sweep(args: argparse.Namespace) -> int:
         f"sweep '{spec.name}': {spec.total_runs} {spec.job} runs of {of} on {where} (Ctrl-C keeps what finished)",
         flush=True,
     )
-    # Dask's sockets closed late by its own clean-up are not the user's business.
+    # Dask's sockets closed late by its own clean-up, and its tracebacks when it loses the scheduler, are
+    # not the user's business: the sweep's report says what happened and what to do.
     warnings.filterwarnings("ignore", category=ResourceWarning)
+    dask_logs = [logging.getLogger(name) for name in ["distributed", *logging.root.manager.loggerDict]]
+    dask_logs = [log for log in dask_logs if log.name.split(".")[0] == "distributed"]
+    levels = [log.level for log in dask_logs]
+    for log in dask_logs:
+        log.setLevel(logging.CRITICAL)
     bar = ProgressBar(f"sweep {spec.name}")
     try:
         result = sweep_job.sweep_job(
@@ -309,6 +316,8 @@ def _sweep(args: argparse.Namespace) -> int:
         )
     finally:
         bar.close()
+        for log, level in zip(dask_logs, levels, strict=True):
+            log.setLevel(level)
     print(sweep_job.sweep_report(result), flush=True)
     outcome = result.outcome
     if outcome.interrupted:

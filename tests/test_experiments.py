@@ -315,66 +315,102 @@ def _dask(*args: str, log) -> subprocess.Popen:
     return subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
 
 
-def test_a_real_scheduler_with_a_worker_killed_mid_sweep_gives_the_serial_table(tmp_path, serial_table):
-    scheduler_file = tmp_path / "scheduler.json"
-    log = open(tmp_path / "dask.log", "w")  # noqa: SIM115 - closed in finally
-    started: list[subprocess.Popen] = []
-    try:
-        started.append(
-            _dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                  "--scheduler-file", str(scheduler_file), log=log)
-        )  # fmt: skip
+class DaskProcesses:
+    """A real ``dask scheduler`` and ``dask worker`` processes on 127.0.0.1, stopped by process id."""
+
+    def __init__(self, folder) -> None:
+        self.folder = folder
+        self.log = open(folder / "dask.log", "a")  # noqa: SIM115 - closed in stop()
+        self.started: list[subprocess.Popen] = []
+
+    def scheduler(self) -> tuple[subprocess.Popen, str]:
+        path = self.folder / f"scheduler-{len(self.started)}.json"
+        process = _dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address", ":0",
+                        "--scheduler-file", str(path), log=self.log)  # fmt: skip
+        self.started.append(process)
         deadline = time.monotonic() + 60
-        while not scheduler_file.exists() and time.monotonic() < deadline:
+        while not path.exists() and time.monotonic() < deadline:
             time.sleep(0.2)
-        address = json.loads(scheduler_file.read_text())["address"]
-        for k in range(2):
-            started.append(
-                _dask("worker", address, "--nthreads", "1", "--no-nanny", "--name", f"w{k}", "--host", "127.0.0.1",
-                      "--no-dashboard", log=log)
-            )  # fmt: skip
-        spec_path = tmp_path / "sim.yaml"
-        spec_path.write_text(json.dumps(SIM_SPEC))
-        out = tmp_path / "out"
-        sweep = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "cdpr_drake.cli",
-                "sweep",
-                str(spec_path),
-                "--out",
-                str(out),
-                "--scheduler",
-                address,
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
+        return process, json.loads(path.read_text())["address"]
+
+    def worker(self, address: str, name: str) -> subprocess.Popen:
+        process = _dask("worker", address, "--nthreads", "1", "--no-nanny", "--name", name, "--host", "127.0.0.1",
+                        "--no-dashboard", log=self.log)  # fmt: skip
+        self.started.append(process)
+        return process
+
+    def sweep(self, spec_path, out, address: str) -> subprocess.Popen:
+        command = [sys.executable, "-m", "cdpr_drake.cli", "sweep", str(spec_path), "--out", str(out)]
+        process = subprocess.Popen(
+            [*command, "--scheduler", address], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
         )
-        started.append(sweep)
-        deadline = time.monotonic() + 180
-        while time.monotonic() < deadline and sweep.poll() is None:
-            parts = list((out / "parts").glob("*.parquet")) if (out / "parts").exists() else []
-            if parts:  # the first rows are in: kill a worker while the others run
-                break
-            time.sleep(0.05)
-        assert sweep.poll() is None, "the sweep ended before a worker could be killed"
-        finished_before = sum(pq.read_table(p).num_rows for p in (out / "parts").glob("*.parquet"))
-        os.kill(started[1].pid, signal.SIGKILL)
-        output, _ = sweep.communicate(timeout=240)
-        assert sweep.returncode == 0, output
-        assert "Dask dashboard" in output and "complete" in output
-        table = pq.read_table(out / "results.parquet")
-        assert finished_before < table.num_rows == 6
-        assert table.drop_columns(list(TIMING)).equals(serial_table.drop_columns(list(TIMING)))
-        assert len(set(table.column("worker").to_pylist())) >= 1
-    finally:
-        for process in reversed(started):
+        self.started.append(process)
+        return process
+
+    def stop(self) -> None:
+        for process in reversed(self.started):
             if process.poll() is None:
                 process.kill()
                 process.wait(timeout=30)
-        log.close()
+        self.log.close()
+
+
+@pytest.fixture
+def dask_processes(tmp_path):
+    processes = DaskProcesses(tmp_path)
+    yield processes
+    processes.stop()
+
+
+def _first_rows(sweep: subprocess.Popen, out, timeout: float = 180) -> int:
+    """Waits until the sweep has written its first batch; the rows written so far."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and sweep.poll() is None:
+        if (out / "parts").exists() and list((out / "parts").glob("*.parquet")):
+            break
+        time.sleep(0.05)
+    assert sweep.poll() is None, "the sweep ended before the fault could be injected"
+    return sum(pq.read_table(p).num_rows for p in (out / "parts").glob("*.parquet"))
+
+
+def test_a_real_scheduler_with_a_worker_killed_mid_sweep_gives_the_serial_table(tmp_path, serial_table, dask_processes):
+    _, address = dask_processes.scheduler()
+    workers = [dask_processes.worker(address, f"w{k}") for k in range(2)]
+    spec_path = tmp_path / "sim.yaml"
+    spec_path.write_text(json.dumps(SIM_SPEC))
+    out = tmp_path / "out"
+    sweep = dask_processes.sweep(spec_path, out, address)
+    finished_before = _first_rows(sweep, out)
+    os.kill(workers[0].pid, signal.SIGKILL)  # mid-run: the other worker is busy, this one had a run too
+    output, _ = sweep.communicate(timeout=240)
+    assert sweep.returncode == 0, output
+    assert "Dask dashboard" in output and "complete" in output
+    table = pq.read_table(out / "results.parquet")
+    assert finished_before < table.num_rows == 6
+    assert table.drop_columns(list(TIMING)).equals(serial_table.drop_columns(list(TIMING)))
+
+
+def test_a_lost_scheduler_keeps_what_finished_and_the_same_command_resumes(tmp_path, serial_table, dask_processes):
+    scheduler, address = dask_processes.scheduler()
+    dask_processes.worker(address, "w0")
+    spec_path = tmp_path / "sim.yaml"
+    spec_path.write_text(json.dumps(SIM_SPEC))
+    out = tmp_path / "out"
+    sweep = dask_processes.sweep(spec_path, out, address)
+    _first_rows(sweep, out)
+    os.kill(scheduler.pid, signal.SIGKILL)
+    output, _ = sweep.communicate(timeout=120)
+    assert sweep.returncode == 1 and "INCOMPLETE" in output and "the same command" in output, output
+    assert "Traceback" not in output
+    kept = pq.read_table(out / "results.parquet")
+    assert 1 <= kept.num_rows < 6
+    _, address = dask_processes.scheduler()  # a new cluster: the same command, another address
+    dask_processes.worker(address, "w1")
+    again = dask_processes.sweep(spec_path, out, address)
+    output, _ = again.communicate(timeout=240)
+    assert again.returncode == 0 and f"{kept.num_rows} were already done" in output, output
+    table = pq.read_table(out / "results.parquet")
+    assert table.drop_columns(list(TIMING)).equals(serial_table.drop_columns(list(TIMING)))
 
 
 # ------------------------------------------------------------------- the CLI

@@ -25,7 +25,7 @@ import pyarrow.parquet as pq
 
 from cdpr_drake.errors import ExperimentError
 from cdpr_drake.experiments.spec import SweepSpec
-from cdpr_drake.io_utils import write_json_atomic
+from cdpr_drake.io_utils import file_mode, write_json_atomic
 
 RESULTS = "results.parquet"
 PARTS = "parts"
@@ -145,6 +145,7 @@ def _write_atomic(table: pa.Table, path: str) -> None:
     os.close(fd)
     try:
         pq.write_table(table, tmp)
+        os.chmod(tmp, file_mode())  # mkstemp's 0600 is not what the user's umask asks for
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
