@@ -322,6 +322,9 @@ def _sweep(args: argparse.Namespace) -> int:
     outcome = result.outcome
     if outcome.interrupted:
         return interrupts.exit_code()
+    if outcome.table.num_rows and outcome.errors == outcome.table.num_rows:
+        print("exit status 1: every run failed (see the error column)", file=sys.stderr)
+        return 1
     return 0 if outcome.complete else 1
 
 

@@ -413,6 +413,27 @@ def test_a_lost_scheduler_keeps_what_finished_and_the_same_command_resumes(tmp_p
     assert table.drop_columns(list(TIMING)).equals(serial_table.drop_columns(list(TIMING)))
 
 
+def test_ctrl_c_on_a_local_cluster_sweep_keeps_only_whole_runs(tmp_path, serial_table):
+    spec_path = tmp_path / "sim.yaml"
+    spec_path.write_text(json.dumps(SIM_SPEC))
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "cdpr_drake.cli", "sweep", str(spec_path), "--out", str(out), "--workers", "2"]
+    sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        _first_rows(sweep, out)
+        sweep.send_signal(signal.SIGINT)  # a run is mid-simulation here: it must not become a row
+        output, _ = sweep.communicate(timeout=120)
+    finally:
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 130 and "interrupted" in output, output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] and not summary["complete"]
+    table = pq.read_table(out / "results.parquet").drop_columns(list(TIMING))
+    serial = serial_table.drop_columns(list(TIMING)).to_pylist()
+    assert 1 <= table.num_rows < 6 and all(row == serial[row["run_id"]] for row in table.to_pylist())
+
+
 # ------------------------------------------------------------------- the CLI
 def test_the_sweep_command_writes_the_table_summary_and_plots_and_repeats_a_run_alone(tmp_path, user_spec, capsys):
     spec = user_spec()

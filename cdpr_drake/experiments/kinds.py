@@ -181,6 +181,8 @@ def run_simulate(robot_name: str, params: dict, seed: int) -> dict:
         faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
     station = build_diagram(robot, trajectory, config, space=space, faults=faults)
     log = run(station, simulator=make_simulator(station, RandomGenerator(seed)))
+    if log.interrupted:  # Ctrl-C stopped the simulation: its metrics describe part of the run
+        raise KeyboardInterrupt
     m = dict(log.metrics)
     m["limits_violated"] = bool(limit_violations(m["slack_events"], m["max_tension_n"], robot))
     if faults is not None:
@@ -389,6 +391,8 @@ def run_build(robot_name: str, params: dict, seed: int) -> dict:
     layers = int(params["layers"]) if "layers" in params else None
     sequence, _ = plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
     result = simulate_build(robot, sequence, config, generator=RandomGenerator(seed))
+    if result.log.interrupted:  # Ctrl-C stopped the simulation: its report describes part of the build
+        raise KeyboardInterrupt
     report = build_report(result)
     sim = report["sim_seconds"]
     report["bricks_per_hour"] = 3600.0 * report["bricks_placed"] / sim if sim > 0 else None

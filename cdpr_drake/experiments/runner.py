@@ -254,8 +254,12 @@ def _start_cluster_running(
     try:
         while left and thread.is_alive():
             arrived(execute(spec, left.pop(0)))
-    finally:
+    except BaseException:  # Ctrl-C while the cluster starts: stop it too
         thread.join()
+        if "cluster" in box:
+            box["cluster"].close()
+        raise
+    thread.join()
     if "error" in box:
         raise box["error"]
     return box["cluster"], left
