@@ -65,7 +65,7 @@ def sweep_figures(spec: SweepSpec, table: pa.Table, out: str) -> list[str]:
             else:
                 ax.plot(np.array(param, dtype=float), values, ".", ms=3, alpha=0.6)
             ax.set_title(metric, fontsize=9)
-            ax.set_xlabel(_label(name), fontsize=8)
+            ax.set_xlabel(name, fontsize=7)
             ax.tick_params(labelsize=7)
         fig.suptitle(f"{spec.name}: the metrics against {name}", fontsize=10)
         fig.tight_layout()
