@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from cdpr_drake import interrupts
 from cdpr_drake.experiments.plots import sweep_figures
 from cdpr_drake.experiments.runner import SweepOutcome, execute, run_sweep
-from cdpr_drake.experiments.spec import SweepSpec
+from cdpr_drake.experiments.spec import SweepSpec, load_spec
 from cdpr_drake.experiments.summary import summarize, summary_lines
 from cdpr_drake.io_utils import write_json_atomic
 
@@ -82,3 +82,6 @@ def sweep_report(result: SweepJobResult) -> str:
 def run_alone(spec: SweepSpec, run_id: int) -> dict:
     """Run ``run_id`` of the spec by itself, here (its row: the same as in the sweep's table)."""
     return execute(spec, run_id)
+
+
+__all__ = ["SweepJobResult", "load_spec", "run_alone", "sweep_job", "sweep_report"]
