@@ -366,11 +366,11 @@ def _first_rows(sweep: subprocess.Popen, out, timeout: float = 180) -> int:
     """Waits until the sweep has written its first batch; the rows written so far."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and sweep.poll() is None:
-        if (out / "parts").exists() and list((out / "parts").glob("*.parquet")):
+        if (out / "parts").exists() and list((out / "parts").glob("[!.]*.parquet")):
             break
         time.sleep(0.05)
     assert sweep.poll() is None, "the sweep ended before the fault could be injected"
-    return sum(pq.read_table(p).num_rows for p in (out / "parts").glob("*.parquet"))
+    return sum(pq.read_table(p).num_rows for p in (out / "parts").glob("[!.]*.parquet"))
 
 
 def test_a_real_scheduler_with_a_worker_killed_mid_sweep_gives_the_serial_table(tmp_path, serial_table, dask_processes):
@@ -458,6 +458,7 @@ def test_the_sweep_command_writes_the_table_summary_and_plots_and_repeats_a_run_
         (["--workers", "0"], "--workers: expected 1 .. 1024"),
         (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers sizes the local cluster"),
         (["--run", "99"], "run 99: the sweep 'user' has runs 0 .. 9"),
+        (["--scheduler", "my laptop"], "expected a Dask scheduler's address, tcp://host:8786"),
     ],
 )
 def test_the_sweep_command_refuses_bad_arguments_in_one_line(tmp_path, user_spec, capsys, args, message):
@@ -466,6 +467,7 @@ def test_the_sweep_command_refuses_bad_arguments_in_one_line(tmp_path, user_spec
     assert main(["sweep", str(spec_path), "--out", str(tmp_path / "o"), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / "o").exists()  # nothing written
 
 
 def test_sweep_job_writes_a_summary_of_what_finished(tmp_path, user_spec):

@@ -13,8 +13,10 @@ call with the same folder runs only what is missing.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import os
+import re
 import socket
 import threading
 import time
@@ -27,6 +29,7 @@ import dask
 import pyarrow as pa
 from distributed import Client, KilledWorker, LocalCluster, as_completed, get_worker
 
+from cdpr_drake.errors import ExperimentError
 from cdpr_drake.experiments.kinds import coerce
 from cdpr_drake.experiments.spec import SweepSpec
 from cdpr_drake.experiments.store import ResultStore
@@ -48,6 +51,9 @@ thread's stack each 10 ms, the event-loop tick wakes each worker every 20 ms, th
 0.5 s. With them the station's Python systems ran 15 to 30% slower on two busy workers (1.2 to 2.0 s a
 run instead of 1.1 to 1.2 s; benchmarks/bench_sweep.py). A user's cluster is told the same by the
 environment variables of docs/experiments.md."""
+
+CONNECT_SECONDS = 20.0
+"""How long a user's scheduler has to answer before the sweep gives up (it writes no run)."""
 
 FLUSH_SECONDS = 0.5
 """Rows that arrived are written at least this often (a batch per write)."""
@@ -179,7 +185,14 @@ def run_sweep(
     ``announce`` is told the dashboard's address; ``progress(fraction, note)`` follows the runs.
     """
     t0 = time.perf_counter()
-    store = ResultStore.open(out, spec)
+    own_client = None
+    if client is None and scheduler is not None:
+        client = own_client = connect(scheduler)  # before the folder is made: a wrong address writes nothing
+    try:
+        store = ResultStore.open(out, spec)
+    except BaseException:
+        _close_quietly(own_client)
+        raise
     done = store.finished()
     pending = [k for k in range(spec.total_runs) if k not in done]
     writer = _Writer(store)
@@ -198,24 +211,22 @@ def run_sweep(
             for k in pending:
                 arrived(execute(spec, k))
         else:
-            own_cluster = own_client = None
-            if client is None and scheduler is None:
+            own_cluster = None
+            if client is None:
                 # Runs go on here while the local cluster starts (its workers import Drake for seconds).
                 own_cluster, pending = _start_cluster_running(spec, pending, workers, arrived)
-            if client is None:
-                client = own_client = Client(scheduler or own_cluster, set_as_default=False)
+                client = own_client = Client(own_cluster, set_as_default=False)
             try:
                 dashboard = _dashboard(client)
                 announce(f"Dask dashboard: {dashboard or 'none (the scheduler serves no dashboard)'}")
                 lost = _run_on(client, spec, pending, arrived) if pending else None
             finally:
-                if own_client is not None:
-                    own_client.close()
-                if own_cluster is not None:
-                    own_cluster.close()
+                _close_quietly(own_client)
+                _close_quietly(own_cluster)
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        _close_quietly(own_client)  # a user's scheduler when there was nothing left to run
         writer.flush()
         table = store.consolidate()
     errors = sum(1 for e in table.column("error").to_pylist() if e)
@@ -231,6 +242,18 @@ def run_sweep(
         wall_seconds=time.perf_counter() - t0,
         dashboard=dashboard,
     )
+
+
+def connect(scheduler: str, timeout: float = CONNECT_SECONDS) -> Client:
+    """A client of the Dask scheduler at ``scheduler`` (``tcp://host:8786``); ExperimentError if none answers."""
+    if not re.fullmatch(r"(tcp|tls|ws|wss|ucx)://[^\s/]+:\d{1,5}/?|[^\s/:]+:\d{1,5}", scheduler):
+        raise ExperimentError(f"--scheduler {short(scheduler)}: expected a Dask scheduler's address, tcp://host:8786")
+    try:
+        return Client(scheduler, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise ExperimentError(
+            f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s ({_error_text(e, 120)})"
+        ) from None
 
 
 def _start_cluster_running(
@@ -269,7 +292,7 @@ def _dashboard(client: Client) -> str | None:
     """The dashboard's address, or None when the scheduler runs none (``dask scheduler --no-dashboard``)."""
     try:
         services = client.scheduler_info().get("services", {})
-    except (OSError, TimeoutError):
+    except _GONE:
         return None
     return client.dashboard_link if "dashboard" in services else None
 
@@ -294,14 +317,28 @@ def _run_on(client: Client, spec: SweepSpec, pending: list[int], arrived: Callab
             else:
                 k = run_of[future.key]
                 arrived(_failed_row(spec, k, _error_text(result)))
-    except (OSError, TimeoutError) as e:  # distributed's CommClosedError is an OSError
-        lost = f"lost the scheduler ({type(e).__name__}: {short(str(e), 200)})"
+    except (OSError, TimeoutError, asyncio.CancelledError) as e:  # distributed's CommClosedError is an OSError
+        lost = f"lost the scheduler ({_error_text(e, 200)})"
     finally:
         try:
             client.cancel(futures)
-        except (OSError, TimeoutError, RuntimeError):
+        except _GONE:
             pass  # a lost scheduler has no runs left to cancel
     return lost
+
+
+_GONE = (OSError, TimeoutError, RuntimeError, asyncio.CancelledError)
+"""What closing or cancelling raises when the scheduler is gone (asyncio's CancelledError is a BaseException)."""
+
+
+def _close_quietly(closable: Client | LocalCluster | None) -> None:
+    """Closes a client or cluster of this sweep's; one whose scheduler is gone closes as far as it can."""
+    if closable is None or getattr(closable, "status", None) == "closed":
+        return
+    try:
+        closable.close()
+    except _GONE:
+        pass
 
 
 def _failed_row(spec: SweepSpec, run_id: int, error: str) -> dict:

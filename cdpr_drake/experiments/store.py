@@ -141,7 +141,7 @@ class ResultStore:
 
 def _write_atomic(table: pa.Table, path: str) -> None:
     """Writes ``table`` to ``path`` through a temporary file in the same folder and a rename."""
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".tmp-", suffix=".parquet")
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".tmp-", suffix=".partial")  # no reader takes it
     os.close(fd)
     try:
         pq.write_table(table, tmp)
