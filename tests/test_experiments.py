@@ -18,7 +18,16 @@ import pytest
 
 from cdpr_drake.cli import main
 from cdpr_drake.errors import ExperimentError
-from cdpr_drake.experiments import ResultStore, execute, load_spec, run_seed, run_sweep, spec_from_dict, summarize
+from cdpr_drake.experiments import (
+    ResultStore,
+    execute,
+    load_spec,
+    read_results,
+    run_seed,
+    run_sweep,
+    spec_from_dict,
+    summarize,
+)
 from cdpr_drake.experiments.kinds import run_build, run_calibrate, run_workspace
 from cdpr_drake.jobs.sweep import sweep_job
 
@@ -370,7 +379,12 @@ def _first_rows(sweep: subprocess.Popen, out, timeout: float = 180) -> int:
             break
         time.sleep(0.05)
     assert sweep.poll() is None, "the sweep ended before the fault could be injected"
-    return sum(pq.read_table(p).num_rows for p in (out / "parts").glob("[!.]*.parquet"))
+    for _ in range(100):  # the sweep may be folding the parts into results.parquet just now
+        try:
+            return read_results(str(out)).num_rows
+        except ExperimentError:
+            time.sleep(0.02)
+    raise AssertionError(f"{out} could not be read")
 
 
 def test_a_real_scheduler_with_a_worker_killed_mid_sweep_gives_the_serial_table(tmp_path, serial_table, dask_processes):

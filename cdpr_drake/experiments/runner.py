@@ -29,6 +29,7 @@ import dask
 import pyarrow as pa
 from distributed import Client, KilledWorker, LocalCluster, as_completed, get_worker
 
+from cdpr_drake import interrupts
 from cdpr_drake.errors import ExperimentError
 from cdpr_drake.experiments.kinds import coerce
 from cdpr_drake.experiments.spec import SweepSpec
@@ -227,8 +228,9 @@ def run_sweep(
         interrupted = True
     finally:
         _close_quietly(own_client)  # a user's scheduler when there was nothing left to run
-        writer.flush()
-        table = store.consolidate()
+        with interrupts.deferred():  # a signal now waits until the rows that came are written
+            writer.flush()
+            table = store.consolidate()
     errors = sum(1 for e in table.column("error").to_pylist() if e)
     return SweepOutcome(
         out=out,
