@@ -149,12 +149,10 @@ class _Writer:
         self.rows: list[dict] = []
         self.flushed = self.consolidated = time.monotonic()
         self.count = 0
-        self.errors = 0
 
     def add(self, row: dict) -> None:
         self.rows.append(row)
         self.count += 1
-        self.errors += bool(row["error"])
         now = time.monotonic()
         if now - self.flushed >= FLUSH_SECONDS:
             self.flush()
