@@ -22,6 +22,7 @@ import numpy as np
 from cdpr_drake import presets, robot_io, validation
 from cdpr_drake.errors import RobotFileError, RobotModelError
 from cdpr_drake.validation import MAX_COORDINATE
+from cdpr_drake.winch_sizing import WINCH_FIELDS, size_winches
 
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 """Gravitational acceleration in W (m/s^2)."""
@@ -151,6 +152,12 @@ class CableRobot:
         torque_max: (n,) winch torque limit (N m).
         cable_weight: (n,) the cable's weight per unstretched metre w (N/m); 0 (the default): a
             massless cable. With it the cables sag (:mod:`cdpr_drake.catenary`, :mod:`cdpr_drake.sag`).
+        derived_fields: the winch fields (:data:`cdpr_drake.winch_sizing.WINCH_FIELDS`) that were not
+            given and were sized from ``f_max`` and ``mass`` by :func:`cdpr_drake.winch_sizing.size_winches`
+            (set by the constructor; any value passed is replaced).
+
+    The cable and winch fields (``cable_EA`` to ``torque_max``) default to None: sized from the
+    tension limits and the mass (:mod:`cdpr_drake.winch_sizing`).
     """
 
     frame_anchors: np.ndarray
@@ -169,15 +176,16 @@ class CableRobot:
     home_pose: Any = None
     cable_names: Any = None
     name: str = "robot"
-    cable_EA: Any = 20e3
-    cable_damping: Any = 20.0
-    spool_radius: Any = 0.01
-    rotor_inertia: Any = 2e-5
-    spool_viscous_friction: Any = 1e-4
-    spool_coulomb_friction: Any = 2e-3
-    torque_max: Any = 1.0
+    cable_EA: Any = None
+    cable_damping: Any = None
+    spool_radius: Any = None
+    rotor_inertia: Any = None
+    spool_viscous_friction: Any = None
+    spool_coulomb_friction: Any = None
+    torque_max: Any = None
     cable_weight: Any = 0.0
     extra: dict = field(default_factory=dict, repr=False)
+    derived_fields: tuple = field(default=(), repr=False, compare=False)
 
     # ------------------------------------------------------------------ set-up
     def __post_init__(self) -> None:
@@ -189,6 +197,18 @@ class CableRobot:
         set_(self, "frame_anchors", _as_array("frame_anchors", U, (n, 3)))
         set_(self, "platform_anchors", _as_array("platform_anchors", self.platform_anchors, (n, 3)))
         _check_distinct_cables(self.frame_anchors, self.platform_anchors)
+
+        mass = _as_array("mass", self.mass, ())
+        if mass <= 0:
+            raise RobotModelError(f"field 'mass': must be positive, got {float(mass):g} kg")
+        set_(self, "mass", float(mass))
+        missing = tuple(name for name in WINCH_FIELDS if getattr(self, name) is None)
+        if missing:  # sized from the tension limits and the mass (cdpr_drake.winch_sizing)
+            f_max = _as_array("f_max", self.f_max, (n,))
+            given = {name: _as_array(name, getattr(self, name), (n,)) for name in WINCH_FIELDS if name not in missing}
+            for name, value in size_winches(f_max, self.mass, given).items():
+                set_(self, name, value)
+        set_(self, "derived_fields", missing or tuple(self.derived_fields))
 
         vector_fields = PER_CABLE_SCALARS
         for name in vector_fields:
@@ -218,10 +238,6 @@ class CableRobot:
         axes.setflags(write=False)
         set_(self, "pulley_axes", axes)
 
-        mass = _as_array("mass", self.mass, ())
-        if mass <= 0:
-            raise RobotModelError(f"field 'mass': must be positive, got {float(mass):g} kg")
-        set_(self, "mass", float(mass))
         set_(self, "p_PoPcm_P", _as_array("p_PoPcm_P", self.p_PoPcm_P, (3,)))
 
         if self.platform_box is None:

@@ -39,7 +39,7 @@ def fields_from_yaml(path: str, known: set[str]) -> dict:
 
 def fields_from_dict(data: Any, known: set[str], source: str = "robot") -> dict:
     """The CableRobot fields of the YAML schema's mapping; ``known``: the field names; errors name ``source``."""
-    validation.mapping(data, source, RobotFileError, known - {"extra"}, REQUIRED)
+    validation.mapping(data, source, RobotFileError, known - {"extra", "derived_fields"}, REQUIRED)
     kwargs = dict(data)
     if "home_pose" in kwargs:
         kwargs["home_pose"] = _home_pose_from_yaml(kwargs["home_pose"], source)
@@ -59,7 +59,7 @@ def robot_to_dict(robot: Any) -> dict:
     """The YAML schema's mapping of a CableRobot (plain lists and floats)."""
     out: dict[str, Any] = {}
     for f in dataclasses.fields(robot):
-        if f.name in ("extra",):
+        if f.name in ("extra", "derived_fields"):
             continue
         value = getattr(robot, f.name)
         if f.name == "home_pose":

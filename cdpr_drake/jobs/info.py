@@ -38,5 +38,40 @@ def robot_summary(robot: CableRobot) -> str:
         "Jacobian J at home (l_dot = J [v; w]):",
         "  singular values " + " ".join(f"{s:.4g}" for s in sv),
         f"  condition number {sv[0] / sv[-1]:.4g}",
+        "",
+        winch_summary(robot),
     ]
+    return "\n".join(lines)
+
+
+def winch_summary(robot: CableRobot) -> str:
+    """The winches: their fields (and which were sized from the robot), and the tension each can deliver."""
+    derived = set(robot.derived_fields)
+
+    def field(name: str, unit: str) -> str:
+        values = np.asarray(getattr(robot, name))
+        text = f"{values.min():.4g}" if np.ptp(values) == 0 else f"{values.min():.4g} .. {values.max():.4g}"
+        return f"{name} {text} {unit}" + (" (sized from f_max and mass)" if name in derived else "")
+
+    lines = [
+        "winches and cables:",
+        "  " + field("spool_radius", "m") + "; " + field("torque_max", "N m"),
+        "  " + field("rotor_inertia", "kg m^2") + "; " + field("cable_EA", "N"),
+        "  "
+        + field("cable_damping", "N s")
+        + "; "
+        + field("spool_viscous_friction", "N m s/rad")
+        + "; "
+        + field("spool_coulomb_friction", "N m"),
+    ]
+    deliverable = robot.torque_max / robot.spool_radius
+    short = np.flatnonzero(deliverable < robot.f_max)
+    if short.size:
+        names = ", ".join(robot.cable_names[i] for i in short[:4]) + (" ..." if short.size > 4 else "")
+        lines.append(
+            f"  warning: the winches of {short.size} cables ({names}) can pull at most "
+            f"{deliverable[short].min():.4g} N (torque_max / spool_radius), below their f_max "
+            f"{robot.f_max[short].max():.4g} N: plans are checked against the torque, so tensions above "
+            f"{deliverable[short].min():.4g} N are refused"
+        )
     return "\n".join(lines)
