@@ -50,6 +50,8 @@ from cdpr_drake.robot import CableRobot
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 PLATFORM_STATE_SIZE = 13  # [q_WP (4); p_WPo (3); w_WP (3); v_WPo (3)]
+COULOMB_SMOOTHING_SPEED = 0.05
+"""rad/s: the spools' Coulomb friction is tau_c tanh(theta_dot / this) (a smooth sign)."""
 
 
 @njit(**_JIT)
@@ -92,7 +94,11 @@ class WinchModel(NamedTuple):
 
     @staticmethod
     def from_robot(
-        robot: CableRobot, L_ref: np.ndarray, ea_scale: float = 1.0, coulomb: bool = True, omega_eps: float = 0.05
+        robot: CableRobot,
+        L_ref: np.ndarray,
+        ea_scale: float = 1.0,
+        coulomb: bool = True,
+        omega_eps: float = COULOMB_SMOOTHING_SPEED,
     ) -> WinchModel:
         """The winches of ``robot`` (optionally with its EA scaled, as the 'real' plant's)."""
 
@@ -352,6 +358,7 @@ def evaluate(
 
 
 __all__ = [
+    "COULOMB_SMOOTHING_SPEED",
     "PLATFORM_STATE_SIZE",
     "CatenaryResult",
     "elastic_catenary",

@@ -22,12 +22,12 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.cable_model import nominal_unstretched_length
+from cdpr_drake.cable_model import COULOMB_SMOOTHING_SPEED, nominal_unstretched_length
 from cdpr_drake.kinematics import structure_matrix
 from cdpr_drake.payload import PayloadSchedule, motion_wrench
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sag import sag_columns_at, sag_tension_distribution
-from cdpr_drake.statics import min_norm_tensions_for, tension_distribution
+from cdpr_drake.statics import gravity_wrench, min_norm_tensions_for, tension_distribution
 from cdpr_drake.trajectory_check import sample_motion
 
 
@@ -84,6 +84,17 @@ def _with_margin(robot, poses, wrench, margin, solve):
     return f, winch, l0, ok
 
 
+def static_tensions(robot: CableRobot, poses: np.ndarray, tension_margin: float = 0.0) -> np.ndarray:
+    """(N, n) the tensions the feed-forward plans for the platform at rest at ``poses`` (N, 6), N (straight
+    cables; the margin as in :func:`plan_feedforward`)."""
+    poses = np.atleast_2d(np.asarray(poses, float))
+    wrench = gravity_wrench(robot, poses)
+    f, _, _, ok = _with_margin(robot, poses, wrench, tension_margin, _straight_tensions)
+    if not ok.all():
+        f[~ok] = tension_distribution(robot, poses[~ok], wrench[~ok], method="qp", compute_violation=False).tensions
+    return f
+
+
 def plan_feedforward(
     robot: CableRobot,
     traj: PiecewisePolynomial,
@@ -93,12 +104,14 @@ def plan_feedforward(
     payload_mass: float | PayloadSchedule = 0.0,
     tension_margin: float = 0.0,
     nominal: str = "straight",
+    coulomb: bool = True,
 ) -> FeedforwardPlan:
     """The feed-forward of ``traj`` (with a fixed payload or a schedule); zeros when ``enabled`` is False.
 
     Tensions are planned within [f_min + tension_margin, f_max - tension_margin] (N)
     where that is feasible, and with the largest feasible margin where it is not. ``nominal``: "straight" or
-    "catenary" (see the module docstring).
+    "catenary" (see the module docstring). ``coulomb``: the torques include the spools' Coulomb
+    friction at the planned speeds (when the plant has it: :attr:`SimulationConfig.coulomb_friction`).
     """
     t, poses, twists, acc, lengths, rates, accel, _ = sample_motion(robot, traj, space, rate_hz)
     n = robot.n_cables
@@ -124,7 +137,10 @@ def plan_feedforward(
         correction = l0 - nominal_unstretched_length(lengths, f, robot.cable_EA)
     rho = robot.spool_radius
     theta_dot, theta_ddot = -rates / rho, -accel / rho
-    torques = rho * winch_side + robot.rotor_inertia * theta_ddot + robot.spool_viscous_friction * theta_dot
+    friction = robot.spool_viscous_friction * theta_dot
+    if coulomb:
+        friction = friction + robot.spool_coulomb_friction * np.tanh(theta_dot / COULOMB_SMOOTHING_SPEED)
+    torques = rho * winch_side + robot.rotor_inertia * theta_ddot + friction
     return FeedforwardPlan(
         PiecewisePolynomial.FirstOrderHold(t, f.T),
         PiecewisePolynomial.FirstOrderHold(t, torques.T),

@@ -19,6 +19,7 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial
 
+from cdpr_drake.control_design import linearize, locked_stiffness_eigenvalues
 from cdpr_drake.errors import TrajectoryError
 from cdpr_drake.kinematics import inverse_kinematics, jacobian
 from cdpr_drake.pose import PoseLike, angular_velocity_from_rpy_rate, as_pose_array
@@ -316,17 +317,86 @@ DEFAULT_MOVE = (
 """The default point-to-point move of the seed robot: P0 and P1 (paper's Fig. 10/11 move)."""
 
 
-def default_trajectory(robot: CableRobot, duration: float = 3.0, hold: float = 0.5) -> PiecewisePolynomial:
-    """The demo's move: hold at P0, a straight quintic line to P1 in ``duration`` s, hold at P1.
+def holding_pose(robot: CableRobot, margin_fraction: float = 0.05) -> np.ndarray:
+    """A pose (6,) where the cables hold the platform: home if they do there, else the nearest such pose.
 
-    For the seed robot the poses are :data:`DEFAULT_MOVE`; for another robot,
-    home shifted by the same offsets scaled to its frame.
+    Held: inside the frame, with a capacity margin of at least ``margin_fraction``
+    of the platform's weight, and in a stable equilibrium on locked winches
+    (:func:`holds_stably`). The search: home, then a 9 x 9 x 9 grid of the frame
+    box (level platform), nearest to home first.
     """
-    p0, p1 = DEFAULT_MOVE
+    need = margin_fraction * robot.mass * 9.81
+    home = robot.home_pose
+    if _holds(robot, home[None], need)[0] and holds_stably(robot, home):
+        return home.copy()
+    lo, hi = robot.frame_box
+    axes = [np.linspace(lo[k], hi[k], 11)[1:-1] for k in range(3)]
+    grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
+    poses = np.c_[grid, np.tile(home[3:], (grid.shape[0], 1))]
+    poses = poses[np.argsort(np.linalg.norm(grid - home[:3], axis=1))]
+    for pose in poses[_holds(robot, poses, need)]:
+        if holds_stably(robot, pose):
+            return pose
+    raise TrajectoryError(f"robot '{robot.name}': the cables hold the platform nowhere in the frame")
+
+
+def holds_stably(robot: CableRobot, pose: np.ndarray) -> bool:
+    """True if the platform at ``pose`` (6,), held by the tension distribution on locked winches, is a stable
+    equilibrium (:func:`cdpr_drake.control_design.locked_stiffness_eigenvalues` all positive)."""
+    return bool(locked_stiffness_eigenvalues(linearize(robot, pose)).min() > 0.0)
+
+
+def _holds(robot: CableRobot, poses: np.ndarray, need: float) -> np.ndarray:
+    margin, _ = capacity_margin(robot, poses)
+    return (margin > need) & pose_inside_frame(robot, poses)
+
+
+def workspace_move(
+    robot: CableRobot, fraction: float = 0.02, duration: float = 3.0, hold: float = 0.5, start: np.ndarray | None = None
+) -> PiecewisePolynomial:
+    """A straight move of ``fraction`` of the frame's diagonal in ``duration`` s, held ``hold`` s at both ends.
+
+    From ``start`` (default :func:`holding_pose`) along the first of +x, -x,
+    +y, -y, +z, -z whose whole line the cables hold (capacity margin of 5 % of
+    the weight at 11 samples, a stable equilibrium at the end); waypoints
+    "start" and "end".
+    """
+    p0 = holding_pose(robot) if start is None else as_pose_array(start)
+    step = fraction * float(np.linalg.norm(robot.frame_box[1] - robot.frame_box[0]))
+    need = 0.05 * robot.mass * 9.81
+    for axis, sign in ((0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1)):
+        p1 = p0.copy()
+        p1[axis] += sign * step
+        line = p0 + np.linspace(0.0, 1.0, 11)[:, None] * (p1 - p0)
+        if _holds(robot, line, need).all() and holds_stably(robot, p1):
+            break
+    else:
+        raise TrajectoryError(
+            f"robot '{robot.name}': no straight move of {step:.3g} m from the start pose stays where the cables hold it"
+        )
+    waypoints = [
+        Waypoint(p0, 0.0, "stop", "start"),
+        Waypoint(p0, hold, "stop", "start (hold)"),
+        Waypoint(p1, hold + duration, "stop", "end"),
+        Waypoint(p1, 2 * hold + duration, "stop", "end (hold)"),
+    ]
+    return task_space_path(robot, waypoints)
+
+
+DEFAULT_MOVE_FRACTION = 0.05
+"""The default move of a robot other than the seed robots: this fraction of its frame's diagonal."""
+
+
+def default_trajectory(robot: CableRobot, duration: float = 3.0, hold: float = 0.5) -> PiecewisePolynomial:
+    """The demo's move: hold, a straight quintic line in ``duration`` s, hold.
+
+    For the seed robots the poses are :data:`DEFAULT_MOVE` (the paper's P0 and
+    P1); for another robot, :func:`workspace_move` of :data:`DEFAULT_MOVE_FRACTION`
+    of its frame from its own home pose (or the nearest pose its cables hold).
+    """
     if robot.name not in ("seed", "seed_crossed"):
-        scale = float(np.min(robot.frame_box[1] - robot.frame_box[0])) / 0.30
-        p0 = robot.home_pose + (p0 - np.r_[0, 0, 0.15, 0, 0, 0]) * np.r_[np.full(3, scale), np.ones(3)]
-        p1 = robot.home_pose + (p1 - np.r_[0, 0, 0.15, 0, 0, 0]) * np.r_[np.full(3, scale), np.ones(3)]
+        return workspace_move(robot, DEFAULT_MOVE_FRACTION, duration, hold)
+    p0, p1 = DEFAULT_MOVE
     waypoints = [
         Waypoint(p0, 0.0, "stop", "P0"),
         Waypoint(p0, hold, "stop", "P0 (hold)"),

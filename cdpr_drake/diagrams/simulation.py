@@ -61,13 +61,25 @@ def _planned(station: CdprStation, t: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return poses, values
 
 
-def limit_violations(slack_events: int, max_tension: float, robot: CableRobot) -> list[str]:
-    """The robot's limits a run broke, in words: a cable that went slack, or a tension above f_max.
+def limit_violations(
+    slack_events: int,
+    max_tension: float,
+    robot: CableRobot,
+    max_position_error: float | None = None,
+    tracking_tolerance: float | None = None,
+) -> list[str]:
+    """The robot's limits a run broke, in words: a cable that went slack, a tension above f_max, or a
+    position error beyond the run's tracking tolerance (:attr:`SimulationConfig.tracking_tolerance`).
 
     A dip below f_min (the planning minimum, a margin against slack) with the
     cables taut is not a violation; the commands note it.
     """
     out = []
+    if max_position_error is not None and tracking_tolerance is not None and max_position_error > tracking_tolerance:
+        out.append(
+            f"position error up to {max_position_error * 1e3:.3g} mm, beyond the tracking tolerance "
+            f"{tracking_tolerance * 1e3:.3g} mm"
+        )
     if slack_events:
         out.append(f"{slack_events} slack events (a cable went slack)")
     if max_tension > float(robot.f_max.max()):
@@ -118,8 +130,32 @@ def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> di
         "coulomb_friction": cfg.coulomb_friction,
         "encoder_counts": cfg.encoder_counts,
         "encoder_noise_rad": cfg.encoder_noise,
-        "gains": {"kp": cfg.kp, "ki": cfg.ki, "kd": cfg.kd},
+        "controller": cfg.controller,
+        "gains": {"kp": cfg.per_cable("kp"), "ki": cfg.per_cable("ki"), "kd": cfg.per_cable("kd")}
+        if cfg.controller == "pid"
+        else {"ct_frequency_hz": cfg.ct_frequency_hz, "ct_damping": cfg.ct_damping},
+        "tracking_tolerance_m": cfg.tracking_tolerance,
+        "loop": _loop_metrics(station),
         "interrupted": log.interrupted,
+    }
+
+
+def _loop_metrics(station: CdprStation) -> dict | None:
+    """The checked loop's figures at its worst pose (metrics.json's ``loop``)."""
+    if station.loop is None:
+        return None
+    worst = station.loop.worst
+    least = worst.least_damped
+    return {
+        "targets_met": station.loop.met,
+        "stable_time_step_s": station.loop.stable_step,
+        "gain_margin": worst.gain_margin,
+        "spectral_radius": worst.spectral_radius,
+        "platform_damping_min": min(r.platform_damping for r in station.loop.reports),
+        "other_damping_min": min(r.other_damping for r in station.loop.reports),
+        "least_damped_hz": least.hz,
+        "least_damped_damping": least.damping,
+        "checked_poses": len(station.loop.reports),
     }
 
 

@@ -47,11 +47,13 @@ from pydrake.trajectories import PiecewisePolynomial
 from pydrake.visualization import MeshcatPoseSliders
 
 from cdpr_drake.cable_model import WinchModel, nominal_unstretched_length
+from cdpr_drake.computed_torque import TaskGains
 from cdpr_drake.diagrams.plant import add_cdpr_plant
 from cdpr_drake.errors import ConfigError
 from cdpr_drake.faults import KINDS, FaultSchedule
 from cdpr_drake.feedforward import FeedforwardPlan, plan_feedforward
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
+from cdpr_drake.loop_setup import LoopSetup, check_poses, setup_loop
 from cdpr_drake.payload import PayloadSchedule
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
@@ -68,6 +70,7 @@ from cdpr_drake.systems import (
     TeleopCommand,
     Winches,
 )
+from cdpr_drake.systems.computed_torque import ComputedTorqueController
 from cdpr_drake.systems.platform_pose import PlatformPose
 from cdpr_drake.systems.visualization import frame_the_robot
 from cdpr_drake.trajectory_check import trajectory_space
@@ -124,6 +127,8 @@ class CdprStation:
         live: draw in the open browser while recording too (else only into the recording).
         gripper: the build's gripper (None unless built with a tool).
         teleop: the teleoperation command (None unless teleoperated).
+        loop: the loop's resolved settings and its check at the plan's poses
+            (:class:`cdpr_drake.loop_setup.LoopSetup`); ``config`` is ``loop.config``.
     """
 
     diagram: Diagram
@@ -147,6 +152,7 @@ class CdprStation:
     live: bool = False
     gripper: Gripper | None = None
     teleop: TeleopCommand | None = None
+    loop: LoopSetup | None = None
 
     def output_port(self, name: str) -> OutputPort:
         """The exported output port ``name`` (one of :data:`OUTPUT_PORTS`)."""
@@ -154,25 +160,51 @@ class CdprStation:
 
 
 def _controller(robot: CableRobot, config: SimulationConfig) -> Diagram:
-    """The paper's Cable Controller: PID on spool angles plus feed-forward, saturated.
+    """The paper's Cable Controller: PID on spool angles plus feed-forward, saturated; or the
+    task-space computed-torque controller (``controller: computed_torque``), saturated.
 
-    Its torque is latched by the winches' drivers every control period (the
-    zero-order hold): a sample of delay from encoder to torque.
+    ``config`` is resolved (:func:`cdpr_drake.loop_setup.setup_loop`): the gains are one number per
+    cable. Its torque is latched by the winches' drivers every control period (the zero-order hold): a
+    sample of delay from encoder to torque.
     """
     n = robot.n_cables
     b = DiagramBuilder()
-    pid = b.AddNamedSystem("pid", PidController(np.full(n, config.kp), np.full(n, config.ki), np.full(n, config.kd)))
-    add = b.AddNamedSystem("add_feedforward", Adder(2, n))
     sat = b.AddNamedSystem("torque_limit", Saturation(-robot.torque_max, robot.torque_max))
-    b.Connect(pid.get_output_port_control(), add.get_input_port(0))
-    b.Connect(add.get_output_port(), sat.get_input_port())
-    b.ExportInput(pid.get_input_port_desired_state(), "desired_spool_state")
-    b.ExportInput(pid.get_input_port_estimated_state(), "measured_spool_state")
-    b.ExportInput(add.get_input_port(1), "feedforward_torque")
+    if config.controller == "computed_torque":
+        ct = b.AddNamedSystem(
+            "computed_torque",
+            ComputedTorqueController(robot, TaskGains.from_config(config), config.control_period),
+        )
+        b.Connect(ct.GetOutputPort("spool_torque"), sat.get_input_port())
+        b.ExportInput(ct.GetInputPort("desired_spool_state"), "desired_spool_state")
+        b.ExportInput(ct.GetInputPort("measured_spool_state"), "measured_spool_state")
+        b.ExportInput(ct.GetInputPort("feedforward_torque"), "feedforward_torque")
+        b.ExportInput(ct.GetInputPort("feedforward_tensions"), "feedforward_tensions")
+        b.ExportInput(ct.GetInputPort("desired_pose"), "desired_pose")
+    else:
+        pid = b.AddNamedSystem(
+            "pid", PidController(*(np.asarray(getattr(config, k), float) for k in ("kp", "ki", "kd")))
+        )
+        add = b.AddNamedSystem("add_feedforward", Adder(2, n))
+        b.Connect(pid.get_output_port_control(), add.get_input_port(0))
+        b.Connect(add.get_output_port(), sat.get_input_port())
+        b.ExportInput(pid.get_input_port_desired_state(), "desired_spool_state")
+        b.ExportInput(pid.get_input_port_estimated_state(), "measured_spool_state")
+        b.ExportInput(add.get_input_port(1), "feedforward_torque")
     b.ExportOutput(sat.get_output_port(), "spool_torque")
     diagram = b.Build()
     diagram.set_name("cable_controller")
     return diagram
+
+
+def plan_poses(robot: CableRobot, trajectory: PiecewisePolynomial, space: str, samples: int = 60) -> np.ndarray:
+    """(samples, 6) poses of the plan at evenly spaced times (FK of the lengths in cable space)."""
+    t = np.linspace(trajectory.start_time(), trajectory.end_time(), samples)
+    values = np.array([trajectory.value(ti).ravel() for ti in t])
+    if space == "task":
+        return values[:, :6]
+    start = forward_kinematics(robot, values[0])
+    return forward_kinematics(robot, values, initial_guess=start.pose, track=True, fallback=False).pose
 
 
 def start_state(
@@ -252,9 +284,9 @@ def _add_closed_loop(
         Winches(
             real_winches,
             robot.torque_max,
-            config.time_step,
+            config.number("time_step"),
             config.control_period,
-            config.encoder_counts,
+            int(config.number("encoder_counts")),
             config.velocity_filter_hz,
             theta0,
             x_P0,
@@ -301,6 +333,13 @@ def _add_closed_loop(
     builder.Connect(ik.GetOutputPort("spool_state"), controller.GetInputPort("desired_spool_state"))
     builder.Connect(winches.GetOutputPort("measured_spool_state"), controller.GetInputPort("measured_spool_state"))
     builder.Connect(ff_torques, controller.GetInputPort("feedforward_torque"))
+    if controller.HasInputPort("desired_pose"):
+        if space != "task":
+            raise ConfigError(
+                "controller 'computed_torque': needs a task-space plan (the cable-space plan has no pose)"
+            )
+        builder.Connect(ff_tensions, controller.GetInputPort("feedforward_tensions"))
+        builder.Connect(ik.GetOutputPort("desired_pose"), controller.GetInputPort("desired_pose"))
     builder.Connect(controller.GetOutputPort("spool_torque"), winches.GetInputPort("spool_torque"))
 
     if supervisor is not None:
@@ -422,6 +461,8 @@ def build_diagram(
     space = trajectory_space(robot, trajectory, space)
     if faults is not None:
         faults.check(robot.n_cables)
+    loop_setup = setup_loop(robot, config, check_poses(robot, plan_poses(robot, trajectory, space)))
+    config = loop_setup.config
     if robot.has_pulleys and "catenary" in (config.cable_model, config.nominal_cable_model):
         raise ConfigError(
             f"cable_model 'catenary': robot '{robot.name}' has pulleys, and the catenary law takes point anchors; "
@@ -434,8 +475,9 @@ def build_diagram(
         rate_hz=config.feedforward_rate_hz,
         enabled=config.feedforward,
         payload_mass=payload_mass,
-        tension_margin=config.tension_margin,
+        tension_margin=config.number("tension_margin"),
         nominal=config.nominal_cable_model,
+        coulomb=config.coulomb_friction,
     )
     builder = DiagramBuilder()
     source = builder.AddNamedSystem("trajectory", TrajectorySource(trajectory, output_derivative_order=1))
@@ -462,11 +504,14 @@ def build_diagram(
     )
     diagram = builder.Build()
     diagram.set_name("cdpr_station")
-    return _station(diagram, robot, config, trajectory, space, ff, pose0, theta0, loop, faults, meshcat, record, live)
+    return _station(
+        diagram, robot, config, trajectory, space, ff, pose0, theta0, loop, faults, meshcat, record, live,
+        loop_setup=loop_setup,
+    )  # fmt: skip
 
 
 def _station(diagram, robot, config, trajectory, space, ff, pose0, theta0, loop: _Loop, faults, meshcat, record, live,
-             teleop=None) -> CdprStation:  # fmt: skip
+             teleop=None, loop_setup=None) -> CdprStation:  # fmt: skip
     return CdprStation(
         diagram=diagram,
         robot=robot,
@@ -489,6 +534,7 @@ def _station(diagram, robot, config, trajectory, space, ff, pose0, theta0, loop:
         live=live,
         gripper=loop.gripper,
         teleop=teleop,
+        loop=loop_setup,
     )
 
 
@@ -502,6 +548,8 @@ def build_teleop_diagram(robot: CableRobot, meshcat: Meshcat, config: Simulation
     config = config or SimulationConfig()
     home = robot.home_pose
     lo, hi = robot.frame_box
+    loop_setup = setup_loop(robot, config, home[None])
+    config = loop_setup.config
     builder = DiagramBuilder()
     angle = np.deg2rad(30.0)
     sliders = builder.AddNamedSystem(
@@ -538,7 +586,9 @@ def build_teleop_diagram(robot: CableRobot, meshcat: Meshcat, config: Simulation
     builder.ExportOutput(command.GetOutputPort("refusals"), "teleop_refusals")
     diagram = builder.Build()
     diagram.set_name("cdpr_station")
-    return _station(diagram, robot, config, hold, "task", ff, pose0, theta0, loop, None, meshcat, False, True, command)
+    return _station(
+        diagram, robot, config, hold, "task", ff, pose0, theta0, loop, None, meshcat, False, True, command, loop_setup
+    )
 
 
 def make_simulator(station: CdprStation, generator: RandomGenerator | None = None) -> Simulator:

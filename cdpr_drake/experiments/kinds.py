@@ -88,7 +88,18 @@ def coerce(value: Any, kind: type | None) -> Any:
 
 
 # ------------------------------------------------------------------ simulate
-_CONFIG_TYPES = {f.name: typing.get_type_hints(SimulationConfig)[f.name] for f in dataclasses.fields(SimulationConfig)}
+def _sweep_type(hint: Any) -> ParamType:
+    """The type a sweep varies a setting as: a setting that is a number or "auto" (or per-cable gains) varies
+    as its number."""
+    members = typing.get_args(hint)
+    if not members:
+        return hint
+    return float if float in members else int if int in members else str
+
+
+_CONFIG_TYPES = {
+    f.name: _sweep_type(typing.get_type_hints(SimulationConfig)[f.name]) for f in dataclasses.fields(SimulationConfig)
+}
 ROBOT_FIELDS = (
     "mass",
     "cable_EA",
@@ -184,7 +195,11 @@ def run_simulate(robot_name: str, params: dict, seed: int) -> dict:
     if log.interrupted:  # Ctrl-C stopped the simulation: its metrics describe part of the run
         raise KeyboardInterrupt
     m = dict(log.metrics)
-    m["limits_violated"] = bool(limit_violations(m["slack_events"], m["max_tension_n"], robot))
+    m["limits_violated"] = bool(
+        limit_violations(
+            m["slack_events"], m["max_tension_n"], robot, m["max_position_error_m"], m["tracking_tolerance_m"]
+        )
+    )
     if faults is not None:
         injected = m["faults_injected"][0]
         stopped = m["supervisor_stopped_at_s"]

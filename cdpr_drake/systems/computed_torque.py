@@ -1,0 +1,73 @@
+"""ComputedTorqueController: task-space computed-torque control (:mod:`cdpr_drake.computed_torque`) as a system."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from cdpr_drake.computed_torque import TaskGains, error_map
+from cdpr_drake.robot import CableRobot
+
+
+class ComputedTorqueController(LeafSystem):
+    """The wrench of a task-space PID on the pose error through the platform's inertia, as cable tensions,
+    on an inner cable-space PD.
+
+    The law is :mod:`cdpr_drake.computed_torque`'s. The pose error's integral is
+    state, stepped every ``control_period``; the torque is computed from the
+    inputs when the drivers latch it.
+
+    Input ports (the PID's, so the station wires either):
+        desired_spool_state (2n): the stretch-compensated [theta_d; theta_dot_d] (rad, rad/s).
+        measured_spool_state (2n): the encoders' [theta_m; omega_m].
+        feedforward_torque (n): the feed-forward's torques tau_ff (N m).
+        feedforward_tensions (n): its tensions f_ff (N).
+        desired_pose (6): the planned pose, where J and M are evaluated.
+    Output port:
+        spool_torque (n): the command (N m), before the drivers' limit.
+    State: ``pose_error_integral`` (6), the integral of e_x (m s, rad s).
+    """
+
+    def __init__(self, robot: CableRobot, gains: TaskGains, control_period: float) -> None:
+        super().__init__()
+        n = robot.n_cables
+        self._robot = robot
+        self._gains = gains
+        self._rho = np.asarray(robot.spool_radius, float)
+        self._f_min, self._f_max = np.asarray(robot.f_min, float), np.asarray(robot.f_max, float)
+        self._desired = self.DeclareVectorInputPort("desired_spool_state", 2 * n)
+        self._measured = self.DeclareVectorInputPort("measured_spool_state", 2 * n)
+        self._tau_ff = self.DeclareVectorInputPort("feedforward_torque", n)
+        self._f_ff = self.DeclareVectorInputPort("feedforward_tensions", n)
+        self._pose = self.DeclareVectorInputPort("desired_pose", 6)
+        self._integral = self.DeclareDiscreteState(6)
+        self.DeclareVectorOutputPort("spool_torque", n, self._calc_torque)
+        self._h = float(control_period)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
+
+    def _errors(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        P, G = error_map(self._robot, self._pose.Eval(context), self._gains.regularization)
+        n = self._robot.n_cables
+        d, m = self._desired.Eval(context), self._measured.Eval(context)
+        return P @ (m[:n] - d[:n]), P @ (m[n:] - d[n:]), G
+
+    def _update(self, context, discrete_state) -> None:
+        e_x, _, _ = self._errors(context)
+        value = discrete_state.get_mutable_vector(self._integral).get_mutable_value()
+        value += self._h * e_x
+
+    def _calc_torque(self, context, output: BasicVector) -> None:
+        e_x, e_v, G = self._errors(context)
+        g = self._gains
+        z = context.get_discrete_state(self._integral).get_value()
+        da = -(g.kp * e_x + g.kd * e_v + g.ki * z)
+        f_ff = self._f_ff.Eval(context)
+        f = np.clip(f_ff + (G @ da) / self._rho, self._f_min, self._f_max)
+        n = self._robot.n_cables
+        d, m = self._desired.Eval(context), self._measured.Eval(context)
+        output.SetFromVector(
+            self._tau_ff.Eval(context)
+            + self._rho * (f - f_ff)
+            + g.inner_kp * (d[:n] - m[:n])
+            + g.inner_kd * (d[n:] - m[n:])
+        )
