@@ -33,6 +33,7 @@ from cdpr_drake.jobs.info import robot_summary
 from cdpr_drake.jobs.simulate import load_settings, parse_faults, plan_motion, simulate_job, simulation_summary
 from cdpr_drake.jobs.teleop import teleop_job
 from cdpr_drake.jobs.trajectory import trajectory_job
+from cdpr_drake.jobs.tune import tune_job, tune_summary
 from cdpr_drake.jobs.workspace import workspace_job, workspace_summary
 from cdpr_drake.progress import ProgressBar
 from cdpr_drake.robot import CableRobot
@@ -97,6 +98,7 @@ def _simulate(args: argparse.Namespace) -> int:
             faults=faults,
             progress=bar,
             announce=lambda text: print(text, flush=True),
+            allow_violations=args.allow_violations,
         )
     finally:
         bar.close()
@@ -105,6 +107,18 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.meshcat and not m["interrupted"]:
         serve_until_interrupted(result.meshcat)
     return _exit_status(m["interrupted"], bool(m["violations"]), args.allow_violations)
+
+
+@_command("tune")
+def _tune(args: argparse.Namespace) -> int:
+    check_output_file(args.out)
+    robot, traj, space = plan_motion(args.robot, args.waypoints, None, None)
+    config = load_settings(args.config, robot.name)
+    if args.controller is not None:
+        config = config.replace(controller=args.controller)
+    result = tune_job(robot, traj, space, config, args.out)
+    print(tune_summary(result, robot, args.out), flush=True)
+    return 0
 
 
 @_command("teleop")
@@ -412,12 +426,28 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--allow-violations",
         action="store_true",
-        help="exit 0 even when a cable slackens or a tension leaves its limits (default: exit 1)",
+        help="simulate a plan the pre-run check rejects, and exit 0 even when a cable goes slack, a tension rises "
+        "above f_max or the position error exceeds the tracking tolerance (tracking_tolerance, default 1e-3 of "
+        "the frame's diagonal); default: refuse such a plan (exit 2) and exit 1 on such a run (a dip below "
+        "f_min with every cable taut is noted, not a violation)",
     )
     sim.add_argument(
         "--meshcat", action="store_true", help="print the Meshcat URL and keep serving after the run until Ctrl-C"
     )
     sim.add_argument("--out", default="results/simulate", help="output folder")
+    tune = add(
+        "tune",
+        "Design the cable controller's gains and cable step from the robot's model; write a settings file.",
+        "cdpr-drake tune --robot my_robot.yaml --controller pid --out settings.yaml",
+    )
+    tune.add_argument(
+        "--waypoints", help="waypoint YAML file whose poses the loop is checked at (default: the default move)"
+    )
+    tune.add_argument(
+        "--controller", choices=["pid", "computed_torque"], help="the controller (default: the settings')"
+    )
+    tune.add_argument("--config", help="simulation settings YAML whose other fields are kept")
+    tune.add_argument("--out", default="settings.yaml", help="the settings file to write (default settings.yaml)")
     cal = add(
         "calibrate",
         "Calibrate the frame anchors from laser-to-plane distances (real CSV or simulated).",

@@ -16,13 +16,14 @@ from pydrake.trajectories import PiecewisePolynomial
 from cdpr_drake import interrupts, plotting
 from cdpr_drake.diagrams.simulation import limit_violations, run
 from cdpr_drake.diagrams.station import build_diagram
-from cdpr_drake.errors import CdprError
+from cdpr_drake.errors import CdprError, TrajectoryError
 from cdpr_drake.faults import Fault, FaultSchedule
 from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig, config_for_robot, load_config
 from cdpr_drake.systems.visualization import make_meshcat
 from cdpr_drake.trajectory import default_trajectory
+from cdpr_drake.trajectory_check import check_trajectory
 from cdpr_drake.validation import short
 from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
@@ -94,10 +95,15 @@ def simulate_job(
     faults: FaultSchedule | None = None,
     progress=None,
     announce=print,
+    allow_violations: bool = False,
 ) -> SimulateResult:
     """Simulates, then writes the plots, diagram.dot, recording.html and (last) metrics.json into ``out``.
 
-    ``metrics.json`` is written last and an older one removed first. Its
+    The plan is checked first, as ``cdpr-drake trajectory`` checks it
+    (:func:`cdpr_drake.trajectory_check.check_trajectory`: lengths, tensions with
+    the motion's inertia, winch torques, the frame); a plan that breaks a limit is
+    refused with the finding unless ``allow_violations``. ``metrics.json`` is
+    written last and an older one removed first. Its
     ``interrupted`` is true when the run was stopped early or a signal came
     while the files were written; ``violations`` lists the robot's limits the
     run broke. ``live``: the scene is drawn in the browser while it runs
@@ -105,6 +111,14 @@ def simulate_job(
     """
     if faults is not None:
         faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
+    report = check_trajectory(robot, trajectory, space, loop_bandwidth_hz=None, cable_model=config.nominal_cable_model)
+    if not report.ok and not allow_violations:
+        found = "; ".join(str(v) for v in report.violations[:3])
+        more = f" (and {len(report.violations) - 3} more)" if len(report.violations) > 3 else ""
+        raise TrajectoryError(
+            f"the plan breaks the robot's limits, so it is not simulated: {found}{more}; "
+            "--allow-violations simulates it anyway"
+        )
     meshcat = make_meshcat("localhost")
     station = build_diagram(
         robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults
@@ -120,7 +134,9 @@ def simulate_job(
         write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
         plotting.simulation_figures(log, robot, out)
         m = dict(log.metrics)
-        m["violations"] = limit_violations(m["slack_events"], m["max_tension_n"], robot)
+        m["violations"] = limit_violations(
+            m["slack_events"], m["max_tension_n"], robot, m["max_position_error_m"], m["tracking_tolerance_m"]
+        )
         m["interrupted"] = bool(log.interrupted or interrupts.received() is not None)
         write_json_atomic(metrics_path, m)
     return SimulateResult(m, meshcat)
