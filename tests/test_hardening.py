@@ -91,7 +91,7 @@ def test_robot_fields_are_typed_and_ranged(tmp_path, field, value, match):
     "text, match",
     [
         ('feedforward: "maybe"\n', "field 'feedforward': expected true or false, got maybe"),
-        ("kp: true\n", "field 'kp': expected a number, got True"),
+        ("kp: true\n", "field 'kp': expected a number, a list of numbers or \"auto\", got True"),
         ("control_period: 1e400\n", "field 'control_period': expected a finite number"),
         ("control_period: 100.0\n", r"out of range \(0, 1\] s"),
         ("encoder_counts: 4096.5\n", "expected a whole number"),
@@ -284,12 +284,15 @@ def test_the_paper_s_cable_space_example_exits_non_zero_unless_allowed(tmp_path,
     assert main(["trajectory", "--waypoints", example, "--rate", "50", "--out", str(tmp_path / "t")]) == 1
     assert "NOT feasible" in capsys.readouterr().out
     args = ["simulate", "--waypoints", example, "--out", str(tmp_path / "s")]
-    assert main(args) == 1
+    assert main(args) == 2  # the pre-run check refuses it, as trajectory does
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "breaks the robot's limits, so it is not simulated" in err and "slack" in err
+    assert not (tmp_path / "s" / "metrics.json").exists()
+    assert main([*args, "--allow-violations"]) == 0  # simulated anyway: it goes slack, and that is accepted
     out = capsys.readouterr().out
     assert "LIMITS VIOLATED" in out and "slack events" in out
     metrics = json.loads((tmp_path / "s" / "metrics.json").read_text())
     assert metrics["violations"] and metrics["slack_events"] > 0
-    assert main([*args, "--allow-violations"]) == 0
 
 
 def test_the_help_examples_work(tmp_path):

@@ -270,7 +270,8 @@ def test_an_uncertain_cable_stiffness_is_drawn_once_per_run_by_the_seed():
     from pydrake.common import RandomGenerator
 
     config = SimulationConfig(ea_uncertainty=0.2)
-    station = build_diagram(SEED, default_trajectory(SEED, duration=0.2, hold=0.05), config)
+    # 0.4 s for the 0.25 m move: at 0.2 s (3.7 g) the designed loop lets a cable dip to 0 even without the draw
+    station = build_diagram(SEED, default_trajectory(SEED, duration=0.4, hold=0.05), config)
 
     def drawn(seed: int) -> np.ndarray:
         simulator = make_simulator(station, RandomGenerator(seed))
@@ -285,7 +286,7 @@ def test_an_uncertain_cable_stiffness_is_drawn_once_per_run_by_the_seed():
     nominal = SEED.cable_EA * (1 + config.ea_error)
     assert np.all(a != nominal) and np.all(np.abs(a / nominal - 1) < 1.0)  # a 20% spread about the plant's EA
     log = run(station)  # the run's own draw (the default seed's); the log's tensions are the drawn cables'
-    exact = run(build_diagram(SEED, default_trajectory(SEED, duration=0.2, hold=0.05)))
+    exact = run(build_diagram(SEED, default_trajectory(SEED, duration=0.4, hold=0.05)))
     assert log.metrics["slack_events"] == 0
     # Other cables, other tension sharing: at the final hold some cable's tension differs by over 1%.
     assert np.max(np.abs(log.tensions[-1] / exact.tensions[-1] - 1)) > 0.01
