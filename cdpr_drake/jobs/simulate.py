@@ -28,6 +28,12 @@ from cdpr_drake.validation import short
 from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
 
+WALL_SECONDS_PER_CABLE_STEP = 150e-6
+"""About what one cable step of an 8-cable station costs on a 2-core machine with drawing (s), for the note."""
+LONG_RUN_S = 300.0
+"""A run expected to take longer than this (s) is announced before it starts."""
+
+
 @dataclass(frozen=True)
 class SimulateResult:
     """The metrics written to metrics.json, and the Meshcat that drew the run (to serve it on)."""
@@ -123,6 +129,14 @@ def simulate_job(
     station = build_diagram(
         robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults
     )
+    steps = (trajectory.end_time() + 0.5 - trajectory.start_time()) / station.config.number("time_step")
+    expected = steps * WALL_SECONDS_PER_CABLE_STEP * robot.n_cables / 8
+    if expected > LONG_RUN_S and station.loop is not None:
+        announce(
+            f"note: the cable step this robot's modes allow is {station.config.number('time_step'):.3g} s "
+            f"(the largest stable one {station.loop.stable_step:.3g} s, docs/simulation.md): this run takes about "
+            f"{expected / 60:.0f} min"
+        )
     if live:
         announce(f"Meshcat: open {meshcat.web_url()} in a browser (simulating now)")
     log = run(station, progress=progress)
