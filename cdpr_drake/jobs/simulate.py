@@ -27,7 +27,6 @@ from cdpr_drake.trajectory_check import check_trajectory
 from cdpr_drake.validation import short
 from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
-
 WALL_SECONDS_PER_CABLE_STEP = 150e-6
 """About what one cable step of an 8-cable station costs on a 2-core machine with drawing (s), for the note."""
 LONG_RUN_S = 300.0
