@@ -374,11 +374,16 @@ def workspace_move(
         raise TrajectoryError(
             f"robot '{robot.name}': no straight move of {step:.3g} m from the start pose stays where the cables hold it"
         )
+    return _held_move(robot, p0, p1, duration, hold, ("start", "end"))
+
+
+def _held_move(robot, p0, p1, duration: float, hold: float, names: tuple[str, str]) -> PiecewisePolynomial:
+    """Hold at p0, a straight line to p1 in ``duration`` s, hold at p1 (``hold`` s each)."""
     waypoints = [
-        Waypoint(p0, 0.0, "stop", "start"),
-        Waypoint(p0, hold, "stop", "start (hold)"),
-        Waypoint(p1, hold + duration, "stop", "end"),
-        Waypoint(p1, 2 * hold + duration, "stop", "end (hold)"),
+        Waypoint(p0, 0.0, "stop", names[0]),
+        Waypoint(p0, hold, "stop", f"{names[0]} (hold)"),
+        Waypoint(p1, hold + duration, "stop", names[1]),
+        Waypoint(p1, 2 * hold + duration, "stop", f"{names[1]} (hold)"),
     ]
     return task_space_path(robot, waypoints)
 
@@ -396,11 +401,4 @@ def default_trajectory(robot: CableRobot, duration: float = 3.0, hold: float = 0
     """
     if robot.name not in ("seed", "seed_crossed"):
         return workspace_move(robot, DEFAULT_MOVE_FRACTION, duration, hold)
-    p0, p1 = DEFAULT_MOVE
-    waypoints = [
-        Waypoint(p0, 0.0, "stop", "P0"),
-        Waypoint(p0, hold, "stop", "P0 (hold)"),
-        Waypoint(p1, hold + duration, "stop", "P1"),
-        Waypoint(p1, 2 * hold + duration, "stop", "P1 (hold)"),
-    ]
-    return task_space_path(robot, waypoints)
+    return _held_move(robot, *DEFAULT_MOVE, duration, hold, ("P0", "P1"))

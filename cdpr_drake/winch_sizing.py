@@ -54,7 +54,7 @@ REFLECTED_MASS_RATIO = 0.5
 FRICTION_FRACTION = 0.02
 """Coulomb friction (and viscous at 1 m/s of cable) as a fraction of the torque holding the weight share m g / n."""
 REFERENCE_CABLE_SPEED = 1.0
-"""m/s: the cable speed at which the viscous friction is FRICTION_FRACTION of the torque limit."""
+"""m/s: the cable speed at which the viscous friction torque equals the Coulomb friction's."""
 
 WINCH_FIELDS = (
     "cable_EA",
