@@ -78,19 +78,26 @@ class TaskGains:
 
 
 def error_map(
-    robot: CableRobot, pose: np.ndarray, regularization: float = REGULARIZATIONS[0], payload_mass: float = 0.0
+    robot: CableRobot,
+    pose: np.ndarray,
+    regularization: float = REGULARIZATIONS[0],
+    payload_mass: float = 0.0,
+    scale: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(P, G) at ``pose``: the pose error is P (theta_m - theta_d) (P = -J^+ rho, (6, n)), and the
-    torque for an acceleration a is G a with G = rho (A^+) M (n, 6)."""
+    torque for an acceleration a is G a with G = rho (A^+) M (n, 6).
+
+    J^+ = (J^T J + lambda^2 I)^-1 J^T, damped least squares with lambda = ``regularization`` times J's
+    largest singular value (its square ``scale``, computed here when not given).
+    """
     J = jacobian(robot, pose)
     rho = robot.spool_radius
-    # Damped least squares: a direction the cables barely see (the straight seed's yaw) gets bounded gains
-    # instead of ones the spools cannot deliver.
     JtJ = J.T @ J
-    Q = np.linalg.inv(JtJ + (regularization**2 * float(np.linalg.eigvalsh(JtJ)[-1])) * np.eye(6))
-    P = -(Q @ J.T) * rho[None, :]  # -J^+ rho
+    if scale is None:
+        scale = float(np.linalg.eigvalsh(JtJ)[-1])
+    J_pinv = np.linalg.solve(JtJ + (regularization**2 * scale) * np.eye(6), J.T)  # (6, n)
     M = platform_mass_matrix(robot, rpy_matrix(np.asarray(pose, float)[3:]), payload_mass)
-    return P, -rho[:, None] * (J @ Q @ M)  # rho A^+ M, A^+ = -(J^T)^+ = -J Q
+    return -J_pinv * rho[None, :], -rho[:, None] * (J_pinv.T @ M)  # A^+ = -(J^T)^+ = -(J^+)^T
 
 
 def computed_torque_gains(robot: CableRobot, pose: np.ndarray, gains: TaskGains) -> LoopGains:

@@ -98,8 +98,12 @@ def platform_mass_matrix(robot: CableRobot, R_WP: np.ndarray, payload_mass: floa
     m = robot.mass + payload_mass
     c = R_WP @ robot.p_PoPcm_P * (robot.mass / m)
     C = _skew(c)
-    I = R_WP @ robot.I_PPcm_P @ R_WP.T
-    return np.block([[m * np.eye(3), -m * C], [m * C, I + m * (C.T @ C)]])
+    out = np.zeros((6, 6))
+    out[0, 0] = out[1, 1] = out[2, 2] = m
+    out[:3, 3:] = -m * C
+    out[3:, :3] = m * C
+    out[3:, 3:] = R_WP @ robot.I_PPcm_P @ R_WP.T + m * (C.T @ C)
+    return out
 
 
 @dataclass(frozen=True)

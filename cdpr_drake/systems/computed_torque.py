@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from cdpr_drake.computed_torque import TaskGains, error_map
+from cdpr_drake.kinematics import jacobian
 from cdpr_drake.robot import CableRobot
 
 
@@ -25,7 +27,7 @@ class ComputedTorqueController(LeafSystem):
         desired_pose (6): the planned pose, where J and M are evaluated.
     Output port:
         spool_torque (n): the command (N m), before the drivers' limit.
-    State: ``pose_error_integral`` (6), the integral of e_x (m s, rad s).
+    State: the integral of e_x (6) (m s, rad s). Cache: the error maps (P, G) at the planned pose.
     """
 
     def __init__(self, robot: CableRobot, gains: TaskGains, control_period: float) -> None:
@@ -41,12 +43,23 @@ class ComputedTorqueController(LeafSystem):
         self._f_ff = self.DeclareVectorInputPort("feedforward_tensions", n)
         self._pose = self.DeclareVectorInputPort("desired_pose", 6)
         self._integral = self.DeclareDiscreteState(6)
+        J = jacobian(robot, robot.home_pose)
+        self._scale = float(np.linalg.eigvalsh(J.T @ J)[-1])  # J's largest singular value squared, at home
+        # (P, G) at the planned pose, shared by the update and the output (one Jacobian a control step)
+        self._maps = self.DeclareCacheEntry(
+            "error_maps",
+            ValueProducer(allocate=Value[object]((None, None)).Clone, calc=self._calc_maps),
+            {self.input_port_ticket(self._pose.get_index())},
+        )
         self.DeclareVectorOutputPort("spool_torque", n, self._calc_torque)
         self._h = float(control_period)
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
 
+    def _calc_maps(self, context, value) -> None:
+        value.set_value(error_map(self._robot, self._pose.Eval(context), self._gains.regularization, scale=self._scale))
+
     def _errors(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        P, G = error_map(self._robot, self._pose.Eval(context), self._gains.regularization)
+        P, G = self._maps.Eval(context)
         n = self._robot.n_cables
         d, m = self._desired.Eval(context), self._measured.Eval(context)
         return P @ (m[:n] - d[:n]), P @ (m[n:] - d[n:]), G
