@@ -1,6 +1,7 @@
 """Trajectories as Drake PiecewisePolynomials, ready for a TrajectorySource.
 
-Two kinds, told apart by their rows:
+Two kinds, each trajectory marked with its own by the planner that made it
+(:func:`with_space`, :func:`space_of`):
   * cable space: n rows, the cable lengths l(t) (m);
   * task space: 6 rows, the pose [p_WPo; rpy](t) (m, rad).
 
@@ -11,6 +12,7 @@ waypoints, each of which either stops or carries velocity through.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -25,6 +27,24 @@ from cdpr_drake.kinematics import inverse_kinematics, jacobian
 from cdpr_drake.pose import PoseLike, angular_velocity_from_rpy_rate, as_pose_array
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.workspace import capacity_margin, pose_inside_frame
+
+SPACES = ("task", "cable")
+_SPACE_OF: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def with_space(trajectory: PiecewisePolynomial, space: str) -> PiecewisePolynomial:
+    """``trajectory``, marked as planned in ``space`` ("task" or "cable"); every planner here marks its own,
+    so the space is part of the plan (:func:`space_of`) and never told from the rows."""
+    if space not in SPACES:
+        raise TrajectoryError(f"space: expected task or cable, got {space!r}")
+    _SPACE_OF[trajectory] = space
+    return trajectory
+
+
+def space_of(trajectory: PiecewisePolynomial) -> str | None:
+    """The space ``trajectory`` was planned in ("task" or "cable"), or None for one no planner here made."""
+    return _SPACE_OF.get(trajectory)
+
 
 MODES = ("stop", "through")
 TIME_SCALINGS = ("cubic", "quintic")
@@ -92,7 +112,7 @@ def cable_space_cubic(robot: CableRobot, pose0: PoseLike, pose1: PoseLike, t0: f
         raise TrajectoryError(f"tf ({tf}) must be after t0 ({t0})")
     zeros = np.zeros((robot.n_cables, 2))
     # The Hermite cubic with zero end slopes is eq. 6 with eq. 7's coefficients.
-    return PiecewisePolynomial.CubicHermite([t0, tf], np.c_[L0, L1], zeros)
+    return with_space(PiecewisePolynomial.CubicHermite([t0, tf], np.c_[L0, L1], zeros), "cable")
 
 
 # ------------------------------------------------------------ many waypoints
@@ -137,7 +157,9 @@ def cable_space_spline(robot: CableRobot, waypoints: Sequence[Waypoint]) -> Piec
     _check_times(waypoints)
     times = np.array([w.time for w in waypoints])
     lengths = inverse_kinematics(robot, np.array([w.pose for w in waypoints])).T
-    return _concatenate([_spline_through(times[idx], lengths[:, idx]) for idx in _stop_segments(waypoints)])
+    return with_space(
+        _concatenate([_spline_through(times[idx], lengths[:, idx]) for idx in _stop_segments(waypoints)]), "cable"
+    )
 
 
 def time_scaling(tau: np.ndarray, kind: str = "quintic") -> tuple[np.ndarray, np.ndarray]:
@@ -205,7 +227,7 @@ def task_space_path(
             poses = np.array([waypoints[i].pose for i in idx]).T
             poses[3:] = np.unwrap(poses[3:], axis=1)
             pieces.append(_spline_through(times, poses))
-    return _concatenate(pieces)
+    return with_space(_concatenate(pieces), "task")
 
 
 def stop_and_go_path(
@@ -250,7 +272,7 @@ def stop_and_go_path(
         r_all.append(rates[:, first:])
     values = np.hstack(v_all)
     values[3:] = np.unwrap(values[3:], axis=1)
-    return PiecewisePolynomial.CubicHermite(np.concatenate(t_all), values, np.hstack(r_all))
+    return with_space(PiecewisePolynomial.CubicHermite(np.concatenate(t_all), values, np.hstack(r_all)), "task")
 
 
 def task_to_cable(robot: CableRobot, pose_traj: PiecewisePolynomial, rate_hz: float = 200.0) -> PiecewisePolynomial:
@@ -265,7 +287,7 @@ def task_to_cable(robot: CableRobot, pose_traj: PiecewisePolynomial, rate_hz: fl
         d = dposes.value(ti).ravel()
         twist = np.r_[d[:3], angular_velocity_from_rpy_rate(poses[j, 3:], d[3:])]
         rates[j] = J[j] @ twist
-    return PiecewisePolynomial.CubicHermite(t, inverse_kinematics(robot, poses).T, rates.T)
+    return with_space(PiecewisePolynomial.CubicHermite(t, inverse_kinematics(robot, poses).T, rates.T), "cable")
 
 
 def sample_times(traj: PiecewisePolynomial, rate_hz: float) -> np.ndarray:

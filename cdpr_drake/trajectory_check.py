@@ -21,7 +21,7 @@ from cdpr_drake.pose import angular_velocity_from_rpy_rate, rotation_error
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sag import sag_tension_distribution
 from cdpr_drake.statics import tension_distribution
-from cdpr_drake.trajectory import sample_times
+from cdpr_drake.trajectory import sample_times, space_of
 from cdpr_drake.workspace import pose_inside_frame
 
 
@@ -78,11 +78,23 @@ def _runs(t: np.ndarray, bad: np.ndarray, value: np.ndarray, worst: Callable) ->
 
 
 def trajectory_space(robot: CableRobot, traj: PiecewisePolynomial, space: str | None = None) -> str:
-    """ "task" or "cable": ``space`` checked against the trajectory's rows, or told from them when None."""
+    """ "task" or "cable": ``space``, else the space the trajectory was planned in (every planner of
+    :mod:`cdpr_drake.trajectory` marks its own), checked against the rows.
+
+    A trajectory built by hand (no planner's mark) and no ``space`` is read by its rows only where they
+    say one thing: 6 rows of an n != 6 robot are a pose, n rows are lengths; for a 6-cable robot give space=.
+    """
+    planned = space_of(traj)
+    if space is not None and planned is not None and space != planned:
+        raise TrajectoryError(f"space: the trajectory was planned in {planned} space, not {space}")
+    space = space or planned
     rows = traj.rows()
     if space is None:
         if rows == robot.n_cables == 6:
-            raise TrajectoryError("space: a 6-row trajectory of a 6-cable robot is ambiguous; give space=")
+            raise TrajectoryError(
+                "space: a hand-built 6-row trajectory of a 6-cable robot could be poses or lengths; give space= "
+                "(or mark it with cdpr_drake.trajectory.with_space)"
+            )
         space = "cable" if rows == robot.n_cables else "task" if rows == 6 else ""
     if (
         space not in ("cable", "task")

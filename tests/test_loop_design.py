@@ -271,3 +271,22 @@ def test_caspr_models_as_bare_robot_files_track_a_move_on_the_defaults(caspr_dir
     m = run(build_diagram(robot, workspace_move(robot, 0.02, 1.0, 0.2), SimulationConfig())).metrics
     assert m["slack_events"] == 0
     assert m["rms_position_error_m"] <= 2e-4 * diag and m["max_position_error_m"] <= 1e-3 * diag
+
+
+def test_a_plan_knows_its_space_so_a_6_cable_robot_needs_no_space_argument():
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from cdpr_drake.trajectory import space_of, task_to_cable
+    from cdpr_drake.trajectory_check import trajectory_space
+
+    # a 6-cable robot: the seed's top four cables and two of its bottom ones
+    six = SEED.subset([0, 1, 2, 3, 4, 6])
+    line = task_space_path(six, [Waypoint(six.home_pose, 0.0), Waypoint(six.home_pose, 1.0)])
+    lengths = task_to_cable(six, line)
+    assert (space_of(line), space_of(lengths)) == ("task", "cable")
+    assert trajectory_space(six, line) == "task" and trajectory_space(six, lengths) == "cable"
+    with pytest.raises(TrajectoryError, match="planned in task space, not cable"):
+        trajectory_space(six, line, "cable")
+    by_hand = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.zeros((6, 2)))
+    with pytest.raises(TrajectoryError, match="give space="):
+        trajectory_space(six, by_hand)
