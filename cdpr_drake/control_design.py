@@ -31,10 +31,13 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RotationMatrix
 
 from cdpr_drake.cable_model import WinchModel, evaluate, spool_acceleration, unstretched_length
 from cdpr_drake.errors import ConfigError
 from cdpr_drake.kinematics import inverse_kinematics
+from cdpr_drake.pose import rotation_matrices
 from cdpr_drake.robot import GRAVITY_W, CableRobot
 from cdpr_drake.statics import tension_distribution
 
@@ -55,42 +58,9 @@ def _skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-def _rotation(phi: np.ndarray) -> np.ndarray:
-    """exp([phi]x) (3, 3), Rodrigues."""
-    angle = float(np.linalg.norm(phi))
-    if angle < 1e-300:
-        return np.eye(3)
-    k = _skew(phi / angle)
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
-
-
-def _quaternion(R: np.ndarray) -> np.ndarray:
-    """(w, x, y, z) of a rotation matrix (Shepperd's method)."""
-    t = np.trace(R)
-    if t > 0:
-        s = 2.0 * math.sqrt(1.0 + t)
-        return np.array([s / 4, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s])
-    i = int(np.argmax(np.diag(R)))
-    j, k = (i + 1) % 3, (i + 2) % 3
-    s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-    q = np.empty(4)
-    q[0] = (R[k, j] - R[j, k]) / s
-    q[1 + i] = s / 4
-    q[1 + j] = (R[j, i] + R[i, j]) / s
-    q[1 + k] = (R[k, i] + R[i, k]) / s
-    return q
-
-
 def rpy_matrix(rpy: np.ndarray) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
+    """R_WP (3, 3) of roll-pitch-yaw angles (3,) (:func:`cdpr_drake.pose.rotation_matrices`)."""
+    return rotation_matrices(np.asarray(rpy, float))
 
 
 def platform_mass_matrix(robot: CableRobot, R_WP: np.ndarray, payload_mass: float = 0.0) -> np.ndarray:
@@ -162,8 +132,12 @@ def linearize(robot: CableRobot, pose: np.ndarray, ea_scale: float = 1.0, tensio
     def xdot(xi: np.ndarray, u: np.ndarray) -> np.ndarray:
         dp, dphi, theta = xi[:3], xi[3:6], xi[6 : 6 + n]
         v, w, theta_dot = xi[6 + n : 9 + n], xi[9 + n : 12 + n], xi[12 + n :]
-        R = _rotation(dphi) @ R0
-        x_P = np.r_[_quaternion(R), pose[:3] + dp, w, v]
+        angle = float(np.linalg.norm(dphi))
+        R_WP = RotationMatrix(AngleAxis(angle, dphi / angle)) if angle > 0 else RotationMatrix()
+        R_WP = R_WP @ RotationMatrix(R0)
+        R = R_WP.matrix()
+        q = R_WP.ToQuaternion()
+        x_P = np.r_[q.w(), q.x(), q.y(), q.z(), pose[:3] + dp, w, v]
         spool = np.r_[theta, theta_dot]
         T, F_P, _ = evaluate(model, x_P, spool)  # F_P = [tau_Po_W; f_Po_W]
         c = R @ robot.p_PoPcm_P
