@@ -291,7 +291,7 @@ class CatenaryResult:
         tension_A, tension_B: the tension at each end (N).
         sag: the largest distance of the cable below its chord, across it (m; see :func:`catenary_sag`).
         iterations: Newton iterations (0: closed form).
-        converged: the span equations hold to 1e-9 of the cable's size.
+        converged: the span equations hold to 1e-9 of the cable's size (False whenever a force is not finite).
     """
 
     f_A_W: np.ndarray
@@ -319,9 +319,10 @@ def elastic_catenary(
     """
     p_WA, p_WB = np.asarray(p_WA, float), np.asarray(p_WB, float)
     L0, EA, w = float(unstretched_length), float(EA), float(weight_per_length)
-    if not (L0 > 0 and EA > 0 and w >= 0) or not (np.all(np.isfinite(p_WA)) and np.all(np.isfinite(p_WB))):
+    finite = np.all(np.isfinite([L0, EA, w])) and np.all(np.isfinite(p_WA)) and np.all(np.isfinite(p_WB))
+    if not (L0 > 0 and EA > 0 and w >= 0) or not finite:
         raise CableModelError(
-            f"elastic_catenary: need finite ends, unstretched_length > 0, EA > 0, weight_per_length >= 0 "
+            f"elastic_catenary: need finite ends and finite unstretched_length > 0, EA > 0, weight_per_length >= 0 "
             f"(got L0={L0:g} m, EA={EA:g} N, w={w:g} N/m)"
         )
     d = p_WB - p_WA
@@ -341,7 +342,7 @@ def elastic_catenary(
         float(np.linalg.norm(f_B)),
         float(catenary_sag(h, v, H, V, L0, EA, w)),
         int(max(iterations, 0)),
-        iterations >= 0,
+        bool(iterations >= 0 and np.all(np.isfinite(f_A)) and np.all(np.isfinite(f_B))),
     )
 
 

@@ -404,3 +404,62 @@ def test_cable_names_may_be_any_sequence_of_strings_but_not_numbers():
 def test_export_to_an_empty_name_is_refused(capsys):
     assert main(["export", "--out", ""]) == 2
     assert "an empty file name" in _one_error_line(capsys)
+
+
+@pytest.mark.parametrize("digit", ["²", "⁰", "١"])
+def test_a_fault_cable_index_is_ascii_digits_only(digit):
+    from cdpr_drake.jobs.simulate import parse_faults
+
+    with pytest.raises(CdprError, match="no cable"):
+        parse_faults([f"cable_break:{digit}:0.1"], CableRobot.preset("seed"))
+
+
+@pytest.mark.parametrize(
+    "L0, EA, w", [(np.inf, 1.0, 10.0), (1.0, np.inf, 10.0), (1.0, 1e5, np.inf), (np.nan, 1e5, 1.0)]
+)
+def test_a_non_finite_catenary_input_is_named_not_converged(L0, EA, w):
+    from cdpr_drake.catenary import elastic_catenary
+    from cdpr_drake.errors import CableModelError
+
+    with pytest.raises(CableModelError, match="finite unstretched_length"):
+        elastic_catenary([0, 0, 1], [1, 0, 0], L0, EA, w)
+
+
+def test_extreme_finite_catenary_inputs_never_claim_convergence_with_nan_forces():
+    from cdpr_drake.catenary import elastic_catenary
+
+    for L0, EA, w, warm in [(1.5, 1e-308, 10.0, None), (1.5, 1e5, 1e300, None), (1.5, 1e5, 1.0, (1e300, 1e300))]:
+        result = elastic_catenary([0, 0, 1], [1, 0, 0], L0, EA, w, warm)
+        finite = np.all(np.isfinite(result.f_A_W)) and np.all(np.isfinite(result.f_B_W))
+        assert finite or not result.converged
+
+
+def _listening(port: int) -> set[str]:
+    """The local addresses (hex, as /proc/net/tcp* gives them) listening on ``port``."""
+    found = set()
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if not os.path.exists(name):
+            continue
+        with open(name) as f:
+            for line in f.readlines()[1:]:
+                local, state = line.split()[1], line.split()[3]
+                address, hex_port = local.rsplit(":", 1)
+                if state == "0A" and int(hex_port, 16) == port:  # 0A: LISTEN
+                    found.add(address)
+    return found
+
+
+def test_the_local_sweep_cluster_dashboard_listens_on_loopback_only():
+    from urllib.parse import urlparse
+
+    from cdpr_drake.experiments.runner import local_cluster
+
+    if not os.path.exists("/proc/net/tcp"):
+        pytest.skip("no /proc/net/tcp to list the listening sockets")
+    cluster = local_cluster(1)
+    try:
+        port = urlparse(cluster.dashboard_link).port
+        addresses = _listening(port)
+        assert addresses and addresses <= {"0100007F", "00000000000000000000000001000000"}  # 127.0.0.1, ::1
+    finally:
+        cluster.close()

@@ -126,8 +126,12 @@ def execute(spec: SweepSpec, run_id: int) -> dict:
     return row
 
 
-def local_cluster(workers: int | None = None, dashboard_address: str = ":8787") -> LocalCluster:
-    """A Dask cluster on this machine: ``workers`` processes (default: one per core), one thread each."""
+def local_cluster(workers: int | None = None, dashboard_address: str = "127.0.0.1:8787") -> LocalCluster:
+    """A Dask cluster on this machine: ``workers`` processes (default: one per core), one thread each.
+
+    Its dashboard listens on ``dashboard_address``, the loopback interface unless asked (":8787" would
+    answer on every interface of the machine).
+    """
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     count = workers or cores
     with dask.config.set(WORKER_CONFIG):  # the nannies hand the config to their workers (and restarted ones)

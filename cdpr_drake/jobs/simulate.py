@@ -73,7 +73,8 @@ def parse_faults(specs: list[str], robot: CableRobot) -> FaultSchedule:
             raise CdprError(f"--fault {short(spec)}: expected KIND:CABLE:TIME[:VALUE], e.g. cable_break:top_pp:1.5")
         kind, cable, time_s = parts[:3]
         names = list(robot.cable_names)
-        index = names.index(cable) if cable in names else (int(cable) if cable.isdigit() else -1)
+        plain = cable.isascii() and cable.isdigit()  # str.isdigit alone takes "²" and Arabic-Indic digits
+        index = names.index(cable) if cable in names else (int(cable) if plain else -1)
         if not 0 <= index < robot.n_cables:
             raise CdprError(f"--fault {short(spec)}: no cable {short(cable)}; the cables are {', '.join(names)}")
         try:
