@@ -301,6 +301,9 @@ def load_config(path: str) -> SimulationConfig:
     if data is None:
         return SimulationConfig()
     validation.mapping(data, path, ConfigError, {f.name for f in dataclasses.fields(SimulationConfig)})
+    for name, value in data.items():  # a quoted number is text, as in every other loader ("５" is no number)
+        if name in _RANGES and isinstance(value, str):
+            raise ConfigError(f"{path}: field '{name}': expected a number, got {validation.short(value)}")
     try:
         loaded = yaml_load_typed(schema=_SCHEMA, data=text)
     except OverflowError:  # a huge whole number: the strict check names the field and its range

@@ -463,3 +463,11 @@ def test_the_local_sweep_cluster_dashboard_listens_on_loopback_only():
         assert addresses and addresses <= {"0100007F", "00000000000000000000000001000000"}  # 127.0.0.1, ::1
     finally:
         cluster.close()
+
+
+@pytest.mark.parametrize("text", ['control_period: "０.００１"\n', 'control_period: "0.001"\n', 'kp: "５５５５５"\n'])
+def test_a_quoted_or_full_width_number_in_settings_is_refused_as_in_robot_files(tmp_path, text):
+    path = tmp_path / "settings.yaml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError, match="expected a number"):
+        load_config(str(path))
