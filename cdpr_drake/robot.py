@@ -27,22 +27,8 @@ from cdpr_drake.winch_sizing import WINCH_FIELDS, size_winches
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 """Gravitational acceleration in W (m/s^2)."""
 
-PER_CABLE_SCALARS = (
-    "pulley_radii",
-    "f_min",
-    "f_max",
-    "length_min",
-    "length_max",
-    "cable_EA",
-    "cable_damping",
-    "spool_radius",
-    "rotor_inertia",
-    "spool_viscous_friction",
-    "spool_coulomb_friction",
-    "torque_max",
-    "cable_weight",
-)
-"""The fields holding one number per cable, (n,)."""
+PER_CABLE_SCALARS = ("pulley_radii", "f_min", "f_max", "length_min", "length_max", *WINCH_FIELDS, "cable_weight")
+"""The fields holding one number per cable, (n,) (the winch fields: :data:`cdpr_drake.winch_sizing.WINCH_FIELDS`)."""
 
 # Anchors closer than this are taken as coincident (m).
 _COINCIDENT_TOL = 1e-9
