@@ -11,9 +11,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.diagrams.station import CdprStation, build_diagram, make_simulator
+from cdpr_drake.diagrams.station import CdprStation, build_diagram, make_simulator, poses_at
 from cdpr_drake.faults import KINDS, FaultSchedule
-from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
+from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.pose import quaternion_wxyz_to_rpy, rotation_error
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
@@ -50,15 +50,8 @@ def poses_from_states(states: np.ndarray) -> np.ndarray:
 
 
 def _planned(station: CdprStation, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    traj = station.trajectory
-    tt = np.clip(t, traj.start_time(), traj.end_time())
-    values = np.array([traj.value(ti).ravel() for ti in tt])
-    if station.space == "task":
-        return values[:, :6], inverse_kinematics(station.robot, values[:, :6])
-    start = forward_kinematics(station.robot, values[0])
-    # Cable-space lengths are inconsistent mid-move: follow the least-squares pose along the path.
-    poses = forward_kinematics(station.robot, values, initial_guess=start.pose, track=True, fallback=False).pose
-    return poses, values
+    poses, values = poses_at(station.robot, station.trajectory, station.space, t)
+    return poses, inverse_kinematics(station.robot, poses) if station.space == "task" else values
 
 
 def limit_violations(

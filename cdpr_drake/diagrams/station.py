@@ -197,14 +197,25 @@ def _controller(robot: CableRobot, config: SimulationConfig) -> Diagram:
     return diagram
 
 
-def plan_poses(robot: CableRobot, trajectory: PiecewisePolynomial, space: str, samples: int = 60) -> np.ndarray:
-    """(samples, 6) poses of the plan at evenly spaced times (FK of the lengths in cable space)."""
-    t = np.linspace(trajectory.start_time(), trajectory.end_time(), samples)
-    values = np.array([trajectory.value(ti).ravel() for ti in t])
+def poses_at(
+    robot: CableRobot, trajectory: PiecewisePolynomial, space: str, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(poses (T, 6), values (T, rows)) of the plan at times t (T,), clipped to its span.
+
+    Cable space: the lengths are inconsistent mid-move, so the poses follow the least-squares pose along
+    the path (tracking FK from the first sample's), never a global restart at every sample.
+    """
+    tt = np.clip(np.asarray(t, float), trajectory.start_time(), trajectory.end_time())
+    values = np.array([trajectory.value(ti).ravel() for ti in tt])
     if space == "task":
-        return values[:, :6]
+        return values[:, :6], values
     start = forward_kinematics(robot, values[0])
-    return forward_kinematics(robot, values, initial_guess=start.pose, track=True, fallback=False).pose
+    return forward_kinematics(robot, values, initial_guess=start.pose, track=True, fallback=False).pose, values
+
+
+def plan_poses(robot: CableRobot, trajectory: PiecewisePolynomial, space: str, samples: int = 60) -> np.ndarray:
+    """(samples, 6) poses of the plan at evenly spaced times (:func:`poses_at`)."""
+    return poses_at(robot, trajectory, space, np.linspace(trajectory.start_time(), trajectory.end_time(), samples))[0]
 
 
 def start_state(
