@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean lcmtypes
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
+
+# The LCM message types (cdpr_drake/lcmtypes/*.lcm) to Python; the generated files are checked in.
+lcmtypes: $(STAMP)
+	cd cdpr_drake && ../$(VENV)/bin/lcm-gen --python --ppath . lcmtypes/*.lcm
 
 clean:
 	rm -rf $(VENV) results

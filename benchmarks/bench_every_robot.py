@@ -25,8 +25,8 @@ import time
 import numpy as np
 
 from cdpr_drake import CableRobot
+from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import run
-from cdpr_drake.diagrams.station import build_diagram
 from cdpr_drake.errors import CdprError
 from cdpr_drake.presets import PRESETS, caspr_reference_dir
 from cdpr_drake.random_robot import random_robot

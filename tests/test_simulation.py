@@ -14,7 +14,7 @@ from cdpr_drake.cable_model import (
     stretched_length,
     unstretched_length,
 )
-from cdpr_drake.diagrams import OUTPUT_PORTS, SUBSYSTEMS, build_diagram, make_simulator, run
+from cdpr_drake.diagrams import OUTPUT_PORTS, STATION_SUBSYSTEMS, SUBSYSTEMS, build_diagram, make_simulator, run
 from cdpr_drake.diagrams.stability import loop_stability
 from cdpr_drake.sim_config import ConfigError, SimulationConfig
 from cdpr_drake.statics import tension_distribution
@@ -60,9 +60,13 @@ def test_slack_cable_gives_exactly_zero_force():
 
 def test_station_has_the_papers_named_parts_and_exported_ports():
     station = build_diagram(SEED, default_trajectory(SEED, duration=0.5))
-    assert station.diagram.get_name() == "cdpr_station"
+    assert station.diagram.get_name() == "cdpr_simulation"
     for name in SUBSYSTEMS:
         assert station.diagram.GetSubsystemByName(name).get_name() == name
+    assert station.station.get_name() == "cdpr_station"
+    for name in STATION_SUBSYSTEMS:
+        assert station.station.GetSubsystemByName(name).get_name() == name
+    assert station.controller.GetSubsystemByName("ik").get_name() == "ik"
     for instance in ("ground", "platform"):
         assert station.plant.HasModelInstanceNamed(instance), instance
     for name in OUTPUT_PORTS:

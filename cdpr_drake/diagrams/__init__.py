@@ -1,23 +1,35 @@
-"""Diagram builders: the cable robot as a Drake station, wired from cdpr_drake.systems and Drake's own systems."""
+"""Diagram builders: the station (the robot), the controllers, the reference and the assembled loop."""
 
-from cdpr_drake.diagrams.simulation import SimulationLog, run, simulate
-from cdpr_drake.diagrams.station import (
+from cdpr_drake.diagrams.controllers import CONTROLLER_INPUTS, make_cable_controller
+from cdpr_drake.diagrams.loop import (
     OUTPUT_PORTS,
+    REFERENCE_OUTPUTS,
     SUBSYSTEMS,
     CdprStation,
     build_diagram,
     build_teleop_diagram,
+    make_reference,
     make_simulator,
 )
+from cdpr_drake.diagrams.simulation import SimulationLog, run, simulate
+from cdpr_drake.diagrams.station import STATION_INPUTS, STATION_OUTPUTS, STATION_SUBSYSTEMS, make_station
 
 __all__ = [
+    "CONTROLLER_INPUTS",
     "OUTPUT_PORTS",
+    "REFERENCE_OUTPUTS",
+    "STATION_INPUTS",
+    "STATION_OUTPUTS",
+    "STATION_SUBSYSTEMS",
     "SUBSYSTEMS",
     "CdprStation",
     "SimulationLog",
     "build_diagram",
     "build_teleop_diagram",
+    "make_cable_controller",
+    "make_reference",
     "make_simulator",
+    "make_station",
     "run",
     "simulate",
 ]

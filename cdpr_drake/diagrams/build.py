@@ -25,8 +25,8 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import SpatialInertia
 
 from cdpr_drake.construction.sequence import BuildSequence
+from cdpr_drake.diagrams.loop import build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import SimulationLog, run
-from cdpr_drake.diagrams.station import build_diagram, make_simulator
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
 from cdpr_drake.systems.bricks import brick_path
@@ -78,7 +78,7 @@ def simulate_build(
 
     ``t_final``: stop there (s; default: the sequence's end); bricks not yet released stay NaN.
     ``generator``: draws the station's random parts (encoder noise, stiffness spread) as in
-    :func:`~cdpr_drake.diagrams.station.make_simulator`; without one they keep their defaults."""
+    :func:`~cdpr_drake.diagrams.loop.make_simulator`; without one they keep their defaults."""
     config = config or SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
     if meshcat is not None and config.visual_fps > BUILD_VISUAL_FPS:
         config = config.replace(visual_fps=BUILD_VISUAL_FPS)

@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.diagrams.station import CdprStation, build_diagram, make_simulator, poses_at
+from cdpr_drake.diagrams.loop import KNOWN_CONTROLLERS, CdprStation, build_diagram, make_simulator, poses_at
 from cdpr_drake.faults import KINDS, FaultSchedule
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.pose import quaternion_wxyz_to_rpy, rotation_error
@@ -123,8 +123,10 @@ def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> di
         "coulomb_friction": cfg.coulomb_friction,
         "encoder_counts": cfg.encoder_counts,
         "encoder_noise_rad": cfg.encoder_noise,
-        "controller": cfg.controller,
-        "gains": {"kp": cfg.per_cable("kp"), "ki": cfg.per_cable("ki"), "kd": cfg.per_cable("kd")}
+        "controller": cfg.controller if station.controller_kind != "custom" else "custom",
+        "gains": None
+        if station.controller_kind == "custom"
+        else {"kp": cfg.per_cable("kp"), "ki": cfg.per_cable("ki"), "kd": cfg.per_cable("kd")}
         if cfg.controller == "pid"
         else {"ct_frequency_hz": cfg.ct_frequency_hz, "ct_damping": cfg.ct_damping},
         "tracking_tolerance_m": cfg.tracking_tolerance,
@@ -135,6 +137,11 @@ def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> di
 
 def _loop_metrics(station: CdprStation) -> dict | None:
     """The checked loop's figures at its worst pose (metrics.json's ``loop``)."""
+    if station.controller_kind not in KNOWN_CONTROLLERS:
+        return {
+            "checked": False,
+            "reason": f"a user's controller: the loop check knows {' and '.join(KNOWN_CONTROLLERS)}",
+        }
     if station.loop is None:
         return None
     worst = station.loop.worst

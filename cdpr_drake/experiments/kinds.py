@@ -35,8 +35,8 @@ from pydrake.common import RandomGenerator
 from cdpr_drake import calibration as cal
 from cdpr_drake.construction import load_plan
 from cdpr_drake.diagrams.build import build_report, simulate_build
+from cdpr_drake.diagrams.loop import build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import limit_violations, run
-from cdpr_drake.diagrams.station import build_diagram, make_simulator
 from cdpr_drake.errors import ExperimentError
 from cdpr_drake.faults import KINDS as FAULT_KINDS
 from cdpr_drake.faults import Fault, FaultSchedule

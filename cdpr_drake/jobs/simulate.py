@@ -14,8 +14,8 @@ from pydrake.geometry import Meshcat
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake import interrupts, plotting
+from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import limit_violations, run
-from cdpr_drake.diagrams.station import build_diagram
 from cdpr_drake.errors import CdprError, TrajectoryError
 from cdpr_drake.faults import Fault, FaultSchedule
 from cdpr_drake.io_utils import write_json_atomic, write_text_atomic

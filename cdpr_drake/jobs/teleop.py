@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from cdpr_drake.diagrams.station import build_teleop_diagram, make_simulator
+from cdpr_drake.diagrams.loop import build_teleop_diagram, make_simulator
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.systems.teleop import refusal_message
 from cdpr_drake.systems.visualization import make_meshcat

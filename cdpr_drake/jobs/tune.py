@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.diagrams.station import plan_poses
+from cdpr_drake.diagrams.loop import plan_poses
 from cdpr_drake.io_utils import write_text_atomic
 from cdpr_drake.loop_setup import LoopSetup, check_poses, setup_loop
 from cdpr_drake.robot import CableRobot

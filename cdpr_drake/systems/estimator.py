@@ -26,6 +26,8 @@ class ForwardKinematicsEstimator(LeafSystem):
         robot: the robot.
         period: the update period (s).
         pose0: (6,) the default estimate (the start pose).
+        default_tensions: (n,) the tensions (N) used while ``feedforward_tensions`` is unconnected
+            (default: none, the input must be connected).
         consistency_tolerance: RMS length residual (m) above which a warm solve
             is redone globally; default 1e-3 of the frame's diagonal (0.9 mm on
             the seed robot), far above the measurement's inconsistency (about
@@ -33,7 +35,7 @@ class ForwardKinematicsEstimator(LeafSystem):
 
     Input ports:
         cable_lengths (n): measured unstretched lengths (m).
-        feedforward_tensions (n): planned tensions (N).
+        feedforward_tensions (n): planned tensions (N); may stay unconnected with ``default_tensions``.
     Output ports:
         estimated_pose (6): [p_WPo; rpy], held between updates.
         cold_restarts (1): warm solves redone by the global search so far.
@@ -41,7 +43,12 @@ class ForwardKinematicsEstimator(LeafSystem):
     """
 
     def __init__(
-        self, robot: CableRobot, period: float, pose0: np.ndarray, consistency_tolerance: float | None = None
+        self,
+        robot: CableRobot,
+        period: float,
+        pose0: np.ndarray,
+        default_tensions: np.ndarray | None = None,
+        consistency_tolerance: float | None = None,
     ) -> None:
         super().__init__()
         n = robot.n_cables
@@ -49,6 +56,7 @@ class ForwardKinematicsEstimator(LeafSystem):
         tol = 1e-3 * frame_diagonal(robot) if consistency_tolerance is None else float(consistency_tolerance)
         self._tracker = PoseTracker.of(robot, tol)
         self._EA = np.ascontiguousarray(robot.cable_EA, dtype=float)
+        self._default_tensions = None if default_tensions is None else np.asarray(default_tensions, float)
         self._lengths_port = self.DeclareVectorInputPort("cable_lengths", n)
         self._ff_port = self.DeclareVectorInputPort("feedforward_tensions", n)
         self._pose_index = self.DeclareDiscreteState(np.asarray(pose0, float))
@@ -59,7 +67,9 @@ class ForwardKinematicsEstimator(LeafSystem):
 
     def _update(self, context, discrete_state) -> None:
         l0 = self._lengths_port.Eval(context)
-        lengths = stretched_length(l0, self._ff_port.Eval(context), self._EA)
+        port = self._ff_port
+        tensions = port.Eval(context) if self._default_tensions is None or port.HasValue(context) else None
+        lengths = stretched_length(l0, self._default_tensions if tensions is None else tensions, self._EA)
         guess = context.get_discrete_state(self._pose_index).get_value()
         pose, restarted = track_pose(self._tracker, lengths, guess)
         discrete_state.set_value(self._pose_index, pose)

@@ -1,0 +1,323 @@
+"""The station's hardware interface over LCM, and a driver simulator that answers it.
+
+The interface (:func:`make_station_interface`, or ``make_station(..., hardware=True)``) has the
+station's command port and its measured outputs; it publishes the command and subscribes to the
+winch drivers' status:
+
+| channel (default)   | message (cdpr_drake/lcmtypes)  | from -> to           | content                        |
+|---------------------|--------------------------------|----------------------|--------------------------------|
+| ``CDPR_COMMAND``    | ``cdpr_command_t``             | controller -> drives | spool_torque (n; N m)          |
+| ``CDPR_STATUS``     | ``cdpr_status_t``              | drives -> controller | spool_angle, spool_velocity,   |
+|                     |                                |                      | spool_torque (n each)          |
+
+The command is published every control period; a real driver latches the
+latest command at its own control tick, clips it to its limit and answers with
+one status per tick (the encoders' angle, their filtered speed and the torque
+it applies). :func:`make_driver_simulator` is that driver, played by the
+simulated station: the loop runs against it over ``memq://`` in one process
+(:func:`run_over_lcm`), exactly as it would against the drives over UDP multicast.
+
+Ports of the interface: input ``spool_torque`` (n), and ``feedforward_tensions`` (n) with the
+estimator; outputs ``measured_spool_state`` (2n), ``cable_lengths`` (n), ``spool_torques`` (n) and,
+with the estimator, ``estimated_pose`` (6). A real robot has no ``plant_state`` or ``cable_tensions``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.primitives import LogVectorOutput
+from pydrake.trajectories import PiecewisePolynomial
+
+from cdpr_drake.diagrams.loop import build_diagram, poses_at, simulator_for
+from cdpr_drake.diagrams.station import make_station, rest_state
+from cdpr_drake.feedforward import static_tensions
+from cdpr_drake.kinematics import inverse_kinematics
+from cdpr_drake.lcmtypes import cdpr_command_t, cdpr_status_t
+from cdpr_drake.robot import CableRobot
+from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.systems import ForwardKinematicsEstimator
+
+COMMAND_CHANNEL = "CDPR_COMMAND"
+STATUS_CHANNEL = "CDPR_STATUS"
+STATUS_OFFSET = 0.05
+"""The drivers answer a quarter of a control period after their tick (the tick's encoder sample and torque)."""
+COMMAND_OFFSET = 0.95
+"""The interface publishes its command three quarters of a period after the tick, from the tick's status:
+the drivers latch it at the next tick, one sample after the encoders were read, as in the simulated station."""
+
+
+class CommandSender(LeafSystem):
+    """Input spool_torque (n) -> output command (abstract ``cdpr_command_t``)."""
+
+    def __init__(self, n: int) -> None:
+        super().__init__()
+        self._n = n
+        self._torque = self.DeclareVectorInputPort("spool_torque", n)
+        self.DeclareAbstractOutputPort("command", lambda: AbstractValue.Make(cdpr_command_t()), self._calc)
+
+    def _calc(self, context, output) -> None:
+        msg = cdpr_command_t()
+        msg.utime = int(round(context.get_time() * 1e6))
+        msg.num_cables = self._n
+        msg.spool_torque = [float(v) for v in self._torque.Eval(context)]
+        output.set_value(msg)
+
+
+class CommandReceiver(LeafSystem):
+    """Input command (abstract ``cdpr_command_t``) -> output spool_torque (n); ``default`` until the first."""
+
+    def __init__(self, n: int, default: np.ndarray) -> None:
+        super().__init__()
+        self._n, self._default = n, np.asarray(default, float)
+        self._msg = self.DeclareAbstractInputPort("command", AbstractValue.Make(cdpr_command_t()))
+        self.DeclareVectorOutputPort("spool_torque", n, self._calc)
+
+    def _calc(self, context, output: BasicVector) -> None:
+        msg = self._msg.Eval(context)
+        if msg.num_cables == 0:  # nothing received yet
+            output.SetFromVector(self._default)
+            return
+        if msg.num_cables != self._n:
+            raise ValueError(f"{COMMAND_CHANNEL}: a command for {msg.num_cables} cables, the robot has {self._n}")
+        output.SetFromVector(msg.spool_torque)
+
+
+class StatusSender(LeafSystem):
+    """Inputs measured_spool_state (2n), spool_torques (n) -> output status (abstract ``cdpr_status_t``)."""
+
+    def __init__(self, n: int) -> None:
+        super().__init__()
+        self._n = n
+        self._spools = self.DeclareVectorInputPort("measured_spool_state", 2 * n)
+        self._torques = self.DeclareVectorInputPort("spool_torques", n)
+        self.DeclareAbstractOutputPort("status", lambda: AbstractValue.Make(cdpr_status_t()), self._calc)
+
+    def _calc(self, context, output) -> None:
+        n = self._n
+        x = self._spools.Eval(context)
+        msg = cdpr_status_t()
+        msg.utime = int(round(context.get_time() * 1e6))
+        msg.num_cables = n
+        msg.spool_angle = [float(v) for v in x[:n]]
+        msg.spool_velocity = [float(v) for v in x[n:]]
+        msg.spool_torque = [float(v) for v in self._torques.Eval(context)]
+        output.set_value(msg)
+
+
+class StatusReceiver(LeafSystem):
+    """Input status (abstract ``cdpr_status_t``) -> measured_spool_state (2n), spool_torques (n),
+    cable_lengths (n; L_ref - rho theta); the defaults (theta0 at rest, the holding torques) until the first."""
+
+    def __init__(self, L_ref: np.ndarray, rho: np.ndarray, theta0: np.ndarray, torque0: np.ndarray) -> None:
+        super().__init__()
+        n = len(L_ref)
+        self._n = n
+        self._L_ref, self._rho = np.asarray(L_ref, float), np.asarray(rho, float)
+        self._theta0, self._torque0 = np.asarray(theta0, float), np.asarray(torque0, float)
+        self._msg = self.DeclareAbstractInputPort("status", AbstractValue.Make(cdpr_status_t()))
+        self.DeclareVectorOutputPort("measured_spool_state", 2 * n, self._calc_spools)
+        self.DeclareVectorOutputPort("spool_torques", n, self._calc_torques)
+        self.DeclareVectorOutputPort("cable_lengths", n, self._calc_lengths)
+
+    def _status(self, context):
+        msg = self._msg.Eval(context)
+        if msg.num_cables == 0:
+            return None
+        if msg.num_cables != self._n:
+            raise ValueError(f"{STATUS_CHANNEL}: a status of {msg.num_cables} cables, the robot has {self._n}")
+        return msg
+
+    def _calc_spools(self, context, output: BasicVector) -> None:
+        msg = self._status(context)
+        if msg is None:
+            output.SetFromVector(np.r_[self._theta0, np.zeros(self._n)])
+        else:
+            output.SetFromVector(np.r_[msg.spool_angle, msg.spool_velocity])
+
+    def _calc_torques(self, context, output: BasicVector) -> None:
+        msg = self._status(context)
+        output.SetFromVector(self._torque0 if msg is None else np.asarray(msg.spool_torque, float))
+
+    def _calc_lengths(self, context, output: BasicVector) -> None:
+        msg = self._status(context)
+        theta = self._theta0 if msg is None else np.asarray(msg.spool_angle, float)
+        output.SetFromVector(self._L_ref - self._rho * theta)
+
+
+def _holding(robot: CableRobot, config: SimulationConfig, pose0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(static tensions (n,), holding torques (n,)) at pose0."""
+    f = static_tensions(robot, pose0[None], float(config.tension_margin))[0]
+    return f, robot.spool_radius * f
+
+
+def make_station_interface(
+    robot: CableRobot,
+    config: SimulationConfig,
+    *,
+    lcm: DrakeLcm | None = None,
+    pose0: np.ndarray | None = None,
+    estimator: bool = True,
+    command_channel: str = COMMAND_CHANNEL,
+    status_channel: str = STATUS_CHANNEL,
+) -> Diagram:
+    """The Diagram ``cdpr_station`` that talks to the winch drivers over LCM (see the module docstring).
+
+    ``config`` must be resolved (:func:`cdpr_drake.diagrams.station.resolved`). ``lcm``: the DrakeLcm
+    (default: a new one on the environment's LCM_DEFAULT_URL); the command is published every
+    ``config.control_period``.
+    """
+    pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
+    lcm = lcm or DrakeLcm()
+    n = robot.n_cables
+    L_ref = inverse_kinematics(robot, robot.home_pose)
+    f0, tau0 = _holding(robot, config, pose0)
+    b = DiagramBuilder()
+    bus = b.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
+    sender = b.AddNamedSystem("command_sender", CommandSender(n))
+    publisher = b.AddNamedSystem(
+        "command_publisher",
+        LcmPublisherSystem.Make(
+            command_channel,
+            cdpr_command_t,
+            bus,
+            publish_period=config.control_period,
+            publish_offset=COMMAND_OFFSET * config.control_period,
+        ),
+    )
+    b.Connect(sender.get_output_port(), publisher.get_input_port())
+    b.ExportInput(sender.get_input_port(), "spool_torque")
+    subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(status_channel, cdpr_status_t, bus))
+    receiver = b.AddNamedSystem(
+        "status_receiver",
+        StatusReceiver(L_ref, robot.spool_radius, rest_state(robot, pose0, float(config.tension_margin), L_ref), tau0),
+    )
+    b.Connect(subscriber.get_output_port(), receiver.get_input_port())
+    for name in ("measured_spool_state", "cable_lengths", "spool_torques"):
+        b.ExportOutput(receiver.GetOutputPort(name), name)
+    if estimator:
+        fk = b.AddNamedSystem("estimator", ForwardKinematicsEstimator(robot, config.estimator_period, pose0, f0))
+        b.Connect(receiver.GetOutputPort("cable_lengths"), fk.GetInputPort("cable_lengths"))
+        b.ExportInput(fk.GetInputPort("feedforward_tensions"), "feedforward_tensions")
+        b.ExportOutput(fk.GetOutputPort("estimated_pose"), "estimated_pose")
+        b.ExportOutput(fk.GetOutputPort("cold_restarts"), "estimator_cold_restarts")
+    diagram = b.Build()
+    diagram.set_name("cdpr_station")
+    return diagram
+
+
+def make_driver_simulator(
+    robot: CableRobot,
+    config: SimulationConfig,
+    lcm: DrakeLcm,
+    *,
+    pose0: np.ndarray | None = None,
+    theta0: np.ndarray | None = None,
+    command_channel: str = COMMAND_CHANNEL,
+    status_channel: str = STATUS_CHANNEL,
+) -> Diagram:
+    """The winch drivers played by the simulated station: subscribes to the command, publishes the status
+    every control period. Exports the station's outputs but the measured ones (``plant_state``, ...)."""
+    pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
+    n = robot.n_cables
+    _, tau0 = _holding(robot, config, pose0)
+    b = DiagramBuilder()
+    bus = b.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
+    station = b.AddSystem(make_station(robot, config, pose0=pose0, theta0=theta0, estimator=False))
+    subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem.Make(command_channel, cdpr_command_t, bus))
+    receiver = b.AddNamedSystem("command_receiver", CommandReceiver(n, tau0))
+    b.Connect(subscriber.get_output_port(), receiver.get_input_port())
+    b.Connect(receiver.get_output_port(), station.GetInputPort("spool_torque"))
+    sender = b.AddNamedSystem("status_sender", StatusSender(n))
+    b.Connect(station.GetOutputPort("measured_spool_state"), sender.GetInputPort("measured_spool_state"))
+    b.Connect(station.GetOutputPort("spool_torques"), sender.GetInputPort("spool_torques"))
+    publisher = b.AddNamedSystem(
+        "status_publisher",
+        LcmPublisherSystem.Make(
+            status_channel,
+            cdpr_status_t,
+            bus,
+            publish_period=config.control_period,
+            publish_offset=STATUS_OFFSET * config.control_period,
+        ),
+    )
+    b.Connect(sender.get_output_port(), publisher.get_input_port())
+    for name in ("plant_state", "platform_pose", "cable_tensions", "spool_state"):
+        b.ExportOutput(station.GetOutputPort(name), name)
+    diagram = b.Build()
+    diagram.set_name("driver_simulator")
+    return diagram
+
+
+@dataclass
+class LcmRun:
+    """A loop run over LCM: the driver simulator's true platform pose against the plan.
+
+    Attributes: t (T,), actual_pose (T, 6), planned_pose (T, 6), tensions (T, n), max_position_error_m,
+    rms_position_error_m.
+    """
+
+    t: np.ndarray
+    actual_pose: np.ndarray
+    planned_pose: np.ndarray
+    tensions: np.ndarray
+
+    @property
+    def position_errors(self) -> np.ndarray:
+        return np.linalg.norm(self.actual_pose[:, :3] - self.planned_pose[:, :3], axis=1)
+
+    @property
+    def max_position_error_m(self) -> float:
+        return float(self.position_errors.max())
+
+    @property
+    def rms_position_error_m(self) -> float:
+        return float(np.sqrt(np.mean(self.position_errors**2)))
+
+
+def run_over_lcm(
+    robot: CableRobot,
+    trajectory: PiecewisePolynomial,
+    config: SimulationConfig | None = None,
+    *,
+    url: str = "memq://",
+    t_final: float | None = None,
+) -> LcmRun:
+    """The default loop (reference -> controller -> hardware interface) against the driver simulator, over
+    one in-process LCM (``url``), the two Diagrams stepped in lock-step one control period at a time."""
+    lcm = DrakeLcm(url)
+    loop = build_diagram(robot, trajectory, config, hardware=True, lcm=lcm)
+    cfg = loop.config
+    driver = make_driver_simulator(robot, cfg, lcm, pose0=loop.pose0, theta0=loop.theta0)
+    # Two Diagrams that share no port, only the LCM channels; one Simulator steps both on one clock (the
+    # test's stand-in for the controller's and the drives' real time), so that the order of the
+    # messages is the hardware's: status at tick + T/4, command at tick + 3T/4, latched at the next tick.
+    builder = DiagramBuilder()
+    builder.AddSystem(loop.diagram)
+    drv = builder.AddSystem(driver)
+    pose_log = LogVectorOutput(drv.GetOutputPort("platform_pose"), builder, cfg.log_period)
+    tension_log = LogVectorOutput(drv.GetOutputPort("cable_tensions"), builder, cfg.log_period)
+    simulator = simulator_for(builder.Build(), cfg)
+    simulator.Initialize()
+    t_end = trajectory.end_time() + 0.5 if t_final is None else float(t_final)
+    simulator.AdvanceTo(t_end)
+    context = simulator.get_context()
+    poses = pose_log.FindLog(context)
+    t = poses.sample_times()
+    planned = poses_at(robot, trajectory, loop.space, t)[0]
+    return LcmRun(t, poses.data().T, planned, tension_log.FindLog(context).data().T)
+
+
+__all__ = [
+    "COMMAND_CHANNEL",
+    "STATUS_CHANNEL",
+    "LcmRun",
+    "make_driver_simulator",
+    "make_station_interface",
+    "run_over_lcm",
+]

@@ -1,0 +1,158 @@
+"""The open station: its ports, a user's controller outside it, the LCM hardware interface."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import LogVectorOutput
+
+import cdpr_drake
+from cdpr_drake import CableRobot
+from cdpr_drake.cable_model import nominal_unstretched_length
+from cdpr_drake.diagrams import (
+    STATION_INPUTS,
+    STATION_OUTPUTS,
+    build_diagram,
+    make_reference,
+    make_station,
+    run,
+)
+from cdpr_drake.diagrams.hardware import run_over_lcm
+from cdpr_drake.diagrams.loop import simulator_for
+from cdpr_drake.diagrams.simulation import poses_from_states
+from cdpr_drake.errors import ConfigError
+from cdpr_drake.feedforward import static_tensions
+from cdpr_drake.kinematics import inverse_kinematics
+from cdpr_drake.trajectory import default_trajectory
+
+SEED = CableRobot.preset("seed")
+
+
+class SpoolPd(LeafSystem):
+    """A user's controller: a PD on the spool angles about the IK of the desired pose, plus the planned tensions."""
+
+    def __init__(self, robot: CableRobot, kp: np.ndarray, kd: np.ndarray) -> None:
+        super().__init__()
+        n = robot.n_cables
+        self.robot, self.kp, self.kd = robot, kp, kd
+        self.L_ref = inverse_kinematics(robot, robot.home_pose)
+        self.pose = self.DeclareVectorInputPort("desired_pose", 12)
+        self.tensions = self.DeclareVectorInputPort("feedforward_tensions", n)
+        self.spools = self.DeclareVectorInputPort("measured_spool_state", 2 * n)
+        self.DeclareVectorOutputPort("spool_torque", n, self.calc)
+
+    def calc(self, context, output: BasicVector) -> None:
+        r, n = self.robot, self.robot.n_cables
+        f = self.tensions.Eval(context)
+        theta_d = (
+            self.L_ref - nominal_unstretched_length(inverse_kinematics(r, self.pose.Eval(context)[:6]), f, r.cable_EA)
+        ) / r.spool_radius
+        x = self.spools.Eval(context)
+        output.SetFromVector(r.spool_radius * f + self.kp * (theta_d - x[:n]) - self.kd * x[n:])
+
+
+@pytest.fixture(scope="module")
+def move():
+    return default_trajectory(SEED, duration=1.0)
+
+
+def test_the_station_alone_lists_its_ports_and_holds_on_fixed_torques():
+    station = make_station(SEED)
+    assert station.get_name() == "cdpr_station"
+    inputs = {station.get_input_port(i).get_name() for i in range(station.num_input_ports())}
+    outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
+    assert inputs == set(STATION_INPUTS)
+    assert set(STATION_OUTPUTS) <= outputs
+    config = build_diagram(SEED, default_trajectory(SEED, duration=0.5)).config
+    station = make_station(SEED, config)
+    simulator = simulator_for(station, config)
+    context = simulator.get_mutable_context()
+    f = static_tensions(SEED, SEED.home_pose[None], float(config.tension_margin))[0]
+    station.GetInputPort("spool_torque").FixValue(context, SEED.spool_radius * f)
+    simulator.AdvanceTo(0.5)
+    pose = station.GetOutputPort("platform_pose").Eval(context)
+    assert np.linalg.norm(pose[:3] - SEED.home_pose[:3]) < 2e-3  # held near home by the holding torques
+    assert station.GetOutputPort("cable_tensions").Eval(context).min() > 0.5 * f.min()
+
+
+def test_a_users_controller_wired_by_hand_and_by_build_diagram_gives_the_same_log(move):
+    default = build_diagram(SEED, move)
+    kp, kd = (np.asarray(default.config.per_cable(k)) for k in ("kp", "kd"))  # the designed PID's, no integral
+    # by hand: reference -> the user's PD -> station
+    builder = DiagramBuilder()
+    reference = builder.AddSystem(make_reference(move, "task", default.feedforward))
+    station = builder.AddSystem(make_station(SEED, default.config, pose0=default.pose0, theta0=default.theta0))
+    pd = builder.AddSystem(SpoolPd(SEED, kp, kd))
+    for name in ("desired_pose", "feedforward_tensions"):
+        builder.Connect(reference.GetOutputPort(name), pd.GetInputPort(name))
+    builder.Connect(station.GetOutputPort("measured_spool_state"), pd.GetInputPort("measured_spool_state"))
+    builder.Connect(pd.get_output_port(), station.GetInputPort("spool_torque"))
+    builder.Connect(reference.GetOutputPort("feedforward_tensions"), station.GetInputPort("feedforward_tensions"))
+    logger = LogVectorOutput(station.GetOutputPort("plant_state"), builder, default.config.log_period)
+    simulator = simulator_for(builder.Build(), default.config)
+    for k in range(1, 51):  # the stops run() makes (its 50 progress chunks)
+        simulator.AdvanceTo(1.5 * k / 50)
+    by_hand = logger.FindLog(simulator.get_context()).data().T
+    # the same controller through build_diagram
+    custom = build_diagram(SEED, move, controller=SpoolPd(SEED, kp, kd))
+    assert custom.controller_kind == "custom"
+    log = run(custom, t_final=1.5)
+    assert log.actual_pose.shape == (by_hand.shape[0], 6)
+    assert_allclose(log.actual_pose, poses_from_states(by_hand), rtol=0, atol=1e-9)
+    assert log.metrics["loop"] == {
+        "checked": False,
+        "reason": "a user's controller: the loop check knows pid and computed_torque",
+    }
+    assert log.metrics["max_position_error_m"] < 5e-3  # a PD that holds the move, if loosely
+    assert log.metrics["slack_events"] == 0
+
+
+def test_a_controller_with_a_wrong_port_is_refused_by_name(move):
+    class Bad(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclareVectorInputPort("desired_spool_angle", 8)
+            self.DeclareVectorOutputPort("spool_torque", 8, lambda c, o: None)
+
+    with pytest.raises(ConfigError, match="input 'desired_spool_angle' names no output"):
+        build_diagram(SEED, move, controller=Bad())
+
+
+def test_the_loop_over_lcm_against_the_driver_simulator_tracks_as_the_direct_loop(move):
+    direct = run(build_diagram(SEED, move))
+    over_lcm = run_over_lcm(SEED, move)  # memq://: in-process only
+    assert over_lcm.t[-1] == pytest.approx(direct.t[-1])
+    assert over_lcm.max_position_error_m <= 2.0 * direct.metrics["max_position_error_m"]
+    assert over_lcm.rms_position_error_m <= 2.0 * direct.metrics["rms_position_error_m"]
+    assert over_lcm.tensions.min() > 0.0  # no slack
+
+
+def test_the_hardware_interface_has_the_command_port_and_the_measured_outputs():
+    from pydrake.lcm import DrakeLcm
+
+    interface = make_station(SEED, hardware=True, lcm=DrakeLcm("memq://"))
+    assert interface.HasInputPort("spool_torque")
+    for name in ("measured_spool_state", "cable_lengths", "spool_torques", "estimated_pose"):
+        assert interface.HasOutputPort(name), name
+    assert not interface.HasOutputPort("plant_state")  # a real robot does not report its true state
+    context = interface.CreateDefaultContext()  # before any status: at rest at home
+    assert_allclose(interface.GetOutputPort("estimated_pose").Eval(context), SEED.home_pose)
+
+
+def test_the_checked_in_lcm_types_are_what_lcm_gen_makes(tmp_path):
+    gen = shutil.which("lcm-gen") or (Path(sys.executable).parent / "lcm-gen")
+    if not Path(gen).exists():
+        pytest.skip("lcm-gen is not installed (pip install lcm, part of the test extra)")
+    source = Path(cdpr_drake.__file__).parent / "lcmtypes"
+    definitions = sorted(source.glob("*.lcm"))
+    assert [p.stem for p in definitions] == ["cdpr_command_t", "cdpr_status_t"]
+    subprocess.run([str(gen), "--python", "--ppath", str(tmp_path), *map(str, definitions)], check=True)
+    for made in sorted((tmp_path / "lcmtypes").glob("*.py")):
+        assert made.read_text() == (source / made.name).read_text(), made.name
