@@ -30,13 +30,22 @@ from cdpr_drake.io_utils import check_output_file, check_output_folder, finite_o
 from cdpr_drake.jobs import build as build_job
 from cdpr_drake.jobs.calibrate import CalibrationJob, calibrate_job
 from cdpr_drake.jobs.info import robot_summary
-from cdpr_drake.jobs.simulate import load_settings, parse_faults, plan_motion, simulate_job, simulation_summary
+from cdpr_drake.jobs.simulate import (
+    LcmResult,
+    load_settings,
+    parse_faults,
+    plan_motion,
+    scenario_job,
+    simulate_job,
+    simulation_summary,
+)
 from cdpr_drake.jobs.teleop import teleop_job
 from cdpr_drake.jobs.trajectory import trajectory_job
 from cdpr_drake.jobs.tune import tune_job, tune_summary
 from cdpr_drake.jobs.workspace import workspace_job, workspace_summary
 from cdpr_drake.progress import ProgressBar
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.scenario import load_scenario
 from cdpr_drake.sdformat import robot_to_sdformat
 from cdpr_drake.systems.visualization import serve_until_interrupted
 from cdpr_drake.validation import short
@@ -81,6 +90,8 @@ def _info(args: argparse.Namespace) -> int:
 @_command("simulate")
 def _simulate(args: argparse.Namespace) -> int:
     check_output_folder(args.out)
+    if args.scenario is not None:
+        return _simulate_scenario(args)
     robot, traj, space = plan_motion(args.robot, args.waypoints, args.mode, args.space)
     config = load_settings(args.config, robot.name)
     if args.no_feedforward:
@@ -103,6 +114,44 @@ def _simulate(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     m = result.metrics
+    print(simulation_summary(m, robot, args.out), flush=True)
+    if args.meshcat and not m["interrupted"]:
+        serve_until_interrupted(result.meshcat)
+    return _exit_status(m["interrupted"], bool(m["violations"]), args.allow_violations)
+
+
+def _simulate_scenario(args: argparse.Namespace) -> int:
+    """``simulate --scenario FILE``: the file names the robot, plan, settings, faults, controller, hardware."""
+    flags = {"--waypoints": args.waypoints, "--mode": args.mode, "--space": args.space, "--config": args.config,
+             "--fault": args.fault, "--no-feedforward": args.no_feedforward}  # fmt: skip
+    given = [flag for flag, value in flags.items() if value]
+    if given:
+        raise CdprError(f"--scenario names the plan and settings itself; drop {', '.join(given)}")
+    scenario = load_scenario(args.scenario, lambda robot: load_settings(None, CableRobot.load(robot).name))
+    robot = CableRobot.load(scenario.robot)
+    bar = ProgressBar(f"simulate {robot.name}")
+    try:
+        result = scenario_job(
+            scenario,
+            args.out,
+            live=args.meshcat,
+            progress=bar,
+            announce=lambda text: print(text, flush=True),
+            allow_violations=args.allow_violations,
+        )
+    finally:
+        bar.close()
+    m = result.metrics
+    if isinstance(result, LcmResult):
+        mm = 1e3
+        print(
+            f"'{robot.name}' over LCM ({m['lcm_url']}) against the driver simulator: position error RMS "
+            f"{m['rms_position_error_m'] * mm:.3f} mm, max {m['max_position_error_m'] * mm:.3f} mm (the direct loop: "
+            f"RMS {m['direct_rms_position_error_m'] * mm:.3f}, max {m['direct_max_position_error_m'] * mm:.3f} mm); "
+            f"tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N; wrote {args.out}/metrics.json",
+            flush=True,
+        )
+        return _exit_status(False, bool(m["violations"]), args.allow_violations)
     print(simulation_summary(m, robot, args.out), flush=True)
     if args.meshcat and not m["interrupted"]:
         serve_until_interrupted(result.meshcat)
@@ -412,6 +461,11 @@ def _parser() -> argparse.ArgumentParser:
         "cdpr-drake simulate --waypoints examples/waypoints_paper.yaml --meshcat --out results/paper",
     )
     sim.add_argument("--waypoints", help="waypoint YAML file (default: the built-in point-to-point move)")
+    sim.add_argument(
+        "--scenario",
+        help="a scenario YAML naming the robot, plan, settings, faults, controller and hardware in one file "
+        "(examples/scenario_*.yaml; instead of --waypoints, --config and --fault)",
+    )
     sim.add_argument("--mode", choices=["stop", "through"], help="override every waypoint's mode")
     sim.add_argument("--space", choices=["cable", "task"], help="override the file's space")
     sim.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")

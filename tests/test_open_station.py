@@ -24,7 +24,8 @@ from cdpr_drake.diagrams import (
     make_station,
     run,
 )
-from cdpr_drake.diagrams.hardware import run_over_lcm
+from cdpr_drake.diagrams.hardware import make_station_interface
+from cdpr_drake.diagrams.lcm_loop import run_over_lcm
 from cdpr_drake.diagrams.loop import simulator_for
 from cdpr_drake.diagrams.simulation import poses_from_states
 from cdpr_drake.errors import ConfigError
@@ -137,7 +138,7 @@ def test_the_loop_over_lcm_against_the_driver_simulator_tracks_as_the_direct_loo
 def test_the_hardware_interface_has_the_command_port_and_the_measured_outputs():
     from pydrake.lcm import DrakeLcm
 
-    interface = make_station(SEED, hardware=True, lcm=DrakeLcm("memq://"))
+    interface = make_station_interface(SEED, None, lcm=DrakeLcm("memq://"))
     assert interface.HasInputPort("spool_torque")
     for name in ("measured_spool_state", "cable_lengths", "spool_torques", "estimated_pose"):
         assert interface.HasOutputPort(name), name

@@ -129,8 +129,8 @@ def make_cable_controller(
         b.ExportInput(ik.GetInputPort("feedforward_tensions"), "feedforward_tensions")
         b.ConnectInput("feedforward_tensions", ct.GetInputPort("feedforward_tensions"))
     elif config.controller == "pid":
-        gains = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
-        pid = b.AddSystem(discrete_pid(*gains, config.control_period))
+        kp, ki, kd = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
+        pid = b.AddSystem(discrete_pid(kp, ki, kd, config.control_period))
         add = b.AddNamedSystem("add_feedforward", Adder(2, n))
         b.Connect(ik.GetOutputPort("spool_state"), pid.GetInputPort("desired_state"))
         b.Connect(pid.GetOutputPort("control"), add.get_input_port(0))

@@ -1,6 +1,6 @@
 """The station's hardware interface over LCM, and a driver simulator that answers it.
 
-The interface (:func:`make_station_interface`, or ``make_station(..., hardware=True)``) has the
+The interface (:func:`make_station_interface`; ``build_diagram(..., hardware=True)`` uses it) has the
 station's command port and its measured outputs; it publishes the command and subscribes to the
 winch drivers' status:
 
@@ -15,7 +15,7 @@ latest command at its own control tick, clips it to its limit and answers with
 one status per tick (the encoders' angle, their filtered speed and the torque
 it applies). :func:`make_driver_simulator` is that driver, played by the
 simulated station: the loop runs against it over ``memq://`` in one process
-(:func:`run_over_lcm`), exactly as it would against the drives over UDP multicast.
+(:func:`cdpr_drake.diagrams.lcm_loop.run_over_lcm`), exactly as it would against the drives over UDP multicast.
 
 Ports of the interface: input ``spool_torque`` (n), and ``feedforward_tensions`` (n) with the
 estimator; outputs ``measured_spool_state`` (2n), ``cable_lengths`` (n), ``spool_torques`` (n) and,
@@ -24,18 +24,13 @@ with the estimator, ``estimated_pose`` (6). A real robot has no ``plant_state`` 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
-from pydrake.systems.primitives import LogVectorOutput
-from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.diagrams.loop import build_diagram, poses_at, simulator_for
-from cdpr_drake.diagrams.station import make_station, rest_state
+from cdpr_drake.diagrams.station import make_station, resolved, rest_state
 from cdpr_drake.feedforward import static_tensions
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.lcmtypes import cdpr_command_t, cdpr_status_t
@@ -158,21 +153,24 @@ def _holding(robot: CableRobot, config: SimulationConfig, pose0: np.ndarray) -> 
 
 def make_station_interface(
     robot: CableRobot,
-    config: SimulationConfig,
+    config: SimulationConfig | None = None,
     *,
     lcm: DrakeLcm | None = None,
     pose0: np.ndarray | None = None,
+    theta0: np.ndarray | None = None,
     estimator: bool = True,
     command_channel: str = COMMAND_CHANNEL,
     status_channel: str = STATUS_CHANNEL,
 ) -> Diagram:
     """The Diagram ``cdpr_station`` that talks to the winch drivers over LCM (see the module docstring).
 
-    ``config`` must be resolved (:func:`cdpr_drake.diagrams.station.resolved`). ``lcm``: the DrakeLcm
+    ``config``: its "auto" settings are resolved at pose0. ``lcm``: the DrakeLcm
     (default: a new one on the environment's LCM_DEFAULT_URL); the command is published every
-    ``config.control_period``.
+    ``config.control_period``. pose0, theta0: the pose and the spools' angles the outputs report until the
+    first status arrives (default: at rest at home).
     """
     pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
+    config = resolved(robot, config, pose0)
     lcm = lcm or DrakeLcm()
     n = robot.n_cables
     L_ref = inverse_kinematics(robot, robot.home_pose)
@@ -195,7 +193,12 @@ def make_station_interface(
     subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(status_channel, cdpr_status_t, bus))
     receiver = b.AddNamedSystem(
         "status_receiver",
-        StatusReceiver(L_ref, robot.spool_radius, rest_state(robot, pose0, float(config.tension_margin), L_ref), tau0),
+        StatusReceiver(
+            L_ref,
+            robot.spool_radius,
+            rest_state(robot, pose0, float(config.tension_margin), L_ref) if theta0 is None else theta0,
+            tau0,
+        ),
     )
     b.Connect(subscriber.get_output_port(), receiver.get_input_port())
     for name in ("measured_spool_state", "cable_lengths", "spool_torques"):
@@ -254,70 +257,9 @@ def make_driver_simulator(
     return diagram
 
 
-@dataclass
-class LcmRun:
-    """A loop run over LCM: the driver simulator's true platform pose against the plan.
-
-    Attributes: t (T,), actual_pose (T, 6), planned_pose (T, 6), tensions (T, n), max_position_error_m,
-    rms_position_error_m.
-    """
-
-    t: np.ndarray
-    actual_pose: np.ndarray
-    planned_pose: np.ndarray
-    tensions: np.ndarray
-
-    @property
-    def position_errors(self) -> np.ndarray:
-        return np.linalg.norm(self.actual_pose[:, :3] - self.planned_pose[:, :3], axis=1)
-
-    @property
-    def max_position_error_m(self) -> float:
-        return float(self.position_errors.max())
-
-    @property
-    def rms_position_error_m(self) -> float:
-        return float(np.sqrt(np.mean(self.position_errors**2)))
-
-
-def run_over_lcm(
-    robot: CableRobot,
-    trajectory: PiecewisePolynomial,
-    config: SimulationConfig | None = None,
-    *,
-    url: str = "memq://",
-    t_final: float | None = None,
-) -> LcmRun:
-    """The default loop (reference -> controller -> hardware interface) against the driver simulator, over
-    one in-process LCM (``url``), the two Diagrams stepped in lock-step one control period at a time."""
-    lcm = DrakeLcm(url)
-    loop = build_diagram(robot, trajectory, config, hardware=True, lcm=lcm)
-    cfg = loop.config
-    driver = make_driver_simulator(robot, cfg, lcm, pose0=loop.pose0, theta0=loop.theta0)
-    # Two Diagrams that share no port, only the LCM channels; one Simulator steps both on one clock (the
-    # test's stand-in for the controller's and the drives' real time), so that the order of the
-    # messages is the hardware's: status at tick + T/4, command at tick + 3T/4, latched at the next tick.
-    builder = DiagramBuilder()
-    builder.AddSystem(loop.diagram)
-    drv = builder.AddSystem(driver)
-    pose_log = LogVectorOutput(drv.GetOutputPort("platform_pose"), builder, cfg.log_period)
-    tension_log = LogVectorOutput(drv.GetOutputPort("cable_tensions"), builder, cfg.log_period)
-    simulator = simulator_for(builder.Build(), cfg)
-    simulator.Initialize()
-    t_end = trajectory.end_time() + 0.5 if t_final is None else float(t_final)
-    simulator.AdvanceTo(t_end)
-    context = simulator.get_context()
-    poses = pose_log.FindLog(context)
-    t = poses.sample_times()
-    planned = poses_at(robot, trajectory, loop.space, t)[0]
-    return LcmRun(t, poses.data().T, planned, tension_log.FindLog(context).data().T)
-
-
 __all__ = [
     "COMMAND_CHANNEL",
     "STATUS_CHANNEL",
-    "LcmRun",
     "make_driver_simulator",
     "make_station_interface",
-    "run_over_lcm",
 ]

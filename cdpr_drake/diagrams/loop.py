@@ -38,6 +38,7 @@ from pydrake.visualization import MeshcatPoseSliders
 
 from cdpr_drake.cable_model import WinchModel, nominal_unstretched_length
 from cdpr_drake.diagrams.controllers import CONTROLLER_OUTPUT, make_cable_controller
+from cdpr_drake.diagrams.hardware import make_station_interface
 from cdpr_drake.diagrams.station import STATION_OUTPUTS, make_station
 from cdpr_drake.errors import ConfigError
 from cdpr_drake.faults import KINDS, FaultSchedule
@@ -116,7 +117,8 @@ class CdprStation:
         pose0: (6,) the start pose; theta0: (n,) the spools' start angles (rad).
         plant, platform: the MultibodyPlant and the platform body.
         winches, estimator: the station's parts run() reads after a run (the real plant's cables and
-            spools: ``winches.model``, or ``winches.model_in(context)`` with an EA draw).
+            spools: ``winches.model``, or ``winches.model_in(context)`` with an EA draw); None for the
+            hardware interface (plant, platform too).
         loggers: the signal loggers.
         faults: the injected faults (None: no fault monitor or supervisor).
         meshcat, visualizer, record: the drawing (None without Meshcat).
@@ -142,8 +144,8 @@ class CdprStation:
     theta0: np.ndarray
     plant: MultibodyPlant
     platform: RigidBody
-    winches: Winches
-    estimator: ForwardKinematicsEstimator
+    winches: Winches | None
+    estimator: ForwardKinematicsEstimator | None
     loggers: StationLoggers
     faults: FaultSchedule | None = None
     meshcat: Meshcat | None = None
@@ -431,18 +433,19 @@ def build_diagram(
     pose0, theta0 = start_state(robot, trajectory, space, ff, L_ref)
     builder = DiagramBuilder()
     reference = builder.AddSystem(make_reference(trajectory, space, ff))
-    station = make_station(
-        robot,
-        config,
-        pose0=pose0,
-        theta0=theta0,
-        payload_mass=0.0 if isinstance(payload_mass, PayloadSchedule) else float(payload_mass),
-        faults=faults,
-        meshcat=None if hardware else meshcat,
-        record=record,
-        hardware=hardware,
-        lcm=lcm,
-    )
+    if hardware:
+        station = make_station_interface(robot, config, lcm=lcm, pose0=pose0, theta0=theta0)
+    else:
+        station = make_station(
+            robot,
+            config,
+            pose0=pose0,
+            theta0=theta0,
+            payload_mass=0.0 if isinstance(payload_mass, PayloadSchedule) else float(payload_mass),
+            faults=faults,
+            meshcat=meshcat,
+            record=record,
+        )
     ports = {
         reference.get_output_port(i).get_name(): reference.get_output_port(i)
         for i in range(reference.num_output_ports())

@@ -12,6 +12,7 @@ from pydrake.systems.framework import Context
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.diagrams.loop import KNOWN_CONTROLLERS, CdprStation, build_diagram, make_simulator, poses_at
+from cdpr_drake.errors import ConfigError
 from cdpr_drake.faults import KINDS, FaultSchedule
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.pose import quaternion_wxyz_to_rpy, rotation_error
@@ -176,6 +177,14 @@ def run(
     is True. ``simulator``: one from :func:`make_simulator` (default: a new one,
     every state at its default).
     """
+    loggers = station.loggers
+    if station.estimator is None or None in (loggers.plant_state, loggers.spool_state, loggers.cable_tensions):
+        raise ConfigError(
+            "run(): this loop has no simulated plant (the hardware interface): step it with a Simulator against the "
+            "drives, or against the driver simulator with cdpr_drake.diagrams.lcm_loop.run_over_lcm"
+        )
+    assert loggers.plant_state and loggers.spool_state and loggers.cable_tensions and loggers.spool_torques
+    assert loggers.estimated_pose
     traj = station.trajectory
     t_end = traj.end_time() + 0.5 if t_final is None else float(t_final)
     simulator = simulator or make_simulator(station)
@@ -205,7 +214,6 @@ def run(
     if recorder is not None:
         recorder.StopRecording()
         recorder.PublishRecording()
-    loggers = station.loggers
     state = loggers.plant_state.FindLog(context)
     t = state.sample_times()
     states = state.data().T

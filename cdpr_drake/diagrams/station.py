@@ -20,9 +20,8 @@ default state (the platform at its start pose, the spools at rest there);
 state, so ``SetRandomContext`` (Drake's Monte Carlo tools) draws only the
 random parts (encoder noise, the cables' EA) and leaves the rest at its default.
 
-``make_station(..., hardware=True)`` returns instead the interface with the
-same command port that talks to the real winch drivers over LCM
-(:mod:`cdpr_drake.diagrams.hardware`).
+:func:`cdpr_drake.diagrams.hardware.make_station_interface` is the Diagram with
+the same command port that talks to the real winch drivers over LCM.
 """
 
 from __future__ import annotations
@@ -97,8 +96,6 @@ def make_station(
     estimator: bool = True,
     meshcat: Meshcat | None = None,
     record: bool = False,
-    hardware: bool = False,
-    lcm=None,
 ) -> Diagram:
     """The robot as the Diagram ``cdpr_station`` (see the module docstring and :data:`STATION_OUTPUTS`).
 
@@ -113,16 +110,12 @@ def make_station(
         faults: faults the winches inject (cable breaks, lowered limits, encoder slips and noise).
         estimator: include the FK estimator (``estimated_pose``).
         meshcat, record: draw the platform and the cables in Meshcat (and into a recording).
-        hardware, lcm: return the LCM interface to real winch drivers instead
-            (:func:`cdpr_drake.diagrams.hardware.make_station_interface`; ``lcm`` a DrakeLcm).
+
+    The same ports on a real robot: :func:`cdpr_drake.diagrams.hardware.make_station_interface`.
     """
     pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
     config = resolved(robot, config, pose0)
     L_ref = inverse_kinematics(robot, robot.home_pose)
-    if hardware:
-        from cdpr_drake.diagrams.hardware import make_station_interface
-
-        return make_station_interface(robot, config, lcm=lcm, pose0=pose0, estimator=estimator)
     if theta0 is None:
         theta0 = rest_state(robot, pose0, float(config.tension_margin), L_ref)
     if robot.has_pulleys and config.cable_model == "catenary":

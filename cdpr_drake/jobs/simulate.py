@@ -7,6 +7,7 @@ holds the whole set), ``recording.html``, ``diagram.dot`` and the plots of
 
 from __future__ import annotations
 
+import importlib
 import os
 from dataclasses import dataclass
 
@@ -14,12 +15,14 @@ from pydrake.geometry import Meshcat
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake import interrupts, plotting
+from cdpr_drake.diagrams.lcm_loop import run_over_lcm
 from cdpr_drake.diagrams.loop import build_diagram
-from cdpr_drake.diagrams.simulation import limit_violations, run
+from cdpr_drake.diagrams.simulation import limit_violations, run, slack_events
 from cdpr_drake.errors import CdprError, TrajectoryError
 from cdpr_drake.faults import Fault, FaultSchedule
 from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.scenario import Scenario
 from cdpr_drake.sim_config import SimulationConfig, config_for_robot, load_config
 from cdpr_drake.systems.visualization import make_meshcat
 from cdpr_drake.trajectory import default_trajectory
@@ -102,6 +105,8 @@ def simulate_job(
     progress=None,
     announce=print,
     allow_violations: bool = False,
+    controller: str = "",
+    t_final: float | None = None,
 ) -> SimulateResult:
     """Simulates, then writes the plots, diagram.dot, recording.html and (last) metrics.json into ``out``.
 
@@ -113,7 +118,8 @@ def simulate_job(
     ``interrupted`` is true when the run was stopped early or a signal came
     while the files were written; ``violations`` lists the robot's limits the
     run broke. ``live``: the scene is drawn in the browser while it runs
-    (``announce`` tells the URL first).
+    (``announce`` tells the URL first). ``controller``: "" (the settings'), or a user's
+    ``module:function`` (:func:`controller_factory`).
     """
     if faults is not None:
         faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
@@ -126,9 +132,11 @@ def simulate_job(
             "--allow-violations simulates it anyway"
         )
     meshcat = make_meshcat("localhost")
+    system = controller_factory(controller)(robot, config) if controller else None
     station = build_diagram(
-        robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults
-    )
+        robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults,
+        controller=system,
+    )  # fmt: skip
     steps = (trajectory.end_time() + 0.5 - trajectory.start_time()) / station.config.number("time_step")
     expected = steps * WALL_SECONDS_PER_CABLE_STEP * robot.n_cables / 8
     if expected > LONG_RUN_S and station.loop is not None:
@@ -139,7 +147,7 @@ def simulate_job(
         )
     if live:
         announce(f"Meshcat: open {meshcat.web_url()} in a browser (simulating now)")
-    log = run(station, progress=progress)
+    log = run(station, t_final, progress=progress)
     with interrupts.deferred():
         metrics_path = os.path.join(out, "metrics.json")
         if os.path.exists(metrics_path):
@@ -154,6 +162,76 @@ def simulate_job(
         m["interrupted"] = bool(log.interrupted or interrupts.received() is not None)
         write_json_atomic(metrics_path, m)
     return SimulateResult(m, meshcat)
+
+
+def controller_factory(spec: str):
+    """The user's controller factory ``package.module:function`` (called as function(robot, config) -> System)."""
+    module_name, _, name = spec.partition(":")
+    if not module_name or not name or module_name.startswith("."):
+        raise CdprError(f"controller {short(spec)}: expected package.module:function, e.g. my_lab.control:make_pd")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as e:
+        raise CdprError(
+            f"controller {short(spec)}: no module {short(e.name or module_name)} on the Python path"
+        ) from None
+    except Exception as e:  # the user's module failed at import: their error, shown as theirs
+        raise CdprError(f"controller {short(spec)}: importing {module_name} failed: {type(e).__name__}: {e}") from None
+    factory = getattr(module, name, None)
+    if not callable(factory):
+        raise CdprError(f"controller {short(spec)}: {module_name} has no function {short(name)}")
+    return factory
+
+
+def scenario_job(scenario: Scenario, out: str, **kwargs) -> SimulateResult | LcmResult:
+    """Runs a :class:`cdpr_drake.scenario.Scenario`: the direct loop (:func:`simulate_job`, ``kwargs`` passed on),
+    or with ``hardware.enabled`` the loop over LCM against the driver simulator (:func:`lcm_job`)."""
+    robot, traj, space = plan_motion(scenario.robot, scenario.waypoints or None, scenario.mode or None,
+                                     scenario.space or None)  # fmt: skip
+    config = scenario.config()
+    faults = parse_faults([f.spec() for f in scenario.faults], robot) if scenario.faults else None
+    if scenario.hardware.enabled:
+        if not scenario.hardware.driver_simulator:
+            raise CdprError(
+                "scenario hardware.driver_simulator false: the command line runs the LCM loop only against the "
+                "driver simulator; drive a real robot from Python: build_diagram(..., hardware=True, lcm=DrakeLcm(url))"
+            )
+        if faults is not None or scenario.controller:
+            raise CdprError("scenario hardware: faults and a user's controller run in the direct loop only")
+        return lcm_job(robot, traj, space, config, out, scenario.hardware.lcm_url, scenario.t_final)
+    return simulate_job(robot, traj, space, config, out, faults=faults, controller=scenario.controller,
+                        t_final=scenario.t_final, **kwargs)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class LcmResult:
+    """The metrics of a loop run over LCM (metrics.json)."""
+
+    metrics: dict
+
+
+def lcm_job(robot, trajectory, space, config, out: str, url: str, t_final: float | None) -> LcmResult:
+    """The default loop through the LCM hardware interface against the driver simulator, and the direct loop
+    for comparison; writes metrics.json."""
+    if not url.startswith("memq://") and "ttl=0" not in url:
+        raise CdprError(f"hardware.lcm_url {short(url)}: only memq:// or a udpm:// URL with ttl=0 (this host) here")
+    over = run_over_lcm(robot, trajectory, config, url=url, t_final=t_final)
+    direct = run(build_diagram(robot, trajectory, config, space=space), t_final)
+    m = {
+        "robot": robot.name,
+        "lcm_url": url,
+        "max_position_error_m": over.max_position_error_m,
+        "rms_position_error_m": over.rms_position_error_m,
+        "min_tension_n": float(over.tensions.min()),
+        "max_tension_n": float(over.tensions.max()),
+        "slack_events": slack_events(over.tensions),
+        "direct_max_position_error_m": direct.metrics["max_position_error_m"],
+        "direct_rms_position_error_m": direct.metrics["rms_position_error_m"],
+        "interrupted": False,
+    }
+    m["violations"] = limit_violations(m["slack_events"], m["max_tension_n"], robot)
+    write_json_atomic(os.path.join(out, "metrics.json"), m)
+    return LcmResult(m)
 
 
 def simulation_summary(m: dict, robot: CableRobot, out: str) -> str:
