@@ -23,6 +23,7 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import SpatialInertia
+from pydrake.systems.framework import System
 
 from cdpr_drake.construction.sequence import BuildSequence
 from cdpr_drake.diagrams.loop import build_diagram, make_simulator
@@ -73,12 +74,14 @@ def simulate_build(
     progress=None,
     t_final: float | None = None,
     generator: RandomGenerator | None = None,
+    controller: System | None = None,
 ) -> BuildResult:
     """Runs the build in the Drake station and returns where each brick was laid (see the module docstring).
 
     ``t_final``: stop there (s; default: the sequence's end); bricks not yet released stay NaN.
     ``generator``: draws the station's random parts (encoder noise, stiffness spread) as in
-    :func:`~cdpr_drake.diagrams.loop.make_simulator`; without one they keep their defaults."""
+    :func:`~cdpr_drake.diagrams.loop.make_simulator`; without one they keep their defaults.
+    ``controller``: a user's controller System (:func:`~cdpr_drake.diagrams.loop.build_diagram`)."""
     config = config or SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
     if meshcat is not None and config.visual_fps > BUILD_VISUAL_FPS:
         config = config.replace(visual_fps=BUILD_VISUAL_FPS)
@@ -93,6 +96,7 @@ def simulate_build(
         record=record,
         payload_mass=sequence.payload,
         tool_length=sequence.settings.tool_length,
+        controller=controller,
     )
     plant, platform, gripper = station.plant, station.platform, station.gripper
     assert gripper is not None

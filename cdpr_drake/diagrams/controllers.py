@@ -25,6 +25,9 @@ output of the same name, so a user's controller (any System with a
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable
+
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, DiscreteTimeIntegrator, Gain, MatrixGain, Multiplexer, Saturation
@@ -37,6 +40,7 @@ from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
 from cdpr_drake.systems import CableSpaceReference, InverseKinematicsSystem
 from cdpr_drake.systems.computed_torque import ComputedTorqueController
+from cdpr_drake.validation import short
 
 CONTROLLER_INPUTS = {
     "desired_pose": "the reference's [pose; pose_dot] (12; m, rad, m/s, rad/s), pose = [p_WPo; rpy] (task-space plans)",
@@ -50,6 +54,31 @@ CONTROLLER_INPUTS = {
 
 CONTROLLER_OUTPUT = "spool_torque"
 """Every controller's output: the torque command (n; N m) for the station's ``spool_torque``."""
+
+
+def controller_factory(spec: str) -> Callable:
+    """A user's controller factory named ``package.module:function``, called as function(robot, config) -> System.
+
+    Raises ConfigError naming the spec for a malformed name, a missing module or function, and a module
+    that fails at import (its error shown as the user's, not the project's).
+    """
+    module_name, _, name = spec.partition(":")
+    if not module_name or not name or module_name.startswith("."):
+        raise ConfigError(f"controller {short(spec)}: expected package.module:function, e.g. my_lab.control:make_pd")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as e:
+        raise ConfigError(
+            f"controller {short(spec)}: no module {short(e.name or module_name)} on the Python path"
+        ) from None
+    except Exception as e:  # the user's module failed at import: their error, shown as theirs
+        raise ConfigError(
+            f"controller {short(spec)}: importing {module_name} failed: {type(e).__name__}: {e}"
+        ) from None
+    factory = getattr(module, name, None)
+    if not callable(factory):
+        raise ConfigError(f"controller {short(spec)}: {module_name} has no function {short(name)}")
+    return factory
 
 
 def discrete_pid(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray, period: float) -> Diagram:
@@ -148,4 +177,4 @@ def make_cable_controller(
     return diagram
 
 
-__all__ = ["CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "discrete_pid", "make_cable_controller"]
+__all__ = ["CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "controller_factory", "discrete_pid", "make_cable_controller"]

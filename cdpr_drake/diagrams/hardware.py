@@ -41,10 +41,11 @@ from cdpr_drake.systems import ForwardKinematicsEstimator
 COMMAND_CHANNEL = "CDPR_COMMAND"
 STATUS_CHANNEL = "CDPR_STATUS"
 STATUS_OFFSET = 0.05
-"""The drivers answer a quarter of a control period after their tick (the tick's encoder sample and torque)."""
+"""The drivers answer 0.05 of a control period after their tick (the tick's encoder sample and torque)."""
 COMMAND_OFFSET = 0.95
-"""The interface publishes its command three quarters of a period after the tick, from the tick's status:
-the drivers latch it at the next tick, one sample after the encoders were read, as in the simulated station."""
+"""The interface publishes its command 0.95 of a period after the tick, from the tick's status: the drivers
+latch it at the next tick, one sample after the encoders were read, as in the simulated station. (At 0.25 and
+0.75 the driver simulator's loop lost its cables on the default move, docs/simulation.md.)"""
 
 
 class CommandSender(LeafSystem):

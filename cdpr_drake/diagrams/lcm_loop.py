@@ -58,7 +58,7 @@ def run_over_lcm(
     driver = make_driver_simulator(robot, cfg, lcm, pose0=loop.pose0, theta0=loop.theta0)
     # Two Diagrams that share no port, only the LCM channels; one Simulator steps both on one clock (the
     # test's stand-in for the controller's and the drives' real time), so that the order of the
-    # messages is the hardware's: status at tick + T/4, command at tick + 3T/4, latched at the next tick.
+    # messages is the hardware's: status at tick + 0.05 T, command at tick + 0.95 T, latched at the next tick.
     builder = DiagramBuilder()
     builder.AddSystem(loop.diagram)
     drv = builder.AddSystem(driver)

@@ -35,6 +35,7 @@ from pydrake.common import RandomGenerator
 from cdpr_drake import calibration as cal
 from cdpr_drake.construction import load_plan
 from cdpr_drake.diagrams.build import build_report, simulate_build
+from cdpr_drake.diagrams.controllers import controller_factory
 from cdpr_drake.diagrams.loop import build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import limit_violations, run
 from cdpr_drake.errors import ExperimentError
@@ -117,6 +118,7 @@ ROBOT_FIELDS = (
 cable); the controller and the plant both see them (``ea_error`` is the plant-only stiffness error)."""
 
 _SIMULATE_EXTRA: dict[str, ParamType] = {
+    "controller_factory": str,  # a user's controller, package.module:function(robot, config) -> System
     "waypoints": "path",
     "fault_kind": str,
     "fault_cable": int,
@@ -179,6 +181,12 @@ def _fault(robot: CableRobot, params: dict) -> FaultSchedule | None:
     return FaultSchedule((Fault(kind, cable, float(params["fault_time"]), float(params.get("fault_value", 0.0))),))
 
 
+def _controller(robot: CableRobot, config: SimulationConfig, params: dict):
+    """The user's controller of ``controller_factory`` (None: the settings' own)."""
+    spec = params.get("controller_factory")
+    return None if not spec else controller_factory(str(spec))(robot, config)
+
+
 def run_simulate(robot_name: str, params: dict, seed: int) -> dict:
     """The default move (or ``waypoints``) in the station, its randomness drawn from ``seed``."""
     robot = _robot(robot_name, params)
@@ -190,7 +198,9 @@ def run_simulate(robot_name: str, params: dict, seed: int) -> dict:
     faults = _fault(robot, params)
     if faults is not None:
         faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
-    station = build_diagram(robot, trajectory, config, space=space, faults=faults)
+    station = build_diagram(
+        robot, trajectory, config, space=space, faults=faults, controller=_controller(robot, config, params)
+    )
     log = run(station, simulator=make_simulator(station, RandomGenerator(seed)))
     if log.interrupted:  # Ctrl-C stopped the simulation: its metrics describe part of the run
         raise KeyboardInterrupt
@@ -382,7 +392,7 @@ def _max_yaw_held(robot: CableRobot, box: np.ndarray) -> float:
 
 
 # --------------------------------------------------------------------- build
-BUILD_PARAMETERS: dict[str, ParamType] = {"plan": "path", "layers": int, **_CONFIG_TYPES}
+BUILD_PARAMETERS: dict[str, ParamType] = {"plan": "path", "layers": int, "controller_factory": str, **_CONFIG_TYPES}
 BUILD_METRICS: dict[str, type] = {
     "bricks_planned": int,
     "bricks_placed": int,
@@ -405,7 +415,9 @@ def run_build(robot_name: str, params: dict, seed: int) -> dict:
     plan = load_plan(params.get("plan") or default_plan_path())
     layers = int(params["layers"]) if "layers" in params else None
     sequence, _ = plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
-    result = simulate_build(robot, sequence, config, generator=RandomGenerator(seed))
+    result = simulate_build(
+        robot, sequence, config, generator=RandomGenerator(seed), controller=_controller(robot, config, params)
+    )
     if result.log.interrupted:  # Ctrl-C stopped the simulation: its report describes part of the build
         raise KeyboardInterrupt
     report = build_report(result)

@@ -7,7 +7,6 @@ holds the whole set), ``recording.html``, ``diagram.dot`` and the plots of
 
 from __future__ import annotations
 
-import importlib
 import os
 from dataclasses import dataclass
 
@@ -15,6 +14,7 @@ from pydrake.geometry import Meshcat
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake import interrupts, plotting
+from cdpr_drake.diagrams.controllers import controller_factory
 from cdpr_drake.diagrams.lcm_loop import run_over_lcm
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import limit_violations, run, slack_events
@@ -119,7 +119,7 @@ def simulate_job(
     while the files were written; ``violations`` lists the robot's limits the
     run broke. ``live``: the scene is drawn in the browser while it runs
     (``announce`` tells the URL first). ``controller``: "" (the settings'), or a user's
-    ``module:function`` (:func:`controller_factory`).
+    ``module:function`` (:func:`cdpr_drake.diagrams.controllers.controller_factory`).
     """
     if faults is not None:
         faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
@@ -162,25 +162,6 @@ def simulate_job(
         m["interrupted"] = bool(log.interrupted or interrupts.received() is not None)
         write_json_atomic(metrics_path, m)
     return SimulateResult(m, meshcat)
-
-
-def controller_factory(spec: str):
-    """The user's controller factory ``package.module:function`` (called as function(robot, config) -> System)."""
-    module_name, _, name = spec.partition(":")
-    if not module_name or not name or module_name.startswith("."):
-        raise CdprError(f"controller {short(spec)}: expected package.module:function, e.g. my_lab.control:make_pd")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as e:
-        raise CdprError(
-            f"controller {short(spec)}: no module {short(e.name or module_name)} on the Python path"
-        ) from None
-    except Exception as e:  # the user's module failed at import: their error, shown as theirs
-        raise CdprError(f"controller {short(spec)}: importing {module_name} failed: {type(e).__name__}: {e}") from None
-    factory = getattr(module, name, None)
-    if not callable(factory):
-        raise CdprError(f"controller {short(spec)}: {module_name} has no function {short(name)}")
-    return factory
 
 
 def scenario_job(scenario: Scenario, out: str, **kwargs) -> SimulateResult | LcmResult:
