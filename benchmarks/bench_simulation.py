@@ -5,12 +5,12 @@ The seed robot on the default point-to-point move (task-space quintic line,
 docs/simulation.md), with the realistic plant (EA +10%, Coulomb friction,
 4096-count encoders, 1 kHz control, torques latched by the winches).
 
-Targets (issue 15): RTF >= 40 without drawing, >= 20 for ``cdpr-drake simulate``
-(drawing and recording), the recording at most a quarter of the run. The
-machines are shared and noisy: every figure is a median, and the table also
-prints a yardstick measured in the same run, a lean Drake model (the plant and
-one Python callback for all cable forces, no controller), so that runs on
-different machines can be compared.
+Targets (issue 25): the station's RTF at least 0.6 of the yardstick's without
+drawing and 0.45 with drawing and recording, the yardstick a lean Drake model
+measured in the same run, interleaved with the station's runs (the plant and
+one Python callback for all cable forces, no controller: what Drake allows with
+Python in the loop). The machines are shared and noisy: every figure is a
+median. (Issue 15's absolute targets, RTF >= 40 and >= 20, are printed too.)
 """
 
 from __future__ import annotations
@@ -91,15 +91,18 @@ def profile(robot: CableRobot, traj) -> list[tuple[str, float]]:
         return sum(v[3] for k, v in stats.items() if file_part in k[0] and k[2] == function)
 
     parts = [
-        ("winches (cables, spools, encoders) and the PID chain it pulls", cumulative("systems/winches.py", "_update")),
+        (
+            "winches (cables, spools, encoders); its latch pulls the controller",
+            cumulative("systems/winches.py", "_update"),
+        ),
         ("ik (Python + kernel)", cumulative("systems/ik.py", "_calc_spool")),
         ("estimator (FK at 100 Hz)", cumulative("systems/estimator.py", "_update")),
     ]
-    # The winches' update evaluates the controller, which evaluates the IK: count each part once.
+    # The winches' update evaluates the controller (its latch), which evaluates the IK: count each part once.
     parts[0] = (parts[0][0], parts[0][1] - parts[1][1])
     python = sum(p[1] for p in parts)
     rows = [(name, 1e6 * t / steps) for name, t in parts]
-    rows.append(("Drake (plant, PID, sources, loggers, events)", 1e6 * (wall - python) / steps))
+    rows.append(("Drake (plant, PID LinearSystem, sources, loggers, events, caches)", 1e6 * (wall - python) / steps))
     rows.append(("total (profiled)", 1e6 * wall / steps))
     return rows
 
@@ -116,23 +119,26 @@ def main() -> None:
     robot = CableRobot.preset("seed")
     traj = default_trajectory(robot)
     rtf(robot, traj)  # compile and warm up
-    lean = float(np.median([lean_rtf(robot) for _ in range(3)]))
-    plain, recorded = [], []
-    for _ in range(args.runs):  # alternate, so that the machine's load falls on both alike
+    lean_rtf(robot)
+    lean, plain, recorded = [], [], []
+    for _ in range(args.runs):  # interleaved, so that the machine's load falls on all three alike
+        lean.append(lean_rtf(robot))
         plain.append(rtf(robot, traj))
         recorded.append(rtf(robot, traj, recording=True))
+    yardstick = float(np.median(lean))
     rtf_plain = float(np.median([m["realtime_factor"] for m in plain]))
     rtf_recorded = float(np.median([m["realtime_factor"] for m in recorded]))
     share = 1.0 - rtf_recorded / rtf_plain
-    print(f"yardstick (plant + one Python cable callback, 1 ms): RTF {lean:.1f} (median of 3)")
-    print(f"default station, no drawing:          RTF {rtf_plain:.1f}  (median of {args.runs}; target >= 40)")
-    print(f"default station, drawing + recording: RTF {rtf_recorded:.1f}  (median of {args.runs}; target >= 20)")
+    print(f"yardstick (plant + one Python cable callback, 1 ms): RTF {yardstick:.1f} (median of {args.runs})")
+    print(f"default station, no drawing:          RTF {rtf_plain:.1f}  (median of {args.runs}; issue 15: >= 40)")
+    print(f"default station, drawing + recording: RTF {rtf_recorded:.1f}  (median of {args.runs}; issue 15: >= 20)")
     print(f"recording's share of the recorded run: {100 * share:.0f}%  (target <= 25%)")
-    print(f"station / yardstick: {rtf_plain / lean:.2f}")
+    print(f"station / yardstick, no drawing:          {rtf_plain / yardstick:.2f}  (target >= 0.6)")
+    print(f"station / yardstick, drawing + recording: {rtf_recorded / yardstick:.2f}  (target >= 0.45)")
 
-    print(f"\n{'part, per 1 ms step':<56}{'us':>8}")
+    print(f"\n{'part, per 1 ms step':<68}{'us':>8}")
     for name, us in profile(robot, traj):
-        print(f"{name:<56}{us:8.1f}")
+        print(f"{name:<68}{us:8.1f}")
 
     print(f"\n{'configuration':<48}{'RTF':>6}{'rms mm':>9}{'max mm':>9}{'slack':>7}{'T min..max N':>16}")
     configs = [

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -31,6 +32,7 @@ from cdpr_drake.diagrams.simulation import poses_from_states
 from cdpr_drake.errors import ConfigError
 from cdpr_drake.feedforward import static_tensions
 from cdpr_drake.kinematics import inverse_kinematics
+from cdpr_drake.scenario import load_scenario
 from cdpr_drake.trajectory import default_trajectory
 
 SEED = CableRobot.preset("seed")
@@ -157,3 +159,50 @@ def test_the_checked_in_lcm_types_are_what_lcm_gen_makes(tmp_path):
     subprocess.run([str(gen), "--python", "--ppath", str(tmp_path), *map(str, definitions)], check=True)
     for made in sorted((tmp_path / "lcmtypes").glob("*.py")):
         assert made.read_text() == (source / made.name).read_text(), made.name
+
+
+def test_the_station_unconnected_holds_its_default_state():
+    config = build_diagram(SEED, default_trajectory(SEED, duration=0.5)).config
+    station = make_station(SEED, config)
+    simulator = simulator_for(station, config)  # no input fixed: the drivers hold the static tensions
+    simulator.AdvanceTo(0.5)
+    pose = station.GetOutputPort("platform_pose").Eval(simulator.get_context())
+    assert np.linalg.norm(pose[:3] - SEED.home_pose[:3]) < 2e-3
+    assert station.GetOutputPort("cable_tensions").Eval(simulator.get_context()).min() > 0.0
+
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def test_a_scenario_file_loads_typed_and_refuses_what_is_wrong(tmp_path):
+    scenario = load_scenario(str(EXAMPLES / "scenario_paper.yaml"))
+    assert scenario.robot == "seed"
+    assert scenario.waypoints == str(EXAMPLES / "waypoints_paper.yaml")  # relative to the scenario's folder
+    assert scenario.config().encoder_noise == 1.0e-4
+    assert [f.spec() for f in scenario.faults] == ["encoder_noise:top_pp:3.0:0.003"]
+    assert scenario.hardware.enabled is False
+    for text, match in (
+        ("robt: seed\n", "robt"),
+        ("settings: {kp_gain: 3}\n", "kp_gain"),
+        ("hardware: {enabled: maybe}\n", "enabled"),
+        ("t_final: soon\n", "soon"),
+        ("settings: {time_step: -1.0}\n", "time_step"),
+        ("mode: sideways\n", "mode"),
+    ):
+        path = tmp_path / "bad.yaml"
+        path.write_text(text)
+        with pytest.raises(ConfigError, match=match):
+            load_scenario(str(path))
+
+
+def test_simulate_scenario_runs_the_lcm_loop_from_the_command_line(tmp_path, capsys):
+    from cdpr_drake.cli import main
+
+    path = tmp_path / "lcm.yaml"
+    path.write_text("robot: seed\nt_final: 1.0\nhardware: {enabled: true}\n")
+    assert main(["simulate", "--scenario", str(path), "--out", str(tmp_path / "out")]) == 0
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["slack_events"] == 0
+    assert metrics["max_position_error_m"] <= 2.0 * metrics["direct_max_position_error_m"]
+    assert "over LCM (memq://)" in capsys.readouterr().out
+    assert main(["simulate", "--scenario", str(path), "--waypoints", "x.yaml", "--out", str(tmp_path / "o2")]) == 2

@@ -1,14 +1,14 @@
 """The controllers, each its own Diagram outside the station: the paper's IK + cable-space PID, and computed torque.
 
-    desired_pose --> ik --> pid (discrete, Drake primitives) --> + --> torque_limit --> spool_torque
-                             ^ measured_spool_state              ^ feedforward_torque
+    desired_pose --> ik --> pid (a discrete AffineSystem: PID + feed-forward) --> torque_limit --> spool_torque
+                             ^ measured_spool_state, feedforward_torque
 
 | part (GetSubsystemByName) | kind                                          | paper's Simscape block |
 |---------------------------|-----------------------------------------------|------------------------|
 | ik                        | InverseKinematicsSystem / CableSpaceReference | MATLAB Code (cdprIK)   |
-| pid                       | Diagram of Drake primitives: the PD gains on  | Cable Controller       |
-|                           | the error, a DiscreteTimeIntegrator at the    |                        |
-|                           | control period, the integral gains            |                        |
+| pid                       | Multiplexer and a discrete AffineSystem (the  | Cable Controller       |
+|                           | integral at the control period, the gains and |                        |
+|                           | the feed-forward torque in its C and D)       |                        |
 | torque_limit              | Saturation at the winches' torque limits      |                        |
 
 The integral is a discrete state stepped every control period from the
@@ -30,10 +30,11 @@ from collections.abc import Callable
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Adder, DiscreteTimeIntegrator, Gain, MatrixGain, Multiplexer, Saturation
+from pydrake.systems.primitives import AffineSystem, Multiplexer, Saturation
 
 from cdpr_drake.cable_model import WinchModel
 from cdpr_drake.computed_torque import TaskGains
+from cdpr_drake.diagrams.station import rest_state
 from cdpr_drake.errors import ConfigError
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.robot import CableRobot
@@ -81,40 +82,48 @@ def controller_factory(spec: str) -> Callable:
     return factory
 
 
-def discrete_pid(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray, period: float) -> Diagram:
-    """A per-cable PID on spool states from Drake's primitives, its integral stepped every ``period`` s.
+def discrete_pid(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray, period: float, theta0: np.ndarray) -> Diagram:
+    """A per-cable PID on spool states plus a feed-forward, as one discrete Drake ``AffineSystem`` of period T.
 
-    u = kp (theta_d - theta_m) + kd (theta_dot_d - theta_dot_m) + ki z,  z[k+1] = z[k] + period (theta_d - theta_m)[k].
+    u = kp (theta_d - theta_m) + kd (theta_dot_d - theta_dot_m) + ki z + tau_ff, with the integral stepped
+    every period, z[k+1] = z[k] + T (theta_d[k-1] - theta_m[k]). The encoders' sample theta_m[k] read at
+    tick k was taken at tick k - 1 (the drivers' one sample of delay), so the integral compares it with
+    the plan at that time: the error it drives to zero is the spools' true lag, and a moving plan leaves
+    no offset of a sample's travel. The last plan sample is state too, kept as s = theta_d[k-1] - theta0
+    so that the default state (zero) starts the loop at rest at the spools' start angles theta0.
 
-    Input ports: desired_state (2n), measured_state (2n). Output port: control (n). State: z (n).
+    State x = [z; s] (2n), input w = [theta_d; theta_dot_d; theta_m; theta_dot_m; tau_ff] (5n):
+    z+ = z + T s - T theta_m + T theta0,  s+ = theta_d - theta0,  y = [diag(ki) 0] x + D w,
+    D = [diag(kp) diag(kd) -diag(kp) -diag(kd) I].
+
+    Input ports: desired_state (2n), measured_state (2n), feedforward_torque (n). Output port: control (n).
     """
-    kp, ki, kd = (np.asarray(k, float) for k in (kp, ki, kd))
+    kp, ki, kd, theta0 = (np.asarray(k, float) for k in (kp, ki, kd, theta0))
     n = kp.size
+    eye, zero = np.eye(n), np.zeros((n, n))
     b = DiagramBuilder()
-    mux = b.AddNamedSystem("states", Multiplexer([2 * n, 2 * n]))
-    eye = np.eye(n)
-    zero = np.zeros((n, n))
-    pd = b.AddNamedSystem("pd", MatrixGain(np.block([[np.diag(kp), np.diag(kd), -np.diag(kp), -np.diag(kd)]])))
-    error = b.AddNamedSystem("angle_error", MatrixGain(np.block([[eye, zero, -eye, zero]])))
-    integral = b.AddNamedSystem("integral", DiscreteTimeIntegrator(n, period))
-    gain = b.AddNamedSystem("ki", Gain(ki))
-    add = b.AddNamedSystem("sum", Adder(2, n))
-    b.Connect(mux.get_output_port(), pd.get_input_port())
-    b.Connect(mux.get_output_port(), error.get_input_port())
-    b.Connect(error.get_output_port(), integral.get_input_port())
-    b.Connect(integral.get_output_port(), gain.get_input_port())
-    b.Connect(pd.get_output_port(), add.get_input_port(0))
-    b.Connect(gain.get_output_port(), add.get_input_port(1))
-    b.ExportInput(mux.get_input_port(0), "desired_state")
-    b.ExportInput(mux.get_input_port(1), "measured_state")
-    b.ExportOutput(add.get_output_port(), "control")
+    mux = b.AddNamedSystem("inputs", Multiplexer([2 * n, 2 * n, n]))
+    A = np.block([[eye, period * eye], [zero, zero]])
+    B = np.block([[zero, zero, -period * eye, zero, zero], [eye, zero, zero, zero, zero]])
+    f0 = np.r_[period * theta0, -theta0]
+    C = np.block([[np.diag(ki), zero]])
+    D = np.block([[np.diag(kp), np.diag(kd), -np.diag(kp), -np.diag(kd), eye]])
+    law = b.AddNamedSystem("law", AffineSystem(A, B, f0, C, D, np.zeros(n), period))
+    b.Connect(mux.get_output_port(), law.get_input_port())
+    for i, name in enumerate(("desired_state", "measured_state", "feedforward_torque")):
+        b.ExportInput(mux.get_input_port(i), name)
+    b.ExportOutput(law.get_output_port(), "control")
     diagram = b.Build()
     diagram.set_name("pid")
     return diagram
 
 
 def make_cable_controller(
-    robot: CableRobot, config: SimulationConfig, space: str = "task", corrected: bool = False
+    robot: CableRobot,
+    config: SimulationConfig,
+    space: str = "task",
+    corrected: bool = False,
+    theta0: np.ndarray | None = None,
 ) -> Diagram:
     """The controller of ``config.controller`` as the Diagram ``cable_controller`` (see the module docstring).
 
@@ -126,6 +135,8 @@ def make_cable_controller(
         config: resolved settings (:func:`cdpr_drake.loop_setup.setup_loop`): gains one number per cable.
         space: "task" (input ``desired_pose``) or "cable" (``desired_cable_lengths``).
         corrected: add the ``length_correction`` input (the catenary nominal model's sag correction).
+        theta0: (n,) the spools' start angles (rad) the PID's default state starts at rest at (default: at
+            rest at the home pose, :func:`cdpr_drake.diagrams.station.rest_state`).
 
     Input ports: see :data:`CONTROLLER_INPUTS` (``desired_pose`` or ``desired_cable_lengths``,
     ``feedforward_tensions``, ``feedforward_torque``, ``measured_spool_state``, and ``length_correction``
@@ -135,7 +146,6 @@ def make_cable_controller(
         raise ConfigError(f"space {space!r}: must be 'task' or 'cable'")
     if config.controller == "computed_torque" and space != "task":
         raise ConfigError("controller 'computed_torque': needs a task-space plan (the cable-space plan has no pose)")
-    n = robot.n_cables
     nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)
     b = DiagramBuilder()
     ik = b.AddNamedSystem(
@@ -159,13 +169,13 @@ def make_cable_controller(
         b.ConnectInput("feedforward_tensions", ct.GetInputPort("feedforward_tensions"))
     elif config.controller == "pid":
         kp, ki, kd = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
-        pid = b.AddSystem(discrete_pid(kp, ki, kd, config.control_period))
-        add = b.AddNamedSystem("add_feedforward", Adder(2, n))
+        if theta0 is None:
+            theta0 = rest_state(robot, robot.home_pose, float(config.number("tension_margin")), nominal.L_ref)
+        pid = b.AddSystem(discrete_pid(kp, ki, kd, config.control_period, theta0))
         b.Connect(ik.GetOutputPort("spool_state"), pid.GetInputPort("desired_state"))
-        b.Connect(pid.GetOutputPort("control"), add.get_input_port(0))
-        b.Connect(add.get_output_port(), sat.get_input_port())
+        b.Connect(pid.GetOutputPort("control"), sat.get_input_port())
         b.ExportInput(pid.GetInputPort("measured_state"), "measured_spool_state")
-        b.ExportInput(add.get_input_port(1), "feedforward_torque")
+        b.ExportInput(pid.GetInputPort("feedforward_torque"), "feedforward_torque")
         b.ExportInput(ik.GetInputPort("feedforward_tensions"), "feedforward_tensions")
     else:
         raise ConfigError(f"controller {config.controller!r}: make_cable_controller builds 'pid' or 'computed_torque'")

@@ -268,7 +268,9 @@ def _assemble(
             builder.Connect(reference[port], supervisor.GetInputPort(name))
             reference[port] = supervisor.GetOutputPort(name)
     if controller is None:
-        controller = make_cable_controller(robot, config, space, corrected="length_correction" in reference)
+        controller = make_cable_controller(
+            robot, config, space, corrected="length_correction" in reference, theta0=theta0
+        )
     builder.AddSystem(controller)
     if controller.get_name() != "cable_controller":
         controller.set_name("cable_controller")

@@ -51,7 +51,7 @@ STATION_SUBSYSTEMS = ("winches", "plant", "estimator")
 
 STATION_INPUTS = {
     "spool_torque": "the motor drivers' torque command (n; N m), latched every control period and clipped "
-    "to the winches' limits",
+    "to the winches' limits; unconnected, the static tensions' torques at the start pose",
     "feedforward_tensions": "optional: the planned tensions (n; N) the estimator stretches the measured lengths "
     "by; unconnected, the static tensions at the start pose",
 }
@@ -147,6 +147,7 @@ def make_station(
             config.encoder_noise,
             config.ea_uncertainty,
             catenary=config.cable_model == "catenary",
+            default_torque=robot.spool_radius * static_tensions(real, pose0[None], float(config.tension_margin))[0],
         ),
     )
     if winches.HasInputPort("encoder_noise"):

@@ -46,13 +46,15 @@ class Winches(LeafSystem):
             encoder_noise fault, the ``encoder_noise`` input port exists.
         ea_uncertainty: with it > 0 the ``ea_draw`` input port exists and each cable's
             EA is the model's times max(0.1, 1 + ea_uncertainty z_i) (:meth:`model_in`).
+        default_torque: (n,) the torques (N m) the drivers apply while ``spool_torque`` is unconnected (default:
+            none, the input must be connected or fixed).
         catenary: the cables are elastic catenaries of the model's weight per metre
             (:func:`cdpr_drake.cable_model.cable_tensions_catenary`), each warm-started
             from its previous step (the ``catenary_state`` group); else straight.
 
     Input ports:
         plant_state (13): the platform's [q_WP; p_WPo; w_WP; v_WPo] (see cable_model).
-        spool_torque (n): commanded motor torques (N m).
+        spool_torque (n): commanded motor torques (N m); may stay unconnected with ``default_torque``.
         encoder_noise (n): standard normal samples (only with noise, see above).
         ea_draw (n): standard normal samples, constant over a run (only with ea_uncertainty).
     Output ports (all state, held over a step):
@@ -82,9 +84,11 @@ class Winches(LeafSystem):
         noise_rms: float = 0.0,
         ea_uncertainty: float = 0.0,
         catenary: bool = False,
+        default_torque: np.ndarray | None = None,
     ) -> None:
         super().__init__()
         n = model.n
+        self._default_torque = None if default_torque is None else np.asarray(default_torque, float)
         self._model = model
         self._h = float(time_step)
         self._every = int(round(control_period / time_step))
@@ -188,7 +192,9 @@ class Winches(LeafSystem):
             if self._noise_port is not None:
                 std = self._noise_rms + np.where(t >= self._noise_times, self._noise_std, 0.0)
                 offset = offset + std * self._noise_port.Eval(context)
-            latch_torque(self._torque_port.Eval(context), limit, torques)
+            port = self._torque_port
+            held = self._default_torque is not None and not port.HasValue(context)
+            latch_torque(self._default_torque if held else port.Eval(context), limit, torques)
             encoders = discrete_state.get_mutable_value(self._i_encoders)
             encoder_sample(spools, offset, self._q, self._alpha, self._gain, encoders, encoders)
         intact = (t < self._break_times).astype(float) if self._has_faults else self._ones
