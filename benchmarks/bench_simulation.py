@@ -53,8 +53,9 @@ class _LeanCables(LeafSystem):
         )
 
 
-def lean_rtf(robot: CableRobot, seconds: float = 3.0) -> float:
-    """RTF of the plant with one Python cable-force callback at 1 ms (semi-explicit Euler): the yardstick."""
+def lean_rtf(robot: CableRobot, seconds: float = 3.0) -> tuple[float, float]:
+    """RTF of the plant with one Python cable-force callback at 1 ms (semi-explicit Euler): the yardstick.
+    (wall-clock RTF, CPU-time RTF)."""
     builder = DiagramBuilder()
     parts = add_cdpr_plant(builder, robot)
     model = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose) - 1e-4)
@@ -67,9 +68,9 @@ def lean_rtf(robot: CableRobot, seconds: float = 3.0) -> float:
         simulator,
     )
     simulator.Initialize()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(seconds)
-    return seconds / (time.perf_counter() - t0)
+    return seconds / (time.perf_counter() - t0), seconds / (time.process_time() - c0)
 
 
 def profile(robot: CableRobot, traj) -> list[tuple[str, float]]:
@@ -102,14 +103,19 @@ def profile(robot: CableRobot, traj) -> list[tuple[str, float]]:
     parts[0] = (parts[0][0], parts[0][1] - parts[1][1])
     python = sum(p[1] for p in parts)
     rows = [(name, 1e6 * t / steps) for name, t in parts]
-    rows.append(("Drake (plant, PID LinearSystem, sources, loggers, events, caches)", 1e6 * (wall - python) / steps))
+    rows.append(("Drake (plant, PID AffineSystem, sources, loggers, events, caches)", 1e6 * (wall - python) / steps))
     rows.append(("total (profiled)", 1e6 * wall / steps))
     return rows
 
 
 def rtf(robot: CableRobot, traj, config: SimulationConfig | None = None, recording: bool = False) -> dict:
+    """The run's metrics, with ``cpu_realtime_factor``: simulated seconds per CPU second of the run."""
     meshcat = make_meshcat() if recording else None
-    return run(build_diagram(robot, traj, config, meshcat=meshcat, record=recording)).metrics
+    station = build_diagram(robot, traj, config, meshcat=meshcat, record=recording)
+    c0 = time.process_time()
+    m = run(station).metrics
+    m["cpu_realtime_factor"] = m["sim_seconds"] / (time.process_time() - c0)
+    return m
 
 
 def main() -> None:
@@ -125,9 +131,12 @@ def main() -> None:
         lean.append(lean_rtf(robot))
         plain.append(rtf(robot, traj))
         recorded.append(rtf(robot, traj, recording=True))
-    yardstick = float(np.median(lean))
+    yardstick = float(np.median([w for w, _ in lean]))
     rtf_plain = float(np.median([m["realtime_factor"] for m in plain]))
     rtf_recorded = float(np.median([m["realtime_factor"] for m in recorded]))
+    cpu_yardstick = float(np.median([c for _, c in lean]))
+    cpu_plain = float(np.median([m["cpu_realtime_factor"] for m in plain]))
+    cpu_recorded = float(np.median([m["cpu_realtime_factor"] for m in recorded]))
     share = 1.0 - rtf_recorded / rtf_plain
     print(f"yardstick (plant + one Python cable callback, 1 ms): RTF {yardstick:.1f} (median of {args.runs})")
     print(f"default station, no drawing:          RTF {rtf_plain:.1f}  (median of {args.runs}; issue 15: >= 40)")
@@ -135,6 +144,11 @@ def main() -> None:
     print(f"recording's share of the recorded run: {100 * share:.0f}%  (target <= 25%)")
     print(f"station / yardstick, no drawing:          {rtf_plain / yardstick:.2f}  (target >= 0.6)")
     print(f"station / yardstick, drawing + recording: {rtf_recorded / yardstick:.2f}  (target >= 0.45)")
+    print(
+        f"the same in CPU time (less exposed to a shared machine's load): {cpu_plain / cpu_yardstick:.2f} and "
+        f"{cpu_recorded / cpu_yardstick:.2f} (yardstick {cpu_yardstick:.1f}, station {cpu_plain:.1f} and "
+        f"{cpu_recorded:.1f})"
+    )
 
     print(f"\n{'part, per 1 ms step':<68}{'us':>8}")
     for name, us in profile(robot, traj):

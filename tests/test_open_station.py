@@ -22,6 +22,7 @@ from cdpr_drake.diagrams import (
     STATION_OUTPUTS,
     build_diagram,
     make_reference,
+    make_simulator,
     make_station,
     run,
 )
@@ -33,6 +34,7 @@ from cdpr_drake.errors import ConfigError
 from cdpr_drake.feedforward import static_tensions
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.scenario import load_scenario
+from cdpr_drake.sim_config import SimulationConfig
 from cdpr_drake.trajectory import default_trajectory
 
 SEED = CableRobot.preset("seed")
@@ -206,3 +208,25 @@ def test_simulate_scenario_runs_the_lcm_loop_from_the_command_line(tmp_path, cap
     assert metrics["max_position_error_m"] <= 2.0 * metrics["direct_max_position_error_m"]
     assert "over LCM (memq://)" in capsys.readouterr().out
     assert main(["simulate", "--scenario", str(path), "--waypoints", "x.yaml", "--out", str(tmp_path / "o2")]) == 2
+
+
+def test_the_ik_is_evaluated_once_per_control_step(monkeypatch):
+    from cdpr_drake.systems import ik
+
+    calls = []
+    original = ik.InverseKinematicsSystem._calc_spool
+
+    def counted(self, context, output):
+        calls.append(context.get_time())
+        original(self, context, output)
+
+    monkeypatch.setattr(ik.InverseKinematicsSystem, "_calc_spool", counted)
+    config = SimulationConfig(time_step=5e-4)  # two cable steps per control period (1 ms)
+    station = build_diagram(SEED, default_trajectory(SEED, duration=0.5), config)
+    calls.clear()
+    simulator = make_simulator(station)
+    simulator.AdvanceTo(0.2)
+    ticks = np.unique(np.round(np.array(calls) / station.config.control_period, 9))
+    assert len(calls) == len(ticks)  # no tick evaluated twice, no cable step between ticks
+    assert np.allclose(ticks, np.round(ticks))  # only at control ticks
+    assert len(calls) in (200, 201)

@@ -6,7 +6,7 @@
 | part (GetSubsystemByName) | kind                                          | paper's Simscape block |
 |---------------------------|-----------------------------------------------|------------------------|
 | ik                        | InverseKinematicsSystem / CableSpaceReference | MATLAB Code (cdprIK)   |
-| pid                       | Multiplexer and a discrete AffineSystem (the  | Cable Controller       |
+| pid_inputs, pid           | Multiplexer and a discrete AffineSystem (the  | Cable Controller       |
 |                           | integral at the control period, the gains and |                        |
 |                           | the feed-forward torque in its C and D)       |                        |
 | torque_limit              | Saturation at the winches' torque limits      |                        |
@@ -82,8 +82,11 @@ def controller_factory(spec: str) -> Callable:
     return factory
 
 
-def discrete_pid(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray, period: float, theta0: np.ndarray) -> Diagram:
-    """A per-cable PID on spool states plus a feed-forward, as one discrete Drake ``AffineSystem`` of period T.
+def add_discrete_pid(
+    builder: DiagramBuilder, kp: np.ndarray, ki: np.ndarray, kd: np.ndarray, period: float, theta0: np.ndarray
+) -> tuple[Multiplexer, AffineSystem]:
+    """Adds a per-cable PID on spool states plus a feed-forward, one discrete Drake ``AffineSystem`` of period T
+    (named ``pid``) behind a Multiplexer of its inputs (``pid_inputs``); returns both.
 
     u = kp (theta_d - theta_m) + kd (theta_dot_d - theta_dot_m) + ki z + tau_ff, with the integral stepped
     every period, z[k+1] = z[k] + T (theta_d[k-1] - theta_m[k]). The encoders' sample theta_m[k] read at
@@ -96,26 +99,22 @@ def discrete_pid(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray, period: float, 
     z+ = z + T s - T theta_m + T theta0,  s+ = theta_d - theta0,  y = [diag(ki) 0] x + D w,
     D = [diag(kp) diag(kd) -diag(kp) -diag(kd) I].
 
-    Input ports: desired_state (2n), measured_state (2n), feedforward_torque (n). Output port: control (n).
+    The Multiplexer's inputs: 0 desired_state (2n), 1 measured_state (2n), 2 feedforward_torque (n); the
+    AffineSystem's output: the command (n), before the torque limit.
     """
     kp, ki, kd, theta0 = (np.asarray(k, float) for k in (kp, ki, kd, theta0))
     n = kp.size
     eye, zero = np.eye(n), np.zeros((n, n))
-    b = DiagramBuilder()
-    mux = b.AddNamedSystem("inputs", Multiplexer([2 * n, 2 * n, n]))
+    b = builder
+    mux = b.AddNamedSystem("pid_inputs", Multiplexer([2 * n, 2 * n, n]))
     A = np.block([[eye, period * eye], [zero, zero]])
     B = np.block([[zero, zero, -period * eye, zero, zero], [eye, zero, zero, zero, zero]])
     f0 = np.r_[period * theta0, -theta0]
     C = np.block([[np.diag(ki), zero]])
     D = np.block([[np.diag(kp), np.diag(kd), -np.diag(kp), -np.diag(kd), eye]])
-    law = b.AddNamedSystem("law", AffineSystem(A, B, f0, C, D, np.zeros(n), period))
+    law = b.AddNamedSystem("pid", AffineSystem(A, B, f0, C, D, np.zeros(n), period))
     b.Connect(mux.get_output_port(), law.get_input_port())
-    for i, name in enumerate(("desired_state", "measured_state", "feedforward_torque")):
-        b.ExportInput(mux.get_input_port(i), name)
-    b.ExportOutput(law.get_output_port(), "control")
-    diagram = b.Build()
-    diagram.set_name("pid")
-    return diagram
+    return mux, law
 
 
 def make_cable_controller(
@@ -171,11 +170,11 @@ def make_cable_controller(
         kp, ki, kd = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
         if theta0 is None:
             theta0 = rest_state(robot, robot.home_pose, float(config.number("tension_margin")), nominal.L_ref)
-        pid = b.AddSystem(discrete_pid(kp, ki, kd, config.control_period, theta0))
-        b.Connect(ik.GetOutputPort("spool_state"), pid.GetInputPort("desired_state"))
-        b.Connect(pid.GetOutputPort("control"), sat.get_input_port())
-        b.ExportInput(pid.GetInputPort("measured_state"), "measured_spool_state")
-        b.ExportInput(pid.GetInputPort("feedforward_torque"), "feedforward_torque")
+        mux, pid = add_discrete_pid(b, kp, ki, kd, config.control_period, theta0)
+        b.Connect(ik.GetOutputPort("spool_state"), mux.get_input_port(0))
+        b.Connect(pid.get_output_port(), sat.get_input_port())
+        b.ExportInput(mux.get_input_port(1), "measured_spool_state")
+        b.ExportInput(mux.get_input_port(2), "feedforward_torque")
         b.ExportInput(ik.GetInputPort("feedforward_tensions"), "feedforward_tensions")
     else:
         raise ConfigError(f"controller {config.controller!r}: make_cable_controller builds 'pid' or 'computed_torque'")
@@ -187,4 +186,4 @@ def make_cable_controller(
     return diagram
 
 
-__all__ = ["CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "controller_factory", "discrete_pid", "make_cable_controller"]
+__all__ = ["CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "controller_factory", "add_discrete_pid", "make_cable_controller"]

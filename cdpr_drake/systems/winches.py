@@ -179,7 +179,8 @@ class Winches(LeafSystem):
     def _update(self, context, discrete_state) -> None:
         # The hot path (every cable step): the groups are updated in place (discrete_state starts
         # as a copy of the state), by compiled kernels, with as few calls into Drake as possible.
-        t = context.get_time()
+        timed = self._has_faults or self._every > 1 or self._noise_port is not None
+        t = context.get_time() if timed else 0.0
         spools = discrete_state.get_mutable_value(self._i_spools)
         torques = discrete_state.get_mutable_value(self._i_torques)
         if self._every == 1 or round(t / self._h) % self._every == 0:
