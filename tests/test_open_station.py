@@ -230,3 +230,69 @@ def test_the_ik_is_evaluated_once_per_control_step(monkeypatch):
     assert len(calls) == len(ticks)  # no tick evaluated twice, no cable step between ticks
     assert np.allclose(ticks, np.round(ticks))  # only at control ticks
     assert len(calls) in (200, 201)
+
+
+USER_MODULE = '''
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+class Hold(LeafSystem):
+    """A user's PD: holds the spools at their start angles, plus the planned tensions."""
+
+    def __init__(self, robot, theta0, kp, kd):
+        super().__init__()
+        n = robot.n_cables
+        self.rho, self.theta0, self.kp, self.kd = robot.spool_radius, theta0, kp, kd
+        self.tensions = self.DeclareVectorInputPort("feedforward_tensions", n)
+        self.spools = self.DeclareVectorInputPort("measured_spool_state", 2 * n)
+        self.DeclareVectorOutputPort("spool_torque", n, self.calc)
+
+    def calc(self, context, output):
+        x, n = self.spools.Eval(context), len(self.theta0)
+        output.SetFromVector(self.rho * self.tensions.Eval(context) + self.kp * (self.theta0 - x[:n]) - self.kd * x[n:])
+
+
+def make(robot, config):
+    from cdpr_drake.diagrams.station import rest_state
+    from cdpr_drake.kinematics import inverse_kinematics
+
+    theta0 = rest_state(robot, robot.home_pose, config.tension_margin, inverse_kinematics(robot, robot.home_pose))
+    return Hold(robot, theta0, np.asarray(config.per_cable("kp")), np.asarray(config.per_cable("kd")))
+
+
+def broken(robot, config):
+    return 42
+'''
+
+
+def test_a_users_controller_factory_runs_from_a_scenario_and_bad_ones_are_refused(tmp_path, monkeypatch, capsys):
+    from cdpr_drake.cli import main
+
+    (tmp_path / "my_hold.py").write_text(USER_MODULE)
+    (tmp_path / "my_bad.py").write_text("raise RuntimeError('my bug')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    xyz = ", ".join(f"{v:g}" for v in SEED.home_pose[:3])
+    (tmp_path / "hold.yaml").write_text(
+        "robot: seed\nwaypoints: hold_waypoints.yaml\ncontroller: my_hold:make\nt_final: 0.5\n"
+    )
+    (tmp_path / "hold_waypoints.yaml").write_text(
+        "space: task\nwaypoints:\n"
+        f"  - {{xyz: [{xyz}], rpy_deg: [0, 0, 0], time: 0.0}}\n"
+        f"  - {{xyz: [{xyz}], rpy_deg: [0, 0, 0], time: 0.3}}\n"
+    )
+    assert main(["simulate", "--scenario", str(tmp_path / "hold.yaml"), "--out", str(tmp_path / "out")]) == 0
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["controller"] == "custom" and metrics["loop"]["checked"] is False
+    assert metrics["max_position_error_m"] < 1e-3 and metrics["slack_events"] == 0
+    for spec, message in (
+        ("my_bad:make", "importing my_bad failed: RuntimeError: my bug"),
+        ("my_hold:nothing", "my_hold has no function 'nothing'"),
+        ("my_hold:broken", "returned int, not a Drake System"),
+        ("no_such_module:make", "no module 'no_such_module'"),
+        (".relative:make", "expected package.module:function"),
+    ):
+        (tmp_path / "bad.yaml").write_text(f"robot: seed\ncontroller: '{spec}'\nt_final: 0.2\n")
+        capsys.readouterr()
+        assert main(["simulate", "--scenario", str(tmp_path / "bad.yaml"), "--out", str(tmp_path / "o3")]) == 2
+        assert message in capsys.readouterr().err

@@ -29,12 +29,12 @@ import importlib
 from collections.abc import Callable
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import AffineSystem, Multiplexer, Saturation
 
 from cdpr_drake.cable_model import WinchModel
 from cdpr_drake.computed_torque import TaskGains
-from cdpr_drake.diagrams.station import rest_state
+from cdpr_drake.diagrams.station import resolved, rest_state
 from cdpr_drake.errors import ConfigError
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.robot import CableRobot
@@ -55,6 +55,15 @@ CONTROLLER_INPUTS = {
 
 CONTROLLER_OUTPUT = "spool_torque"
 """Every controller's output: the torque command (n; N m) for the station's ``spool_torque``."""
+
+
+def user_controller(spec: str, robot: CableRobot, config: SimulationConfig) -> System:
+    """The System the user's factory ``spec`` (:func:`controller_factory`) makes for ``robot``, given the
+    settings with their "auto" values resolved at the home pose (:func:`cdpr_drake.diagrams.station.resolved`)."""
+    system = controller_factory(spec)(robot, resolved(robot, config, robot.home_pose))
+    if not isinstance(system, System):
+        raise ConfigError(f"controller {short(spec)}: returned {type(system).__name__}, not a Drake System")
+    return system
 
 
 def controller_factory(spec: str) -> Callable:
@@ -186,4 +195,11 @@ def make_cable_controller(
     return diagram
 
 
-__all__ = ["CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "controller_factory", "add_discrete_pid", "make_cable_controller"]
+__all__ = [
+    "CONTROLLER_INPUTS",
+    "CONTROLLER_OUTPUT",
+    "add_discrete_pid",
+    "controller_factory",
+    "make_cable_controller",
+    "user_controller",
+]

@@ -35,7 +35,7 @@ from pydrake.common import RandomGenerator
 from cdpr_drake import calibration as cal
 from cdpr_drake.construction import load_plan
 from cdpr_drake.diagrams.build import build_report, simulate_build
-from cdpr_drake.diagrams.controllers import controller_factory
+from cdpr_drake.diagrams.controllers import user_controller
 from cdpr_drake.diagrams.loop import build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import limit_violations, run
 from cdpr_drake.errors import ExperimentError
@@ -184,7 +184,7 @@ def _fault(robot: CableRobot, params: dict) -> FaultSchedule | None:
 def _controller(robot: CableRobot, config: SimulationConfig, params: dict):
     """The user's controller of ``controller_factory`` (None: the settings' own)."""
     spec = params.get("controller_factory")
-    return None if not spec else controller_factory(str(spec))(robot, config)
+    return None if not spec else user_controller(str(spec), robot, config)
 
 
 def run_simulate(robot_name: str, params: dict, seed: int) -> dict:

@@ -14,7 +14,7 @@ from pydrake.geometry import Meshcat
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake import interrupts, plotting
-from cdpr_drake.diagrams.controllers import controller_factory
+from cdpr_drake.diagrams.controllers import user_controller
 from cdpr_drake.diagrams.lcm_loop import run_over_lcm
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import limit_violations, run, slack_events
@@ -132,7 +132,7 @@ def simulate_job(
             "--allow-violations simulates it anyway"
         )
     meshcat = make_meshcat("localhost")
-    system = controller_factory(controller)(robot, config) if controller else None
+    system = user_controller(controller, robot, config) if controller else None
     station = build_diagram(
         robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults,
         controller=system,
