@@ -7,6 +7,7 @@ Errors a user can cause are printed as one line starting with ``error:``
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import json
 import logging
@@ -26,7 +27,7 @@ from cdpr_drake import interrupts
 from cdpr_drake.construction import load_plan
 from cdpr_drake.construction.plan import MAX_LAYERS
 from cdpr_drake.errors import CdprError
-from cdpr_drake.io_utils import check_output_file, check_output_folder, finite_or_none, write_text_atomic
+from cdpr_drake.io_utils import check_output_file, check_output_folder, finite_or_none, write_error, write_text_atomic
 from cdpr_drake.jobs import build as build_job
 from cdpr_drake.jobs.calibrate import CalibrationJob, calibrate_job
 from cdpr_drake.jobs.info import robot_summary
@@ -578,6 +579,10 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+_MACHINE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM})
+"""OSErrors that are the machine's, not the project's: one error line (exit 2), not an internal error."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cdpr-drake`` console script.
 
@@ -611,6 +616,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as e:  # noqa: BLE001 - a bug: one line, the traceback on request
         if verbose:
             traceback.print_exc()
+        if isinstance(e, OSError) and e.errno in _MACHINE_ERRNOS:  # the machine's: a full disk, a read-only folder
+            print(f"error: {write_error(str(e.filename or '(a file)'), e)}", file=sys.stderr)
+            return 2
         print(
             f"error: internal error ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
             "this is a bug, please report it with the output of --verbose",

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import shutil
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -30,10 +34,47 @@ def write_bytes_atomic(path: str, data: bytes) -> None:
             os.fsync(f.fileno())
         os.chmod(tmp, file_mode())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
+            raise write_error(path, e) from None
         raise
+
+
+def write_error(path: str, e: OSError) -> OutputError:
+    """The project's error for a file that could not be written: "could not write PATH: REASON"."""
+    reason = "no space left on device" if e.errno == errno.ENOSPC else (e.strerror or type(e).__name__)
+    return OutputError(f"could not write {path}: {reason}")
+
+
+@contextmanager
+def staged_results(out: str, marker: str) -> Iterator[str]:
+    """A folder to write a run's result set into; the set replaces ``out``'s only once it is complete.
+
+    Yields a staging folder inside ``out`` (made if need be). When the block ends without an exception,
+    the old ``marker`` (the file whose presence says a set is complete, e.g. metrics.json) is removed, the
+    new files are renamed into ``out`` (renames need no space), and the new marker comes last. When the
+    block raises (a full disk, an error, Ctrl-C), the staging folder is removed and ``out`` keeps the
+    earlier result whole. A write error becomes "could not write FILE: REASON" (:func:`write_error`).
+    """
+    os.makedirs(out, exist_ok=True)
+    staging = tempfile.mkdtemp(dir=out, prefix=".staging-")
+    try:
+        try:
+            yield staging
+        except OSError as e:
+            if isinstance(e, OutputError):
+                raise
+            raise write_error(e.filename or staging, e) from None
+        names = sorted(os.listdir(staging), key=lambda name: name == marker)  # the marker last
+        old_marker = os.path.join(out, marker)
+        if marker in names and os.path.exists(old_marker):
+            os.remove(old_marker)
+        for name in names:
+            os.replace(os.path.join(staging, name), os.path.join(out, name))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 def write_json_atomic(path: str, data: Any) -> None:

@@ -26,7 +26,7 @@ from cdpr_drake.construction.sequence import BuildSequence, BuildSettings, plan_
 from cdpr_drake.diagrams.build import BUILD_TENSION_MARGIN, BuildResult, build_report, simulate_build
 from cdpr_drake.diagrams.simulation import limit_violations
 from cdpr_drake.errors import PlanError
-from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig, config_for_robot
 from cdpr_drake.systems.visualization import make_meshcat
@@ -97,7 +97,8 @@ def run_build(
 ) -> dict:
     """Plans, checks and simulates the build of ``plan``; writes the results into ``out``; returns the report.
 
-    ``build_report.json`` is written last (and an older one removed first), so
+    The set is written beside an earlier one and replaces it only when complete, ``build_report.json``
+    last (:func:`cdpr_drake.io_utils.staged_results`), so
     a folder holding one holds the whole set; ``interrupted`` in it is true when
     the run was stopped early or a signal came while the files were written.
     ``planned``: the result of :func:`plan_and_check`, if the caller has it, and ``planning_seconds``
@@ -112,15 +113,13 @@ def run_build(
     if meshcat is None:
         meshcat = make_meshcat()
     result = simulate_build(robot, sequence, config, meshcat=meshcat, record=True, progress=progress)
-    with interrupts.deferred():  # a signal now waits until the set is written (the report last)
-        return _write_results(robot, sequence, check, result, out, meshcat, t_plan, wall0, config)
+    # A signal now waits until the set is written (the report last); it replaces an earlier set only whole.
+    with interrupts.deferred(), staged_results(out, "build_report.json") as staging:
+        return _write_results(robot, sequence, check, result, staging, meshcat, t_plan, wall0, config)
 
 
 def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, wall0: float, config) -> dict:
-    os.makedirs(out, exist_ok=True)
     report_path = os.path.join(out, "build_report.json")
-    if os.path.exists(report_path):
-        os.remove(report_path)  # an earlier run's report must not describe this run's files
     report = build_report(result)
     report["planning_seconds"] = t_plan
     report["wall_seconds"] = time.perf_counter() - wall0  # planning, checking, simulating (with drawing)

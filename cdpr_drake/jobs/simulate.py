@@ -20,7 +20,7 @@ from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import limit_violations, run, slack_events
 from cdpr_drake.errors import CdprError, TrajectoryError
 from cdpr_drake.faults import Fault, FaultSchedule
-from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.scenario import Scenario
 from cdpr_drake.sim_config import SimulationConfig, config_for_robot, load_config
@@ -113,8 +113,10 @@ def simulate_job(
     The plan is checked first, as ``cdpr-drake trajectory`` checks it
     (:func:`cdpr_drake.trajectory_check.check_trajectory`: lengths, tensions with
     the motion's inertia, winch torques, the frame); a plan that breaks a limit is
-    refused with the finding unless ``allow_violations``. ``metrics.json`` is
-    written last and an older one removed first. Its
+    refused with the finding unless ``allow_violations``. The set is written
+    beside an earlier one and replaces it only when complete (``metrics.json``
+    last; :func:`cdpr_drake.io_utils.staged_results`), so a full disk or a
+    failure leaves the earlier result whole. Its
     ``interrupted`` is true when the run was stopped early or a signal came
     while the files were written; ``violations`` lists the robot's limits the
     run broke. ``live``: the scene is drawn in the browser while it runs
@@ -148,19 +150,16 @@ def simulate_job(
     if live:
         announce(f"Meshcat: open {meshcat.web_url()} in a browser (simulating now)")
     log = run(station, t_final, progress=progress)
-    with interrupts.deferred():
-        metrics_path = os.path.join(out, "metrics.json")
-        if os.path.exists(metrics_path):
-            os.remove(metrics_path)
-        write_text_atomic(os.path.join(out, "diagram.dot"), log.graphviz)
-        write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
-        plotting.simulation_figures(log, robot, out)
+    with interrupts.deferred(), staged_results(out, "metrics.json") as staging:
+        write_text_atomic(os.path.join(staging, "diagram.dot"), log.graphviz)
+        write_text_atomic(os.path.join(staging, "recording.html"), meshcat.StaticHtml())
+        plotting.simulation_figures(log, robot, staging)
         m = dict(log.metrics)
         m["violations"] = limit_violations(
             m["slack_events"], m["max_tension_n"], robot, m["max_position_error_m"], m["tracking_tolerance_m"]
         )
         m["interrupted"] = bool(log.interrupted or interrupts.received() is not None)
-        write_json_atomic(metrics_path, m)
+        write_json_atomic(os.path.join(staging, "metrics.json"), m)
     return SimulateResult(m, meshcat)
 
 
