@@ -33,6 +33,7 @@ from cdpr_drake.jobs.calibrate import CalibrationJob, calibrate_job
 from cdpr_drake.jobs.info import robot_summary
 from cdpr_drake.jobs.simulate import (
     LcmResult,
+    lcm_summary,
     load_settings,
     parse_faults,
     plan_motion,
@@ -98,16 +99,17 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.no_feedforward:
         config = config.replace(feedforward=False)
     faults = parse_faults(args.fault, robot) if args.fault else None
+    return _run_simulation(
+        args, robot, lambda **kw: simulate_job(robot, traj, space, config, args.out, faults=faults, **kw)
+    )
+
+
+def _run_simulation(args: argparse.Namespace, robot: CableRobot, job) -> int:
+    """Runs ``job(live=, progress=, announce=, allow_violations=)`` under a progress bar; prints its summary."""
     bar = ProgressBar(f"simulate {robot.name}")
     try:
-        result = simulate_job(
-            robot,
-            traj,
-            space,
-            config,
-            args.out,
+        result = job(
             live=args.meshcat,
-            faults=faults,
             progress=bar,
             announce=lambda text: print(text, flush=True),
             allow_violations=args.allow_violations,
@@ -115,6 +117,9 @@ def _simulate(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     m = result.metrics
+    if isinstance(result, LcmResult):
+        print(lcm_summary(m, robot, args.out), flush=True)
+        return _exit_status(False, bool(m["violations"]), args.allow_violations)
     print(simulation_summary(m, robot, args.out), flush=True)
     if args.meshcat and not m["interrupted"]:
         serve_until_interrupted(result.meshcat)
@@ -129,34 +134,7 @@ def _simulate_scenario(args: argparse.Namespace) -> int:
     if given:
         raise CdprError(f"--scenario names the plan and settings itself; drop {', '.join(given)}")
     scenario = load_scenario(args.scenario, lambda robot: load_settings(None, CableRobot.load(robot).name))
-    robot = CableRobot.load(scenario.robot)
-    bar = ProgressBar(f"simulate {robot.name}")
-    try:
-        result = scenario_job(
-            scenario,
-            args.out,
-            live=args.meshcat,
-            progress=bar,
-            announce=lambda text: print(text, flush=True),
-            allow_violations=args.allow_violations,
-        )
-    finally:
-        bar.close()
-    m = result.metrics
-    if isinstance(result, LcmResult):
-        mm = 1e3
-        print(
-            f"'{robot.name}' over LCM ({m['lcm_url']}) against the driver simulator: position error RMS "
-            f"{m['rms_position_error_m'] * mm:.3f} mm, max {m['max_position_error_m'] * mm:.3f} mm (the direct loop: "
-            f"RMS {m['direct_rms_position_error_m'] * mm:.3f}, max {m['direct_max_position_error_m'] * mm:.3f} mm); "
-            f"tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N; wrote {args.out}/metrics.json",
-            flush=True,
-        )
-        return _exit_status(False, bool(m["violations"]), args.allow_violations)
-    print(simulation_summary(m, robot, args.out), flush=True)
-    if args.meshcat and not m["interrupted"]:
-        serve_until_interrupted(result.meshcat)
-    return _exit_status(m["interrupted"], bool(m["violations"]), args.allow_violations)
+    return _run_simulation(args, CableRobot.load(scenario.robot), lambda **kw: scenario_job(scenario, args.out, **kw))
 
 
 @_command("tune")

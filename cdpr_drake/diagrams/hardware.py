@@ -152,6 +152,15 @@ def _holding(robot: CableRobot, config: SimulationConfig, pose0: np.ndarray) -> 
     return f, robot.spool_radius * f
 
 
+def _publish(builder, bus, sender, name: str, channel: str, lcm_type, period: float, offset: float) -> None:
+    """Adds an LcmPublisherSystem ``name`` of ``sender``'s message on ``channel`` every ``period`` s, at
+    ``offset`` periods after each tick."""
+    publisher = builder.AddNamedSystem(
+        name, LcmPublisherSystem.Make(channel, lcm_type, bus, publish_period=period, publish_offset=offset * period)
+    )
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+
+
 def make_station_interface(
     robot: CableRobot,
     config: SimulationConfig | None = None,
@@ -179,17 +188,9 @@ def make_station_interface(
     b = DiagramBuilder()
     bus = b.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
     sender = b.AddNamedSystem("command_sender", CommandSender(n))
-    publisher = b.AddNamedSystem(
-        "command_publisher",
-        LcmPublisherSystem.Make(
-            command_channel,
-            cdpr_command_t,
-            bus,
-            publish_period=config.control_period,
-            publish_offset=COMMAND_OFFSET * config.control_period,
-        ),
+    _publish(
+        b, bus, sender, "command_publisher", command_channel, cdpr_command_t, config.control_period, COMMAND_OFFSET
     )
-    b.Connect(sender.get_output_port(), publisher.get_input_port())
     b.ExportInput(sender.get_input_port(), "spool_torque")
     subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(status_channel, cdpr_status_t, bus))
     receiver = b.AddNamedSystem(
@@ -240,17 +241,7 @@ def make_driver_simulator(
     sender = b.AddNamedSystem("status_sender", StatusSender(n))
     b.Connect(station.GetOutputPort("measured_spool_state"), sender.GetInputPort("measured_spool_state"))
     b.Connect(station.GetOutputPort("spool_torques"), sender.GetInputPort("spool_torques"))
-    publisher = b.AddNamedSystem(
-        "status_publisher",
-        LcmPublisherSystem.Make(
-            status_channel,
-            cdpr_status_t,
-            bus,
-            publish_period=config.control_period,
-            publish_offset=STATUS_OFFSET * config.control_period,
-        ),
-    )
-    b.Connect(sender.get_output_port(), publisher.get_input_port())
+    _publish(b, bus, sender, "status_publisher", status_channel, cdpr_status_t, config.control_period, STATUS_OFFSET)
     for name in ("plant_state", "platform_pose", "cable_tensions", "spool_state"):
         b.ExportOutput(station.GetOutputPort(name), name)
     diagram = b.Build()

@@ -214,6 +214,17 @@ def lcm_job(robot, trajectory, space, config, out: str, url: str, t_final: float
     return LcmResult(m)
 
 
+def lcm_summary(m: dict, robot: CableRobot, out: str) -> str:
+    """The line ``cdpr-drake simulate --scenario`` prints about a loop run over LCM."""
+    mm = 1e3
+    return (
+        f"'{robot.name}' over LCM ({m['lcm_url']}) against the driver simulator: position error RMS "
+        f"{m['rms_position_error_m'] * mm:.3f} mm, max {m['max_position_error_m'] * mm:.3f} mm (the direct loop: "
+        f"RMS {m['direct_rms_position_error_m'] * mm:.3f}, max {m['direct_max_position_error_m'] * mm:.3f} mm); "
+        f"tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N; wrote {out}/metrics.json"
+    )
+
+
 def simulation_summary(m: dict, robot: CableRobot, out: str) -> str:
     """The lines ``cdpr-drake simulate`` prints about a run's metrics."""
     state = "INTERRUPTED: the files hold the run up to the interruption\n" if m["interrupted"] else ""
