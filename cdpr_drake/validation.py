@@ -15,7 +15,9 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
+import os
 import re
+import stat
 from typing import Any
 
 import numpy as np
@@ -67,7 +69,15 @@ def _outline(value: Any) -> str:
 
 # --------------------------------------------------------------------- files
 def read_bytes(path: str, error: type[CdprError], max_bytes: int = MAX_FILE_BYTES) -> bytes:
-    """The file's bytes; a missing, unreadable or oversized file raises ``error`` naming it."""
+    """The file's bytes; a missing, unreadable, oversized or non-regular file (a FIFO, a device, which
+    could block or never end) raises ``error`` naming it."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        mode = None  # open() below says what is wrong
+    if mode is not None and not stat.S_ISREG(mode) and not stat.S_ISDIR(mode):
+        kind = "a FIFO" if stat.S_ISFIFO(mode) else "a device or socket"
+        raise error(f"{path}: is {kind}, not a regular file; not read")
     try:
         with open(path, "rb") as f:
             data = f.read(max_bytes + 1)
@@ -111,6 +121,19 @@ class _StrictLoader(yaml.SafeLoader):
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
+
+    def construct_object(self, node: Any, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep=deep)
+        except (ValueError, AttributeError, TypeError, OverflowError, KeyError, IndexError) as e:  # cannot build it
+            text = node.value if isinstance(node.value, str) else node.tag
+            kind = str(node.tag).rsplit(":", 1)[-1]  # int, float, bool, timestamp, ...
+            why = (
+                ""
+                if isinstance(e, (AttributeError, KeyError, IndexError)) or not str(e)
+                else f" ({short(str(e).splitlines()[0], 60)})"
+            )
+            raise _Refused(f"line {node.start_mark.line + 1}: {short(text, 40)} is not a valid {kind}{why}") from None
 
     def construct_mapping(self, node: Any, deep: bool = False) -> Any:
         if isinstance(node, yaml.MappingNode):
