@@ -488,3 +488,22 @@ def test_sweep_job_writes_a_summary_of_what_finished(tmp_path, user_spec):
     result = sweep_job(user_spec(), str(tmp_path), workers=1)
     assert result.summary["finished_runs"] == 10 and result.summary["complete"]
     assert json.loads((tmp_path / "summary.json").read_text())["metrics"]["y"]["count"] == 9
+
+
+@pytest.mark.parametrize(
+    ("source", "job", "message"),
+    [
+        ("def f(:\n", "user_syntax.py:f", "user_syntax.py failed at import: SyntaxError: invalid syntax"),
+        ("raise ValueError('boom')\n", "user_raises.py:f", "user_raises.py failed at import: ValueError: boom"),
+        (None, "a_folder.py:f", "no such file"),
+        (None, ".relative:f", "a relative module name"),
+    ],
+)
+def test_a_users_job_file_that_fails_is_the_users_error_in_one_line(tmp_path, source, job, message):
+    if source is not None:
+        (tmp_path / job.split(":")[0]).write_text(source)
+    (tmp_path / "a_folder.py").mkdir()
+    spec = tmp_path / "sweep.yaml"
+    spec.write_text(f"name: t\njob: '{job}'\nrobot: seed\nruns: 1\nmetrics: [a]\n")
+    with pytest.raises(ExperimentError, match=message):
+        load_spec(str(spec))

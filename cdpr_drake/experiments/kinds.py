@@ -430,6 +430,15 @@ def run_build(robot_name: str, params: dict, seed: int) -> dict:
 _FUNCTIONS: dict[tuple[str, str], Callable] = {}
 
 
+def _last_line(e: BaseException) -> str:
+    """A user's exception as the last line Python would print of it: ``Type: message`` (with the line of a
+    SyntaxError)."""
+    if isinstance(e, SyntaxError):
+        return f"SyntaxError: {e.msg} ({os.path.basename(e.filename or '?')}, line {e.lineno})"
+    text = str(e).splitlines()[-1] if str(e) else ""
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
 def _user_function(job: str, folder: str) -> Callable:
     """The function of ``module:function`` or ``file.py:function`` (the file relative to ``folder``)."""
     key = (job, folder)
@@ -438,21 +447,29 @@ def _user_function(job: str, folder: str) -> Callable:
     target, _, attr = job.rpartition(":")
     if not target or not attr.isidentifier():
         raise ExperimentError(f"job {job!r}: expected a kind ({', '.join(BUILT_IN)}) or module:function")
+    if target.startswith("."):
+        raise ExperimentError(f"job {job!r}: a relative module name; give package.module:function or file.py:function")
     if target.endswith(".py"):
         path = target if os.path.isabs(target) else os.path.join(folder, target)
-        if not os.path.exists(path):
+        if not os.path.isfile(path):
             raise ExperimentError(f"job {job!r}: no such file {path}")
         name = f"cdpr_sweep_{zlib.crc32(os.path.abspath(path).encode()):08x}"
         spec = importlib.util.spec_from_file_location(name, path)
         assert spec is not None and spec.loader is not None
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
-        spec.loader.exec_module(module)
+        try:
+            spec.loader.exec_module(module)
+        except Exception as e:  # the user's file failed: their error, its last line, not the project's bug
+            del sys.modules[name]
+            raise ExperimentError(f"job {job!r}: {target} failed at import: {_last_line(e)}") from None
     else:
         try:
             module = importlib.import_module(target)
         except ImportError as e:
             raise ExperimentError(f"job {job!r}: cannot import {target} ({e})") from None
+        except Exception as e:  # the user's module failed at import: their error
+            raise ExperimentError(f"job {job!r}: {target} failed at import: {_last_line(e)}") from None
     fn = getattr(module, attr, None)
     if not callable(fn):
         raise ExperimentError(f"job {job!r}: {target} has no function {attr}")
