@@ -126,6 +126,9 @@ def make_station(
     n = robot.n_cables
     builder = DiagramBuilder()
     real = robot.replace(mass=robot.mass + payload_mass) if payload_mass else robot
+    margin = float(config.tension_margin)
+    f_rest = static_tensions(robot, pose0[None], margin)[0]  # the estimator's default stretch
+    f_hold = static_tensions(real, pose0[None], margin)[0] if payload_mass else f_rest  # the drivers' default
     real_winches = WinchModel.from_robot(real, L_ref, ea_scale=1.0 + config.ea_error, coulomb=config.coulomb_friction)
     parts = add_cdpr_plant(builder, real, pose0)
     plant = parts.plant
@@ -147,7 +150,7 @@ def make_station(
             config.encoder_noise,
             config.ea_uncertainty,
             catenary=config.cable_model == "catenary",
-            default_torque=robot.spool_radius * static_tensions(real, pose0[None], float(config.tension_margin))[0],
+            default_torque=robot.spool_radius * f_hold,
         ),
     )
     if winches.HasInputPort("encoder_noise"):
@@ -173,9 +176,8 @@ def make_station(
         "spool_torques": winches.GetOutputPort("spool_torques"),
     }
     if estimator:
-        default_tensions = static_tensions(robot, pose0[None], float(config.tension_margin))[0]
         fk = builder.AddNamedSystem(
-            "estimator", ForwardKinematicsEstimator(robot, config.estimator_period, pose0, default_tensions)
+            "estimator", ForwardKinematicsEstimator(robot, config.estimator_period, pose0, f_rest)
         )
         builder.Connect(winches.GetOutputPort("cable_lengths"), fk.GetInputPort("cable_lengths"))
         builder.ExportInput(fk.GetInputPort("feedforward_tensions"), "feedforward_tensions")

@@ -112,6 +112,8 @@ class Winches(LeafSystem):
         self._noise_port = self.DeclareVectorInputPort("encoder_noise", n) if self._noisy else None
         self._ea_uncertainty = float(ea_uncertainty)
         self._ea_port = self.DeclareVectorInputPort("ea_draw", n) if self._ea_uncertainty > 0 else None
+        # The step needs the time only for faults, noise or a latch every few cable steps.
+        self._timed = self._has_faults or self._every > 1 or self._noise_port is not None
 
         theta0 = np.asarray(theta0, float)
         spools0 = np.r_[theta0, np.zeros(n)]
@@ -179,8 +181,7 @@ class Winches(LeafSystem):
     def _update(self, context, discrete_state) -> None:
         # The hot path (every cable step): the groups are updated in place (discrete_state starts
         # as a copy of the state), by compiled kernels, with as few calls into Drake as possible.
-        timed = self._has_faults or self._every > 1 or self._noise_port is not None
-        t = context.get_time() if timed else 0.0
+        t = context.get_time() if self._timed else 0.0
         spools = discrete_state.get_mutable_value(self._i_spools)
         torques = discrete_state.get_mutable_value(self._i_torques)
         if self._every == 1 or round(t / self._h) % self._every == 0:
