@@ -515,11 +515,15 @@ def largest_stable_step(
     1 us and 1 s.
     """
     plants = linear_plants(robot, poses, ea_scale, tensions)
+    if not all(np.all(np.isfinite(p.A)) for p in plants):
+        return 0.0  # a model no step can integrate (its fields are at the edges of float arithmetic)
     growth = [max(float(np.max(np.linalg.eigvals(p.A).real)), 0.0) for p in plants]
 
     def stable(h: float) -> bool:
         for plant, sigma in zip(plants, growth, strict=True):
             Phi, _ = discretize(plant, h, h)
+            if not np.all(np.isfinite(Phi)):
+                return False
             if float(np.max(np.abs(np.linalg.eigvals(Phi)))) > 1.0 + 2.0 * sigma * h + 1e-7:
                 return False
         return True

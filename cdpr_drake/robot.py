@@ -60,6 +60,52 @@ RANGES: dict[str, tuple[float, float, str]] = {
 }
 """The physical range [lo, hi] and unit of every numeric field: beyond it a value is a typo, not a robot."""
 
+POSITIVE_MIN: dict[str, float] = {
+    "mass": 1e-6,
+    "cable_EA": 1e-3,
+    "spool_radius": 1e-5,
+    "rotor_inertia": 1e-12,
+    "torque_max": 1e-9,
+}
+"""The least value of each field that must be positive: a 1 mg platform, a cable of EA 1 mN (far below
+fishing line's 15 N), a 10 um drum, a rotor of 1e-12 kg m^2 (a watch motor's is 1e-10), 1 nN m of torque.
+Below it a value is a typo, and one of 1e-300 would stall the cable step's design in subnormal arithmetic."""
+
+_INERTIA_TOL = 1e-9
+"""Relative slack of the triangle inequality on the principal moments (Drake's rule allows rounding)."""
+
+
+def _check_positive(name: str, value: np.ndarray) -> None:
+    """Raises unless every entry of ``value`` is at least :data:`POSITIVE_MIN` [name]."""
+    least = float(np.min(value))
+    if least < POSITIVE_MIN[name]:
+        unit = RANGES[name][2]
+        raise RobotModelError(
+            f"field '{name}': must be positive and at least {POSITIVE_MIN[name]:g} {unit}, got {least:.4g} {unit}"
+        )
+
+
+def _check_inertia(I_PPcm_P: np.ndarray) -> None:
+    """Raises unless ``I_PPcm_P`` (3, 3) is a rigid body's rotational inertia (Drake's IsPhysicallyValid rule).
+
+    Symmetric, principal moments positive, and each at most the sum of the
+    other two (the triangle inequality every real mass distribution meets).
+    """
+    scale = float(np.max(np.abs(I_PPcm_P)))
+    if not np.allclose(I_PPcm_P, I_PPcm_P.T, rtol=0.0, atol=1e-12 * max(scale, 1.0)):
+        raise RobotModelError("field 'I_PPcm_P': must be symmetric")
+    moments = np.linalg.eigvalsh(I_PPcm_P)
+    if moments[0] <= 0:
+        raise RobotModelError(
+            f"field 'I_PPcm_P': must be positive definite (a principal moment is {moments[0]:.4g} kg m^2)"
+        )
+    if moments[0] + moments[1] < moments[2] * (1.0 - _INERTIA_TOL):
+        raise RobotModelError(
+            "field 'I_PPcm_P': not a rigid body's inertia: its principal moments "
+            f"{', '.join(f'{m:.4g}' for m in moments)} kg m^2 break the triangle inequality "
+            "(the largest must not exceed the sum of the other two)"
+        )
+
 
 def _contiguous(a: np.ndarray) -> np.ndarray:
     out = np.ascontiguousarray(a, dtype=float)
@@ -185,8 +231,7 @@ class CableRobot:
         _check_distinct_cables(self.frame_anchors, self.platform_anchors)
 
         mass = _as_array("mass", self.mass, ())
-        if mass <= 0:
-            raise RobotModelError(f"field 'mass': must be positive, got {float(mass):g} kg")
+        _check_positive("mass", mass)
         set_(self, "mass", float(mass))
         missing = tuple(name for name in WINCH_FIELDS if getattr(self, name) is None)
         if missing:  # sized from the tension limits and the mass (cdpr_drake.winch_sizing)
@@ -203,8 +248,7 @@ class CableRobot:
             if np.any(getattr(self, name) < 0):
                 raise RobotModelError(f"field '{name}': must not be negative")
         for name in ("cable_EA", "spool_radius", "rotor_inertia", "torque_max"):
-            if np.any(getattr(self, name) <= 0):
-                raise RobotModelError(f"field '{name}': must be positive")
+            _check_positive(name, getattr(self, name))
         bad = np.flatnonzero(self.f_min >= self.f_max)
         if bad.size:
             i = bad[0]
@@ -250,8 +294,7 @@ class CableRobot:
             a2, b2, c2 = size**2
             set_(self, "I_PPcm_P", self.mass / 12 * np.diag([b2 + c2, a2 + c2, a2 + b2]))
         inertia = _as_array("I_PPcm_P", self.I_PPcm_P, (3, 3))
-        if not np.allclose(inertia, inertia.T, atol=1e-12) or np.any(np.linalg.eigvalsh(inertia) <= 0):
-            raise RobotModelError("field 'I_PPcm_P': must be symmetric positive definite")
+        _check_inertia(inertia)
         set_(self, "I_PPcm_P", inertia)
 
         if self.home_pose is None:

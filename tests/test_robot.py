@@ -198,3 +198,47 @@ def test_caspr_unknown_cable_set_names_the_choices(caspr_dir):
         CableRobot.from_caspr(
             os.path.join(folder, "IPAnema_2_bodies.xml"), os.path.join(folder, "IPAnema_2_cables.xml"), "nope"
         )
+
+
+def test_an_inertia_drake_would_refuse_is_refused_by_the_robot_model_with_the_rule():
+    """The triangle rule matches Drake's SpatialInertia::IsPhysicallyValid on random inertias."""
+    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+
+    from cdpr_drake.presets import PRESETS
+
+    fields = PRESETS["seed"]()
+    rng = np.random.default_rng(7)
+    agree = refused = 0
+    for _ in range(300):
+        Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        moments = rng.uniform(0.01, 1.0, 3) * 1e-4
+        I = Q @ np.diag(moments) @ Q.T
+        I = (I + I.T) / 2
+        G = RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])
+        drake_ok = (
+            G.CouldBePhysicallyValid()
+            and SpatialInertia.MakeFromCentralInertia(fields["mass"], np.zeros(3), G).IsPhysicallyValid()
+        )
+        try:
+            CableRobot(**{**fields, "I_PPcm_P": I})
+            ours = True
+        except RobotModelError as e:
+            assert "triangle inequality" in str(e)
+            ours = False
+        agree += ours == drake_ok
+        refused += not ours
+    assert agree == 300 and 30 < refused < 270
+    with pytest.raises(RobotModelError, match=r"I_PPcm_P.*break the triangle inequality"):
+        CableRobot(**{**fields, "I_PPcm_P": np.diag([1e-4, 1e-4, 5e-4])})
+
+
+@pytest.mark.parametrize(
+    "name, value", [("cable_EA", 1e-320), ("rotor_inertia", 1e-300), ("spool_radius", 1e-9), ("mass", 1e-320)]
+)
+def test_a_positive_field_at_the_edge_of_float_arithmetic_is_refused(name, value):
+    """A subnormal EA or rotor used to end in Drake's isfinite failure, a hung cable-step design or a
+    LinAlgError; now it is the robot file's error naming the field and its least value."""
+    from cdpr_drake.presets import PRESETS
+
+    with pytest.raises(RobotModelError, match=rf"field '{name}': must be positive and at least"):
+        CableRobot(**{**PRESETS["seed"](), name: value})
