@@ -7,20 +7,58 @@ Diagram; :mod:`cdpr_drake.systems` wraps it as Drake LeafSystems and
 :mod:`cdpr_drake.jobs` holds what each ``cdpr-drake`` command does.
 """
 
-from cdpr_drake.errors import CdprError, KinematicsError, RobotFileError, RobotModelError
-from cdpr_drake.kinematics import (
-    FKBatchResult,
-    FKResult,
-    forward_kinematics,
-    inverse_kinematics,
-    jacobian,
-    pose_velocity,
-    structure_matrix,
-)
-from cdpr_drake.pose import pose_from_rigid_transform, rigid_transform_from_pose
-from cdpr_drake.robot import GRAVITY_W, CableRobot
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from cdpr_drake.errors import CdprError, KinematicsError, RobotFileError, RobotModelError
+    from cdpr_drake.kinematics import (
+        FKBatchResult,
+        FKResult,
+        forward_kinematics,
+        inverse_kinematics,
+        jacobian,
+        pose_velocity,
+        structure_matrix,
+    )
+    from cdpr_drake.pose import pose_from_rigid_transform, rigid_transform_from_pose
+    from cdpr_drake.robot import GRAVITY_W, CableRobot
 
 __version__ = "0.1.0"
+
+_LAZY = {
+    "cdpr_drake.errors": ("CdprError", "KinematicsError", "RobotFileError", "RobotModelError"),
+    "cdpr_drake.kinematics": (
+        "FKBatchResult",
+        "FKResult",
+        "forward_kinematics",
+        "inverse_kinematics",
+        "jacobian",
+        "pose_velocity",
+        "structure_matrix",
+    ),
+    "cdpr_drake.pose": ("pose_from_rigid_transform", "rigid_transform_from_pose"),
+    "cdpr_drake.robot": ("GRAVITY_W", "CableRobot"),
+}
+"""The names the package exports, by module. They are imported on first use, so that ``import cdpr_drake``
+(and the command line, which installs its signal handlers first) does not wait ~2 s for numba and Drake."""
+
+_MODULE_OF = {name: module for module, names in _LAZY.items() for name in names}
+
+
+def __getattr__(name: str) -> Any:
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module 'cdpr_drake' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_MODULE_OF])
 
 
 __all__ = [

@@ -11,7 +11,9 @@ once.
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -34,9 +36,36 @@ def install() -> None:
             signal.signal(s, _raise)
 
 
+def _exit_now(signum, frame) -> None:  # noqa: ARG001
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(128 + signum)
+
+
+def exit_on_signal() -> None:
+    """Makes the three signals end the process at once with 128 + N (no traceback): for the last moments of a
+    command whose work is done, where a KeyboardInterrupt would surface in the interpreter's shutdown."""
+    if threading.current_thread() is threading.main_thread():
+        for s in SIGNALS:
+            signal.signal(s, _exit_now)
+
+
 def received() -> int | None:
     """The first signal received since :func:`install`, or None (a plain KeyboardInterrupt counts as SIGINT)."""
     return _received[0] if _received else None
+
+
+def caused(error: BaseException) -> bool:
+    """True when ``error`` is a signal's doing: a KeyboardInterrupt, or any error raised after a signal came.
+
+    A signal that arrives while pybind11 converts an argument for Drake makes
+    the conversion fail, and Drake's binding reports that as a TypeError
+    ("incompatible function arguments"), not as the KeyboardInterrupt it was.
+    """
+    return isinstance(error, KeyboardInterrupt) or (bool(_received) and isinstance(error, Exception))
 
 
 def note_keyboard_interrupt() -> None:

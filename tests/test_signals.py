@@ -9,15 +9,17 @@ import subprocess
 import sys
 import time
 import urllib.request
+from urllib.parse import urlparse
 
 import pytest
+from conftest import listening_sockets, only_loopback
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
 def _start(args: list[str]) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "cdpr_drake.cli", *args],
+        [sys.executable, "-m", "cdpr_drake", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -78,26 +80,60 @@ def test_an_interrupted_build_reports_what_was_laid(tmp_path):
     assert report["mortar_laid_m"] <= report["mortar_length_m"]
 
 
-def test_meshcat_keeps_serving_until_ctrl_c_and_only_then_prints_its_url(tmp_path):
+@pytest.mark.parametrize("host, bound", [(None, "127.0.0.1"), ("127.0.0.2", "127.0.0.2")])
+def test_meshcat_keeps_serving_until_ctrl_c_and_only_then_prints_its_url(tmp_path, host, bound):
+    """Meshcat listens on this machine only unless --host says where, and the URL printed is the bound one."""
     moves = tmp_path / "short.yaml"
     moves.write_text("space: task\nwaypoints:\n  - {xyz: [0, 0, 0.15]}\n  - {xyz: [0.01, 0, 0.15], duration: 0.2}\n")
-    proc = _start(["simulate", "--waypoints", str(moves), "--meshcat", "--out", str(tmp_path / "o")])
+    where = ["--host", host] if host else []
+    proc = _start(["simulate", "--waypoints", str(moves), "--meshcat", *where, "--out", str(tmp_path / "o")])
     line = _wait_for(proc, "Meshcat is serving the scene at")
     url = line.split(" at ")[1].split(";")[0]
     time.sleep(0.5)
     with urllib.request.urlopen(url, timeout=10) as page:
         assert page.status == 200
+    sockets = listening_sockets(proc.pid)
+    assert sockets and only_loopback(sockets) and {address for address, _ in sockets} == {bound}, sockets
+    assert urlparse(url).port in {port for _, port in sockets} and urlparse(url).hostname in (bound, "localhost")
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 0
     assert "listening for connections" not in stderr
 
 
+@pytest.mark.parametrize("sig, code, delay", [(signal.SIGINT, 130, 0.6), (signal.SIGHUP, 129, 1.5)])
+def test_a_signal_while_the_command_starts_is_one_line_and_128_plus_n(sig, code, delay):
+    """The handlers are in before numba and Drake are imported (~3 s): no traceback, no silent death."""
+    proc = _start(["info"])
+    time.sleep(delay)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    assert stderr.strip() == f"error: interrupted ({signal.Signals(sig).name}) while starting; nothing was done"
+    assert stdout == ""
+
+
+def test_an_error_a_signal_caused_in_a_binding_is_the_signal(monkeypatch):
+    """A signal during pybind11's argument conversion surfaces as TypeError ("incompatible function
+    arguments", seen in teleop); after a signal, the command reports the signal, not an internal error."""
+    from cdpr_drake import cli, interrupts
+
+    def command(args):
+        interrupts._received.append(int(signal.SIGINT))  # what the handler records when the signal comes
+        raise TypeError("set_value(): incompatible function arguments")
+
+    monkeypatch.setattr(interrupts, "_received", [])  # this process's record, put back after the test
+    monkeypatch.setitem(cli._COMMANDS, "info", command)
+    assert cli.main(["info"]) == 130
+    interrupts._received.clear()
+    assert not interrupts.caused(TypeError("no signal came")) and interrupts.caused(KeyboardInterrupt())
+
+
 def test_no_meshcat_url_without_a_server_that_outlives_the_command(tmp_path):
     moves = tmp_path / "short.yaml"
     moves.write_text("space: task\nwaypoints:\n  - {xyz: [0, 0, 0.15]}\n  - {xyz: [0.01, 0, 0.15], duration: 0.2}\n")
     result = subprocess.run(
-        [sys.executable, "-m", "cdpr_drake.cli", "simulate", "--waypoints", str(moves), "--out", str(tmp_path / "o")],
+        [sys.executable, "-m", "cdpr_drake", "simulate", "--waypoints", str(moves), "--out", str(tmp_path / "o")],
         capture_output=True,
         text=True,
         env=ENV,

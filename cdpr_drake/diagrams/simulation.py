@@ -11,6 +11,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context
 from pydrake.trajectories import PiecewisePolynomial
 
+from cdpr_drake import interrupts
 from cdpr_drake.diagrams.loop import KNOWN_CONTROLLERS, CdprStation, build_diagram, make_simulator, poses_at
 from cdpr_drake.errors import ConfigError
 from cdpr_drake.faults import KINDS, FaultSchedule
@@ -208,7 +209,9 @@ def run(
                 callback(context)
             elif progress:
                 progress((t_stop - t0) / (t_end - t0))
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Exception) as e:
+        if not interrupts.caused(e):
+            raise
         interrupted = True
     wall = time.perf_counter() - wall0
     if recorder is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from cdpr_drake import interrupts
 from cdpr_drake.diagrams.loop import build_teleop_diagram, make_simulator
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.systems.teleop import refusal_message
@@ -44,6 +45,7 @@ def teleop_job(robot: CableRobot, host: str = "localhost", duration: float = 0.0
             if last[0] > refused:
                 refused = int(last[0])
                 announce(refusal_message(last))
-    except KeyboardInterrupt:
-        pass
+    except (KeyboardInterrupt, Exception) as e:
+        if not interrupts.caused(e):
+            raise
     return TeleopOutcome(context.get_time(), time.perf_counter() - start, refused)
