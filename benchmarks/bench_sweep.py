@@ -90,7 +90,7 @@ def main() -> None:
             local = run_sweep(spec, os.path.join(tmp, "local"), workers=args.workers, announce=lambda s: None)
             rows["cluster (started by the sweep)"].append(time.perf_counter() - t0)
             here.append(sum(w.startswith("serial") for w in local.table.column("worker").to_pylist()))
-            with local_cluster(args.workers, dashboard_address=":0") as cluster, Client(cluster) as client:
+            with local_cluster(args.workers, dashboard_port=0) as cluster, Client(cluster) as client:
                 run_sweep(noop_spec.replace(seed=1), os.path.join(tmp, "warm"), client=client, announce=lambda s: None)
                 client.run(execute, spec, 0)  # every worker warmed
                 rows["cluster (running)"].append(

@@ -36,3 +36,57 @@ def random_robot(n: int, rng: np.random.Generator, pulleys: bool = False) -> Cab
 def random_poses(robot: CableRobot, rng: np.random.Generator, count: int, dp: float, da: float) -> np.ndarray:
     """Poses within dp (m) and da (rad) of home, uniformly in each coordinate."""
     return robot.home_pose + rng.uniform(-1, 1, (count, 6)) * np.r_[np.full(3, dp), np.full(3, da)]
+
+
+def listening_sockets(pid: int) -> set[tuple[str, int]]:
+    """The (address, port) every TCP socket of process ``pid`` and its descendants listens on (Linux /proc).
+
+    Addresses as dotted IPv4 or compressed IPv6 text ("127.0.0.1", "::1", "0.0.0.0", "::").
+    """
+    import ipaddress
+
+    by_inode: dict[str, tuple[str, int]] = {}
+    for name, width in (("/proc/net/tcp", 4), ("/proc/net/tcp6", 16)):
+        if not os.path.exists(name):
+            continue
+        with open(name) as f:
+            for line in f.readlines()[1:]:
+                fields = line.split()
+                address, port = fields[1].rsplit(":", 1)
+                if fields[3] != "0A":  # LISTEN
+                    continue
+                raw = bytes.fromhex(address)  # /proc gives each 32-bit word in host (little-endian) order
+                raw = b"".join(raw[i : i + 4][::-1] for i in range(0, width, 4))
+                by_inode[fields[9]] = (str(ipaddress.ip_address(raw)), int(port, 16))
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    parent = int(f.read().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                continue
+            children.setdefault(parent, []).append(int(entry))
+    found, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        todo += children.get(p, [])
+        try:
+            fds = os.listdir(f"/proc/{p}/fd")
+        except OSError:
+            continue
+        for fd in fds:
+            try:
+                target = os.readlink(f"/proc/{p}/fd/{fd}")
+            except OSError:
+                continue
+            if target.startswith("socket:[") and target[8:-1] in by_inode:
+                found.add(by_inode[target[8:-1]])
+    return found
+
+
+def only_loopback(sockets: set[tuple[str, int]]) -> bool:
+    """True when every address in ``sockets`` is a loopback one (127.0.0.0/8, ::1)."""
+    import ipaddress
+
+    return all(ipaddress.ip_address(address).is_loopback for address, _ in sockets)

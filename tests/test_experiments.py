@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -15,6 +16,7 @@ import time
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from conftest import listening_sockets, only_loopback
 
 from cdpr_drake.cli import main
 from cdpr_drake.errors import ExperimentError
@@ -349,7 +351,7 @@ class DaskProcesses:
         return process
 
     def sweep(self, spec_path, out, address: str) -> subprocess.Popen:
-        command = [sys.executable, "-m", "cdpr_drake.cli", "sweep", str(spec_path), "--out", str(out)]
+        command = [sys.executable, "-m", "cdpr_drake", "sweep", str(spec_path), "--out", str(out)]
         process = subprocess.Popen(
             [*command, "--scheduler", address], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
         )
@@ -428,19 +430,25 @@ def test_a_lost_scheduler_keeps_what_finished_and_the_same_command_resumes(tmp_p
 
 
 def test_ctrl_c_on_a_local_cluster_sweep_keeps_only_whole_runs(tmp_path, serial_table):
+    """Also: while it runs, the scheduler, the workers, their nannies and the dashboard listen on loopback only."""
     spec_path = tmp_path / "sim.yaml"
     spec_path.write_text(json.dumps(SIM_SPEC))
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "cdpr_drake.cli", "sweep", str(spec_path), "--out", str(out), "--workers", "2"]
+    command = [sys.executable, "-m", "cdpr_drake", "sweep", str(spec_path), "--out", str(out), "--workers", "2"]
     sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         _first_rows(sweep, out)
+        sockets = listening_sockets(sweep.pid)
         sweep.send_signal(signal.SIGINT)  # a run is mid-simulation here: it must not become a row
         output, _ = sweep.communicate(timeout=120)
     finally:
         if sweep.poll() is None:
             sweep.kill()
     assert sweep.returncode == 130 and "interrupted" in output, output
+    dashboard = re.search(r"Dask dashboard: http://([0-9.]+):(\d+)/status", output)
+    assert dashboard and dashboard.group(1) == "127.0.0.1", output
+    assert len(sockets) >= 6 and only_loopback(sockets), sockets  # scheduler, dashboard, 2 workers, 2 nannies
+    assert ("127.0.0.1", int(dashboard.group(2))) in sockets
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] and not summary["complete"]
     table = pq.read_table(out / "results.parquet").drop_columns(list(TIMING))

@@ -126,11 +126,11 @@ def execute(spec: SweepSpec, run_id: int) -> dict:
     return row
 
 
-def local_cluster(workers: int | None = None, dashboard_address: str = "127.0.0.1:8787") -> LocalCluster:
+def local_cluster(workers: int | None = None, host: str = "127.0.0.1", dashboard_port: int = 8787) -> LocalCluster:
     """A Dask cluster on this machine: ``workers`` processes (default: one per core), one thread each.
 
-    Its dashboard listens on ``dashboard_address``, the loopback interface unless asked (":8787" would
-    answer on every interface of the machine).
+    Its scheduler, workers, nannies and dashboard (``dashboard_port``, or the next free one; 0: any) listen on ``host``,
+    the loopback interface unless asked (Dask's default ":8787" would answer on every interface).
     """
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     count = workers or cores
@@ -139,7 +139,8 @@ def local_cluster(workers: int | None = None, dashboard_address: str = "127.0.0.
             n_workers=count,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=dashboard_address,
+            host=host,
+            dashboard_address=f"[{host}]:{dashboard_port}" if ":" in host else f"{host}:{dashboard_port}",
             silence_logs=logging.ERROR,
             env=WORKER_ENV,
         )
@@ -179,12 +180,14 @@ def run_sweep(
     client: Client | None = None,
     progress: Callable[[float, str], None] | None = None,
     announce: Callable[[str], None] = print,
+    host: str = "127.0.0.1",
 ) -> SweepOutcome:
     """Runs the runs of ``spec`` not yet in ``out``; returns the outcome (the table: every finished run).
 
     ``workers=1`` (and no scheduler or client): serially, in this process, no Dask. Otherwise on
     ``client`` if given, else on the Dask scheduler at ``scheduler`` (``tcp://host:8786``), else on a
-    local cluster of ``workers`` processes (default one per core), started and stopped here.
+    local cluster of ``workers`` processes (default one per core), started and stopped here, listening on
+    ``host`` (this machine only by default).
     ``announce`` is told the dashboard's address; ``progress(fraction, note)`` follows the runs.
     """
     t0 = time.perf_counter()
@@ -217,7 +220,7 @@ def run_sweep(
             own_cluster = None
             if client is None:
                 # Runs go on here while the local cluster starts (its workers import Drake for seconds).
-                own_cluster, pending = _start_cluster_running(spec, pending, workers, arrived)
+                own_cluster, pending = _start_cluster_running(spec, pending, workers, arrived, host)
                 client = own_client = Client(own_cluster, set_as_default=False)
             try:
                 dashboard = _dashboard(client)
@@ -226,7 +229,9 @@ def run_sweep(
             finally:
                 _close_quietly(own_client)
                 _close_quietly(own_cluster)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Exception) as e:
+        if not interrupts.caused(e):
+            raise
         interrupted = True
     finally:
         _close_quietly(own_client)  # a user's scheduler when there was nothing left to run
@@ -261,7 +266,7 @@ def connect(scheduler: str, timeout: float = CONNECT_SECONDS) -> Client:
 
 
 def _start_cluster_running(
-    spec: SweepSpec, pending: list[int], workers: int | None, arrived: Callable[[dict], None]
+    spec: SweepSpec, pending: list[int], workers: int | None, arrived: Callable[[dict], None], host: str
 ) -> tuple[LocalCluster, list[int]]:
     """Starts the local cluster in a thread while this process runs pending runs; (cluster, runs left).
 
@@ -271,7 +276,7 @@ def _start_cluster_running(
 
     def start() -> None:
         try:
-            box["cluster"] = local_cluster(workers)
+            box["cluster"] = local_cluster(workers, host)
         except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
             box["error"] = e
 

@@ -107,6 +107,7 @@ def simulate_job(
     allow_violations: bool = False,
     controller: str = "",
     t_final: float | None = None,
+    meshcat_host: str = "localhost",
 ) -> SimulateResult:
     """Simulates, then writes the plots, diagram.dot, recording.html and (last) metrics.json into ``out``.
 
@@ -122,6 +123,7 @@ def simulate_job(
     run broke. ``live``: the scene is drawn in the browser while it runs
     (``announce`` tells the URL first). ``controller``: "" (the settings'), or a user's
     ``module:function`` (:func:`cdpr_drake.diagrams.controllers.controller_factory`).
+    ``meshcat_host``: the address Meshcat listens on (this machine only by default).
     """
     if faults is not None:
         faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
@@ -133,7 +135,7 @@ def simulate_job(
             f"the plan breaks the robot's limits, so it is not simulated: {found}{more}; "
             "--allow-violations simulates it anyway"
         )
-    meshcat = make_meshcat("localhost")
+    meshcat = make_meshcat(meshcat_host)
     system = user_controller(controller, robot, config) if controller else None
     station = build_diagram(
         robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults,

@@ -39,11 +39,14 @@ def sweep_job(
     client=None,
     progress: Callable[[float, str], None] | None = None,
     announce: Callable[[str], None] = print,
+    host: str = "127.0.0.1",
 ) -> SweepJobResult:
-    """Runs the sweep into ``out`` (resuming what is there), then writes summary.json and the plots."""
+    """Runs the sweep into ``out`` (resuming what is there), then writes summary.json and the plots.
+    ``host``: where a local cluster listens (:func:`cdpr_drake.experiments.runner.run_sweep`)."""
     outcome = run_sweep(
-        spec, out, workers=workers, scheduler=scheduler, client=client, progress=progress, announce=announce
-    )
+        spec, out, workers=workers, scheduler=scheduler, client=client, progress=progress, announce=announce,
+        host=host,
+    )  # fmt: skip
     with interrupts.deferred():
         summary = summarize(spec, outcome.table)
         summary.update(
