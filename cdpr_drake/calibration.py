@@ -819,12 +819,13 @@ def read_calibration_csv(path: str, robot: CableRobot, lasers: int) -> tuple[np.
                 f"{path}: line {number}: expected {expected} columns ({robot.n_cables} lengths, "
                 f"{lasers} distances), or {expected + 6} with the commanded pose, got {len(cells)}"
             )
-        try:
-            values = [float(c) for c in cells]
-        except ValueError:
-            raise CalibrationError(f"{path}: line {number}: not a number in {validation.short(line.strip())}") from None
-        if not np.all(np.isfinite(values)):
-            raise CalibrationError(f"{path}: line {number}: contains NaN or infinity")
+        parsed = [validation.parse_number(c) for c in cells]
+        if any(v is None for v in parsed):
+            bad = next(c for c, v in zip(cells, parsed, strict=True) if v is None)
+            raise CalibrationError(
+                f"{path}: line {number}: {validation.short(bad.strip())} is not a finite number in ASCII digits"
+            )
+        values = [float(v) for v in parsed if v is not None]
         if np.any(np.abs(values) > validation.MAX_COORDINATE):
             raise CalibrationError(f"{path}: line {number}: a value beyond {validation.MAX_COORDINATE:g} (m or deg)")
         data.append(values)

@@ -12,6 +12,7 @@ import importlib
 import json
 import logging
 import os
+import re
 import signal
 import sys
 import textwrap
@@ -50,7 +51,7 @@ from cdpr_drake.robot import CableRobot
 from cdpr_drake.scenario import load_scenario
 from cdpr_drake.sdformat import robot_to_sdformat
 from cdpr_drake.systems.visualization import serve_until_interrupted
-from cdpr_drake.validation import short
+from cdpr_drake.validation import parse_number, short
 from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
@@ -113,6 +114,7 @@ def _run_simulation(args: argparse.Namespace, robot: CableRobot, job) -> int:
             progress=bar,
             announce=lambda text: print(text, flush=True),
             allow_violations=args.allow_violations,
+            meshcat_host=args.host,
         )
     finally:
         bar.close()
@@ -357,6 +359,7 @@ def _sweep(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             progress=bar,
             announce=lambda text: print(text, flush=True),
+            host=args.host,
         )
     finally:
         bar.close()
@@ -373,6 +376,24 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 # ----------------------------------------------------------------------- main
+_ASCII_INTEGER = re.compile(r"[-+]?[0-9]{1,15}")
+
+
+def _number_argument(text: str) -> float:
+    """A finite number written in ASCII digits (float() alone takes "１２", "nan", "inf" and "1e400")."""
+    value = parse_number(text)
+    if value is None:
+        raise argparse.ArgumentTypeError(f"expected a finite number in ASCII digits, got {short(text)}")
+    return value
+
+
+def _integer_argument(text: str) -> int:
+    """A whole number of at most 15 ASCII digits (int() alone takes "１２" and "٣")."""
+    if not _ASCII_INTEGER.fullmatch(text.strip()):
+        raise argparse.ArgumentTypeError(f"expected a whole number in ASCII digits, got {short(text)}")
+    return int(text)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cdpr-drake",
@@ -415,9 +436,9 @@ def _parser() -> argparse.ArgumentParser:
         metavar="R,P,Y",
         help="roll,pitch,yaw in degrees; repeat for an orientation set (default 0,0,0)",
     )
-    ws.add_argument("--resolution", type=int, default=40, help="grid cells per axis (default 40)")
-    ws.add_argument("--force", type=float, default=0.0, help="extra force box half-width, N (default 0)")
-    ws.add_argument("--torque", type=float, default=0.0, help="extra torque box half-width, N m (default 0)")
+    ws.add_argument("--resolution", type=_integer_argument, default=40, help="grid cells per axis (default 40)")
+    ws.add_argument("--force", type=_number_argument, default=0.0, help="extra force box half-width, N (default 0)")
+    ws.add_argument("--torque", type=_number_argument, default=0.0, help="extra torque box half-width, N m (default 0)")
     ws.add_argument("--out", default="results/workspace", help="output folder")
     tr = add(
         "trajectory",
@@ -427,9 +448,9 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument("--waypoints", required=True, help="waypoint YAML file (see examples/)")
     tr.add_argument("--mode", choices=["stop", "through"], help="override every waypoint's mode")
     tr.add_argument("--space", choices=["cable", "task"], help="override the file's space")
-    tr.add_argument("--rate", type=float, default=100.0, help="CSV sample rate, Hz (default 100)")
-    tr.add_argument("--v-max", type=float, default=None, help="winch cable speed limit, m/s")
-    tr.add_argument("--a-max", type=float, default=None, help="winch cable acceleration limit, m/s^2")
+    tr.add_argument("--rate", type=_number_argument, default=100.0, help="CSV sample rate, Hz (default 100)")
+    tr.add_argument("--v-max", type=_number_argument, default=None, help="winch cable speed limit, m/s")
+    tr.add_argument("--a-max", type=_number_argument, default=None, help="winch cable acceleration limit, m/s^2")
     tr.add_argument(
         "--allow-violations", action="store_true", help="exit 0 even when the check finds a violation (default: 1)"
     )
@@ -467,6 +488,11 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--meshcat", action="store_true", help="print the Meshcat URL and keep serving after the run until Ctrl-C"
     )
+    sim.add_argument(
+        "--host",
+        default="localhost",
+        help="the address Meshcat listens on (default localhost: this machine only; 0.0.0.0 opens it to the network)",
+    )
     sim.add_argument("--out", default="results/simulate", help="output folder")
     tune = add(
         "tune",
@@ -494,18 +520,26 @@ def _parser() -> argparse.ArgumentParser:
     )
     source.add_argument("--simulate", action="store_true", help="simulate a true robot with anchor errors")
     cal.add_argument("--lasers", choices=["one", "three"], default="three", help="laser rig (default three)")
-    cal.add_argument("--poses", type=int, default=60, help="simulated poses (default 60)")
-    cal.add_argument("--anchor-error", type=float, default=5e-3, help="simulated anchor error std, m (default 5e-3)")
-    cal.add_argument("--noise", type=float, default=5e-5, help="simulated laser noise std, m (default 5e-5)")
-    cal.add_argument("--seed", type=int, default=0, help="random seed of the simulation")
+    cal.add_argument("--poses", type=_integer_argument, default=60, help="simulated poses (default 60)")
+    cal.add_argument(
+        "--anchor-error", type=_number_argument, default=5e-3, help="simulated anchor error std, m (default 5e-3)"
+    )
+    cal.add_argument("--noise", type=_number_argument, default=5e-5, help="simulated laser noise std, m (default 5e-5)")
+    cal.add_argument("--seed", type=_integer_argument, default=0, help="random seed of the simulation")
     cal.add_argument("--out", default="results/calibration", help="output folder")
     tel = add(
         "teleop",
         "Drive the simulated robot with Meshcat pose sliders, live, in real time.",
         "cdpr-drake teleop --robot seed",
     )
-    tel.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: until stopped)")
-    tel.add_argument("--host", default="localhost", help="Meshcat's address (default localhost)")
+    tel.add_argument(
+        "--duration", type=_number_argument, default=0.0, help="stop after this many seconds (0: until stopped)"
+    )
+    tel.add_argument(
+        "--host",
+        default="localhost",
+        help="the address Meshcat listens on (default localhost: this machine only; 0.0.0.0 opens it to the network)",
+    )
     exp = add(
         "export",
         "Write the robot (frame, platform, spools) as an SDFormat file for Drake's Parser.",
@@ -518,7 +552,9 @@ def _parser() -> argparse.ArgumentParser:
         "cdpr-drake build --plan examples/plan_house.yaml --layers 2 --out results/build",
     )
     bld.add_argument("--plan", help="building plan YAML (default: examples/plan_house.yaml, a small house)")
-    bld.add_argument("--layers", type=int, default=None, help="number of layers (default: the plan's, else 2)")
+    bld.add_argument(
+        "--layers", type=_integer_argument, default=None, help="number of layers (default: the plan's, else 2)"
+    )
     bld.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")
     bld.add_argument(
         "--allow-violations",
@@ -545,8 +581,18 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument(
         "--scheduler", help="a running Dask scheduler's address, tcp://host:8786 (default: a local cluster)"
     )
-    swp.add_argument("--workers", type=int, help="local cluster size (default: one per core; 1: serial, no Dask)")
-    swp.add_argument("--run", type=int, help="run only this run_id, here, and print its row (nothing written)")
+    swp.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="the address the local cluster's scheduler, workers and dashboard listen on (default 127.0.0.1: this "
+        "machine only; 0.0.0.0 opens them to the network)",
+    )
+    swp.add_argument(
+        "--workers", type=_integer_argument, help="local cluster size (default: one per core; 1: serial, no Dask)"
+    )
+    swp.add_argument(
+        "--run", type=_integer_argument, help="run only this run_id, here, and print its row (nothing written)"
+    )
     swp.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors")
     demo = add(
         "demo",
@@ -561,7 +607,22 @@ _MACHINE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACC
 """OSErrors that are the machine's, not the project's: one error line (exit 2), not an internal error."""
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _unexpected(e: BaseException, verbose: bool) -> int:
+    """An exception no layer turned into a CdprError: the machine's (exit 2) or a bug (exit 3), one line."""
+    if verbose:
+        traceback.print_exception(e)
+    if isinstance(e, OSError) and e.errno in _MACHINE_ERRNOS:  # the machine's: a full disk, a read-only folder
+        print(f"error: {write_error(str(e.filename or '(a file)'), e)}", file=sys.stderr)
+        return 2
+    print(
+        f"error: internal error ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
+        "this is a bug, please report it with the output of --verbose",
+        file=sys.stderr,
+    )
+    return 3
+
+
+def main(argv: Sequence[str] | None = None, restore_signals: bool = True) -> int:
     """Entry point of the ``cdpr-drake`` console script.
 
     Exit status: 0 done; 1 the result breaks the robot's limits or misses its
@@ -569,6 +630,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     input (one ``error:`` line); 3 an internal error (a bug: ``--verbose``
     shows its traceback); 128 + N stopped by signal N (130 Ctrl-C, 143 SIGTERM,
     129 SIGHUP), with what was computed so far written and marked interrupted.
+    ``restore_signals``: put back the signal handlers found on entry when done
+    (the console script keeps its own until the process ends).
     """
     args = _parser().parse_args(argv)
     verbose = getattr(args, "verbose", False)
@@ -586,25 +649,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemExit, Exception) as e:  # SystemExit: a library's exit inside a command
+        if not interrupts.caused(e):
+            return _unexpected(e, verbose)
         interrupts.note_keyboard_interrupt()
         name = signal.Signals(interrupts.received() or signal.SIGINT).name
         print(f"error: interrupted ({name}) before a complete set of results was written", file=sys.stderr)
         return interrupts.exit_code()
-    except Exception as e:  # noqa: BLE001 - a bug: one line, the traceback on request
-        if verbose:
-            traceback.print_exc()
-        if isinstance(e, OSError) and e.errno in _MACHINE_ERRNOS:  # the machine's: a full disk, a read-only folder
-            print(f"error: {write_error(str(e.filename or '(a file)'), e)}", file=sys.stderr)
-            return 2
-        print(
-            f"error: internal error ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
-            "this is a bug, please report it with the output of --verbose",
-            file=sys.stderr,
-        )
-        return 3
     finally:
-        if threading.current_thread() is threading.main_thread():
+        if restore_signals and threading.current_thread() is threading.main_thread():
             for s, handler in previous.items():
                 signal.signal(s, handler)
 

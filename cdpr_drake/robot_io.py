@@ -34,7 +34,7 @@ REQUIRED = ("frame_anchors", "platform_anchors")
 
 def fields_from_yaml(path: str, known: set[str]) -> dict:
     """A robot YAML file's fields (the strict safe loader of :mod:`cdpr_drake.validation`)."""
-    return fields_from_dict(validation.load_yaml(path, RobotFileError), known, source=path)
+    return fields_from_dict(validation.load_yaml(path, RobotFileError, validation.SMALL_FILE), known, source=path)
 
 
 def fields_from_dict(data: Any, known: set[str], source: str = "robot") -> dict:
@@ -93,13 +93,10 @@ def _vector(element: ET.Element | None, tag: str, source: str, size: int = 3) ->
 
 def _floats(text: str, where: str) -> np.ndarray:
     """The finite numbers of an XML text, or a one-line error quoting it shortened."""
-    try:
-        v = np.array([float(s) for s in text.split()])
-    except ValueError:
-        raise RobotFileError(f"{where}: expected numbers, got {validation.short(text)}") from None
-    if not np.all(np.isfinite(v)):
-        raise RobotFileError(f"{where}: expected finite numbers, got {validation.short(text)}")
-    return v
+    values = [validation.parse_number(s) for s in text.split()]
+    if any(v is None for v in values):
+        raise RobotFileError(f"{where}: expected finite numbers in ASCII digits, got {validation.short(text)}")
+    return np.array(values, dtype=float)
 
 
 def _child(element: ET.Element | None, tag: str, source: str) -> ET.Element:

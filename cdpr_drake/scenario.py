@@ -93,8 +93,9 @@ def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationCo
     ``robot_settings(robot)``: the settings a robot ships (default: the defaults); the file's ``settings``
     are laid over them. File names in it are made relative to the file's folder.
     """
-    text = validation.read_text(path, ConfigError)
-    data = validation.parse_yaml(text, path, ConfigError)
+    max_bytes, max_nodes = validation.SETTINGS_FILE
+    text = validation.read_text(path, ConfigError, max_bytes)
+    data = validation.parse_yaml(text, path, ConfigError, max_nodes)
     if data is None:
         data = {}
     validation.mapping(data, path, ConfigError, _FIELDS)

@@ -296,8 +296,9 @@ def load_config(path: str) -> SimulationConfig:
     ``yaml_load_typed`` into the settings' dataclass and checked against the
     physical ranges.
     """
-    text = validation.read_text(path, ConfigError)
-    data = validation.parse_yaml(text, path, ConfigError)
+    max_bytes, max_nodes = validation.SETTINGS_FILE
+    text = validation.read_text(path, ConfigError, max_bytes)
+    data = validation.parse_yaml(text, path, ConfigError, max_nodes)
     if data is None:
         return SimulationConfig()
     validation.mapping(data, path, ConfigError, {f.name for f in dataclasses.fields(SimulationConfig)})

@@ -34,6 +34,13 @@ MAX_DEPTH = 32
 MAX_NODES = 200_000
 """The most values a YAML document may hold once its aliases are expanded."""
 
+SMALL_FILE = (2**20, 20_000)
+"""(bytes, values): the caps of a file that describes one thing (a robot, a sweep spec). A robot of 800
+cables fits; a 14 MB list is refused unread (it took 294 s and 4.9 GB to parse before it was refused)."""
+
+SETTINGS_FILE = (256 * 2**10, 5_000)
+"""(bytes, values): the caps of a settings or scenario file (a few dozen values)."""
+
 MAX_COORDINATE = 1e4
 """The largest coordinate (m) of a point: 10 km, far beyond any cable robot."""
 
@@ -88,7 +95,8 @@ def read_bytes(path: str, error: type[CdprError], max_bytes: int = MAX_FILE_BYTE
     except OSError as e:
         raise error(f"{path}: cannot be read ({e.strerror or type(e).__name__})") from None
     if len(data) > max_bytes:
-        raise error(f"{path}: larger than {max_bytes // 2**20} MiB; not a file this program reads")
+        size = f"{max_bytes // 2**20} MiB" if max_bytes >= 2**20 else f"{max_bytes // 2**10} KiB"
+        raise error(f"{path}: larger than {size}; not a file of this kind")
     return data
 
 
@@ -104,20 +112,44 @@ def read_text(path: str, error: type[CdprError], max_bytes: int = MAX_FILE_BYTES
     return text.removeprefix("\ufeff")
 
 
+# ------------------------------------------------------------- number texts
+ASCII_NUMBER = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?")
+"""A number as every loader takes it from text: ASCII digits only. Python's float() also takes "１２",
+Arabic-Indic "٣" and "1_0", which a user did not mean as a number (YAML gives them as strings)."""
+
+
+def parse_number(text: str) -> float | None:
+    """The finite number ``text`` spells in ASCII digits (surrounding spaces allowed), else None."""
+    text = text.strip()
+    if not ASCII_NUMBER.fullmatch(text):
+        return None
+    value = float(text)
+    return value if math.isfinite(value) else None
+
+
 # ---------------------------------------------------------------------- YAML
 class _StrictLoader(yaml.SafeLoader):
     """PyYAML's safe loader without last-key-wins, unbounded nesting or alias bombs."""
 
-    def __init__(self, stream: str) -> None:
+    def __init__(self, stream: str, max_nodes: int = MAX_NODES) -> None:
         super().__init__(stream)
         self._depth = 0
+        self._nodes = 0
+        self._max_nodes = max_nodes
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         self._depth += 1
+        self._nodes += 1  # counted as the values are parsed: a huge file is refused at its cap, not at its end
         try:
             if self._depth > MAX_DEPTH:
                 mark = self.peek_event().start_mark
                 raise _Refused(f"nested deeper than {MAX_DEPTH} levels at line {mark.line + 1}")
+            if self._nodes > self._max_nodes:
+                mark = self.peek_event().start_mark
+                raise _Refused(
+                    f"holds more than {self._max_nodes} values (at line {mark.line + 1}); "
+                    "far more than such a file needs, not read"
+                )
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
@@ -167,20 +199,22 @@ class _Refused(Exception):
     """A YAML document this program will not read (the message says why)."""
 
 
-def load_yaml(path: str, error: type[CdprError]) -> Any:
-    """Reads a YAML file with :func:`read_text` and :func:`parse_yaml`."""
-    return parse_yaml(read_text(path, error), path, error)
+def load_yaml(path: str, error: type[CdprError], limits: tuple[int, int] = (MAX_FILE_BYTES, MAX_NODES)) -> Any:
+    """Reads a YAML file with :func:`read_text` and :func:`parse_yaml`; ``limits``: (bytes, values) caps."""
+    max_bytes, max_nodes = limits
+    return parse_yaml(read_text(path, error, max_bytes), path, error, max_nodes)
 
 
-def parse_yaml(text: str, source: str, error: type[CdprError]) -> Any:
+def parse_yaml(text: str, source: str, error: type[CdprError], max_nodes: int = MAX_NODES) -> Any:
     """The document in ``text``: safe tags only, unique keys, bounded depth and size.
 
-    Raises ``error`` whose message starts with ``source`` for any YAML the
-    loader refuses or cannot parse.
+    At most ``max_nodes`` values, counted while parsing and again once the
+    aliases are expanded. Raises ``error`` whose message starts with
+    ``source`` for any YAML the loader refuses or cannot parse.
     """
     loader = None
     try:
-        loader = _StrictLoader(text)  # its reader refuses control characters at once
+        loader = _StrictLoader(text, max_nodes)  # its reader refuses control characters at once
         data = loader.get_single_data()
     except _Refused as e:
         raise error(f"{source}: {e}") from None
@@ -194,18 +228,18 @@ def parse_yaml(text: str, source: str, error: type[CdprError]) -> Any:
     finally:
         if loader is not None:
             loader.dispose()
-    _check_size(data, source, error)
+    _check_size(data, source, error, max_nodes)
     return data
 
 
-def _check_size(data: Any, source: str, error: type[CdprError]) -> None:
-    """Refuses a document whose aliases expand it beyond :data:`MAX_NODES` values."""
+def _check_size(data: Any, source: str, error: type[CdprError], max_nodes: int) -> None:
+    """Refuses a document whose aliases expand it beyond ``max_nodes`` values."""
     count, stack = 0, [data]
     while stack:
         value = stack.pop()
         count += 1
-        if count > MAX_NODES:
-            raise error(f"{source}: holds more than {MAX_NODES} values once its aliases are expanded; not read")
+        if count > max_nodes:
+            raise error(f"{source}: holds more than {max_nodes} values once its aliases are expanded; not read")
         if isinstance(value, list):
             stack.extend(value)
         elif isinstance(value, dict):

@@ -155,8 +155,9 @@ def test_without_commanded_poses_fit_ok_tells_a_local_minimum_from_a_fit():
     "text, match",
     [
         ("l0,l1\n1,2\n1,2\n", "expected 11 columns"),
-        ("h\n" + ",".join(["0.3"] * 10) + ",nan\n" + ",".join(["0.3"] * 11) + "\n", "NaN"),
-        ("h\n" + ",".join(["0.3"] * 10) + ",x\n", "not a number"),
+        ("h\n" + ",".join(["0.3"] * 10) + ",nan\n" + ",".join(["0.3"] * 11) + "\n", "'nan' is not a finite number"),
+        ("h\n" + ",".join(["0.3"] * 10) + ",x\n", "'x' is not a finite number"),
+        ("h\n" + ",".join(["0.3"] * 10) + ",０.３\n" + ",".join(["0.3"] * 11) + "\n", "not a finite number in ASCII"),
         ("", "empty"),
     ],
 )

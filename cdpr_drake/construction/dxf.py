@@ -43,6 +43,31 @@ def _scale(doc, units, where: str) -> float:
     return _INSUNITS[code]
 
 
+_NUMERIC_CODES = (
+    (10, 99), (110, 179), (210, 239), (270, 299), (370, 389), (400, 409), (420, 429), (440, 459), (1010, 1071)
+)  # fmt: skip
+"""The DXF group codes whose values are numbers (coordinates, integers, flags)."""
+
+
+def _check_ascii_numbers(data: bytes, where: str) -> None:
+    """Refuses group codes and numeric values written in other than ASCII digits.
+
+    ezdxf reads numbers with Python's int() and float(), which take "１０" and
+    Arabic-Indic digits; every other loader here refuses them, and so does this one.
+    """
+    if data.isascii():
+        return
+    lines = data.decode("utf-8", errors="replace").splitlines()
+    for i in range(0, len(lines) - 1, 2):
+        code = lines[i].strip()
+        if not code.isascii():
+            raise PlanError(f"{where}: line {i + 1}: group code {validation.short(code)} is not in ASCII digits")
+        if code.isdigit() and any(lo <= int(code) <= hi for lo, hi in _NUMERIC_CODES) and not lines[i + 1].isascii():
+            raise PlanError(
+                f"{where}: line {i + 2}: {validation.short(lines[i + 1].strip())} is not a number in ASCII digits"
+            )
+
+
 def walls_from_dxf(spec: dict, base_dir: str = ".", where: str = "dxf") -> list[dict]:
     """The walls (as plan-schema mappings, metres) of the drawing that ``spec`` names."""
     validation.mapping(spec, where, PlanError, _KEYS, ("file",))
@@ -51,7 +76,8 @@ def walls_from_dxf(spec: dict, base_dir: str = ".", where: str = "dxf") -> list[
     except ImportError:
         raise PlanError(f"{where}: reading DXF needs ezdxf: pip install 'cdpr-drake[dxf]'") from None
     path = os.path.join(base_dir, validation.string(spec["file"], f"{where}: file", PlanError, 4096))
-    validation.read_bytes(path, PlanError, MAX_DXF_BYTES)  # missing, unreadable or oversized: one clear line
+    data = validation.read_bytes(path, PlanError, MAX_DXF_BYTES)  # missing, unreadable or oversized: one clear line
+    _check_ascii_numbers(data, f"{where}: {path}")
     logging.getLogger("ezdxf").setLevel(logging.ERROR)  # its notes on a broken file precede our one error line
     try:
         doc = ezdxf.readfile(path)

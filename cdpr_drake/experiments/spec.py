@@ -185,7 +185,7 @@ def _unravel(index: int, sizes: list[int]) -> list[int]:
 
 def load_spec(path: str) -> SweepSpec:
     """Reads a spec file (see the module docstring); every mistake is an ExperimentError naming the file."""
-    data = validation.load_yaml(path, ExperimentError)
+    data = validation.load_yaml(path, ExperimentError, validation.SMALL_FILE)
     stem = os.path.splitext(os.path.basename(path))[0]
     return spec_from_dict(data, os.path.dirname(os.path.abspath(path)), stem, source=path)
 
