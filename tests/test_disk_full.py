@@ -10,6 +10,10 @@ import pytest
 from cdpr_drake.errors import OutputError
 from cdpr_drake.io_utils import staged_results, write_text_atomic
 
+WAYPOINTS = os.path.join(
+    os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples", "waypoints_paper.yaml"
+)
+
 
 def _files(folder):
     return {name: open(os.path.join(folder, name), "rb").read() for name in sorted(os.listdir(folder))}
@@ -67,3 +71,36 @@ def test_a_disk_full_write_anywhere_is_one_error_line_not_an_internal_error(tmp_
     monkeypatch.setitem(cli._COMMANDS, "workspace", lambda args: full())
     assert cli.main(["workspace", "--out", str(tmp_path / "ws")]) == 2
     assert "could not write" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "command, args, module, function",
+    [
+        ("trajectory", ["--waypoints", WAYPOINTS], "cdpr_drake.jobs.trajectory", "plotting.time_series"),
+        ("workspace", ["--resolution", "6"], "cdpr_drake.jobs.workspace", "plotting.workspace_3d"),
+        ("calibrate", ["--simulate", "--poses", "24"], "cdpr_drake.jobs.calibrate", "write_text_atomic"),
+    ],
+)
+def test_a_full_disk_in_a_rerun_of_each_writing_command_keeps_the_earlier_set(
+    tmp_path, monkeypatch, capsys, command, args, module, function
+):
+    import importlib
+
+    from cdpr_drake import cli
+
+    out = str(tmp_path / command)
+    assert cli.main([command, *args, "--out", out]) == 0
+    before = _files(out)
+    assert len(before) >= 2
+
+    def full_disk(*a, **kw):
+        raise OSError(errno.ENOSPC, "No space left on device", os.path.join(out, "half-written"))
+
+    target = importlib.import_module(module)
+    owner, _, name = function.rpartition(".")
+    monkeypatch.setattr(getattr(target, owner) if owner else target, name, full_disk)
+    capsys.readouterr()
+    assert cli.main([command, *args, "--out", out]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: could not write ") and err.endswith("no space left on device"), err
+    assert _files(out) == before  # the earlier, complete set, untouched, and no staging folder left

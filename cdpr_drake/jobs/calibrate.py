@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdpr_drake import calibration as cal
-from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.workspace import sample_poses
 
@@ -63,11 +63,6 @@ def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=N
         true_robot, commanded, lengths, distances = _simulated(nominal, job, lasers)
     # An unidentifiable setup is a CalibrationError: one error line, nothing written.
     result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, initial_poses=commanded, progress=progress)
-    robot_path = os.path.join(out, "calibrated_robot.yaml")
-    if result.fit_ok:
-        result.robot.replace(name=f"{nominal.name}_calibrated").to_yaml(robot_path)
-    elif os.path.exists(robot_path):
-        os.remove(robot_path)  # a robot from an earlier run in this folder is not this run's result
     report = {
         "robot": nominal.name,
         "lasers": job.lasers,
@@ -107,7 +102,16 @@ def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=N
             f"simulated truth: anchor error {anchor_rms * 1e3:.3f} mm RMS after removing the gauge motion; "
             f"pose error {before * 1e3:.3f} -> {after * 1e3:.3f} mm ({100 * (1 - after / before):.1f}% less)"
         )
-    write_json_atomic(os.path.join(out, "calibration_report.json"), report)
-    write_text_atomic(os.path.join(out, "calibration_report.txt"), "\n".join(lines) + "\n")
+    # The set replaces an earlier one only once it is whole (the report last): a full disk loses nothing.
+    with staged_results(out, "calibration_report.json") as staging:
+        if result.fit_ok:
+            result.robot.replace(name=f"{nominal.name}_calibrated").to_yaml(
+                os.path.join(staging, "calibrated_robot.yaml")
+            )
+        write_json_atomic(os.path.join(staging, "calibration_report.json"), report)
+        write_text_atomic(os.path.join(staging, "calibration_report.txt"), "\n".join(lines) + "\n")
+    robot_path = os.path.join(out, "calibrated_robot.yaml")
+    if not result.fit_ok and os.path.exists(robot_path):
+        os.remove(robot_path)  # a robot from an earlier run in this folder is not this run's result
     written = "calibrated_robot.yaml, calibration_report.json" if result.fit_ok else "calibration_report.json"
     return CalibrationOutcome(report, lines + [f"wrote {out}/{written}"], result.fit_ok)

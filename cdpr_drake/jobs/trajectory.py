@@ -13,7 +13,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake import plotting
-from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.trajectory_check import TrajectoryReport, check_trajectory
 
@@ -35,36 +35,42 @@ def trajectory_job(
     v_max: float | None = None,
     a_max: float | None = None,
 ) -> TrajectoryReport:
-    """Checks ``traj`` against the robot's limits and writes the job's files into ``out``; the report."""
+    """Checks ``traj`` against the robot's limits and writes the job's files into ``out``; the report.
+
+    The files replace an earlier set in ``out`` only once all are written (``trajectory_check.json`` last;
+    :func:`cdpr_drake.io_utils.staged_results`): a full disk leaves the earlier set whole."""
     report = check_trajectory(robot, traj, space, rate_hz=rate_hz, v_max=v_max, a_max=a_max)
-    write_cable_csv(os.path.join(out, "cable_trajectory.csv"), robot, report.times, report.lengths, report.rates)
-    finite = np.isfinite(report.tensions).any()
-    summary = {
-        "robot": robot.name,
-        "space": space,
-        "duration_s": float(traj.end_time() - traj.start_time()),
-        "rate_hz": rate_hz,
-        "ok": report.ok,
-        "violations": [dataclasses.asdict(v) for v in report.violations],
-        "max_rate_mps": float(np.abs(report.rates).max()),
-        "min_tension_n": float(np.nanmin(report.tensions)) if finite else None,
-        "max_tension_n": float(np.nanmax(report.tensions)) if finite else None,
-    }
-    write_json_atomic(os.path.join(out, "trajectory_check.json"), summary)
-    plotting.time_series(
-        report.times,
-        [(report.lengths, "-", "")],
-        "cable length (m)",
-        f"{robot.name}: cable lengths ({space} space)",
-        os.path.join(out, "cable_lengths.png"),
-        labels=robot.cable_names,
-    )
-    plotting.time_series(
-        report.times,
-        [(report.poses[:, :3], "-", "")],
-        "platform position (m)",
-        f"{robot.name}: planned platform position",
-        os.path.join(out, "platform_xyz.png"),
-        labels=["x", "y", "z"],
-    )
+    with staged_results(out, "trajectory_check.json") as staging:  # an earlier set stays whole until this one is
+        write_cable_csv(
+            os.path.join(staging, "cable_trajectory.csv"), robot, report.times, report.lengths, report.rates
+        )
+        finite = np.isfinite(report.tensions).any()
+        summary = {
+            "robot": robot.name,
+            "space": space,
+            "duration_s": float(traj.end_time() - traj.start_time()),
+            "rate_hz": rate_hz,
+            "ok": report.ok,
+            "violations": [dataclasses.asdict(v) for v in report.violations],
+            "max_rate_mps": float(np.abs(report.rates).max()),
+            "min_tension_n": float(np.nanmin(report.tensions)) if finite else None,
+            "max_tension_n": float(np.nanmax(report.tensions)) if finite else None,
+        }
+        write_json_atomic(os.path.join(staging, "trajectory_check.json"), summary)
+        plotting.time_series(
+            report.times,
+            [(report.lengths, "-", "")],
+            "cable length (m)",
+            f"{robot.name}: cable lengths ({space} space)",
+            os.path.join(staging, "cable_lengths.png"),
+            labels=robot.cable_names,
+        )
+        plotting.time_series(
+            report.times,
+            [(report.poses[:, :3], "-", "")],
+            "platform position (m)",
+            f"{robot.name}: planned platform position",
+            os.path.join(staging, "platform_xyz.png"),
+            labels=["x", "y", "z"],
+        )
     return report

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from cdpr_drake import plotting
-from cdpr_drake.io_utils import write_json_atomic, write_text_atomic
+from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.systems.visualization import frame_the_robot, make_meshcat, workspace_point_cloud
 from cdpr_drake.workspace import WorkspaceResult, compute_workspace, wrench_box
@@ -27,19 +27,22 @@ def workspace_job(
     torque: float = 0.0,
     progress=None,
 ) -> tuple[dict, WorkspaceResult]:
-    """Computes the workspace at ``orientations`` (K, 3) rpy (rad) and writes the files; (summary, result)."""
+    """Computes the workspace at ``orientations`` (K, 3) rpy (rad) and writes the files; (summary, result).
+
+    The files replace an earlier set in ``out`` only once all are written (``workspace.json`` last)."""
     t0 = time.perf_counter()
     result = compute_workspace(
         robot, resolution, orientations=orientations, wrench_half_widths=wrench_box(force, torque), progress=progress
     )
     summary = {"robot": robot.name, **result.summary(), "wall_seconds": time.perf_counter() - t0}
-    write_json_atomic(os.path.join(out, "workspace.json"), summary)
-    plotting.workspace_slices(result, robot, os.path.join(out, "workspace_slices.png"))
-    plotting.workspace_3d(result, robot, os.path.join(out, "workspace_3d.png"))
-    meshcat = make_meshcat("localhost")
-    frame_the_robot(meshcat, robot)
-    workspace_point_cloud(meshcat, result)
-    write_text_atomic(os.path.join(out, "workspace.html"), meshcat.StaticHtml())
+    with staged_results(out, "workspace.json") as staging:  # an earlier set stays whole until this one is
+        write_json_atomic(os.path.join(staging, "workspace.json"), summary)
+        plotting.workspace_slices(result, robot, os.path.join(staging, "workspace_slices.png"))
+        plotting.workspace_3d(result, robot, os.path.join(staging, "workspace_3d.png"))
+        meshcat = make_meshcat("localhost")
+        frame_the_robot(meshcat, robot)
+        workspace_point_cloud(meshcat, result)
+        write_text_atomic(os.path.join(staging, "workspace.html"), meshcat.StaticHtml())
     return summary, result
 
 
