@@ -558,16 +558,12 @@ def calibrate_laser_plane(
     """
     L = _check_lengths(nominal_robot, lengths)
     if initial_poses is not None:
-        initial_poses = np.asarray(initial_poses, float)
-        if initial_poses.shape != (L.shape[0], 6) or not np.all(np.isfinite(initial_poses)):
-            raise CalibrationError(f"initial_poses: expected finite ({L.shape[0]}, 6), got {initial_poses.shape}")
+        initial_poses = validation.array(initial_poses, "initial_poses", CalibrationError, (L.shape[0], 6),
+                                         -validation.MAX_COORDINATE, validation.MAX_COORDINATE)  # fmt: skip
     lasers = _check_lasers(lasers)
     plane = _check_plane(plane)
-    s_meas = np.asarray(distances, float)
-    if s_meas.shape != (L.shape[0], len(lasers)):
-        raise CalibrationError(f"distances: expected shape ({L.shape[0]}, {len(lasers)}), got {s_meas.shape}")
-    if not np.all(np.isfinite(s_meas)):
-        raise CalibrationError("distances: contains a non-finite number")
+    limit = validation.MAX_COORDINATE
+    s_meas = validation.array(distances, "distances", CalibrationError, (L.shape[0], len(lasers)), -limit, limit, "m")
     layout = _layout(parameters, PARAMETERS, nominal_robot, len(lasers))
     gauge = gauge_weight * _gauge_rows(layout, nominal_robot, "planar")
     dof = 3 if fixed_orientation else 6

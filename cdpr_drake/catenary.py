@@ -28,7 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from cdpr_drake import validation
 from cdpr_drake.errors import CableModelError
+from cdpr_drake.validation import MAX_COORDINATE
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 MAX_ITERATIONS = 60
@@ -317,14 +319,14 @@ def elastic_catenary(
         weight_per_length: w, weight per unstretched metre (N/m), >= 0 (0: the straight elastic cable).
         warm_start: (H, V) of a nearby solution, or None.
     """
-    p_WA, p_WB = np.asarray(p_WA, float), np.asarray(p_WB, float)
-    L0, EA, w = float(unstretched_length), float(EA), float(weight_per_length)
-    finite = np.all(np.isfinite([L0, EA, w])) and np.all(np.isfinite(p_WA)) and np.all(np.isfinite(p_WB))
-    if not (L0 > 0 and EA > 0 and w >= 0) or not finite:
-        raise CableModelError(
-            f"elastic_catenary: need finite ends and finite unstretched_length > 0, EA > 0, weight_per_length >= 0 "
-            f"(got L0={L0:g} m, EA={EA:g} N, w={w:g} N/m)"
-        )
+    E = CableModelError
+    p_WA = validation.array(p_WA, "elastic_catenary: p_WA", E, (3,), -MAX_COORDINATE, MAX_COORDINATE, "m")
+    p_WB = validation.array(p_WB, "elastic_catenary: p_WB", E, (3,), -MAX_COORDINATE, MAX_COORDINATE, "m")
+    L0 = validation.number(unstretched_length, "elastic_catenary: unstretched_length", E, 0.0, 1e5, "m", True)
+    EA = validation.number(EA, "elastic_catenary: EA", E, 0.0, 1e12, "N", lo_open=True)
+    w = validation.number(weight_per_length, "elastic_catenary: weight_per_length", E, 0.0, 1e4, "N/m")
+    if warm_start is not None:
+        warm_start = validation.array(warm_start, "elastic_catenary: warm_start", E, (2,), -1e12, 1e12, "N")
     d = p_WB - p_WA
     h, v = float(np.hypot(d[0], d[1])), float(d[2])
     HV = np.empty(2)
@@ -342,7 +344,7 @@ def elastic_catenary(
         float(np.linalg.norm(f_B)),
         float(catenary_sag(h, v, H, V, L0, EA, w)),
         int(max(iterations, 0)),
-        bool(iterations >= 0 and np.all(np.isfinite(f_A)) and np.all(np.isfinite(f_B))),
+        bool(iterations >= 0 and np.all(np.isfinite([*f_A, *f_B, H, V, catenary_sag(h, v, H, V, L0, EA, w)]))),
     )
 
 

@@ -30,6 +30,10 @@ _FK_CONSISTENT_REL = 1e-9  # of the frame diagonal: above this RMS residual, no 
 FK_MAX_STARTS = 90
 
 
+MAX_LENGTH = 1e5
+"""The longest cable length (m) the kinematics take (the robot file's length_max range)."""
+
+
 def _arrays(robot: CableRobot):
     return robot.geometry.arrays
 
@@ -179,6 +183,8 @@ def _validate_lengths(robot: CableRobot, lengths) -> np.ndarray:
         raise KinematicsError("lengths: contains a non-finite number")
     if (lm < 0).any():
         raise KinematicsError("lengths: cable lengths must not be negative")
+    if (lm > MAX_LENGTH).any():
+        raise KinematicsError(f"lengths: a length of {lm.max():.4g} m is beyond {MAX_LENGTH:g} m; not a cable's")
     return lm
 
 

@@ -17,6 +17,10 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from cdpr_drake.errors import KinematicsError
 from cdpr_drake.kernels import rotation_batch
 
+POSE_LIMIT = 1e4
+"""The largest magnitude of a pose coordinate: 10 km (m) or 10,000 rad. Beyond it a pose is not a cable
+robot's (and sin, cos of 1e300 rad have no digits left); :func:`as_pose_array` refuses it."""
+
 PoseLike: TypeAlias = "np.ndarray | Sequence[float] | RigidTransform | Sequence[RigidTransform]"
 
 
@@ -38,11 +42,11 @@ def as_pose_array(pose: PoseLike, name: str = "pose") -> np.ndarray:
     """Validates ``pose`` and returns it as a float array, (6,) or (N, 6).
 
     Raises:
-        KinematicsError: wrong shape or a non-finite entry.
+        KinematicsError: wrong shape, a non-finite entry or one beyond :data:`POSE_LIMIT`.
     """
     if type(pose) is np.ndarray and pose.dtype == np.float64 and pose.shape == (6,):  # the hot path
-        if not np.isfinite(pose).all():
-            raise KinematicsError(f"{name}: contains a non-finite number")
+        if not (np.abs(pose) <= POSE_LIMIT).all():  # False for NaN too
+            _refuse(pose, name)
         return pose
     if isinstance(pose, RigidTransform):
         return pose_from_rigid_transform(pose)
@@ -54,9 +58,17 @@ def as_pose_array(pose: PoseLike, name: str = "pose") -> np.ndarray:
         raise KinematicsError(f"{name}: expected numbers, got {type(pose).__name__}") from None
     if x.shape[-1:] != (6,) or x.ndim > 2:
         raise KinematicsError(f"{name}: expected shape (6,) or (N, 6) [x, y, z, roll, pitch, yaw], got {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise KinematicsError(f"{name}: contains a non-finite number")
+    if not (np.abs(x) <= POSE_LIMIT).all():
+        _refuse(x, name)
     return x
+
+
+def _refuse(x: np.ndarray, name: str) -> None:
+    if not np.isfinite(x).all():
+        raise KinematicsError(f"{name}: contains a non-finite number")
+    raise KinematicsError(
+        f"{name}: a coordinate of {np.abs(x).max():.4g} is beyond {POSE_LIMIT:g} (m or rad); not a cable robot's pose"
+    )
 
 
 def rotation_matrices(rpy: np.ndarray) -> np.ndarray:

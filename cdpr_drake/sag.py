@@ -37,7 +37,9 @@ import numpy as np
 from numba import njit, prange
 from scipy.optimize import least_squares
 
+from cdpr_drake import validation
 from cdpr_drake.catenary import catenary_for_tension, catenary_point, catenary_sag, catenary_solve
+from cdpr_drake.errors import KinematicsError, StaticsError
 from cdpr_drake.kernels import rpy_to_R
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics, structure_matrix
 from cdpr_drake.pose import PoseLike, as_pose_array, rotation_matrices
@@ -45,6 +47,21 @@ from cdpr_drake.robot import CableRobot
 from cdpr_drake.statics import gravity_wrench, min_norm_tensions_for
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+MIN_LENGTH = 1e-6
+"""The shortest unstretched length (m) the sag FK takes: a micrometre of cable is a typo."""
+
+
+def _broadcast(
+    name: str, value, shape: tuple[int, int], limit: float, unit: str, lo: float | None = None
+) -> np.ndarray:
+    """``value`` checked (finite, within [lo or -limit, limit]) and broadcast to ``shape``, or StaticsError."""
+    a = validation.array(value, name, StaticsError, None, -limit if lo is None else lo, limit, unit)
+    try:
+        return np.broadcast_to(a, shape)
+    except ValueError:
+        raise StaticsError(f"{name}: expected shape ({shape[1]},) or ({shape[0]}, {shape[1]}), got {a.shape}") from None
 
 
 @njit(parallel=True, **_JIT)
@@ -140,7 +157,7 @@ def sag_columns_at(
     """The catenaries of ``robot``'s cables at ``poses`` (N, 6) under platform-end ``tensions`` (N, n);
     ``warm`` (N, n, 3), nearby catenaries' [H, V, L0], is updated in place."""
     x = np.atleast_2d(as_pose_array(poses))
-    f = np.ascontiguousarray(np.broadcast_to(tensions, (x.shape[0], robot.n_cables)), float)
+    f = np.ascontiguousarray(_broadcast("tensions", tensions, (x.shape[0], robot.n_cables), 1e9, "N", 0.0))
     N, n = f.shape
     A, L0, TA, sag = np.empty((N, 6, n)), np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
     ok = np.empty((N, n), np.bool_)
@@ -190,10 +207,10 @@ def sag_tension_distribution(
     (N, n), each pose its own limits (default: the robot's).
     """
     x = np.atleast_2d(as_pose_array(poses))
-    w = gravity_wrench(robot, x) if wrench is None else np.atleast_2d(np.asarray(wrench, float))
     shape = (x.shape[0], robot.n_cables)
-    fmin = np.broadcast_to(robot.f_min if f_min is None else np.asarray(f_min, float), shape)
-    fmax = np.broadcast_to(robot.f_max if f_max is None else np.asarray(f_max, float), shape)
+    w = gravity_wrench(robot, x) if wrench is None else _broadcast("wrench", wrench, (x.shape[0], 6), 1e9, "N, N m")
+    fmin = _broadcast("f_min", robot.f_min if f_min is None else f_min, shape, 1e8, "N", 0.0)
+    fmax = _broadcast("f_max", robot.f_max if f_max is None else f_max, shape, 1e8, "N", 0.0)
     f0, ok0 = min_norm_tensions_for(structure_matrix(robot, x), w, fmin, fmax)
     f = np.where(ok0[:, None], f0, (fmin + fmax) / 2)
     active = np.ones(x.shape[0], bool)
@@ -297,7 +314,12 @@ def sag_forward_kinematics(
     ``converged``: the balance holds to ``tol`` times the weight carried. Cables heavy enough to hang
     loose can hold a platform in more than one pose; this is the one the iteration reaches from the guess.
     """
-    L0 = np.ascontiguousarray(unstretched_lengths, float)
+    n = robot.n_cables
+    L0 = validation.array(unstretched_lengths, "unstretched_lengths", KinematicsError, (n,), MIN_LENGTH, 1e5, "m")
+    L0 = np.ascontiguousarray(L0)
+    payload_mass = validation.number(payload_mass, "payload_mass", KinematicsError, 0.0, 1e6, "kg")
+    if wrench is not None:
+        wrench = validation.array(wrench, "wrench", KinematicsError, (6,), -1e9, 1e9, "N, N m")
     U, S, EA, w = _arrays(robot)
     if initial_guess is None:
         x0 = forward_kinematics(robot, L0 * (1 + robot.f_min / robot.cable_EA)).pose
@@ -320,12 +342,15 @@ def sag_forward_kinematics(
         r[3:] /= size
         return r
 
+    if not np.all(np.isfinite(residual(x0))):  # no catenary of these lengths reaches the start: no pose
+        return SagFKResult(x0, math.inf, np.full(n, np.nan), False, count[0])
     res = least_squares(residual, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
     r = residual(res.x)
     weight = float(np.linalg.norm(external(res.x)[:3])) or 1.0
     tensions = np.hypot(HV[:, 0], HV[:, 1])
     norm = float(np.linalg.norm(r))
-    return SagFKResult(res.x, norm, tensions, norm <= tol * weight, count[0])
+    ok = bool(norm <= tol * weight and np.all(np.isfinite(res.x)) and np.all(np.isfinite(tensions)))
+    return SagFKResult(res.x, norm, tensions, ok, count[0])
 
 
 __all__ = [

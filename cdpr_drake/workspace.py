@@ -15,10 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cdpr_drake import validation
 from cdpr_drake import workspace_kernels as WK
 from cdpr_drake.errors import WorkspaceError
 from cdpr_drake.kinematics import inverse_kinematics, jacobian
-from cdpr_drake.pose import rotation_matrices
+from cdpr_drake.pose import as_pose_array, rotation_matrices
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.statics import gravity_wrench
 
@@ -112,12 +113,16 @@ def capacity_margin(
 
     The cables must hold gravity (platform and payload) plus every wrench of
     the box ``wrench_half_widths`` (6,) (default: gravity alone). The margin is
-    exact (hyperplane shifting), > 0 strictly inside the wrench-feasible set.
+    exact (hyperplane shifting), > 0 strictly inside the wrench-feasible set, and -inf where the cables
+    span no wrench at all (closure False: every cable parallel, a platform kilometres from its frame).
     """
-    poses = np.ascontiguousarray(np.atleast_2d(np.asarray(poses, float)))
-    rbox = np.zeros(6) if wrench_half_widths is None else np.asarray(wrench_half_widths, float)
-    if rbox.shape != (6,) or np.any(rbox < 0):
-        raise WorkspaceError("wrench_half_widths: expected 6 non-negative numbers")
+    poses = np.ascontiguousarray(np.atleast_2d(as_pose_array(poses, "poses")))
+    rbox = (
+        np.zeros(6)
+        if wrench_half_widths is None
+        else validation.array(wrench_half_widths, "wrench_half_widths", WorkspaceError, (6,), 0.0, 1e9)
+    )
+    payload_mass = validation.number(payload_mass, "payload_mass", WorkspaceError, 0.0, 1e6, "kg")
     wc = -np.atleast_2d(gravity_wrench(robot, poses, payload_mass))
     margin = np.empty(poses.shape[0])
     closure = np.empty(poses.shape[0], dtype=np.bool_)
