@@ -28,6 +28,7 @@ _FK_CONSISTENT_REL = 1e-9  # of the frame diagonal: above this RMS residual, no 
 # The most Levenberg-Marquardt starts of one global (cold) solve: every start below the highest
 # frame anchor (9 positions x 10 orientations); 180 searches above it too (no gravity).
 FK_MAX_STARTS = 90
+_FK_CHUNK = 1024  # rows of a batch FK per compiled call (Ctrl-C is handled between calls)
 
 
 MAX_LENGTH = 1e5
@@ -270,7 +271,16 @@ def forward_kinematics(
     iters = np.empty(N, dtype=np.int64)
     res = np.empty(N)
     starts = np.empty(N, dtype=np.int64)
-    K.fk_batch(*c.arrays, batch, x0s, cold, track, fallback, *settings, out, status, iters, res, starts)
+    # In chunks: a signal is handled between two (a compiled call cannot be interrupted), and a chunk
+    # of lengths no pose has costs at most ~2 ms a row.
+    for a in range(0, N, _FK_CHUNK):
+        b = min(N, a + _FK_CHUNK)
+        x0 = x0s[a:b]
+        if track and a > 0:  # the chunk goes on from the previous one's last pose
+            x0 = np.ascontiguousarray(x0s[a:b])
+            x0[0] = out[a - 1]
+        K.fk_batch(*c.arrays, batch[a:b], x0, cold and not (track and a > 0), track, fallback, *settings,
+                   out[a:b], status[a:b], iters[a:b], res[a:b], starts[a:b])  # fmt: skip
     converged = (status != K.FK_EMPTY_BOX) & (res <= c.tol)
     return FKBatchResult(out, res, converged, iters, starts)
 
