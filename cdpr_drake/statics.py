@@ -138,7 +138,12 @@ def _total_wrench(robot, x, wrench, applied_wrench, acceleration, twist, payload
     if wrench is None:
         w = gravity_wrench(robot, x, payload_mass, p_payload)
     else:
-        w = np.array(np.broadcast_to(np.asarray(wrench, float), np.atleast_2d(x)[:, :6].shape))
+        shape = np.atleast_2d(x)[:, :6].shape
+        try:
+            w = np.array(np.broadcast_to(np.asarray(wrench, float), shape))
+        except ValueError:
+            want = "(6,)" if shape[0] == 1 else f"(6,) or ({shape[0]}, 6), one per pose"
+            raise StaticsError(f"wrench: expected shape {want}, got {np.shape(wrench)}") from None
         if x.ndim == 1:
             w = w[0]
         if not np.all(np.isfinite(w)):

@@ -170,3 +170,13 @@ def test_a_tiny_distance_gives_a_calibration_whose_fit_ok_is_honest(laser_data):
     lasers, lengths, distances = laser_data
     result = calibrate_laser_plane(SEED, lengths, _put(distances, 5, 1e-300), lasers, max_nfev=30)
     _honest(result)
+
+
+@pytest.mark.parametrize(
+    "poses, wrench",
+    [(HOME, np.zeros(5)), (HOME, np.zeros((2, 6))), (np.tile(HOME, (2, 1)), np.zeros((3, 6)))],
+)
+def test_a_wrench_of_the_wrong_shape_is_the_projects_error_naming_it(poses, wrench):
+    """It was numpy's bare broadcasting ValueError (41 of 2,500 cases in the outside test)."""
+    with pytest.raises(CdprError, match=r"wrench: expected shape .*got \("):
+        tension_distribution(SEED, poses, wrench)
