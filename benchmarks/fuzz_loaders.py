@@ -39,6 +39,36 @@ def main(per_seed: int = 1000, seeds: int = 5) -> None:
             )
             for line in examples[:5]:
                 print(line)
+        _extremes_and_specials(kinds, workdir)
+
+
+def _extremes_and_specials(kinds: dict, workdir: str) -> None:
+    """Robot files with each physical field at the edges of its range, each simulated for 0.05 s on the
+    defaults (seed and the user-kind example robot); then every loader against non-regular files."""
+    from cdpr_drake.robot import CableRobot
+
+    for robot in (CableRobot.preset("seed"), CableRobot.from_yaml("examples/robot_minimal.yaml")):
+        counts: collections.Counter = collections.Counter()
+        slowest, examples = 0.0, []
+        for description, data in fuzz.extreme_robot_files(robot):
+            outcome = fuzz.run_loader(fuzz.simulate_briefly, f"{workdir}/robot.yaml", data, timeout=60.0)
+            counts[outcome.kind] += 1
+            slowest = max(slowest, outcome.seconds)
+            if outcome.kind not in ("ok", "error"):
+                examples.append(f"  {description}: {outcome.kind}: {outcome.detail[:160]}")
+        escapes = sum(v for k, v in counts.items() if k not in ("ok", "error"))
+        name = f"{robot.name} extremes sim"[:19]
+        print(f"{name:<20}{sum(counts.values()):>9}{counts['ok']:>8}{counts['error']:>13}{escapes:>9}{slowest:>11.3f}")
+        for line in examples[:5]:
+            print(line)
+    specials = fuzz.special_files(workdir)
+    refused = total = 0
+    for spec in kinds.values():
+        for path in specials.values():
+            total += 1
+            outcome = fuzz.run_loader(lambda _p, path=path, spec=spec: spec.load(path), f"{workdir}/unused", b"")
+            refused += outcome.kind == "error"
+    print(f"non-regular files: {refused} of {total} refused cleanly ({', '.join(specials)}, for every loader)")
 
 
 if __name__ == "__main__":

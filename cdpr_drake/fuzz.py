@@ -56,6 +56,29 @@ HOSTILE_SCALARS = (
     "!!binary AAAA",
     "'" + "x" * 5000 + "'",
     "*undefined",
+    # Digits that are not ASCII (Python's float() takes the first four), and an underscore.
+    "１２",
+    "٣",
+    "²",
+    "1_0",
+    '"０.００１"',
+    # Every YAML core tag with content it cannot build, and dates that do not exist.
+    "!!int abc",
+    "!!int ''",
+    "!!float .",
+    "!!bool maybe",
+    "!!null x",
+    "!!timestamp x",
+    "!!seq x",
+    "!!map x",
+    "!!set x",
+    "!!omap x",
+    "!!pairs x",
+    "!!merge x",
+    "2024-02-30",
+    "2024-13-01",
+    "2024-01-01 25:61:00",
+    "1" + "0" * 5000,  # beyond Python's 4,300-digit limit on int()
 )
 
 _YAML_BOMB = (
@@ -187,6 +210,54 @@ def run_loader(load: Callable[[str], object], path: str, data: bytes, timeout: f
     if os.path.exists(path):
         os.unlink(path)
     return Outcome(kind, detail[:500], seconds)
+
+
+def special_files(workdir: str) -> dict[str, str]:
+    """Paths that are not regular files, by kind: a FIFO (reading it would block forever with no writer),
+    a character device that never ends, one that is empty, and a folder."""
+    fifo = os.path.join(workdir, "fifo")
+    if not os.path.exists(fifo) and hasattr(os, "mkfifo"):
+        os.mkfifo(fifo)
+    found = {"a FIFO": fifo, "/dev/zero": "/dev/zero", "/dev/null": "/dev/null", "a folder": workdir}
+    return {kind: path for kind, path in found.items() if os.path.exists(path)}
+
+
+EXTREME_FIELDS = (
+    "mass", "f_min", "f_max", "cable_EA", "cable_damping", "spool_radius", "rotor_inertia",
+    "spool_viscous_friction", "spool_coulomb_friction", "torque_max", "cable_weight", "pulley_radii",
+)  # fmt: skip
+"""The physical fields of a robot file the extreme variants set to the edges of their ranges."""
+
+
+def extreme_robot_files(robot: CableRobot) -> Iterator[tuple[str, bytes]]:
+    """``robot``'s file with one physical field (every cable) at an edge of its range: the range's ends,
+    its least positive value, just beyond, and far inside (what a simulation must run or refuse cleanly)."""
+    import yaml as pyyaml
+
+    from cdpr_drake.robot import POSITIVE_MIN, RANGES
+
+    base = pyyaml.safe_load(robot.to_yaml())
+    for name in EXTREME_FIELDS:
+        lo, hi, _ = RANGES[name]
+        least = POSITIVE_MIN.get(name, lo)
+        for value in dict.fromkeys([lo, least, least * 10, hi, hi * 0.999, hi * 10, 1e-300]):
+            data = dict(base)
+            data[name] = float(value)
+            if name == "f_min":
+                data["f_max"] = max(float(value) * 2, 1.0) if value < 1e7 else 1e8
+            yield f"{name}: {value:g}", pyyaml.safe_dump(data, sort_keys=False).encode()
+
+
+def simulate_briefly(path: str, seconds: float = 0.05) -> object:
+    """Loads the robot file at ``path`` and simulates its default move for ``seconds`` on the defaults."""
+    from cdpr_drake.diagrams.simulation import simulate
+    from cdpr_drake.trajectory import default_trajectory
+
+    robot = CableRobot.from_yaml(path)
+    log = simulate(robot, default_trajectory(robot), t_final=seconds)
+    if not np.all(np.isfinite(log.metrics["rms_position_error_m"])):
+        raise RuntimeError("the simulation ran but its tracking error is not finite")
+    return log
 
 
 @dataclass(frozen=True)

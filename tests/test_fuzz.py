@@ -65,3 +65,33 @@ def test_the_seed_files_themselves_load(kinds, tmp_path):
     for kind, spec in kinds.items():
         outcome = fuzz.run_loader(spec.load, str(tmp_path / "input"), spec.seed)
         assert outcome.kind == "ok", f"{kind}: {outcome.detail}"
+
+
+def test_every_loader_refuses_a_fifo_a_device_and_a_folder_at_once(kinds, tmp_path):
+    """Reading a FIFO with no writer blocks forever and /dev/zero never ends: each is refused, unread."""
+    specials = fuzz.special_files(str(tmp_path))
+    assert "a FIFO" in specials
+    for kind, spec in kinds.items():
+        for what, path in specials.items():
+            try:
+                spec.load(path)
+            except fuzz.CdprError as e:
+                assert "\n" not in str(e) and path in str(e), f"{kind}, {what}: {e}"
+            else:
+                pytest.fail(f"{kind} read {what} ({path})")
+
+
+def test_robot_files_with_physical_fields_at_the_edges_of_their_ranges_simulate_or_are_refused_cleanly(tmp_path):
+    """Each field at its range's ends, its least positive value, just beyond and 1e-300, through a 0.05 s
+    simulation of the default move (12 of the 70 variants a run; benchmarks/fuzz_loaders.py runs them all)."""
+    from cdpr_drake.robot import CableRobot
+
+    variants = list(fuzz.extreme_robot_files(CableRobot.preset("seed")))
+    rng = np.random.default_rng(SEED)
+    picked = [variants[i] for i in rng.choice(len(variants), 12, replace=False)]
+    findings = []
+    for description, data in picked:
+        outcome = fuzz.run_loader(fuzz.simulate_briefly, str(tmp_path / "robot.yaml"), data, timeout=60.0)
+        if outcome.kind not in ("ok", "error"):
+            findings.append(f"{description}: {outcome.kind}: {outcome.detail}")
+    assert not findings, "\n".join(findings)
