@@ -141,3 +141,30 @@ def test_no_meshcat_url_without_a_server_that_outlives_the_command(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert "http://" not in result.stdout + result.stderr and "Meshcat listening" not in result.stderr
+
+
+def test_a_system_exit_inside_a_command_is_one_error_line_not_a_silent_exit(monkeypatch, capsys):
+    """A library's sys.exit inside a command (the outside test saw exit 1 with only Drake's stderr) is
+    reported as the internal error it is."""
+    from cdpr_drake import cli
+
+    def command(args):
+        raise SystemExit(1)
+
+    monkeypatch.setitem(cli._COMMANDS, "info", command)
+    assert cli.main(["info"]) == 3
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: internal error (SystemExit: 1)") and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("args", [["workspace", "--resolution", "150"], ["calibrate", "--simulate", "--poses", "2000"]])
+def test_a_long_command_ends_within_seconds_of_ctrl_c(tmp_path, args):
+    proc = _start([*args, "--out", str(tmp_path / "out")])
+    time.sleep(6.0)  # past the imports, inside the compiled work
+    assert proc.poll() is None, "the command ended before it could be interrupted"
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert time.monotonic() - t0 < 5.0
+    assert stderr.strip().splitlines()[-1].startswith("error: interrupted (SIGINT)")
