@@ -220,7 +220,8 @@ def compute_workspace(
     out: dict[str, np.ndarray] = {}
     margin = np.empty(poses.shape[0])
     closure = np.empty(poses.shape[0], dtype=bool)
-    chunks = np.array_split(np.arange(poses.shape[0]), 20 if progress else 1)
+    # In slices of at most 50,000 poses: a signal is handled between two compiled calls.
+    chunks = np.array_split(np.arange(poses.shape[0]), max(20 if progress else 1, -(-poses.shape[0] // 50_000)))
     for done, idx in enumerate(chunks):
         margin[idx], closure[idx] = capacity_margin(robot, poses[idx], wrench_half_widths, payload_mass)
         if progress:
