@@ -19,7 +19,7 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check cdpr_drake tests benchmarks
 	$(VENV)/bin/ruff format --check cdpr_drake tests benchmarks
 	$(VENV)/bin/mypy
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
