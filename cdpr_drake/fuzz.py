@@ -20,15 +20,17 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
+import yaml as pyyaml
 
 from cdpr_drake.calibration import read_calibration_csv
 from cdpr_drake.construction import load_plan
+from cdpr_drake.diagrams.simulation import simulate
 from cdpr_drake.errors import CdprError
 from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
 from cdpr_drake.presets import SHIPPED_CASPR_DIR
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.robot import POSITIVE_MIN, RANGES, CableRobot
 from cdpr_drake.sim_config import load_config
-from cdpr_drake.trajectory import sample_times
+from cdpr_drake.trajectory import default_trajectory, sample_times
 from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
 HOSTILE_SCALARS = (
@@ -232,10 +234,6 @@ EXTREME_FIELDS = (
 def extreme_robot_files(robot: CableRobot) -> Iterator[tuple[str, bytes]]:
     """``robot``'s file with one physical field (every cable) at an edge of its range: the range's ends,
     its least positive value, just beyond, and far inside (what a simulation must run or refuse cleanly)."""
-    import yaml as pyyaml
-
-    from cdpr_drake.robot import POSITIVE_MIN, RANGES
-
     base = pyyaml.safe_load(robot.to_yaml())
     for name in EXTREME_FIELDS:
         lo, hi, _ = RANGES[name]
@@ -250,9 +248,6 @@ def extreme_robot_files(robot: CableRobot) -> Iterator[tuple[str, bytes]]:
 
 def simulate_briefly(path: str, seconds: float = 0.05) -> object:
     """Loads the robot file at ``path`` and simulates its default move for ``seconds`` on the defaults."""
-    from cdpr_drake.diagrams.simulation import simulate
-    from cdpr_drake.trajectory import default_trajectory
-
     robot = CableRobot.from_yaml(path)
     log = simulate(robot, default_trajectory(robot), t_final=seconds)
     if not np.all(np.isfinite(log.metrics["rms_position_error_m"])):

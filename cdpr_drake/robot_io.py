@@ -48,6 +48,11 @@ def fields_from_dict(data: Any, known: set[str], source: str = "robot") -> dict:
 
 def _home_pose_from_yaml(value: Any, source: str) -> np.ndarray:
     where = f"{source}: field 'home_pose'"
+    if not isinstance(value, dict):  # the natural guess, [x, y, z, roll, pitch, yaw], leaves the angle unit open
+        raise RobotFileError(
+            f"{where}: expected {{xyz: [x, y, z], rpy_deg: [roll, pitch, yaw]}} (m and degrees), "
+            f"got {validation.short(value)}"
+        )
     validation.mapping(value, where, RobotFileError, {"xyz", "rpy_deg"})
     limit = validation.MAX_COORDINATE
     xyz = validation.array(value.get("xyz", [0, 0, 0]), f"{where} xyz", RobotFileError, (3,), -limit, limit, "m")

@@ -421,15 +421,22 @@ def test_a_non_finite_catenary_input_is_named_not_converged(L0, EA, w):
     from cdpr_drake.catenary import elastic_catenary
     from cdpr_drake.errors import CableModelError
 
-    with pytest.raises(CableModelError, match="finite unstretched_length"):
+    with pytest.raises(
+        CableModelError, match=r"elastic_catenary: (unstretched_length|EA|weight_per_length): expected a finite"
+    ):
         elastic_catenary([0, 0, 1], [1, 0, 0], L0, EA, w)
 
 
 def test_extreme_finite_catenary_inputs_never_claim_convergence_with_nan_forces():
     from cdpr_drake.catenary import elastic_catenary
+    from cdpr_drake.errors import CableModelError
 
     for L0, EA, w, warm in [(1.5, 1e-308, 10.0, None), (1.5, 1e5, 1e300, None), (1.5, 1e5, 1.0, (1e300, 1e300))]:
-        result = elastic_catenary([0, 0, 1], [1, 0, 0], L0, EA, w, warm)
+        try:
+            result = elastic_catenary([0, 0, 1], [1, 0, 0], L0, EA, w, warm)
+        except CableModelError as e:  # beyond the robot file's ranges (w <= 1e4 N/m, |H|, |V| <= 1e12 N)
+            assert "out of range" in str(e)
+            continue
         finite = np.all(np.isfinite(result.f_A_W)) and np.all(np.isfinite(result.f_B_W))
         assert finite or not result.converged
 

@@ -11,6 +11,8 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "cdpr_drake"
 OPTIONAL = {"ezdxf"}  # optional dependencies (extras) may be imported where they are used
+# The console script imports the command line only after it has installed its signal handlers.
+DEFERRED = {"cdpr_drake.__main__"}
 # The mathematics: no Diagram, no LeafSystem, no Simulator.
 MATHEMATICS = {
     "calibration",
@@ -89,6 +91,8 @@ def test_no_import_cycles():
 def test_imports_are_at_the_top_except_optional_dependencies():
     local = []
     for name, tree in MODULES.items():
+        if name in DEFERRED:
+            continue
         top = set(map(id, _top_level_imports(tree)))
         for node in ast.walk(tree):
             if isinstance(node, ast.Import | ast.ImportFrom) and id(node) not in top:

@@ -242,3 +242,63 @@ def test_a_positive_field_at_the_edge_of_float_arithmetic_is_refused(name, value
 
     with pytest.raises(RobotModelError, match=rf"field '{name}': must be positive and at least"):
         CableRobot(**{**PRESETS["seed"](), name: value})
+
+
+def _robot_file_table() -> dict[str, list[str]]:
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "robots.md")
+    text = open(path, encoding="utf-8").read()
+    section = text[text.index("## The robot file") :]
+    section = section[: section.index("\n## ", 5)]
+    rows = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 7 and cells[0].startswith("`"):
+            rows[cells[0].strip("`")] = cells[1:]
+    return rows
+
+
+def test_the_robot_file_table_in_the_docs_matches_the_model_field_for_field():
+    import dataclasses
+
+    from cdpr_drake.robot import POSITIVE_MIN, RANGES
+
+    table = _robot_file_table()
+    fields = {f.name for f in dataclasses.fields(CableRobot)} - {"extra", "derived_fields"}
+    assert set(table) == fields
+    for name, (shape, unit, bounds, least, default, _) in table.items():
+        if name in RANGES and name != "home_pose":
+            lo, hi, want_unit = RANGES[name]
+            assert bounds == f"[{lo:g}, {hi:g}]", name
+            assert unit == (want_unit or "-"), name
+        assert least == (f"{POSITIVE_MIN[name]:g}" if name in POSITIVE_MIN else "-"), name
+        assert shape and default, name
+
+
+def test_the_complete_example_robot_file_holds_every_field_and_is_the_minimal_one():
+    import dataclasses
+
+    import yaml
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    complete = os.path.join(here, "examples", "robot_complete.yaml")
+    with open(complete, encoding="utf-8") as f:
+        written = set(yaml.safe_load(f))
+    assert written == {f.name for f in dataclasses.fields(CableRobot)} - {"extra", "derived_fields"}
+    a = CableRobot.from_yaml(os.path.join(here, "examples", "robot_minimal.yaml"))
+    b = CableRobot.from_yaml(complete)
+    assert b.derived_fields == ()  # nothing left to size
+    for name in ("cable_EA", "spool_radius", "rotor_inertia", "torque_max", "I_PPcm_P", "frame_box", "home_pose"):
+        assert_allclose(getattr(b, name), getattr(a, name), rtol=1e-9, atol=1e-12, err_msg=name)
+
+
+def test_a_home_pose_given_as_a_list_is_refused_with_the_form_to_write(tmp_path):
+    path = tmp_path / "robot.yaml"
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    text = open(os.path.join(here, "examples", "robot_minimal.yaml"), encoding="utf-8").read()
+    path.write_text(
+        text.replace("home_pose: {xyz: [0.0, 0.0, 0.75], rpy_deg: [0.0, 0.0, 0.0]}", "home_pose: [0, 0, 0.75, 0, 0, 0]")
+    )
+    with pytest.raises(
+        RobotFileError, match=r"home_pose': expected \{xyz: \[x, y, z\], rpy_deg: \[roll, pitch, yaw\]\}"
+    ):
+        CableRobot.from_yaml(str(path))
