@@ -45,7 +45,7 @@ from cdpr_drake.jobs.simulate import (
 from cdpr_drake.jobs.teleop import teleop_job
 from cdpr_drake.jobs.trajectory import trajectory_job
 from cdpr_drake.jobs.tune import tune_job, tune_summary
-from cdpr_drake.jobs.workspace import workspace_job, workspace_summary
+from cdpr_drake.jobs.workspace import empty_workspace_reason, workspace_job, workspace_summary
 from cdpr_drake.progress import ProgressBar
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.scenario import load_scenario
@@ -264,12 +264,7 @@ def _workspace(args: argparse.Namespace) -> int:
         bar.close()
     print(workspace_summary(summary, result, robot, args.resolution, args.out))
     if not result.mask.any():
-        print(
-            f"warning: the workspace is empty: at no grid point can '{robot.name}' hold the platform at "
-            f"{'these orientations' if len(orientations) > 1 else 'this orientation'} against the wrench box "
-            "(try a smaller angle, --force or --torque)",
-            file=sys.stderr,
-        )
+        print(f"warning: {empty_workspace_reason(robot, orientations, args.force, args.torque)}", file=sys.stderr)
     return 0
 
 

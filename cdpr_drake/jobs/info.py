@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cdpr_drake.conditioning import conditioning
 from cdpr_drake.kinematics import inverse_kinematics, jacobian
 from cdpr_drake.robot import CableRobot
 
@@ -37,7 +38,8 @@ def robot_summary(robot: CableRobot) -> str:
         f"cable length limits {robot.length_min.min():g} .. {robot.length_max.max():g} m",
         "Jacobian J at home (l_dot = J [v; w]):",
         "  singular values " + " ".join(f"{s:.4g}" for s in sv),
-        f"  condition number {sv[0] / sv[-1]:.4g}",
+        f"  condition number {sv[0] / sv[-1]:.4g}" if sv[-1] > 0 else "  condition number inf",
+        "  " + conditioning(robot, home).verdict(),
         "",
         winch_summary(robot),
     ]

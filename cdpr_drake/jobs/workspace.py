@@ -12,8 +12,10 @@ import time
 import numpy as np
 
 from cdpr_drake import plotting
+from cdpr_drake.conditioning import conditioning
 from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.robot import CableRobot
+from cdpr_drake.statics import tension_distribution
 from cdpr_drake.systems.visualization import frame_the_robot, make_meshcat, workspace_point_cloud
 from cdpr_drake.workspace import WorkspaceResult, compute_workspace, wrench_box
 
@@ -51,7 +53,36 @@ def workspace_summary(summary: dict, result: WorkspaceResult, robot: CableRobot,
     return (
         f"workspace of '{robot.name}': {result.volume * 1e3:.3f} litres on a {resolution}^3 grid "
         f"({result.seconds:.2f} s)\n  grid points passing: {fractions}\n"
-        f"  median capacity margin {summary['capacity_margin_median']}, "
-        f"median condition number {summary['condition_number_median']}\n  wrote {out}/workspace.json, "
+        f"  median capacity margin {_number(summary['capacity_margin_median'], 'N')}, "
+        f"median condition number {_number(summary['condition_number_median'])}\n  wrote {out}/workspace.json, "
         "workspace_slices.png, workspace_3d.png, workspace.html (Meshcat point cloud)"
     )
+
+
+def _number(value: float | None, unit: str = "") -> str:
+    """A summary number for people: 4 significant digits, or "none" where no grid point passed."""
+    if value is None or not np.isfinite(value):
+        return "none (no grid point passed)"
+    return f"{value:.4g}{' ' + unit if unit else ''}"
+
+
+def empty_workspace_reason(robot: CableRobot, orientations: np.ndarray, force: float, torque: float) -> str:
+    """Why no grid point passed, from what limits it: a singular design, the tension limits against the
+    weight, or the orientations and wrench box asked for."""
+    home = robot.home_pose
+    where = f"at no grid point can '{robot.name}' hold the platform"
+    report = conditioning(robot, home)
+    if report.singular:
+        return f"the workspace is empty: {where}; at home its design is {report.verdict()}"
+    if not tension_distribution(robot, home, method="qp", compute_violation=False).feasible:
+        return (
+            f"the workspace is empty: {where}; even at home no tensions in [{robot.f_min.min():g}, "
+            f"{robot.f_max.max():g}] N hold its {robot.mass:g} kg against gravity (raise f_max or lower f_min)"
+        )
+    asked = []
+    if np.any(orientations != 0):
+        asked.append("a smaller angle")
+    if force > 0 or torque > 0:
+        asked.append("a smaller --force or --torque")
+    hint = f" (try {' or '.join(asked)})" if asked else ""
+    return f"the workspace is empty: {where} at the orientations and wrench box asked for{hint}"
