@@ -475,10 +475,11 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--allow-violations",
         action="store_true",
-        help="simulate a plan the pre-run check rejects, and exit 0 even when a cable goes slack, a tension rises "
-        "above f_max or the position error exceeds the tracking tolerance (tracking_tolerance, default 1e-3 of "
-        "the frame's diagonal); default: refuse such a plan (exit 2) and exit 1 on such a run (a dip below "
-        "f_min with every cable taut is noted, not a violation)",
+        help="simulate a plan the pre-run check rejects, and exit 0 even when the run breaks a limit; default: "
+        "refuse such a plan (exit 2) and exit 1 when the run breaks one of the limits a run must hold: no slack "
+        "cable, tension <= f_max, position error <= the tracking tolerance (tracking_tolerance, default 1e-3 of "
+        "the frame's diagonal). A dip below f_min with every cable taut is noted, not a failure (the summary "
+        "prints the rule with its numbers)",
     )
     sim.add_argument(
         "--meshcat", action="store_true", help="print the Meshcat URL and keep serving after the run until Ctrl-C"

@@ -291,8 +291,30 @@ def test_the_paper_s_cable_space_example_exits_non_zero_unless_allowed(tmp_path,
     assert main([*args, "--allow-violations"]) == 0  # simulated anyway: it goes slack, and that is accepted
     out = capsys.readouterr().out
     assert "LIMITS VIOLATED" in out and "slack events" in out
+    assert "limits a run must hold: no slack cable, tension <= f_max 60 N" in out and "BROKEN: exit 1" in out
     metrics = json.loads((tmp_path / "s" / "metrics.json").read_text())
     assert metrics["violations"] and metrics["slack_events"] > 0
+
+
+def test_the_exit_rule_is_the_same_in_the_help_the_summary_and_the_docs(capsys):
+    """Issue 28: the default run dips below f_min and exits 0; help, summary and docs say why, alike."""
+    from cdpr_drake.jobs.simulate import exit_rule
+
+    rule = "no slack cable, tension <= f_max"
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert rule in help_text and "A dip below f_min with every cable taut is noted, not a failure" in help_text
+    robot = CableRobot.preset("seed")
+    held = {"violations": [], "tracking_tolerance_m": 8.7e-4}
+    assert exit_rule(held, robot).startswith(f"limits a run must hold: {rule} 60 N, position error <= 0.87 mm")
+    assert "(all held: exit 0;" in exit_rule(held, robot)
+    assert "BROKEN: exit 1" in exit_rule({**held, "violations": ["1 slack events"]}, robot)
+    docs = open(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "simulation.md"))
+    text = " ".join(docs.read().split())
+    docs.close()
+    assert "no slack cable, tension <= f_max, position error <= the tracking tolerance" in text
+    assert "a dip below it with every cable taut is noted, not a failure" in text
 
 
 def test_the_help_examples_work(tmp_path):

@@ -227,6 +227,18 @@ def lcm_summary(m: dict, robot: CableRobot, out: str) -> str:
     )
 
 
+def exit_rule(m: dict, robot: CableRobot) -> str:
+    """The rule a run's exit status follows, with its numbers and what this run did (the same words as
+    ``simulate --help`` and docs/simulation.md)."""
+    tolerance = m.get("tracking_tolerance_m")
+    error = "" if tolerance is None else f", position error <= {tolerance * 1e3:.3g} mm"
+    held = "BROKEN: exit 1 unless --allow-violations" if m["violations"] else "all held: exit 0"
+    return (
+        f"limits a run must hold: no slack cable, tension <= f_max {robot.f_max.max():g} N{error} ({held}; "
+        "a dip below f_min with every cable taut is noted, not a failure)"
+    )
+
+
 def simulation_summary(m: dict, robot: CableRobot, out: str) -> str:
     """The lines ``cdpr-drake simulate`` prints about a run's metrics."""
     state = "INTERRUPTED: the files hold the run up to the interruption\n" if m["interrupted"] else ""
@@ -246,7 +258,9 @@ def simulation_summary(m: dict, robot: CableRobot, out: str) -> str:
         f"  orientation error: RMS {m['rms_orientation_error_rad']:.2e} rad, "
         f"max {m['max_orientation_error_rad']:.2e} rad\n"
         f"  tensions {m['min_tension_n']:.2f} .. {m['max_tension_n']:.2f} N "
-        f"(limits {robot.f_min.min():g} .. {robot.f_max.max():g} N), slack events {m['slack_events']}\n"
+        f"(planned within f_min {robot.f_min.min():g} .. f_max {robot.f_max.max():g} N), "
+        f"slack events {m['slack_events']}\n"
+        f"  {exit_rule(m, robot)}\n"
         f"  wrote {out}/metrics.json, recording.html, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png, "
         "tensions.png, tracking_error.png, diagram.dot"
     ]
