@@ -46,6 +46,7 @@ from cdpr_drake.jobs.teleop import teleop_job
 from cdpr_drake.jobs.trajectory import trajectory_job
 from cdpr_drake.jobs.tune import tune_job, tune_summary
 from cdpr_drake.jobs.workspace import empty_workspace_reason, workspace_job, workspace_summary
+from cdpr_drake.presets import PRESETS
 from cdpr_drake.progress import ProgressBar
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.scenario import load_scenario
@@ -211,6 +212,8 @@ def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, con
 
 @_command("build")
 def _build(args: argparse.Namespace) -> int:
+    if args.plan is not None and not args.plan.strip():
+        raise CdprError("--plan: an empty path (leave --plan out to build the default house)")
     report = _run_build(
         _robot(args), args.plan, args.layers, load_settings(args.config) if args.config else None, args.out
     )
@@ -296,6 +299,8 @@ def _calibrate(args: argparse.Namespace) -> int:
     for name in ("anchor_error", "noise"):
         _in_range(name, getattr(args, name), 0.0, 1.0, " m")
     nominal = _robot(args)
+    if args.data is not None and not args.data.strip():
+        raise CdprError("--data: an empty path (give the CSV, or --simulate for a simulated calibration)")
     job = CalibrationJob(args.lasers, args.data, args.poses, args.seed, args.anchor_error, args.noise)
     bar = ProgressBar(f"calibrate {nominal.name}")
     try:
@@ -409,7 +414,7 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--robot",
             default="seed",
-            help="a preset (seed, seed_crossed, ipanema2) or a robot YAML file (default: seed)",
+            help=f"a preset ({', '.join(PRESETS)}) or a robot YAML file (default: seed)",
         )
         # SUPPRESS: without it the subcommand's default would undo "cdpr-drake --verbose CMD".
         p.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors")

@@ -14,6 +14,11 @@ from cdpr_drake.robot import GRAVITY_W, CableRobot
 KINDS = ("spatial", "suspended")
 
 
+MIN_SIZE, MAX_SIZE = 0.01, 400.0
+"""The frame sizes (m) whose random robots stay inside the robot file's ranges: a frame beyond ~450 m
+gives a rotor inertia, from ~700 m an f_max and from 707 m a mass (2 size^2 kg) beyond them."""
+
+
 def random_robot(
     rng: np.random.Generator,
     n_cables: int = 8,
@@ -34,8 +39,10 @@ def random_robot(
     """
     if kind not in KINDS:
         raise ValueError(f"kind: choose from {', '.join(KINDS)}; got {kind!r}")
-    if not 6 <= n_cables <= 64 or not 0 < size < 1e4:
-        raise ValueError("random_robot: 6 to 64 cables and a size in (0, 1e4) m")
+    if not 6 <= n_cables <= 64 or not MIN_SIZE <= size <= MAX_SIZE:
+        raise ValueError(
+            f"random_robot: 6 to 64 cables and a size in [{MIN_SIZE:g}, {MAX_SIZE:g}] m, got {n_cables} and {size:g}"
+        )
     extent = size * np.array([1.0, rng.uniform(0.6, 1.0), rng.uniform(0.3, 0.8)])
     lo, hi = np.array([-extent[0] / 2, -extent[1] / 2, 0.0]), np.array([extent[0] / 2, extent[1] / 2, extent[2]])
     U = rng.uniform(lo, hi, (n_cables, 3))

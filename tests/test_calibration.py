@@ -4,6 +4,7 @@ self-calibration, and a seeded random study that fails on any local minimum."""
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -184,10 +185,17 @@ def test_bad_lasers_and_data_shapes_are_rejected():
         cal.calibrate_laser_plane(SEED, np.zeros((2, 8)) + 0.3, np.zeros((3, 1)), cal.laser_rig("one", SEED))
 
 
-def test_cli_calibrate_writes_a_loadable_robot(tmp_path):
+def test_cli_calibrate_writes_a_loadable_robot(tmp_path, capsys):
     from cdpr_drake.cli import main
 
     assert main(["calibrate", "--simulate", "--poses", "40", "--anchor-error", "2e-3", "--out", str(tmp_path)]) == 0
+    wrote = capsys.readouterr().out.strip().splitlines()[-1]
+    assert wrote == f"wrote {tmp_path}/calibrated_robot.yaml, calibration_report.json, calibration_report.txt"
+    assert sorted(os.listdir(tmp_path)) == [
+        "calibrated_robot.yaml",
+        "calibration_report.json",
+        "calibration_report.txt",
+    ]
     robot = CableRobot.from_yaml(str(tmp_path / "calibrated_robot.yaml"))
     report = json.loads((tmp_path / "calibration_report.json").read_text())
     assert robot.n_cables == 8 and report["fit_ok"] and report["anchor_error_rms_m"] < 0.5e-3

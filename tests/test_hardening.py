@@ -500,3 +500,23 @@ def test_a_quoted_or_full_width_number_in_settings_is_refused_as_in_robot_files(
     path.write_text(text, encoding="utf-8")
     with pytest.raises(ConfigError, match="expected a number"):
         load_config(str(path))
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [(["calibrate", "--data", ""], "--data: an empty path"), (["build", "--plan", " "], "--plan: an empty path")],
+)
+def test_an_empty_path_is_a_mistake_not_the_default(tmp_path, capsys, args, match):
+    """calibrate --data "" ran a simulated calibration, build --plan "" built the default house."""
+    assert main([*args, "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip().startswith(f"error: {match}")
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_robot_option_lists_every_preset(capsys):
+    from cdpr_drake.presets import PRESETS
+
+    with pytest.raises(SystemExit):
+        main(["info", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"a preset ({', '.join(PRESETS)})" in text

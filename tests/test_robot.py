@@ -302,3 +302,14 @@ def test_a_home_pose_given_as_a_list_is_refused_with_the_form_to_write(tmp_path)
         RobotFileError, match=r"home_pose': expected \{xyz: \[x, y, z\], rpy_deg: \[roll, pitch, yaw\]\}"
     ):
         CableRobot.from_yaml(str(path))
+
+
+@pytest.mark.parametrize("size", [0.01, 0.5, 20.0, 400.0])
+def test_random_robots_build_over_the_whole_size_range_they_accept(size):
+    from cdpr_drake.random_robot import KINDS, MAX_SIZE, random_robot
+
+    for kind in KINDS:
+        for seed in range(10):
+            random_robot(np.random.default_rng(seed), 8, size, kind=kind, pulleys=bool(seed % 2))
+    with pytest.raises(ValueError, match=r"size in \[0.01, 400\] m"):
+        random_robot(np.random.default_rng(0), 8, MAX_SIZE * 1.5)

@@ -113,5 +113,5 @@ def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=N
     robot_path = os.path.join(out, "calibrated_robot.yaml")
     if not result.fit_ok and os.path.exists(robot_path):
         os.remove(robot_path)  # a robot from an earlier run in this folder is not this run's result
-    written = "calibrated_robot.yaml, calibration_report.json" if result.fit_ok else "calibration_report.json"
+    written = ("calibrated_robot.yaml, " if result.fit_ok else "") + "calibration_report.json, calibration_report.txt"
     return CalibrationOutcome(report, lines + [f"wrote {out}/{written}"], result.fit_ok)
