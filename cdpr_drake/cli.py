@@ -267,7 +267,8 @@ def _workspace(args: argparse.Namespace) -> int:
         bar.close()
     print(workspace_summary(summary, result, robot, args.resolution, args.out))
     if not result.mask.any():
-        print(f"warning: {empty_workspace_reason(robot, orientations, args.force, args.torque)}", file=sys.stderr)
+        reason = empty_workspace_reason(robot, orientations, args.force, args.torque, summary["fraction_per_criterion"])
+        print(f"warning: {reason}", file=sys.stderr)
     return 0
 
 

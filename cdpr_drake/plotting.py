@@ -12,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection
+from matplotlib.ticker import MaxNLocator
 
 from cdpr_drake.io_utils import file_mode  # noqa: E402
 from cdpr_drake.kinematics import inverse_kinematics
@@ -58,17 +59,33 @@ def segment_reduce(t: np.ndarray, values: np.ndarray, edges: np.ndarray, how: st
     return out
 
 
+def workspace_slice_cell(result, home_pose: np.ndarray) -> tuple[int, int, int]:
+    """The grid cell (i, j, k) the slices cross at: the workspace's cell nearest the centroid of its
+    cells, or the cell nearest ``home_pose`` (6,) when the workspace is empty."""
+    if result.mask.any():
+        inside = np.argwhere(result.mask)
+        i, j, k = inside[np.argmin(np.sum((inside - inside.mean(axis=0)) ** 2, axis=1))]
+        return int(i), int(j), int(k)
+    i, j, k = (int(np.argmin(np.abs(a - c))) for a, c in zip(result.axes, home_pose[:3], strict=True))
+    return i, j, k
+
+
 def workspace_slices(result, robot: CableRobot, path: str) -> str:
-    """Three slices through the grid centre (xy, xz, yz) of the capacity margin, workspace outlined."""
+    """Three slices (xy, xz, yz) of the capacity margin through the workspace's centre, workspace outlined.
+
+    The slices cross at the grid cell nearest the centroid of the workspace's points (the home pose when
+    the workspace is empty), so a workspace away from the frame's middle is not cut beside.
+    """
     xs, ys, zs = result.axes
-    cx, cy, cz = (np.argmin(np.abs(a - c)) for a, c in zip(result.axes, robot.home_pose[:3], strict=True))
+    cx, cy, cz = workspace_slice_cell(result, robot.home_pose)
+    where = "through the workspace's centre" if result.mask.any() else "through the home pose (the workspace is empty)"
     margin = np.where(np.isfinite(result.capacity_margin), result.capacity_margin, np.nan)
     views = [
         ("x (m)", "y (m)", xs, ys, margin[:, :, cz], result.mask[:, :, cz], f"z = {zs[cz]:.3f} m"),
         ("x (m)", "z (m)", xs, zs, margin[:, cy, :], result.mask[:, cy, :], f"y = {ys[cy]:.3f} m"),
         ("y (m)", "z (m)", ys, zs, margin[cx, :, :], result.mask[cx, :, :], f"x = {xs[cx]:.3f} m"),
     ]
-    fig, axs = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.8), layout="constrained")
     vmax = np.nanmax(np.abs(margin)) if np.isfinite(margin).any() else 1.0
     for ax, (lx, ly, a, b, m, mask, title) in zip(axs, views, strict=True):
         im = ax.pcolormesh(a, b, m.T, shading="nearest", cmap="RdYlGn", vmin=-vmax, vmax=vmax)
@@ -76,9 +93,12 @@ def workspace_slices(result, robot: CableRobot, path: str) -> str:
             ax.contour(a, b, mask.T.astype(float), levels=[0.5], colors="k", linewidths=1.2)
         ax.set_xlabel(lx)
         ax.set_ylabel(ly)
-        ax.set_title(f"{robot.name}: capacity margin, {title}")
+        ax.set_title(title)
         ax.set_aspect("equal")
-    fig.colorbar(im, ax=axs, shrink=0.8, label="capacity margin (N; black line: workspace boundary)")
+        ax.xaxis.set_major_locator(MaxNLocator(6))
+        ax.yaxis.set_major_locator(MaxNLocator(6))
+    fig.suptitle(f"{robot.name}: capacity margin in slices {where}; black line: the workspace's boundary")
+    fig.colorbar(im, ax=axs, shrink=0.8, label="capacity margin (N)")
     return save_figure(fig, path)
 
 
@@ -111,14 +131,18 @@ def time_series(
     title: str,
     path: str,
     labels: Sequence[str] | None = None,
+    limits: Sequence[tuple[float, str]] = (),
 ) -> str:
-    """Lines over time. ``series`` holds (values (T, k), style, legend prefix) triples."""
+    """Lines over time. ``series`` holds (values (T, k), style, legend prefix) triples; ``limits``
+    (value, label) pairs are drawn as dashed horizontal lines."""
     fig, ax = plt.subplots(figsize=(9, 4.5))
     for values, style, prefix in series:
         values = np.atleast_2d(np.asarray(values).T).T
         for i in range(values.shape[1]):
             name = labels[i] if labels is not None and i < len(labels) else str(i)
             ax.plot(t, values[:, i], style, label=f"{prefix}{name}" if prefix or labels else None, lw=1.3)
+    for value, label in limits:
+        ax.axhline(value, color="k", ls="--", lw=1.0, label=label)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -126,6 +150,22 @@ def time_series(
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, ncol=2, loc="upper right" if t.size > 20000 else "best")
     return save_figure(fig, path)
+
+
+def tension_figure(log, robot: CableRobot, path: str) -> str:
+    """The cable tensions over time with the f_min line, and the f_max line when the tensions come within
+    half of it (else the title gives f_max: drawn, it would flatten every line at the bottom)."""
+    f_min, f_max = float(robot.f_min.min()), float(robot.f_max.max())
+    finite = log.tensions[np.isfinite(log.tensions)]
+    peak = float(finite.max()) if finite.size else 0.0
+    limits = [(f_min, f"f_min {f_min:g} N")]
+    title = f"{robot.name}: cable tensions"
+    if peak >= 0.5 * f_max:
+        limits.append((f_max, f"f_max {f_max:g} N"))
+    else:
+        title += f" (f_max {f_max:g} N, above the plot)"
+    return time_series(log.t_tension, [(log.tensions, "-", "")], "tension (N)", title, path,
+                       labels=robot.cable_names, limits=limits)  # fmt: skip
 
 
 def simulation_figures(
@@ -154,16 +194,7 @@ def simulation_figures(
     ax.set_title(f"{robot.name}: end-effector XYZ, predicted and actual (paper Fig. 11)")
     paths.append(save_figure(fig, os.path.join(out_dir, "fig11_xyz_predicted_actual.png")))
 
-    paths.append(
-        time_series(
-            log.t_tension,
-            [(log.tensions, "-", "")],
-            "tension (N)",
-            f"{robot.name}: cable tensions (f_min {robot.f_min.min():g} N, f_max {robot.f_max.max():g} N)",
-            os.path.join(out_dir, "tensions.png"),
-            labels=robot.cable_names,
-        )
-    )
+    paths.append(tension_figure(log, robot, os.path.join(out_dir, "tensions.png")))
     error = 1e3 * np.linalg.norm(log.actual_pose[:, :3] - log.planned_pose[:, :3], axis=1)
     paths.append(
         time_series(
@@ -281,7 +312,12 @@ def build_figures(result, out_dir: str) -> list[str]:
     err_mm = 1e3 * result.position_errors
     yaw_deg = np.degrees(result.yaw_errors)
     layers = len(seq.courses)
-    fig, axs = plt.subplots(1, layers, figsize=(6.5 * layers, 5), squeeze=False)
+    corners = np.vstack([b.footprint() for b in bricks] + [np.atleast_2d(seq.supply)])
+    extent = np.ptp(corners, axis=0) * 1.16  # the margins below
+    # Each panel as tall as the plan is deep for its width (equal axes), plus room for the titles and
+    # the legend: no blank band above or below a wide, shallow plan.
+    height = float(np.clip(5.2 * extent[1] / max(extent[0], 1e-9), 1.5, 8.0)) + 1.6
+    fig, axs = plt.subplots(1, layers, figsize=(5.2 * layers + 1.2, height), squeeze=False, layout="constrained")
     vmax = max(float(np.nanmax(err_mm)) if np.isfinite(err_mm).any() else 0.0, 1e-3)
     for layer, ax in enumerate(axs[0]):
         idx = [k for k, b in enumerate(bricks) if b.layer == layer]
@@ -317,17 +353,18 @@ def build_figures(result, out_dir: str) -> list[str]:
         for b in cut:
             ax.text(*b.center[:2], "c", ha="center", va="center", fontsize=6, color="w")
         ax.plot(*seq.supply, "ks", ms=8, label="supply")
-        ax.set_title(f"layer {layer + 1}: {len(idx)} bricks ({len(cut)} cut, 'c')")
+        title = f"{seq.plan.name}, layer {layer + 1}: {len(idx)} bricks ({len(cut)} cut, 'c') over the plan (dotted)"
+        ax.set_title(title, fontsize=10)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal")
+        ax.set_anchor("N")  # under the title: the blank an equal aspect leaves goes below, where it is cropped
         ax.autoscale_view()
         ax.margins(0.08)
         # Below the axes: inside, the legend would cover bricks.
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=7, frameon=False)
     if laid:
         fig.colorbar(pc, ax=axs[0].tolist(), shrink=0.8, label="placement error (mm)")
-    fig.suptitle(f"{seq.plan.name}: laid bricks over the plan (dotted)")
     paths = [save_figure(fig, os.path.join(out_dir, "build_layers.png"))]
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)

@@ -72,3 +72,14 @@ def test_info_and_workspace_say_a_design_is_singular(tmp_path, capsys):
     assert "median capacity margin none (no grid point passed)" in captured.out
     assert "the workspace is empty" in captured.err and "no cable resists rotations" in captured.err
     assert "try a smaller angle" not in captured.err
+
+
+def test_an_empty_workspace_names_the_criterion_no_point_passes_and_only_the_options_given():
+    from cdpr_drake.jobs.workspace import empty_workspace_reason
+
+    fractions = {"wrench_feasible": 0.54, "wrench_closure": 0.02, "interference": 0.0}
+    reason = empty_workspace_reason(SEED, np.zeros((1, 3)), 0.0, 0.0, fractions)
+    assert "no grid point passes interference" in reason and "interference 0%" in reason
+    some = {"wrench_feasible": 0.2}
+    assert "try" not in empty_workspace_reason(SEED, np.zeros((1, 3)), 0.0, 0.0, some)
+    assert "try a smaller angle or a smaller --force" in empty_workspace_reason(SEED, np.ones((1, 3)), 5.0, 0.0, some)

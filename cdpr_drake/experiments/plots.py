@@ -1,8 +1,9 @@
 """A sweep's plots: a histogram of each metric, and each metric against each varied parameter.
 
 Written into ``DIR/plots/``: ``histograms.png`` and ``effect_<parameter>.png`` (one panel per metric:
-a scatter for a parameter of many values, a box per level for a grid axis, a choice, a flag or a name).
-Failed runs are left out.
+a scatter for a parameter of many values, a box per level for a grid axis, a choice, a flag or a name;
+when another parameter of a few levels is varied too, the robot first, each of its levels in its own
+colour, so that one parameter's effect is not confounded with another's). Failed runs are left out.
 """
 
 from __future__ import annotations
@@ -54,25 +55,70 @@ def sweep_figures(spec: SweepSpec, table: pa.Table, out: str) -> list[str]:
     plt.close(fig)
     for name in spec.varied:
         param = good.column(name).to_pylist()
-        levels = sorted(set(param), key=lambda v: (str(type(v)), v))
+        levels = _levels(param)
         as_levels = len(levels) <= MAX_LEVELS or not all(isinstance(p, int | float) for p in param)
+        split = split_parameter(spec, good, name)
         fig, axes = _panels(len(numeric))
         for ax, (metric, values) in zip(axes, numeric, strict=False):
-            if as_levels:
-                groups = [values[np.array([p == lv for p in param]) & np.isfinite(values)] for lv in levels]
-                ax.boxplot(groups, showfliers=True)
-                ax.set_xticks(range(1, len(levels) + 1), [_label(lv) for lv in levels], fontsize=7, rotation=30)
-            else:
-                ax.plot(np.array(param, dtype=float), values, ".", ms=3, alpha=0.6)
+            _effect(ax, param, levels, as_levels, values, split)
             ax.set_title(metric, fontsize=9)
             ax.set_xlabel(name, fontsize=7)
             ax.tick_params(labelsize=7)
-        fig.suptitle(f"{spec.name}: the metrics against {name}", fontsize=10)
-        fig.tight_layout()
+        by = f", one colour per {split[0]}" if split else ""
+        if split:
+            handles = [plt.Rectangle((0, 0), 1, 1, color=_COLOURS[j % len(_COLOURS)]) for j in range(len(split[2]))]
+            fig.legend(handles, [_label(v) for v in split[2]], loc="upper right", fontsize=7, title=split[0])
+        fig.suptitle(f"{spec.name}: the metrics against {name}{by}", fontsize=10)
+        fig.tight_layout(rect=(0, 0, 0.9 if split else 1, 1))
         safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name)
         paths.append(save_figure(fig, os.path.join(folder, f"effect_{safe}.png")))
         plt.close(fig)
     return paths
+
+
+_COLOURS = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")
+MAX_SPLIT = len(_COLOURS)
+"""The most levels of a second parameter an effect plot splits by (one colour each)."""
+
+
+def _levels(values: list) -> list:
+    return sorted(set(values), key=lambda v: (str(type(v)), v))
+
+
+def split_parameter(spec: SweepSpec, good: pa.Table, name: str) -> tuple[str, list, list] | None:
+    """The other varied parameter (the robot first) of 2 to :data:`MAX_SPLIT` levels whose levels the
+    effect of ``name`` is drawn apart for, so that its effect is not confounded with, say, the robot's."""
+    others = sorted((o for o in spec.varied if o != name), key=lambda o: o != "robot")
+    for other in others:
+        values = good.column(other).to_pylist()
+        levels = _levels(values)
+        categorical = not all(isinstance(v, int | float) for v in values) or len(levels) <= 3
+        if categorical and 2 <= len(levels) <= MAX_SPLIT:
+            return other, values, levels
+    return None
+
+
+def _effect(ax, param: list, levels: list, as_levels: bool, values: np.ndarray, split) -> None:
+    """One metric against one parameter: boxes per level, or points; side by side per ``split`` level."""
+    groups = [(None, np.ones(len(param), bool))] if split is None else [
+        (lv, np.array([v == lv for v in split[1]])) for lv in split[2]
+    ]  # fmt: skip
+    width = 0.8 / len(groups)
+    for j, (_, rows) in enumerate(groups):
+        colour = _COLOURS[j % len(_COLOURS)]
+        if as_levels:
+            data = [values[np.array([p == lv for p in param]) & rows & np.isfinite(values)] for lv in levels]
+            positions = np.arange(1, len(levels) + 1) + (j - (len(groups) - 1) / 2) * width
+            box = ax.boxplot(data, positions=positions, widths=0.9 * width, showfliers=True, patch_artist=True,
+                             manage_ticks=False)  # fmt: skip
+            for patch in box["boxes"]:
+                patch.set_facecolor(colour)
+                patch.set_alpha(0.6 if split else 0.3)
+        else:
+            x = np.array(param, dtype=float)
+            ax.plot(x[rows], values[rows], ".", ms=3, alpha=0.6, color=colour)
+    if as_levels:
+        ax.set_xticks(range(1, len(levels) + 1), [_label(lv) for lv in levels], fontsize=7, rotation=30)
 
 
 def _label(value) -> str:

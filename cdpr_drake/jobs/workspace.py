@@ -66,9 +66,12 @@ def _number(value: float | None, unit: str = "") -> str:
     return f"{value:.4g}{' ' + unit if unit else ''}"
 
 
-def empty_workspace_reason(robot: CableRobot, orientations: np.ndarray, force: float, torque: float) -> str:
+def empty_workspace_reason(
+    robot: CableRobot, orientations: np.ndarray, force: float, torque: float, fractions: dict[str, float]
+) -> str:
     """Why no grid point passed, from what limits it: a singular design, the tension limits against the
-    weight, or the orientations and wrench box asked for."""
+    weight, a criterion no grid point passes (``fractions``: the share of points passing each), or the
+    orientations and wrench box asked for."""
     home = robot.home_pose
     where = f"at no grid point can '{robot.name}' hold the platform"
     report = conditioning(robot, home)
@@ -78,6 +81,12 @@ def empty_workspace_reason(robot: CableRobot, orientations: np.ndarray, force: f
         return (
             f"the workspace is empty: {where}; even at home no tensions in [{robot.f_min.min():g}, "
             f"{robot.f_max.max():g}] N hold its {robot.mass:g} kg against gravity (raise f_max or lower f_min)"
+        )
+    nowhere = [name for name, share in fractions.items() if share == 0]
+    if nowhere:
+        return (
+            f"the workspace of '{robot.name}' is empty: no grid point passes {' or '.join(nowhere)} "
+            f"({', '.join(f'{name} {100 * share:.0f}%' for name, share in fractions.items())} of the points pass)"
         )
     asked = []
     if np.any(orientations != 0):

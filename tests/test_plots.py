@@ -1,0 +1,33 @@
+"""The pictures the commands write, where a test can see what a person reads (issue 28)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+
+from cdpr_drake import CableRobot
+from cdpr_drake.experiments.plots import split_parameter
+from cdpr_drake.experiments.spec import spec_from_dict
+from cdpr_drake.plotting import workspace_slice_cell
+from cdpr_drake.workspace import compute_workspace
+
+
+def test_the_workspace_slices_cut_through_the_workspace_even_when_it_lies_off_centre():
+    robot = CableRobot.preset("seed")
+    shifted = robot.replace(home_pose=robot.home_pose + np.r_[0.3, 0.2, 0.1, 0, 0, 0])  # home outside it
+    result = compute_workspace(shifted, 12)
+    near_home = tuple(int(np.argmin(np.abs(a - c))) for a, c in zip(result.axes, shifted.home_pose[:3], strict=True))
+    assert result.mask.any() and not result.mask[near_home]  # slices through home would miss the workspace
+    i, j, k = workspace_slice_cell(result, shifted.home_pose)
+    assert result.mask[i, j, k]
+
+
+def test_an_effect_plot_is_split_by_the_robot_when_a_study_varies_it(tmp_path):
+    spec = spec_from_dict(
+        {"name": "s", "job": "workspace", "runs": 2, "vary": {"robot": ["seed", "seed_crossed"],
+         "anchor_perturbation": [0.0, 0.005]}, "metrics": ["volume_m3"]},
+        str(tmp_path), "s",
+    )  # fmt: skip
+    table = pa.table({"robot": ["seed", "seed_crossed"] * 4, "anchor_perturbation": [0.0] * 4 + [0.005] * 4})
+    assert split_parameter(spec, table, "anchor_perturbation")[0] == "robot"
+    assert split_parameter(spec, table, "robot")[0] == "anchor_perturbation"  # 2 levels: drawn apart too
