@@ -79,7 +79,7 @@ def test_an_empty_workspace_names_the_criterion_no_point_passes_and_only_the_opt
 
     fractions = {"wrench_feasible": 0.54, "wrench_closure": 0.02, "interference": 0.0}
     reason = empty_workspace_reason(SEED, np.zeros((1, 3)), 0.0, 0.0, fractions)
-    assert "no grid point passes interference" in reason and "interference 0%" in reason
+    assert "passes interference (" in reason and "interference 0%" in reason
     some = {"wrench_feasible": 0.2}
     assert "try" not in empty_workspace_reason(SEED, np.zeros((1, 3)), 0.0, 0.0, some)
     assert "try a smaller angle or a smaller --force" in empty_workspace_reason(SEED, np.ones((1, 3)), 5.0, 0.0, some)

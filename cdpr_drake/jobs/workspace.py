@@ -82,16 +82,17 @@ def empty_workspace_reason(
             f"the workspace is empty: {where}; even at home no tensions in [{robot.f_min.min():g}, "
             f"{robot.f_max.max():g}] N hold its {robot.mass:g} kg against gravity (raise f_max or lower f_min)"
         )
-    nowhere = [name for name, share in fractions.items() if share == 0]
-    if nowhere:
-        return (
-            f"the workspace of '{robot.name}' is empty: no grid point passes {' or '.join(nowhere)} "
-            f"({', '.join(f'{name} {100 * share:.0f}%' for name, share in fractions.items())} of the points pass)"
-        )
     asked = []
     if np.any(orientations != 0):
         asked.append("a smaller angle")
     if force > 0 or torque > 0:
         asked.append("a smaller --force or --torque")
     hint = f" (try {' or '.join(asked)})" if asked else ""
+    nowhere = [name for name, share in fractions.items() if share == 0]
+    if nowhere:
+        shares = ", ".join(f"{name} {100 * share:.0f}%" for name, share in fractions.items())
+        return (
+            f"the workspace is empty: no grid point of '{robot.name}' passes {' or '.join(nowhere)} "
+            f"({shares} of the points pass){hint}"
+        )
     return f"the workspace is empty: {where} at the orientations and wrench box asked for{hint}"
