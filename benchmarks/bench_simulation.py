@@ -30,8 +30,8 @@ from cdpr_drake.diagrams import build_diagram, make_simulator, run
 from cdpr_drake.diagrams.plant import add_cdpr_plant
 from cdpr_drake.diagrams.stability import loop_stability
 from cdpr_drake.kinematics import inverse_kinematics
+from cdpr_drake.meshcat_scene import make_meshcat
 from cdpr_drake.sim_config import SimulationConfig
-from cdpr_drake.systems.visualization import make_meshcat
 from cdpr_drake.trajectory import default_trajectory
 
 

@@ -2,7 +2,7 @@
 
 Run: .venv/bin/python benchmarks/fuzz_loaders.py [variants per kind per seed] [seeds]
 (default 1000 and 5: 5000 variants per file kind). The variants come from
-:mod:`cdpr_drake.fuzz`; an escape is any exception other than a one-line
+:mod:`cdpr_drake.testing.fuzz`; an escape is any exception other than a one-line
 CdprError ("crash"), a call over 20 s ("hang") or a multi-line message.
 """
 
@@ -14,7 +14,7 @@ import tempfile
 
 import numpy as np
 
-from cdpr_drake import fuzz
+from cdpr_drake.testing import fuzz
 
 
 def main(per_seed: int = 1000, seeds: int = 5) -> None:

@@ -25,7 +25,6 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from cdpr_drake import interrupts
-from cdpr_drake.construction import load_plan
 from cdpr_drake.construction.plan import MAX_LAYERS
 from cdpr_drake.errors import CdprError
 from cdpr_drake.io_utils import check_output_file, check_output_folder, finite_or_none, write_error, write_text_atomic
@@ -46,12 +45,12 @@ from cdpr_drake.jobs.teleop import teleop_job
 from cdpr_drake.jobs.trajectory import trajectory_job
 from cdpr_drake.jobs.tune import tune_job, tune_summary
 from cdpr_drake.jobs.workspace import empty_workspace_reason, workspace_job, workspace_summary
+from cdpr_drake.meshcat_scene import serve_until_interrupted
 from cdpr_drake.presets import PRESETS
 from cdpr_drake.progress import ProgressBar
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.scenario import load_scenario
 from cdpr_drake.sdformat import robot_to_sdformat
-from cdpr_drake.systems.visualization import serve_until_interrupted
 from cdpr_drake.validation import parse_number, short
 from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
@@ -180,7 +179,7 @@ def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, con
     check_output_folder(out)
     if layers is not None and not 1 <= layers <= MAX_LAYERS:
         raise CdprError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
-    plan = load_plan(plan_file or build_job.default_plan_path())
+    plan = build_job.load_plan_or_default(plan_file)
     print(f"planning the build of '{plan.name}' ({plan_file or 'the default plan'}) and checking every move ...")
     config = config or build_job.build_config(robot)
     t0 = time.perf_counter()

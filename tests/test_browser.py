@@ -44,8 +44,8 @@ def test_recording_shows_frame_platform_and_cables(tmp_path):
 
     from cdpr_drake import CableRobot
     from cdpr_drake.jobs.simulate import simulate_job
+    from cdpr_drake.meshcat_scene import frame_the_robot
     from cdpr_drake.sim_config import SimulationConfig
-    from cdpr_drake.systems.visualization import frame_the_robot
     from cdpr_drake.trajectory import default_trajectory
 
     robot = CableRobot.preset("seed")

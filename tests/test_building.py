@@ -11,11 +11,12 @@ from numpy.testing import assert_allclose
 
 from cdpr_drake import CableRobot
 from cdpr_drake.cable_model import nominal_unstretched_length
+from cdpr_drake.construction.checks import plan_and_check
 from cdpr_drake.construction.layout import lay_bricks
 from cdpr_drake.construction.plan import BRICK_FORMATS, PlanError, load_plan, plan_from_dict
 from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, settings_for
 from cdpr_drake.diagrams import build_diagram, run
-from cdpr_drake.jobs.build import build_config, plan_and_check
+from cdpr_drake.diagrams.build import build_config
 from cdpr_drake.jobs.simulate import load_settings
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.sag import cable_curve, sag_columns_at, sag_forward_kinematics

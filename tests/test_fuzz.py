@@ -2,7 +2,7 @@
 
 Per file kind (robot, waypoint, plan and settings YAML, DXF, CASPR bodies and
 cables XML, calibration CSV) at least 300 variants a run, from
-:mod:`cdpr_drake.fuzz`: byte flips and insertions (non-UTF-8 bytes, NULs),
+:mod:`cdpr_drake.testing.fuzz`: byte flips and insertions (non-UTF-8 bytes, NULs),
 truncations and deletions, scalars replaced by huge integers, 1e400, NaN,
 booleans and strings where numbers go, and for YAML alias bombs, nesting 500
 deep, duplicate keys and Python tags. The seed changes with
@@ -17,7 +17,7 @@ import os
 import numpy as np
 import pytest
 
-from cdpr_drake import fuzz
+from cdpr_drake.testing import fuzz
 
 VARIANTS = 320
 SEED = int(os.environ.get("CDPR_FUZZ_SEED", "14"))

@@ -17,6 +17,16 @@ DEFERRED = {"cdpr_drake.__main__"}
 MATHEMATICS = {
     "calibration",
     "cable_model",
+    "catenary",
+    "conditioning",
+    "control_design",
+    "faults",
+    "random_robot",
+    "robot_io",
+    "sag",
+    "sim_config",
+    "waypoints",
+    "winch_sizing",
     "feedforward",
     "kinematics",
     "kernels",
@@ -151,3 +161,44 @@ def test_the_mathematics_does_not_depend_on_drake_systems():
                 ):
                     offenders.append(f"{short}: {target}")
     assert not offenders, offenders
+
+
+# The layers, lowest first, each a package prefix: a module may import its own layer and those below.
+# Everything in cdpr_drake/ not under a later prefix is the core (the mathematics, the model, the inputs,
+# the plots and the Meshcat scene); cdpr_drake.testing is above all and nothing else imports it.
+LAYERS = (
+    ("core", ()),
+    ("systems", ("cdpr_drake.systems",)),
+    ("diagrams", ("cdpr_drake.diagrams",)),
+    ("experiments", ("cdpr_drake.experiments",)),
+    ("jobs", ("cdpr_drake.jobs",)),
+    ("face", ("cdpr_drake.cli", "cdpr_drake.__main__")),
+    ("testing", ("cdpr_drake.testing",)),
+)
+SKIPS_FORBIDDEN = {("face", "systems")}  # the command line reaches the systems through the jobs and diagrams
+
+
+def _layer(module: str) -> int:
+    found = 0
+    for rank, (_, prefixes) in enumerate(LAYERS):
+        if any(module == p or module.startswith(p + ".") for p in prefixes):
+            found = rank
+    return found
+
+
+def test_every_import_goes_down_the_layers():
+    wrong = []
+    for name, tree in MODULES.items():
+        for node in ast.walk(tree):
+            for target in _imported(node, name):
+                if not target.startswith("cdpr_drake."):
+                    continue
+                while target not in MODULES and "." in target:
+                    target = target.rpartition(".")[0]
+                if target not in MODULES or target == "cdpr_drake":
+                    continue
+                low, high = _layer(target), _layer(name)
+                pair = (LAYERS[high][0], LAYERS[low][0])
+                if low > high or pair in SKIPS_FORBIDDEN:
+                    wrong.append(f"{name} ({pair[0]}) imports {target} ({pair[1]})")
+    assert not wrong, "\n".join(sorted(set(wrong)))

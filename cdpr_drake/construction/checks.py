@@ -19,7 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdpr_drake.construction.layout import Brick
-from cdpr_drake.construction.sequence import BuildSequence
+from cdpr_drake.construction.plan import BuildingPlan
+from cdpr_drake.construction.sequence import BuildSequence, BuildSettings, plan_build
+from cdpr_drake.errors import PlanError
 from cdpr_drake.pose import rotation_matrices
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sag import cable_curve, sag_columns_at
@@ -249,3 +251,25 @@ def check_build(
         float(tensions.min()) if tensions.size else float("nan"),
         float(tensions.max()) if tensions.size else float("nan"),
     )
+
+
+def plan_and_check(
+    robot: CableRobot,
+    plan: BuildingPlan,
+    layers: int | None = None,
+    settings: BuildSettings | None = None,
+    cable_model: str = "straight",
+) -> tuple[BuildSequence, BuildCheck]:
+    """The build sequence and its check (tensions and clearances with ``cable_model``'s cables); raises
+    PlanError listing the infeasible moves with their bricks."""
+    sequence = plan_build(robot, plan, settings, layers)
+    check = check_build(robot, sequence, sequence.settings.check_rate_hz, cable_model)
+    if not check.ok:
+        count = len(check.problems)
+        more = f" (and {count - 3} more)" if count > 3 else ""
+        raise PlanError(
+            f"the build of '{plan.name}' is not feasible for robot '{robot.name}': {count} problem(s): "
+            + "; ".join(check.problems[:3])
+            + more
+        )
+    return sequence, check

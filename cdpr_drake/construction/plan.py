@@ -56,6 +56,18 @@ _WALL_KEYS = {"name", "points", "closed", "openings"}
 _OPENING_KEYS = {"start", "width"}
 
 
+DEFAULT_PLAN = os.path.join(
+    os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "examples", "plan_house.yaml"
+)
+"""The default plan, examples/plan_house.yaml of the checkout (the package is installed editable from it)."""
+
+
+def default_plan_path() -> str:
+    if not os.path.exists(DEFAULT_PLAN):
+        raise PlanError(f"the default plan {DEFAULT_PLAN} is missing (not a checkout?): pass --plan FILE")
+    return DEFAULT_PLAN
+
+
 @dataclass(frozen=True)
 class BrickSize:
     """A full brick: length along the wall, width across it, height (m); mass (kg)."""

@@ -28,10 +28,10 @@ from pydrake.systems.framework import System
 from cdpr_drake.construction.sequence import BuildSequence
 from cdpr_drake.diagrams.loop import build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import SimulationLog, run
+from cdpr_drake.meshcat_scene import BRICK_RGBA, FEEDER_RGBA, MORTAR_RGBA, add_box, box_pose
 from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.sim_config import SimulationConfig, config_for_robot
 from cdpr_drake.systems.bricks import brick_path
-from cdpr_drake.systems.visualization import BRICK_RGBA, FEEDER_RGBA, MORTAR_RGBA, add_box, box_pose
 
 BUILD_TENSION_MARGIN = 1.0  # N: the default feed-forward plans tensions >= f_min + 1 N (see docs/construction.md)
 BUILD_VISUAL_FPS = 10.0  # a build lasts minutes: 10 frames a second keeps the recording to tens of MB
@@ -213,3 +213,10 @@ def build_report(result: BuildResult) -> dict:
         "sim_seconds_per_wall_second": m["sim_seconds"] / result.wall_seconds if result.wall_seconds > 0 else None,
         "interrupted": log.interrupted,
     }
+
+
+def build_config(robot: CableRobot) -> SimulationConfig:
+    """The station's settings for a build when none are given: the robot's shipped settings
+    (:func:`cdpr_drake.sim_config.config_for_robot`), else the defaults with the build's tension margin."""
+    shipped = config_for_robot(robot.name)
+    return shipped if shipped != SimulationConfig() else SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)

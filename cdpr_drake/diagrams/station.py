@@ -40,11 +40,11 @@ from cdpr_drake.faults import FaultSchedule
 from cdpr_drake.feedforward import static_tensions
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.loop_setup import resolve_loop
+from cdpr_drake.meshcat_scene import frame_the_robot
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig
 from cdpr_drake.systems import CableVisualizer, ForwardKinematicsEstimator, Winches
 from cdpr_drake.systems.platform_pose import PlatformPose
-from cdpr_drake.systems.visualization import frame_the_robot
 
 STATION_SUBSYSTEMS = ("winches", "plant", "estimator")
 """The named parts of the station that mirror the paper's Simscape blocks."""

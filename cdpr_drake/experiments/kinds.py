@@ -34,14 +34,15 @@ from pydrake.common import RandomGenerator
 
 from cdpr_drake import calibration as cal
 from cdpr_drake.construction import load_plan
-from cdpr_drake.diagrams.build import build_report, simulate_build
+from cdpr_drake.construction.checks import plan_and_check
+from cdpr_drake.construction.plan import default_plan_path
+from cdpr_drake.diagrams.build import build_config, build_report, simulate_build
 from cdpr_drake.diagrams.controllers import user_controller
 from cdpr_drake.diagrams.loop import build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import limit_violations, run
 from cdpr_drake.errors import ExperimentError
 from cdpr_drake.faults import KINDS as FAULT_KINDS
 from cdpr_drake.faults import Fault, FaultSchedule
-from cdpr_drake.jobs.build import build_config, default_plan_path, plan_and_check
 from cdpr_drake.kinematics import jacobian
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.sim_config import SimulationConfig, config_for_robot

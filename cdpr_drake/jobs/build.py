@@ -20,27 +20,20 @@ import time
 import numpy as np
 
 from cdpr_drake import interrupts, plotting
-from cdpr_drake.construction.checks import BuildCheck, check_build
-from cdpr_drake.construction.plan import BuildingPlan
-from cdpr_drake.construction.sequence import BuildSequence, BuildSettings, plan_build
-from cdpr_drake.diagrams.build import BUILD_TENSION_MARGIN, BuildResult, build_report, simulate_build
+from cdpr_drake.construction.checks import BuildCheck, plan_and_check
+from cdpr_drake.construction.plan import BuildingPlan, default_plan_path, load_plan
+from cdpr_drake.construction.sequence import BuildSequence
+from cdpr_drake.diagrams.build import BuildResult, build_config, build_report, simulate_build
 from cdpr_drake.diagrams.simulation import limit_violations
-from cdpr_drake.errors import PlanError
 from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.meshcat_scene import make_meshcat
 from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig, config_for_robot
-from cdpr_drake.systems.visualization import make_meshcat
-
-DEFAULT_PLAN = os.path.join(
-    os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "examples", "plan_house.yaml"
-)
-"""The default plan, examples/plan_house.yaml of the checkout (the package is installed editable from it)."""
+from cdpr_drake.sim_config import SimulationConfig
 
 
-def default_plan_path() -> str:
-    if not os.path.exists(DEFAULT_PLAN):
-        raise PlanError(f"the default plan {DEFAULT_PLAN} is missing (not a checkout?): pass --plan FILE")
-    return DEFAULT_PLAN
+def load_plan_or_default(path: str | None) -> BuildingPlan:
+    """The plan in ``path``, or the checkout's default house (examples/plan_house.yaml) when it is None."""
+    return load_plan(path if path is not None else default_plan_path())
 
 
 CSV_COLUMNS = ("layer", "index", "x_plan", "y_plan", "z_plan", "yaw_plan", "x_sim", "y_sim", "z_sim", "yaw_sim")
@@ -53,35 +46,6 @@ def bricks_csv(result: BuildResult) -> str:
         values = [*result.planned_pose[k], *result.placed_pose[k]]
         rows.append(f"{b.layer + 1},{b.index}," + ",".join(f"{v:.9g}" for v in values))
     return "\n".join(rows) + "\n"
-
-
-def build_config(robot: CableRobot) -> SimulationConfig:
-    """The station's settings for a build when none are given: the robot's shipped settings
-    (:func:`cdpr_drake.sim_config.config_for_robot`), else the defaults with the build's tension margin."""
-    shipped = config_for_robot(robot.name)
-    return shipped if shipped != SimulationConfig() else SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
-
-
-def plan_and_check(
-    robot: CableRobot,
-    plan: BuildingPlan,
-    layers: int | None = None,
-    settings: BuildSettings | None = None,
-    cable_model: str = "straight",
-) -> tuple[BuildSequence, BuildCheck]:
-    """The build sequence and its check (tensions and clearances with ``cable_model``'s cables); raises
-    PlanError listing the infeasible moves with their bricks."""
-    sequence = plan_build(robot, plan, settings, layers)
-    check = check_build(robot, sequence, sequence.settings.check_rate_hz, cable_model)
-    if not check.ok:
-        count = len(check.problems)
-        more = f" (and {count - 3} more)" if count > 3 else ""
-        raise PlanError(
-            f"the build of '{plan.name}' is not feasible for robot '{robot.name}': {count} problem(s): "
-            + "; ".join(check.problems[:3])
-            + more
-        )
-    return sequence, check
 
 
 def run_build(

@@ -21,10 +21,10 @@ from cdpr_drake.diagrams.simulation import limit_violations, run, slack_events
 from cdpr_drake.errors import CdprError, TrajectoryError
 from cdpr_drake.faults import Fault, FaultSchedule
 from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.meshcat_scene import make_meshcat
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.scenario import Scenario
 from cdpr_drake.sim_config import SimulationConfig, config_for_robot, load_config
-from cdpr_drake.systems.visualization import make_meshcat
 from cdpr_drake.trajectory import default_trajectory
 from cdpr_drake.trajectory_check import check_trajectory
 from cdpr_drake.validation import short

@@ -14,9 +14,9 @@ import numpy as np
 from cdpr_drake import plotting
 from cdpr_drake.conditioning import conditioning
 from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.meshcat_scene import frame_the_robot, make_meshcat, workspace_point_cloud
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.statics import tension_distribution
-from cdpr_drake.systems.visualization import frame_the_robot, make_meshcat, workspace_point_cloud
 from cdpr_drake.workspace import WorkspaceResult, compute_workspace, wrench_box
 
 
