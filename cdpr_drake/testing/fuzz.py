@@ -272,7 +272,7 @@ def file_kinds(workdir: str) -> dict[str, FileKind]:
     crash what comes next. ``workdir`` receives the helper files some loaders need (a plan naming the DXF).
     """
 
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the checkout
     seed = CableRobot.preset("seed")
     bodies = os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2", "IPAnema_2_bodies.xml")
     cables = os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2", "IPAnema_2_cables.xml")
