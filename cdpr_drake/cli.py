@@ -661,6 +661,8 @@ def main(argv: Sequence[str] | None = None, restore_signals: bool = True) -> int
         if restore_signals and threading.current_thread() is threading.main_thread():
             for s, handler in previous.items():
                 signal.signal(s, handler)
+        if restore_signals:  # in a Python session: a later error elsewhere is not taken for this signal's
+            interrupts.forget()
 
 
 if __name__ == "__main__":

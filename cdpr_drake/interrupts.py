@@ -53,6 +53,11 @@ def exit_on_signal() -> None:
             signal.signal(s, _exit_now)
 
 
+def forget() -> None:
+    """Forgets the signals received (a command that restores the handlers it found leaves no record)."""
+    _received.clear()
+
+
 def received() -> int | None:
     """The first signal received since :func:`install`, or None (a plain KeyboardInterrupt counts as SIGINT)."""
     return _received[0] if _received else None

@@ -125,7 +125,7 @@ def test_an_error_a_signal_caused_in_a_binding_is_the_signal(monkeypatch):
     monkeypatch.setattr(interrupts, "_received", [])  # this process's record, put back after the test
     monkeypatch.setitem(cli._COMMANDS, "info", command)
     assert cli.main(["info"]) == 130
-    interrupts._received.clear()
+    assert interrupts.received() is None  # forgotten: a later error in this session is not the signal's
     assert not interrupts.caused(TypeError("no signal came")) and interrupts.caused(KeyboardInterrupt())
 
 
