@@ -140,7 +140,16 @@ def _pid_setup(robot: CableRobot, config, poses: np.ndarray, tensions: np.ndarra
         _per_cable(getattr(config, name), getattr(design.gains, name) if design else np.zeros(n), name, n)
         for name in ("kp", "ki", "kd")
     )
-    config = config.replace(kp=tuple(kp.tolist()), ki=tuple(ki.tolist()), kd=tuple(kd.tolist()))
+    try:
+        config = config.replace(kp=tuple(kp.tolist()), ki=tuple(ki.tolist()), kd=tuple(kd.tolist()))
+    except ConfigError as e:
+        if design is None:
+            raise
+        raise ConfigError(
+            f"the gains designed for robot '{robot.name}' are beyond the settings' ranges ({e}): its winches "
+            f"(rotor_inertia up to {np.max(robot.rotor_inertia):.4g} kg m^2, spool_radius "
+            f"{np.min(robot.spool_radius):.4g} m) need gains no cable controller here takes; check those fields"
+        ) from None
     gains = PidGains(kp, ki, kd).loop()
     all_auto = all(g == "auto" for g in config_gains)
     reports = design.reports if design is not None and all_auto else check_loop(robot, config, gains, poses, tensions)

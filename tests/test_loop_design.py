@@ -290,3 +290,17 @@ def test_a_plan_knows_its_space_so_a_6_cable_robot_needs_no_space_argument():
     by_hand = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.zeros((6, 2)))
     with pytest.raises(TrajectoryError, match="give space="):
         trajectory_space(six, by_hand)
+
+
+def test_designed_gains_beyond_the_settings_ranges_are_said_to_come_from_the_robots_winches():
+    """A rotor inertia at the top of its range (1e6 kg m^2) designs a kp of 5.5e10 N m/rad; the error was
+    "field 'kp': ... out of range", naming a field the user never set."""
+    from cdpr_drake.errors import ConfigError
+    from cdpr_drake.loop_setup import setup_loop
+    from cdpr_drake.sim_config import SimulationConfig
+
+    robot = CableRobot.preset("seed").replace(rotor_inertia=1e6)
+    with pytest.raises(
+        ConfigError, match=r"the gains designed for robot 'seed' are beyond .*rotor_inertia up to 1e\+06"
+    ):
+        setup_loop(robot, SimulationConfig(), robot.home_pose[None])
