@@ -520,3 +520,32 @@ def test_the_robot_option_lists_every_preset(capsys):
         main(["info", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert f"a preset ({', '.join(PRESETS)})" in text
+
+
+@pytest.mark.parametrize("field, value", [("cable_EA", 1.0e12), ("cable_damping", 1.0e9)])
+def test_cable_fields_at_the_top_of_their_range_are_refused_before_the_run(field, value):
+    """The outside test's "Detected NaN in applied generalized force input port" on the seed robot: no
+    cable step keeps such a cable stable, and the run is refused with that line before it starts."""
+    from cdpr_drake.diagrams import build_diagram
+    from cdpr_drake.errors import ConfigError
+    from cdpr_drake.trajectory import default_trajectory
+
+    robot = CableRobot.preset("seed").replace(**{field: value})
+    with pytest.raises(ConfigError, match="no cable step keeps this robot's cables and spools stable"):
+        build_diagram(robot, default_trajectory(robot))
+
+
+def test_a_huge_robot_file_is_refused_unread_and_a_dense_one_at_its_value_cap(tmp_path):
+    """A 14 MB robot file of one list took 294 s and 4.9 GB before it was refused."""
+    import time
+
+    big = tmp_path / "big.yaml"
+    big.write_text("frame_anchors: [" + ", ".join(["1.0"] * 400_000) + "]\n")  # 2 MB
+    t0 = time.perf_counter()
+    with pytest.raises(CdprError, match=r"larger than 1 MiB; not a file of this kind"):
+        CableRobot.from_yaml(str(big))
+    dense = tmp_path / "dense.yaml"
+    dense.write_text("frame_anchors: [" + ",".join(["1"] * 450_000) + "]\n")  # 0.9 MB of values
+    with pytest.raises(CdprError, match=r"holds more than 20000 values \(at line 1\)"):
+        CableRobot.from_yaml(str(dense))
+    assert time.perf_counter() - t0 < 20.0  # ~1 s here; 20 s leaves room for a loaded machine
