@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from pydrake.multibody.tree import RotationalInertia
 
 from cdpr_drake import presets, robot_io, validation
 from cdpr_drake.errors import RobotFileError, RobotModelError
@@ -71,8 +72,6 @@ POSITIVE_MIN: dict[str, float] = {
 fishing line's 15 N), a 10 um drum, a rotor of 1e-12 kg m^2 (a watch motor's is 1e-10), 1 nN m of torque.
 Below it a value is a typo, and one of 1e-300 would stall the cable step's design in subnormal arithmetic."""
 
-_INERTIA_TOL = 1e-9
-"""Relative slack of the triangle inequality on the principal moments (Drake's rule allows rounding)."""
 
 
 def _check_positive(name: str, value: np.ndarray) -> None:
@@ -86,11 +85,9 @@ def _check_positive(name: str, value: np.ndarray) -> None:
 
 
 def _check_inertia(I_PPcm_P: np.ndarray) -> None:
-    """Raises unless ``I_PPcm_P`` (3, 3) is a rigid body's rotational inertia (Drake's IsPhysicallyValid rule).
-
-    Symmetric, principal moments positive, and each at most the sum of the
-    other two (the triangle inequality every real mass distribution meets).
-    """
+    """Raises unless ``I_PPcm_P`` (3, 3) is a rigid body's rotational inertia: symmetric, principal moments
+    positive, and Drake's ``RotationalInertia::CouldBePhysicallyValid`` (each principal moment at most the
+    sum of the other two, the triangle inequality every real mass distribution meets)."""
     scale = float(np.max(np.abs(I_PPcm_P)))
     if not np.allclose(I_PPcm_P, I_PPcm_P.T, rtol=0.0, atol=1e-12 * max(scale, 1.0)):
         raise RobotModelError("field 'I_PPcm_P': must be symmetric")
@@ -99,7 +96,8 @@ def _check_inertia(I_PPcm_P: np.ndarray) -> None:
         raise RobotModelError(
             f"field 'I_PPcm_P': must be positive definite (a principal moment is {moments[0]:.4g} kg m^2)"
         )
-    if moments[0] + moments[1] < moments[2] * (1.0 - _INERTIA_TOL):
+    I = I_PPcm_P
+    if not RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]).CouldBePhysicallyValid():
         raise RobotModelError(
             "field 'I_PPcm_P': not a rigid body's inertia: its principal moments "
             f"{', '.join(f'{m:.4g}' for m in moments)} kg m^2 break the triangle inequality "
