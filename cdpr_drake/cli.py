@@ -12,7 +12,6 @@ import importlib
 import json
 import logging
 import os
-import re
 import signal
 import sys
 import textwrap
@@ -51,7 +50,7 @@ from cdpr_drake.progress import ProgressBar
 from cdpr_drake.robot import CableRobot
 from cdpr_drake.scenario import load_scenario
 from cdpr_drake.sdformat import robot_to_sdformat
-from cdpr_drake.validation import parse_number, short
+from cdpr_drake.validation import parse_integer, parse_number, short
 from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
@@ -376,9 +375,6 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 # ----------------------------------------------------------------------- main
-_ASCII_INTEGER = re.compile(r"[-+]?[0-9]{1,15}")
-
-
 def _number_argument(text: str) -> float:
     """A finite number written in ASCII digits (float() alone takes "１２", "nan", "inf" and "1e400")."""
     value = parse_number(text)
@@ -389,9 +385,10 @@ def _number_argument(text: str) -> float:
 
 def _integer_argument(text: str) -> int:
     """A whole number of at most 15 ASCII digits (int() alone takes "１２" and "٣")."""
-    if not _ASCII_INTEGER.fullmatch(text.strip()):
+    value = parse_integer(text)
+    if value is None:
         raise argparse.ArgumentTypeError(f"expected a whole number in ASCII digits, got {short(text)}")
-    return int(text)
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -73,7 +73,6 @@ fishing line's 15 N), a 10 um drum, a rotor of 1e-12 kg m^2 (a watch motor's is 
 Below it a value is a typo, and one of 1e-300 would stall the cable step's design in subnormal arithmetic."""
 
 
-
 def _check_positive(name: str, value: np.ndarray) -> None:
     """Raises unless every entry of ``value`` is at least :data:`POSITIVE_MIN` [name]."""
     least = float(np.min(value))

@@ -127,6 +127,16 @@ def parse_number(text: str) -> float | None:
     return value if math.isfinite(value) else None
 
 
+ASCII_INTEGER = re.compile(r"[-+]?[0-9]{1,15}")
+"""A whole number as every loader takes it from text: ASCII digits, at most 15 of them."""
+
+
+def parse_integer(text: str) -> int | None:
+    """The whole number ``text`` spells in ASCII digits (surrounding spaces allowed), else None."""
+    text = text.strip()
+    return int(text) if ASCII_INTEGER.fullmatch(text) else None
+
+
 # ---------------------------------------------------------------------- YAML
 class _StrictLoader(yaml.SafeLoader):
     """PyYAML's safe loader without last-key-wins, unbounded nesting or alias bombs."""

@@ -549,3 +549,14 @@ def test_a_huge_robot_file_is_refused_unread_and_a_dense_one_at_its_value_cap(tm
     with pytest.raises(CdprError, match=r"holds more than 20000 values \(at line 1\)"):
         CableRobot.from_yaml(str(dense))
     assert time.perf_counter() - t0 < 20.0  # ~1 s here; 20 s leaves room for a loaded machine
+
+
+@pytest.mark.parametrize(
+    "spec", ["cable_break:0:nan", "cable_break:0:１", "cable_slip:0:0.5:inf", "cable_break:0:0.1_0"]
+)
+def test_a_fault_time_or_value_that_is_not_a_finite_ascii_number_is_refused(spec):
+    """float() took "nan", "１" and "0.1_0"; the fault spec follows the one rule for numbers in text."""
+    from cdpr_drake.jobs.simulate import parse_faults
+
+    with pytest.raises(CdprError, match="TIME and VALUE must be finite numbers in ASCII digits"):
+        parse_faults([spec], CableRobot.preset("seed"))

@@ -27,7 +27,7 @@ from cdpr_drake.scenario import Scenario
 from cdpr_drake.sim_config import SimulationConfig, config_for_robot, load_config
 from cdpr_drake.trajectory import default_trajectory
 from cdpr_drake.trajectory_check import check_trajectory
-from cdpr_drake.validation import short
+from cdpr_drake.validation import parse_integer, parse_number, short
 from cdpr_drake.waypoints import build_trajectory, load_waypoints
 
 WALL_SECONDS_PER_CABLE_STEP = 150e-6
@@ -76,14 +76,14 @@ def parse_faults(specs: list[str], robot: CableRobot) -> FaultSchedule:
             raise CdprError(f"--fault {short(spec)}: expected KIND:CABLE:TIME[:VALUE], e.g. cable_break:top_pp:1.5")
         kind, cable, time_s = parts[:3]
         names = list(robot.cable_names)
-        plain = cable.isascii() and cable.isdigit()  # str.isdigit alone takes "²" and Arabic-Indic digits
-        index = names.index(cable) if cable in names else (int(cable) if plain else -1)
+        number = parse_integer(cable)  # ASCII digits only: str.isdigit takes "²" and Arabic-Indic digits
+        index = names.index(cable) if cable in names else (number if number is not None else -1)
         if not 0 <= index < robot.n_cables:
             raise CdprError(f"--fault {short(spec)}: no cable {short(cable)}; the cables are {', '.join(names)}")
-        try:
-            values = [float(time_s)] + ([float(parts[3])] if len(parts) == 4 else [])
-        except ValueError:
-            raise CdprError(f"--fault {short(spec)}: TIME and VALUE must be numbers") from None
+        parsed = [parse_number(text) for text in [time_s, *parts[3:]]]
+        values = [v for v in parsed if v is not None]
+        if len(values) != len(parsed):
+            raise CdprError(f"--fault {short(spec)}: TIME and VALUE must be finite numbers in ASCII digits")
         try:
             faults.append(Fault(kind, index, *values))
         except CdprError as e:
