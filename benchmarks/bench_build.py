@@ -26,19 +26,19 @@ from numba import njit
 from pydrake.geometry import Meshcat, MeshcatParams
 
 from cdpr_drake import CableRobot
-from cdpr_drake.cable_model import nominal_unstretched_length
-from cdpr_drake.catenary import catenary_solve
+from cdpr_drake.cables.catenary import catenary_solve
+from cdpr_drake.cables.sag import sag_forward_kinematics
+from cdpr_drake.cables.winch_law import nominal_unstretched_length
 from cdpr_drake.construction import lay_bricks, load_plan
 from cdpr_drake.construction.checks import check_build, plan_and_check
 from cdpr_drake.construction.plan import default_plan_path
 from cdpr_drake.construction.sequence import plan_build
-from cdpr_drake.diagrams.build import build_config, build_report, simulate_build
+from cdpr_drake.diagrams.construction import build_config, build_report, simulate_build
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import run
 from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.sag import sag_forward_kinematics
+from cdpr_drake.planning.trajectories import stop_and_go_path
 from cdpr_drake.statics import gravity_wrench, tension_distribution
-from cdpr_drake.trajectory import stop_and_go_path
 
 
 @njit(cache=True)

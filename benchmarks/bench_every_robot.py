@@ -4,7 +4,7 @@ Each robot is written as a bare robot file (geometry, mass, tension limits: ever
 winch field dropped, so the winches are sized from the robot) and read back; it
 runs a straight move of 2 % of its frame's diagonal in 3 s (held 0.5 s at both
 ends) from a pose where its cables hold the platform
-(:func:`cdpr_drake.trajectory.workspace_move`), on the default settings, with
+(:func:`cdpr_drake.planning.trajectories.workspace_move`), on the default settings, with
 each controller, after the checks ``cdpr-drake simulate`` makes (the move
 against the robot's limits, the loop at the move's poses). Pass: no slack
 cable, RMS position error <= 2e-4 of the diagonal and max <= 1e-3. Random
@@ -25,16 +25,16 @@ import time
 import numpy as np
 
 from cdpr_drake import CableRobot
+from cdpr_drake.common.errors import CdprError
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import run
-from cdpr_drake.errors import CdprError
-from cdpr_drake.presets import PRESETS, caspr_reference_dir
-from cdpr_drake.random_robot import random_robot
-from cdpr_drake.robot_io import robot_to_dict
-from cdpr_drake.sim_config import SimulationConfig
-from cdpr_drake.trajectory import holding_pose, workspace_move
-from cdpr_drake.trajectory_check import check_trajectory
-from cdpr_drake.winch_sizing import WINCH_FIELDS
+from cdpr_drake.model.presets import PRESETS, caspr_reference_dir
+from cdpr_drake.model.random_robots import random_robot
+from cdpr_drake.model.robot_files import robot_to_dict
+from cdpr_drake.model.winch_sizing import WINCH_FIELDS
+from cdpr_drake.planning.checks import check_trajectory
+from cdpr_drake.planning.trajectories import holding_pose, workspace_move
+from cdpr_drake.settings.simulation import SimulationConfig
 
 RMS_LIMIT = 2e-4
 MAX_LIMIT = 1e-3

@@ -3,7 +3,7 @@
 Run: .venv/bin/python benchmarks/bench_kinematics.py [--accuracy-poses N] [--random-robots N]
 
 Robots: the presets, every CASPR model in ../shared/reference/caspr (skipped
-with the reason when absent), and random robots (cdpr_drake.random_robot:
+with the reason when absent), and random robots (cdpr_drake.model.random_robots:
 6 to 12 cables, spatial and suspended, frames of 0.5 to 20 m, a quarter with
 pulleys). Poses: random, where the robot holds its platform against gravity
 (workspace.sample_poses), |roll|, |pitch|, |yaw| <= 20 deg.
@@ -25,12 +25,12 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from cdpr_drake import CableRobot, forward_kinematics, inverse_kinematics
-from cdpr_drake import kernels as K
+from cdpr_drake.kinematics import _kernels as K
 from cdpr_drake.kinematics import fk_tolerance
-from cdpr_drake.pose import rotation_error
-from cdpr_drake.presets import caspr_reference_dir
-from cdpr_drake.random_robot import random_robot
-from cdpr_drake.workspace import WorkspaceError, sample_poses
+from cdpr_drake.kinematics.pose import rotation_error
+from cdpr_drake.model.presets import caspr_reference_dir
+from cdpr_drake.model.random_robots import random_robot
+from cdpr_drake.statics.workspace import WorkspaceError, sample_poses
 
 MAX_ANGLE = np.deg2rad(20)
 

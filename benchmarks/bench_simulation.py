@@ -25,14 +25,14 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
 from cdpr_drake import CableRobot
-from cdpr_drake.cable_model import WinchModel, cable_tensions
+from cdpr_drake.cables.winch_law import WinchModel, cable_tensions
 from cdpr_drake.diagrams import build_diagram, make_simulator, run
 from cdpr_drake.diagrams.plant import add_cdpr_plant
 from cdpr_drake.diagrams.stability import loop_stability
 from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.meshcat_scene import make_meshcat
-from cdpr_drake.sim_config import SimulationConfig
-from cdpr_drake.trajectory import default_trajectory
+from cdpr_drake.planning.trajectories import default_trajectory
+from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.views.meshcat_scene import make_meshcat
 
 
 class _LeanCables(LeafSystem):

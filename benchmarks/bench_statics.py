@@ -11,7 +11,7 @@ import numpy as np
 
 from cdpr_drake import CableRobot
 from cdpr_drake.statics import METHODS, tension_distribution
-from cdpr_drake.workspace import compute_workspace, sample_poses
+from cdpr_drake.statics.workspace import compute_workspace, sample_poses
 
 
 def per_pose_us(robot: CableRobot, poses: np.ndarray, method: str, repeats: int) -> tuple[float, float, float]:

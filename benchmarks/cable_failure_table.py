@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from cdpr_drake import CableRobot
-from cdpr_drake.workspace import cable_failure_margins, capacity_margin
+from cdpr_drake.statics.workspace import cable_failure_margins, capacity_margin
 
 POSES = {
     "home (0, 0, 150)": [0.0, 0.0, 0.150],

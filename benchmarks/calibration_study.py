@@ -21,7 +21,7 @@ import numpy as np
 
 from cdpr_drake import CableRobot
 from cdpr_drake import calibration as cal
-from cdpr_drake.workspace import sample_poses
+from cdpr_drake.statics.workspace import sample_poses
 
 
 def anchor_rms(estimated: np.ndarray, true: np.ndarray) -> float:

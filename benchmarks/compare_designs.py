@@ -11,7 +11,7 @@ import numpy as np
 
 from cdpr_drake import CableRobot, jacobian
 from cdpr_drake.statics import stiffness_matrix
-from cdpr_drake.workspace import capacity_margin, compute_workspace
+from cdpr_drake.statics.workspace import capacity_margin, compute_workspace
 
 
 def max_holdable_angle(robot: CableRobot, axis: int) -> float:

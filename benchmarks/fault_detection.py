@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from cdpr_drake import CableRobot
 from cdpr_drake.diagrams import build_diagram, run
-from cdpr_drake.faults import Fault, FaultSchedule
-from cdpr_drake.trajectory import default_trajectory
+from cdpr_drake.planning.trajectories import default_trajectory
+from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
 
 FAULTS = [
     Fault("cable_break", 0, 1.5),

@@ -45,7 +45,7 @@ def main(per_seed: int = 1000, seeds: int = 5) -> None:
 def _extremes_and_specials(kinds: dict, workdir: str) -> None:
     """Robot files with each physical field at the edges of its range, each simulated for 0.05 s on the
     defaults (seed and the user-kind example robot); then every loader against non-regular files."""
-    from cdpr_drake.robot import CableRobot
+    from cdpr_drake.model.robot import CableRobot
 
     for robot in (CableRobot.preset("seed"), CableRobot.from_yaml("examples/robot_minimal.yaml")):
         counts: collections.Counter = collections.Counter()

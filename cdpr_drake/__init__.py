@@ -13,8 +13,8 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from cdpr_drake.errors import CdprError, KinematicsError, RobotFileError, RobotModelError
-    from cdpr_drake.kinematics import (
+    from cdpr_drake.common.errors import CdprError, KinematicsError, RobotFileError, RobotModelError
+    from cdpr_drake.kinematics.loop_closure import (
         FKBatchResult,
         FKResult,
         forward_kinematics,
@@ -23,14 +23,14 @@ if TYPE_CHECKING:
         pose_velocity,
         structure_matrix,
     )
-    from cdpr_drake.pose import pose_from_rigid_transform, rigid_transform_from_pose
-    from cdpr_drake.robot import GRAVITY_W, CableRobot
+    from cdpr_drake.kinematics.pose import pose_from_rigid_transform, rigid_transform_from_pose
+    from cdpr_drake.model.robot import GRAVITY_W, CableRobot
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "cdpr_drake.errors": ("CdprError", "KinematicsError", "RobotFileError", "RobotModelError"),
-    "cdpr_drake.kinematics": (
+    "cdpr_drake.common.errors": ("CdprError", "KinematicsError", "RobotFileError", "RobotModelError"),
+    "cdpr_drake.kinematics.loop_closure": (
         "FKBatchResult",
         "FKResult",
         "forward_kinematics",
@@ -39,8 +39,8 @@ _LAZY = {
         "pose_velocity",
         "structure_matrix",
     ),
-    "cdpr_drake.pose": ("pose_from_rigid_transform", "rigid_transform_from_pose"),
-    "cdpr_drake.robot": ("GRAVITY_W", "CableRobot"),
+    "cdpr_drake.kinematics.pose": ("pose_from_rigid_transform", "rigid_transform_from_pose"),
+    "cdpr_drake.model.robot": ("GRAVITY_W", "CableRobot"),
 }
 """The names the package exports, by module. They are imported on first use, so that ``import cdpr_drake``
 (and the command line, which installs its signal handlers first) does not wait ~2 s for numba and Drake."""

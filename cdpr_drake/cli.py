@@ -23,10 +23,18 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from cdpr_drake import interrupts
+from cdpr_drake.common import interrupts
+from cdpr_drake.common.errors import CdprError
+from cdpr_drake.common.files import (
+    check_output_file,
+    check_output_folder,
+    finite_or_none,
+    write_error,
+    write_text_atomic,
+)
+from cdpr_drake.common.input_checks import parse_integer, parse_number, short
+from cdpr_drake.common.progress import ProgressBar
 from cdpr_drake.construction.plan import MAX_LAYERS
-from cdpr_drake.errors import CdprError
-from cdpr_drake.io_utils import check_output_file, check_output_folder, finite_or_none, write_error, write_text_atomic
 from cdpr_drake.jobs import build as build_job
 from cdpr_drake.jobs.calibrate import CalibrationJob, calibrate_job
 from cdpr_drake.jobs.info import robot_summary
@@ -44,14 +52,12 @@ from cdpr_drake.jobs.teleop import teleop_job
 from cdpr_drake.jobs.trajectory import trajectory_job
 from cdpr_drake.jobs.tune import tune_job, tune_summary
 from cdpr_drake.jobs.workspace import empty_workspace_reason, workspace_job, workspace_summary
-from cdpr_drake.meshcat_scene import serve_until_interrupted
-from cdpr_drake.presets import PRESETS
-from cdpr_drake.progress import ProgressBar
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.scenario import load_scenario
-from cdpr_drake.sdformat import robot_to_sdformat
-from cdpr_drake.validation import parse_integer, parse_number, short
-from cdpr_drake.waypoints import build_trajectory, load_waypoints
+from cdpr_drake.model.presets import PRESETS
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.model.sdformat import robot_to_sdformat
+from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints
+from cdpr_drake.settings.scenario import load_scenario
+from cdpr_drake.views.meshcat_scene import serve_until_interrupted
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cdpr_drake import CableRobot
-from cdpr_drake.presets import caspr_reference_dir
+from cdpr_drake.model.presets import caspr_reference_dir
 
 CASPR_DIR = caspr_reference_dir()
 

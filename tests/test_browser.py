@@ -44,9 +44,9 @@ def test_recording_shows_frame_platform_and_cables(tmp_path):
 
     from cdpr_drake import CableRobot
     from cdpr_drake.jobs.simulate import simulate_job
-    from cdpr_drake.meshcat_scene import frame_the_robot
-    from cdpr_drake.sim_config import SimulationConfig
-    from cdpr_drake.trajectory import default_trajectory
+    from cdpr_drake.planning.trajectories import default_trajectory
+    from cdpr_drake.settings.simulation import SimulationConfig
+    from cdpr_drake.views.meshcat_scene import frame_the_robot
 
     robot = CableRobot.preset("seed")
     simulate_job(robot, default_trajectory(robot, duration=0.4, hold=0.1), "task", SimulationConfig(), str(tmp_path))

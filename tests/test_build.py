@@ -12,10 +12,10 @@ from numpy.testing import assert_allclose
 from cdpr_drake.cli import main
 from cdpr_drake.construction import plan_from_dict
 from cdpr_drake.construction.sequence import plan_build
-from cdpr_drake.diagrams.build import build_report, simulate_build
+from cdpr_drake.diagrams.construction import build_report, simulate_build
 from cdpr_drake.jobs.build import CSV_COLUMNS
 from cdpr_drake.kinematics import structure_matrix
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.model.robot import CableRobot
 
 SHORT_PLAN = {
     "name": "short_wall",

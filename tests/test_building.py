@@ -10,19 +10,19 @@ import yaml
 from numpy.testing import assert_allclose
 
 from cdpr_drake import CableRobot
-from cdpr_drake.cable_model import nominal_unstretched_length
+from cdpr_drake.cables.sag import cable_curve, sag_columns_at, sag_forward_kinematics
+from cdpr_drake.cables.winch_law import nominal_unstretched_length
 from cdpr_drake.construction.checks import plan_and_check
 from cdpr_drake.construction.layout import lay_bricks
 from cdpr_drake.construction.plan import BRICK_FORMATS, PlanError, load_plan, plan_from_dict
 from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, settings_for
 from cdpr_drake.diagrams import build_diagram, run
-from cdpr_drake.diagrams.build import build_config
+from cdpr_drake.diagrams.construction import build_config
 from cdpr_drake.jobs.simulate import load_settings
 from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.sag import cable_curve, sag_columns_at, sag_forward_kinematics
-from cdpr_drake.sim_config import ConfigError, SimulationConfig, config_for_robot
+from cdpr_drake.planning.trajectories import stop_and_go_path
+from cdpr_drake.settings.simulation import ConfigError, SimulationConfig, config_for_robot
 from cdpr_drake.statics import tension_distribution
-from cdpr_drake.trajectory import stop_and_go_path
 
 BUILDING = CableRobot.preset("building")
 CORNER = np.array([-4.5, -3.5, 0.6, 0.0, 0.0, 0.0])

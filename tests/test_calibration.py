@@ -11,7 +11,7 @@ import pytest
 
 from cdpr_drake import CableRobot
 from cdpr_drake import calibration as cal
-from cdpr_drake.workspace import sample_poses
+from cdpr_drake.statics.workspace import sample_poses
 
 SEED = CableRobot.preset("seed")
 

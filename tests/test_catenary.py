@@ -9,9 +9,9 @@ from numpy.testing import assert_allclose
 from scipy.integrate import quad
 from scipy.optimize import minimize
 
-from cdpr_drake.cable_model import elastic_catenary
-from cdpr_drake.catenary import catenary_for_tension, catenary_solve
-from cdpr_drake.errors import CableModelError
+from cdpr_drake.cables.catenary import catenary_for_tension, catenary_solve
+from cdpr_drake.cables.winch_law import elastic_catenary
+from cdpr_drake.common.errors import CableModelError
 
 A = np.zeros(3)
 

@@ -7,8 +7,8 @@ import pytest
 
 from cdpr_drake import CableRobot, jacobian
 from cdpr_drake.cli import main
-from cdpr_drake.conditioning import conditioning, describe_twist
-from cdpr_drake.presets import PRESETS
+from cdpr_drake.kinematics.conditioning import conditioning, describe_twist
+from cdpr_drake.model.presets import PRESETS
 
 SEED = CableRobot.preset("seed")
 

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from cdpr_drake.common.errors import PlanError
 from cdpr_drake.construction import lay_bricks, load_plan, plan_from_dict
 from cdpr_drake.construction.checks import check_build, segments_hit_boxes
 from cdpr_drake.construction.layout import head_joints, overlapping_pairs, unsupported
 from cdpr_drake.construction.sequence import BuildSettings, plan_build
-from cdpr_drake.errors import PlanError
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.model.robot import CableRobot
 
 BRICK = {"length": 0.040, "width": 0.019, "height": 0.012}
 L, J, W = 0.040, 0.002, 0.019

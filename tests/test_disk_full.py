@@ -7,8 +7,8 @@ import os
 
 import pytest
 
-from cdpr_drake.errors import OutputError
-from cdpr_drake.io_utils import staged_results, write_text_atomic
+from cdpr_drake.common.errors import OutputError
+from cdpr_drake.common.files import staged_results, write_text_atomic
 
 WAYPOINTS = os.path.join(
     os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples", "waypoints_paper.yaml"
@@ -53,7 +53,7 @@ def test_a_full_disk_during_simulate_keeps_the_earlier_result_and_says_so_in_one
     def full_disk(log, robot, folder, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device", os.path.join(folder, "tensions.png"))
 
-    monkeypatch.setattr(job.plotting, "simulation_figures", full_disk)
+    monkeypatch.setattr(job.plots, "simulation_figures", full_disk)
     capsys.readouterr()
     assert cli.main(["simulate", "--out", out]) == 2
     err = capsys.readouterr().err
@@ -76,8 +76,8 @@ def test_a_disk_full_write_anywhere_is_one_error_line_not_an_internal_error(tmp_
 @pytest.mark.parametrize(
     "command, args, module, function",
     [
-        ("trajectory", ["--waypoints", WAYPOINTS], "cdpr_drake.jobs.trajectory", "plotting.time_series"),
-        ("workspace", ["--resolution", "6"], "cdpr_drake.jobs.workspace", "plotting.workspace_3d"),
+        ("trajectory", ["--waypoints", WAYPOINTS], "cdpr_drake.jobs.trajectory", "plots.time_series"),
+        ("workspace", ["--resolution", "6"], "cdpr_drake.jobs.workspace", "plots.workspace_3d"),
         ("calibrate", ["--simulate", "--poses", "24"], "cdpr_drake.jobs.calibrate", "write_text_atomic"),
     ],
 )

@@ -6,9 +6,9 @@ import numpy as np
 from numpy.testing import assert_allclose
 
 from cdpr_drake import CableRobot, inverse_kinematics
-from cdpr_drake.random_robot import random_robot
+from cdpr_drake.model.random_robots import random_robot
+from cdpr_drake.statics.workspace import sample_poses
 from cdpr_drake.systems import ForwardKinematicsEstimator
-from cdpr_drake.workspace import sample_poses
 
 
 def _step(estimator, lengths, guess):

@@ -19,7 +19,7 @@ import pytest
 from conftest import listening_sockets, only_loopback
 
 from cdpr_drake.cli import main
-from cdpr_drake.errors import ExperimentError
+from cdpr_drake.common.errors import ExperimentError
 from cdpr_drake.experiments import (
     ResultStore,
     execute,

@@ -12,12 +12,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cdpr_drake import CableRobot, forward_kinematics, inverse_kinematics, jacobian
+from cdpr_drake.cables.catenary import elastic_catenary
+from cdpr_drake.cables.sag import sag_forward_kinematics, sag_inverse_kinematics, sag_tension_distribution
 from cdpr_drake.calibration import calibrate_laser_plane, calibrate_self, laser_rig, simulate_laser_measurements
-from cdpr_drake.catenary import elastic_catenary
-from cdpr_drake.errors import CdprError
-from cdpr_drake.sag import sag_forward_kinematics, sag_inverse_kinematics, sag_tension_distribution
+from cdpr_drake.common.errors import CdprError
 from cdpr_drake.statics import tension_distribution
-from cdpr_drake.workspace import capacity_margin, sample_poses
+from cdpr_drake.statics.workspace import capacity_margin, sample_poses
 
 SEED = CableRobot.preset("seed")
 HEAVY = CableRobot.preset("building")  # the full-size house robot: steel cables that sag

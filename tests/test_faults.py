@@ -8,8 +8,8 @@ from pydrake.common import RandomGenerator
 
 from cdpr_drake import CableRobot
 from cdpr_drake.diagrams import build_diagram, make_simulator, run
-from cdpr_drake.faults import Fault, FaultError, FaultSchedule
-from cdpr_drake.trajectory import default_trajectory
+from cdpr_drake.planning.trajectories import default_trajectory
+from cdpr_drake.settings.fault_schedule import Fault, FaultError, FaultSchedule
 
 SEED = CableRobot.preset("seed")
 TRAJ = default_trajectory(SEED, duration=2.0, hold=0.3)

@@ -12,16 +12,16 @@ import time
 import numpy as np
 import pytest
 
-from cdpr_drake import interrupts, validation
 from cdpr_drake.cli import main
+from cdpr_drake.common import input_checks, interrupts
+from cdpr_drake.common.errors import CdprError, PlanError, RobotFileError, StaticsError, TrajectoryError
+from cdpr_drake.common.files import finite_or_none, write_json_atomic
 from cdpr_drake.construction import load_plan, plan_from_dict
-from cdpr_drake.errors import CdprError, PlanError, RobotFileError, StaticsError, TrajectoryError
-from cdpr_drake.faults import Fault, FaultSchedule
-from cdpr_drake.io_utils import finite_or_none, write_json_atomic
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import ConfigError, load_config
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.waypoints import load_waypoints
+from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
+from cdpr_drake.settings.simulation import ConfigError, load_config
 from cdpr_drake.statics import tension_distribution
-from cdpr_drake.waypoints import load_waypoints
 
 SEED = CableRobot.preset("seed")
 WAYPOINTS = "waypoints:\n  - {xyz: [0.0, 0.0, 0.15]}\n  - {xyz: [0.02, 0.0, 0.15], duration: %s}\n"
@@ -48,16 +48,16 @@ def _one_error_line(capsys) -> str:
 def test_the_yaml_loader_refuses_what_pyyaml_accepts_or_chokes_on(text, match):
     t0 = time.perf_counter()
     with pytest.raises(CdprError, match=match):
-        validation.parse_yaml(text, "f.yaml", CdprError)
+        input_checks.parse_yaml(text, "f.yaml", CdprError)
     assert time.perf_counter() - t0 < 2.0
 
 
 def test_yaml_1_2_floats_are_numbers_and_quoted_numbers_are_not():
-    assert validation.parse_yaml("a: 1e-3\nb: -.5\nc: 2\n", "f", CdprError) == {"a": 1e-3, "b": -0.5, "c": 2}
+    assert input_checks.parse_yaml("a: 1e-3\nb: -.5\nc: 2\n", "f", CdprError) == {"a": 1e-3, "b": -0.5, "c": 2}
     with pytest.raises(ConfigError, match="expected a number, got '0.1'"):
-        from cdpr_drake.sim_config import config_from_dict
+        from cdpr_drake.settings.simulation import config_from_dict
 
-        config_from_dict(validation.parse_yaml('ea_error: "0.1"\n', "f", ConfigError))
+        config_from_dict(input_checks.parse_yaml('ea_error: "0.1"\n', "f", ConfigError))
 
 
 def test_non_utf8_bytes_name_their_offset(tmp_path):
@@ -105,7 +105,7 @@ def test_settings_are_typed_and_ranged(tmp_path, text, match):
 
 
 def test_caspr_magnitudes_and_inertia_reference_are_checked(tmp_path):
-    from cdpr_drake.presets import SHIPPED_CASPR_DIR
+    from cdpr_drake.model.presets import SHIPPED_CASPR_DIR
 
     folder = os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2")
     bodies = open(os.path.join(folder, "IPAnema_2_bodies.xml")).read()
@@ -172,7 +172,7 @@ def test_wall_checks_scale_to_a_20000_vertex_polyline():
 
 
 def test_trajectory_samples_are_bounded():
-    from cdpr_drake.trajectory import Waypoint, sample_times, task_space_path
+    from cdpr_drake.planning.trajectories import Waypoint, sample_times, task_space_path
 
     traj = task_space_path(SEED, [Waypoint(SEED.home_pose, 0.0), Waypoint(SEED.home_pose + [0.01, 0, 0, 0, 0, 0], 9e5)])
     with pytest.raises(TrajectoryError, match="more than 2e\\+06 samples"):
@@ -230,13 +230,13 @@ def test_ipanema2_is_shipped_with_its_licence(monkeypatch, tmp_path):
     monkeypatch.setenv("CDPR_CASPR_DIR", str(tmp_path))  # no reference models anywhere
     robot = CableRobot.preset("ipanema2")
     assert robot.n_cables == 8
-    from cdpr_drake.presets import SHIPPED_CASPR_DIR
+    from cdpr_drake.model.presets import SHIPPED_CASPR_DIR
 
     assert "BSD 3-Clause" in open(os.path.join(SHIPPED_CASPR_DIR, "LICENSE")).read()
 
 
 def test_shipped_caspr_files_are_the_reference_ones(caspr_dir):
-    from cdpr_drake.presets import SHIPPED_CASPR_DIR
+    from cdpr_drake.model.presets import SHIPPED_CASPR_DIR
 
     for name in ("IPAnema_2_bodies.xml", "IPAnema_2_cables.xml"):
         shipped = open(os.path.join(SHIPPED_CASPR_DIR, "IPAnema_2", name), "rb").read()
@@ -343,7 +343,7 @@ def test_json_outputs_are_strict(tmp_path):
 
 
 def test_sdformat_boxes_have_three_sizes():
-    from cdpr_drake.sdformat import robot_to_sdformat
+    from cdpr_drake.model.sdformat import robot_to_sdformat
 
     sizes = re.findall(
         r"<size>([^<]*)</size>", robot_to_sdformat(SEED.replace(cable_names=[f'c"{i}<' for i in range(8)]))
@@ -356,7 +356,7 @@ def test_plots_use_unique_temporary_names(tmp_path):
 
     import matplotlib.pyplot as plt
 
-    from cdpr_drake.plotting import save_figure
+    from cdpr_drake.views.plots import save_figure
 
     errors = []
 
@@ -377,7 +377,7 @@ def test_plots_use_unique_temporary_names(tmp_path):
 
 
 def test_segment_reduce_gives_the_worst_of_each_part():
-    from cdpr_drake.plotting import segment_reduce
+    from cdpr_drake.views.plots import segment_reduce
 
     t = np.arange(10.0)
     v = np.c_[t, -t]
@@ -388,7 +388,7 @@ def test_segment_reduce_gives_the_worst_of_each_part():
 
 
 def test_the_progress_bar_stops_where_the_work_stopped():
-    from cdpr_drake.progress import ProgressBar
+    from cdpr_drake.common.progress import ProgressBar
 
     stream = io.StringIO()
     bar = ProgressBar("work", stream=stream, force=True)
@@ -440,8 +440,8 @@ def test_a_fault_cable_index_is_ascii_digits_only(digit):
     "L0, EA, w", [(np.inf, 1.0, 10.0), (1.0, np.inf, 10.0), (1.0, 1e5, np.inf), (np.nan, 1e5, 1.0)]
 )
 def test_a_non_finite_catenary_input_is_named_not_converged(L0, EA, w):
-    from cdpr_drake.catenary import elastic_catenary
-    from cdpr_drake.errors import CableModelError
+    from cdpr_drake.cables.catenary import elastic_catenary
+    from cdpr_drake.common.errors import CableModelError
 
     with pytest.raises(
         CableModelError, match=r"elastic_catenary: (unstretched_length|EA|weight_per_length): expected a finite"
@@ -450,8 +450,8 @@ def test_a_non_finite_catenary_input_is_named_not_converged(L0, EA, w):
 
 
 def test_extreme_finite_catenary_inputs_never_claim_convergence_with_nan_forces():
-    from cdpr_drake.catenary import elastic_catenary
-    from cdpr_drake.errors import CableModelError
+    from cdpr_drake.cables.catenary import elastic_catenary
+    from cdpr_drake.common.errors import CableModelError
 
     for L0, EA, w, warm in [(1.5, 1e-308, 10.0, None), (1.5, 1e5, 1e300, None), (1.5, 1e5, 1.0, (1e300, 1e300))]:
         try:
@@ -514,7 +514,7 @@ def test_an_empty_path_is_a_mistake_not_the_default(tmp_path, capsys, args, matc
 
 
 def test_the_robot_option_lists_every_preset(capsys):
-    from cdpr_drake.presets import PRESETS
+    from cdpr_drake.model.presets import PRESETS
 
     with pytest.raises(SystemExit):
         main(["info", "--help"])
@@ -526,9 +526,9 @@ def test_the_robot_option_lists_every_preset(capsys):
 def test_cable_fields_at_the_top_of_their_range_are_refused_before_the_run(field, value):
     """The outside test's "Detected NaN in applied generalized force input port" on the seed robot: no
     cable step keeps such a cable stable, and the run is refused with that line before it starts."""
+    from cdpr_drake.common.errors import ConfigError
     from cdpr_drake.diagrams import build_diagram
-    from cdpr_drake.errors import ConfigError
-    from cdpr_drake.trajectory import default_trajectory
+    from cdpr_drake.planning.trajectories import default_trajectory
 
     robot = CableRobot.preset("seed").replace(**{field: value})
     with pytest.raises(ConfigError, match="no cable step keeps this robot's cables and spools stable"):

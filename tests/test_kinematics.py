@@ -22,8 +22,8 @@ from cdpr_drake import (
     structure_matrix,
 )
 from cdpr_drake.kinematics import FK_MAX_STARTS, fk_tolerance
-from cdpr_drake.pose import rotation_error, rotation_matrices
-from cdpr_drake.workspace import sample_poses
+from cdpr_drake.kinematics.pose import rotation_error, rotation_matrices
+from cdpr_drake.statics.workspace import sample_poses
 
 SEED = CableRobot.preset("seed")
 

@@ -10,23 +10,19 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
 from cdpr_drake import CableRobot, inverse_kinematics
-from cdpr_drake import control_design as cd
-from cdpr_drake.cable_model import WinchModel, evaluate
-from cdpr_drake.computed_torque import TaskGains, error_map
+from cdpr_drake.cables.winch_law import WinchModel, evaluate
+from cdpr_drake.common.errors import ConfigError, TrajectoryError
+from cdpr_drake.control import design as cd
+from cdpr_drake.control.computed_torque import TaskGains, error_map
 from cdpr_drake.diagrams import build_diagram, run
 from cdpr_drake.diagrams.plant import add_cdpr_plant
 from cdpr_drake.diagrams.simulation import limit_violations
-from cdpr_drake.errors import ConfigError, TrajectoryError
 from cdpr_drake.jobs.info import robot_summary
 from cdpr_drake.jobs.simulate import simulate_job
 from cdpr_drake.jobs.tune import tune_job
-from cdpr_drake.loop_setup import check_poses, setup_loop
-from cdpr_drake.random_robot import random_robot
-from cdpr_drake.robot_io import robot_to_dict
-from cdpr_drake.sim_config import SimulationConfig, load_config
-from cdpr_drake.systems.computed_torque import ComputedTorqueController
-from cdpr_drake.trajectory import Waypoint, default_trajectory, task_space_path, workspace_move
-from cdpr_drake.winch_sizing import (
+from cdpr_drake.model.random_robots import random_robot
+from cdpr_drake.model.robot_files import robot_to_dict
+from cdpr_drake.model.winch_sizing import (
     CABLE_DAMPING_TIME,
     DRUM_TO_ROPE,
     REFLECTED_MASS_RATIO,
@@ -36,6 +32,10 @@ from cdpr_drake.winch_sizing import (
     WINCH_FIELDS,
     rope_diameter,
 )
+from cdpr_drake.planning.trajectories import Waypoint, default_trajectory, task_space_path, workspace_move
+from cdpr_drake.settings.loop import check_poses, setup_loop
+from cdpr_drake.settings.simulation import SimulationConfig, load_config
+from cdpr_drake.systems.computed_torque import ComputedTorqueController
 
 SEED = CableRobot.preset("seed")
 
@@ -276,8 +276,8 @@ def test_caspr_models_as_bare_robot_files_track_a_move_on_the_defaults(caspr_dir
 def test_a_plan_knows_its_space_so_a_6_cable_robot_needs_no_space_argument():
     from pydrake.trajectories import PiecewisePolynomial
 
-    from cdpr_drake.trajectory import space_of, task_to_cable
-    from cdpr_drake.trajectory_check import trajectory_space
+    from cdpr_drake.planning.checks import trajectory_space
+    from cdpr_drake.planning.trajectories import space_of, task_to_cable
 
     # a 6-cable robot: the seed's top four cables and two of its bottom ones
     six = SEED.subset([0, 1, 2, 3, 4, 6])
@@ -295,9 +295,9 @@ def test_a_plan_knows_its_space_so_a_6_cable_robot_needs_no_space_argument():
 def test_designed_gains_beyond_the_settings_ranges_are_said_to_come_from_the_robots_winches():
     """A rotor inertia at the top of its range (1e6 kg m^2) designs a kp of 5.5e10 N m/rad; the error was
     "field 'kp': ... out of range", naming a field the user never set."""
-    from cdpr_drake.errors import ConfigError
-    from cdpr_drake.loop_setup import setup_loop
-    from cdpr_drake.sim_config import SimulationConfig
+    from cdpr_drake.common.errors import ConfigError
+    from cdpr_drake.settings.loop import setup_loop
+    from cdpr_drake.settings.simulation import SimulationConfig
 
     robot = CableRobot.preset("seed").replace(rotor_inertia=1e6)
     with pytest.raises(

@@ -16,7 +16,8 @@ from pydrake.systems.primitives import LogVectorOutput
 
 import cdpr_drake
 from cdpr_drake import CableRobot
-from cdpr_drake.cable_model import nominal_unstretched_length
+from cdpr_drake.cables.winch_law import nominal_unstretched_length
+from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams import (
     STATION_INPUTS,
     STATION_OUTPUTS,
@@ -30,12 +31,11 @@ from cdpr_drake.diagrams.hardware import make_station_interface
 from cdpr_drake.diagrams.lcm_loop import run_over_lcm
 from cdpr_drake.diagrams.loop import simulator_for
 from cdpr_drake.diagrams.simulation import poses_from_states
-from cdpr_drake.errors import ConfigError
-from cdpr_drake.feedforward import static_tensions
 from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.scenario import load_scenario
-from cdpr_drake.sim_config import SimulationConfig
-from cdpr_drake.trajectory import default_trajectory
+from cdpr_drake.planning.feedforward import static_tensions
+from cdpr_drake.planning.trajectories import default_trajectory
+from cdpr_drake.settings.scenario import load_scenario
+from cdpr_drake.settings.simulation import SimulationConfig
 
 SEED = CableRobot.preset("seed")
 

@@ -8,8 +8,8 @@ import pyarrow as pa
 from cdpr_drake import CableRobot
 from cdpr_drake.experiments.plots import split_parameter
 from cdpr_drake.experiments.spec import spec_from_dict
-from cdpr_drake.plotting import workspace_slice_cell
-from cdpr_drake.workspace import compute_workspace
+from cdpr_drake.statics.workspace import compute_workspace
+from cdpr_drake.views.plots import workspace_slice_cell
 
 
 def test_the_workspace_slices_cut_through_the_workspace_even_when_it_lies_off_centre():

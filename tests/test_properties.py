@@ -10,10 +10,10 @@ from hypothesis import strategies as st
 
 from cdpr_drake import CableRobot, CdprError, forward_kinematics, inverse_kinematics, jacobian, structure_matrix
 from cdpr_drake.kinematics import fk_tolerance, frame_diagonal
-from cdpr_drake.pose import rotation_error
-from cdpr_drake.random_robot import random_robot as random_robot_of
+from cdpr_drake.kinematics.pose import rotation_error
+from cdpr_drake.model.random_robots import random_robot as random_robot_of
 from cdpr_drake.statics import tension_distribution
-from cdpr_drake.workspace import WorkspaceError, sample_poses
+from cdpr_drake.statics.workspace import WorkspaceError, sample_poses
 
 # derandomize: CI runs exactly the examples a developer ran (a fresh clone has no example database).
 SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
@@ -82,7 +82,7 @@ def test_jacobian_matches_finite_differences(case, k):
         numeric = (inverse_kinematics(robot, pose + e) - inverse_kinematics(robot, pose - e)) / (2 * h)
         np.testing.assert_allclose(jacobian(robot, pose)[:, k], numeric, atol=1e-7)
     else:
-        from cdpr_drake.pose import angular_velocity_from_rpy_rate
+        from cdpr_drake.kinematics.pose import angular_velocity_from_rpy_rate
 
         numeric = (inverse_kinematics(robot, pose + e) - inverse_kinematics(robot, pose - e)) / (2 * h)
         twist = np.r_[np.zeros(3), angular_velocity_from_rpy_rate(pose[3:], e[3:] / h)]
@@ -131,7 +131,7 @@ def test_malformed_files_give_a_clean_error(tmp_path, kind):
     from cdpr_drake.calibration import read_calibration_csv
     from cdpr_drake.construction import lay_bricks, load_plan
     from cdpr_drake.construction.sequence import BuildSettings, check_reachable, default_supply
-    from cdpr_drake.waypoints import load_waypoints
+    from cdpr_drake.planning.waypoints import load_waypoints
 
     robot = CableRobot.preset("seed")
     if kind == "plan":
@@ -201,8 +201,8 @@ def test_malformed_simulation_configs_give_a_clean_error(tmp_path):
 @example([0.0, 0.0, -1.0], 0.05)
 def test_the_checker_never_passes_a_move_that_the_simulator_slackens(direction, duration):
     from cdpr_drake.diagrams import build_diagram, run
-    from cdpr_drake.trajectory import Waypoint, task_space_path
-    from cdpr_drake.trajectory_check import check_trajectory
+    from cdpr_drake.planning.checks import check_trajectory
+    from cdpr_drake.planning.trajectories import Waypoint, task_space_path
 
     robot = CableRobot.preset("seed")
     p0 = robot.home_pose
@@ -237,9 +237,9 @@ def house_plan(draw):
 @SETTINGS
 @given(house_plan())
 def test_any_house_is_laid_in_a_sound_bond_or_refused_clearly(make_plan):
+    from cdpr_drake.common.errors import PlanError
     from cdpr_drake.construction import lay_bricks
     from cdpr_drake.construction.layout import head_joints, overlapping_pairs, unsupported
-    from cdpr_drake.errors import PlanError
 
     try:
         plan = make_plan

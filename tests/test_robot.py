@@ -204,7 +204,7 @@ def test_an_inertia_drake_would_refuse_is_refused_by_the_robot_model_with_the_ru
     """The triangle rule matches Drake's SpatialInertia::IsPhysicallyValid on random inertias."""
     from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 
-    from cdpr_drake.presets import PRESETS
+    from cdpr_drake.model.presets import PRESETS
 
     fields = PRESETS["seed"]()
     rng = np.random.default_rng(7)
@@ -238,7 +238,7 @@ def test_an_inertia_drake_would_refuse_is_refused_by_the_robot_model_with_the_ru
 def test_a_positive_field_at_the_edge_of_float_arithmetic_is_refused(name, value):
     """A subnormal EA or rotor used to end in Drake's isfinite failure, a hung cable-step design or a
     LinAlgError; now it is the robot file's error naming the field and its least value."""
-    from cdpr_drake.presets import PRESETS
+    from cdpr_drake.model.presets import PRESETS
 
     with pytest.raises(RobotModelError, match=rf"field '{name}': must be positive and at least"):
         CableRobot(**{**PRESETS["seed"](), name: value})
@@ -260,7 +260,7 @@ def _robot_file_table() -> dict[str, list[str]]:
 def test_the_robot_file_table_in_the_docs_matches_the_model_field_for_field():
     import dataclasses
 
-    from cdpr_drake.robot import POSITIVE_MIN, RANGES
+    from cdpr_drake.model.robot import POSITIVE_MIN, RANGES
 
     table = _robot_file_table()
     fields = {f.name for f in dataclasses.fields(CableRobot)} - {"extra", "derived_fields"}
@@ -306,7 +306,7 @@ def test_a_home_pose_given_as_a_list_is_refused_with_the_form_to_write(tmp_path)
 
 @pytest.mark.parametrize("size", [0.01, 0.5, 20.0, 400.0])
 def test_random_robots_build_over_the_whole_size_range_they_accept(size):
-    from cdpr_drake.random_robot import KINDS, MAX_SIZE, random_robot
+    from cdpr_drake.model.random_robots import KINDS, MAX_SIZE, random_robot
 
     for kind in KINDS:
         for seed in range(10):

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.testing import assert_allclose
 
-from cdpr_drake.cable_model import unstretched_length
-from cdpr_drake.catenary import elastic_catenary
+from cdpr_drake.cables.catenary import elastic_catenary
+from cdpr_drake.cables.sag import sag_forward_kinematics, sag_inverse_kinematics, sag_tension_distribution
+from cdpr_drake.cables.winch_law import unstretched_length
 from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.random_robot import random_robot
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sag import sag_forward_kinematics, sag_inverse_kinematics, sag_tension_distribution
+from cdpr_drake.model.random_robots import random_robot
+from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.statics import gravity_wrench, tension_distribution
 
 BUILDING = CableRobot.preset("building")

@@ -8,7 +8,7 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from cdpr_drake import CableRobot
 from cdpr_drake.cli import main
-from cdpr_drake.sdformat import robot_to_sdformat
+from cdpr_drake.model.sdformat import robot_to_sdformat
 
 
 def test_parser_loads_the_exported_robot():

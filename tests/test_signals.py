@@ -116,7 +116,8 @@ def test_a_signal_while_the_command_starts_is_one_line_and_128_plus_n(sig, code,
 def test_an_error_a_signal_caused_in_a_binding_is_the_signal(monkeypatch):
     """A signal during pybind11's argument conversion surfaces as TypeError ("incompatible function
     arguments", seen in teleop); after a signal, the command reports the signal, not an internal error."""
-    from cdpr_drake import cli, interrupts
+    from cdpr_drake import cli
+    from cdpr_drake.common import interrupts
 
     def command(args):
         interrupts._received.append(int(signal.SIGINT))  # what the handler records when the signal comes

@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cdpr_drake import CableRobot, inverse_kinematics
-from cdpr_drake.cable_model import (
+from cdpr_drake.cables.winch_law import (
     WinchModel,
     evaluate,
     spool_acceleration,
@@ -16,9 +16,9 @@ from cdpr_drake.cable_model import (
 )
 from cdpr_drake.diagrams import OUTPUT_PORTS, STATION_SUBSYSTEMS, SUBSYSTEMS, build_diagram, make_simulator, run
 from cdpr_drake.diagrams.stability import loop_stability
-from cdpr_drake.sim_config import ConfigError, SimulationConfig
+from cdpr_drake.planning.trajectories import Waypoint, cable_space_cubic, default_trajectory, task_space_path
+from cdpr_drake.settings.simulation import ConfigError, SimulationConfig
 from cdpr_drake.statics import tension_distribution
-from cdpr_drake.trajectory import Waypoint, cable_space_cubic, default_trajectory, task_space_path
 
 SEED = CableRobot.preset("seed")
 L_REF = inverse_kinematics(SEED, SEED.home_pose)

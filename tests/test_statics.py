@@ -8,7 +8,7 @@ from conftest import random_poses
 from numpy.testing import assert_allclose
 
 from cdpr_drake import CableRobot, structure_matrix
-from cdpr_drake.errors import StaticsError
+from cdpr_drake.common.errors import StaticsError
 from cdpr_drake.statics import METHODS, gravity_wrench, inertial_wrench, tension_distribution
 
 SEED = CableRobot.preset("seed")
@@ -151,9 +151,9 @@ def test_qp_keeps_a_solution_already_in_equilibrium_near_a_bound():
 
 
 def test_exact_null_space_tensions_match_the_qp_solvers_on_random_robots():
-    from cdpr_drake import kernels
     from cdpr_drake.kinematics import structure_matrix
-    from cdpr_drake.random_robot import random_robot
+    from cdpr_drake.model.random_robots import random_robot
+    from cdpr_drake.statics import _tension_kernels
 
     rng = np.random.default_rng(5)
     compared = 0
@@ -166,7 +166,7 @@ def test_exact_null_space_tensions_match_the_qp_solvers_on_random_robots():
         A = structure_matrix(robot, poses)
         w = rng.normal(0.0, 2.0 * robot.mass * 9.81, (40, 6))
         f, codes = np.empty((40, robot.n_cables)), np.empty(40, np.int64)
-        kernels.min_norm_tensions_batch(np.ascontiguousarray(A), w, robot.f_min, robot.f_max, f, codes)
+        _tension_kernels.min_norm_tensions_batch(np.ascontiguousarray(A), w, robot.f_min, robot.f_max, f, codes)
         for j in range(40):
             if codes[j] < 0:
                 continue

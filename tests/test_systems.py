@@ -12,9 +12,9 @@ from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from cdpr_drake import CableRobot, inverse_kinematics
-from cdpr_drake.cable_model import WinchModel, elastic_catenary, nominal_unstretched_length
-from cdpr_drake.faults import KINDS, Fault, FaultSchedule
-from cdpr_drake.sag import sag_tension_distribution
+from cdpr_drake.cables.sag import sag_tension_distribution
+from cdpr_drake.cables.winch_law import WinchModel, elastic_catenary, nominal_unstretched_length
+from cdpr_drake.settings.fault_schedule import KINDS, Fault, FaultSchedule
 from cdpr_drake.statics import tension_distribution
 from cdpr_drake.systems import (
     CableSpaceReference,

@@ -7,9 +7,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cdpr_drake import CableRobot, inverse_kinematics
-from cdpr_drake.errors import TrajectoryError
-from cdpr_drake.pose import rotation_error
-from cdpr_drake.trajectory import (
+from cdpr_drake.common.errors import TrajectoryError
+from cdpr_drake.kinematics.pose import rotation_error
+from cdpr_drake.planning.checks import cable_space_deviation, check_trajectory, minimum_duration
+from cdpr_drake.planning.trajectories import (
     Waypoint,
     cable_space_cubic,
     cable_space_spline,
@@ -17,8 +18,7 @@ from cdpr_drake.trajectory import (
     task_space_path,
     task_to_cable,
 )
-from cdpr_drake.trajectory_check import cable_space_deviation, check_trajectory, minimum_duration
-from cdpr_drake.waypoints import build_trajectory, load_waypoints, plan_from_dict
+from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints, plan_from_dict
 
 SEED = CableRobot.preset("seed")
 P0 = np.array([-0.10, -0.06, 0.12, 0, 0, 0])

@@ -8,7 +8,7 @@ from conftest import random_poses
 
 from cdpr_drake import CableRobot
 from cdpr_drake.statics import tension_distribution
-from cdpr_drake.workspace import WorkspaceError, capacity_margin, compute_workspace, sample_poses
+from cdpr_drake.statics.workspace import WorkspaceError, capacity_margin, compute_workspace, sample_poses
 
 SEED = CableRobot.preset("seed")
 CROSSED = CableRobot.preset("seed_crossed")
@@ -93,7 +93,7 @@ def test_bad_resolution_is_rejected():
 
 
 def test_cable_failure_margin_is_the_margin_of_the_remaining_cables():
-    from cdpr_drake.workspace import cable_failure_margins
+    from cdpr_drake.statics.workspace import cable_failure_margins
 
     pose = np.array([[0.15, 0.10, 0.15, 0, 0, 0]])
     margins = cable_failure_margins(SEED, pose)

@@ -7,12 +7,12 @@ import os
 import pytest
 
 from cdpr_drake import CableRobot
+from cdpr_drake.common.errors import CdprError
 from cdpr_drake.construction import load_plan
-from cdpr_drake.errors import CdprError
 from cdpr_drake.experiments.spec import load_spec
-from cdpr_drake.scenario import load_scenario
-from cdpr_drake.sim_config import load_config
-from cdpr_drake.waypoints import load_waypoints
+from cdpr_drake.planning.waypoints import load_waypoints
+from cdpr_drake.settings.scenario import load_scenario
+from cdpr_drake.settings.simulation import load_config
 
 LOADERS = {
     "robot": CableRobot.load,

@@ -3,7 +3,7 @@
 Pure mathematics (no Diagram): :mod:`.plan` reads and validates a plan,
 :mod:`.layout` lays courses of bricks with a stretcher bond, :mod:`.sequence`
 turns them into checked pick-and-place and mortar moves. The simulation of a
-build is :func:`cdpr_drake.diagrams.build.simulate_build`.
+build is :func:`cdpr_drake.diagrams.construction.simulate_build`.
 """
 
 from cdpr_drake.construction.layout import Brick, Course, lay_bricks

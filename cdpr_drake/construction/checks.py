@@ -2,7 +2,7 @@
 
 :func:`check_build` samples the build's trajectory and reports, each with the
 brick (or mortar bead) whose move it happens in:
-  * every violation :func:`cdpr_drake.trajectory_check.check_trajectory`
+  * every violation :func:`cdpr_drake.planning.checks.check_trajectory`
     finds (lengths, winch speeds and torques, slack, over-tension, leaving
     the frame, predicted following error), with each brick's mass carried
     from its pick to its release;
@@ -18,14 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cdpr_drake.cables.sag import cable_curve, sag_columns_at
+from cdpr_drake.common.errors import PlanError
 from cdpr_drake.construction.layout import Brick
 from cdpr_drake.construction.plan import BuildingPlan
 from cdpr_drake.construction.sequence import BuildSequence, BuildSettings, plan_build
-from cdpr_drake.errors import PlanError
-from cdpr_drake.pose import rotation_matrices
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sag import cable_curve, sag_columns_at
-from cdpr_drake.trajectory_check import TrajectoryReport, check_trajectory
+from cdpr_drake.kinematics.pose import rotation_matrices
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.checks import TrajectoryReport, check_trajectory
 
 CURVE_SEGMENTS = 24
 """A sagging cable is tested against the bricks as this many straight pieces of its catenary."""

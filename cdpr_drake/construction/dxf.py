@@ -19,8 +19,8 @@ import os
 
 import numpy as np
 
-from cdpr_drake import validation
-from cdpr_drake.errors import PlanError
+from cdpr_drake.common import input_checks
+from cdpr_drake.common.errors import PlanError
 
 MAX_DXF_BYTES = 64 * 2**20
 """The largest drawing read (bytes)."""
@@ -34,7 +34,7 @@ _KEYS = {"file", "wall_layer", "door_layer", "units"}
 
 def _scale(doc, units, where: str) -> float:
     if units is not None:
-        return UNITS[validation.choice(units, f"{where}: units", PlanError, tuple(UNITS))]
+        return UNITS[input_checks.choice(units, f"{where}: units", PlanError, tuple(UNITS))]
     code = doc.header.get("$INSUNITS", 0)
     if not isinstance(code, int) or code not in _INSUNITS:
         raise PlanError(
@@ -61,22 +61,22 @@ def _check_ascii_numbers(data: bytes, where: str) -> None:
     for i in range(0, len(lines) - 1, 2):
         code = lines[i].strip()
         if not code.isascii():
-            raise PlanError(f"{where}: line {i + 1}: group code {validation.short(code)} is not in ASCII digits")
+            raise PlanError(f"{where}: line {i + 1}: group code {input_checks.short(code)} is not in ASCII digits")
         if code.isdigit() and any(lo <= int(code) <= hi for lo, hi in _NUMERIC_CODES) and not lines[i + 1].isascii():
             raise PlanError(
-                f"{where}: line {i + 2}: {validation.short(lines[i + 1].strip())} is not a number in ASCII digits"
+                f"{where}: line {i + 2}: {input_checks.short(lines[i + 1].strip())} is not a number in ASCII digits"
             )
 
 
 def walls_from_dxf(spec: dict, base_dir: str = ".", where: str = "dxf") -> list[dict]:
     """The walls (as plan-schema mappings, metres) of the drawing that ``spec`` names."""
-    validation.mapping(spec, where, PlanError, _KEYS, ("file",))
+    input_checks.mapping(spec, where, PlanError, _KEYS, ("file",))
     try:
         import ezdxf
     except ImportError:
         raise PlanError(f"{where}: reading DXF needs ezdxf: pip install 'cdpr-drake[dxf]'") from None
-    path = os.path.join(base_dir, validation.string(spec["file"], f"{where}: file", PlanError, 4096))
-    data = validation.read_bytes(path, PlanError, MAX_DXF_BYTES)  # missing, unreadable or oversized: one clear line
+    path = os.path.join(base_dir, input_checks.string(spec["file"], f"{where}: file", PlanError, 4096))
+    data = input_checks.read_bytes(path, PlanError, MAX_DXF_BYTES)  # missing, unreadable or oversized: one clear line
     _check_ascii_numbers(data, f"{where}: {path}")
     logging.getLogger("ezdxf").setLevel(logging.ERROR)  # its notes on a broken file precede our one error line
     try:
@@ -87,9 +87,9 @@ def walls_from_dxf(spec: dict, base_dir: str = ".", where: str = "dxf") -> list[
         raise PlanError(f"{where}: {path}: is not a valid DXF file ({type(error).__name__})") from None
     scale = _scale(doc, spec.get("units"), where)
     wall_layer = spec.get("wall_layer")
-    door_layer = validation.string(spec.get("door_layer", "DOORS"), f"{where}: door_layer", PlanError)
+    door_layer = input_checks.string(spec.get("door_layer", "DOORS"), f"{where}: door_layer", PlanError)
     if wall_layer is not None:
-        wall_layer = validation.string(wall_layer, f"{where}: wall_layer", PlanError)
+        wall_layer = input_checks.string(wall_layer, f"{where}: wall_layer", PlanError)
     try:
         walls, doors = _entities(doc, scale, wall_layer, door_layer)
     except PlanError as error:
@@ -98,13 +98,13 @@ def walls_from_dxf(spec: dict, base_dir: str = ".", where: str = "dxf") -> list[
         raise PlanError(f"{where}: {path}: a malformed entity ({type(error).__name__})") from None
     if not walls:
         raise PlanError(f"{where}: {path}: no LWPOLYLINE, POLYLINE or LINE on layer {wall_layer or '(any)'}")
-    limit = validation.MAX_COORDINATE
+    limit = input_checks.MAX_COORDINATE
     for wall in walls:
-        validation.array(wall["points"], f"{where}: {path}: {wall['name']}", PlanError, (None, 2), -limit, limit, "m")
+        input_checks.array(wall["points"], f"{where}: {path}: {wall['name']}", PlanError, (None, 2), -limit, limit, "m")
         if len(wall["points"]) > MAX_POINTS:
             raise PlanError(f"{where}: {path}: {wall['name']} has more than the {MAX_POINTS} points a plan may hold")
     for k, door in enumerate(doors):
-        validation.array(door, f"{where}: door {k}", PlanError, (2, 2), -limit, limit, "m")
+        input_checks.array(door, f"{where}: door {k}", PlanError, (2, 2), -limit, limit, "m")
         _add_door(walls, door, f"{where}: door {k} (layer {door_layer})")
     return walls
 

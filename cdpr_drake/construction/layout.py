@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cdpr_drake.common.errors import PlanError
 from cdpr_drake.construction.plan import TOLERANCE, BuildingPlan, Segment, neighbours, point_on_segment
-from cdpr_drake.errors import PlanError
 
 MIN_CUT_FRACTION = 0.25  # shortest cut brick, as a fraction of a full brick
 

@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from cdpr_drake import validation
+from cdpr_drake.common import input_checks
+from cdpr_drake.common.errors import PlanError
 from cdpr_drake.construction.dxf import walls_from_dxf
-from cdpr_drake.errors import PlanError
 
 BRICK_DENSITY = 1900.0  # kg/m^3, fired clay
 
@@ -175,18 +175,18 @@ MAX_BRICKS = 200_000
 
 
 def _number(value, where: str, positive: bool = True, hi: float = 10.0, unit: str = "m") -> float:
-    return validation.number(value, where, PlanError, 0.0, hi, unit, lo_open=positive)
+    return input_checks.number(value, where, PlanError, 0.0, hi, unit, lo_open=positive)
 
 
 def _mapping(value, keys: set[str], where: str, required: tuple[str, ...]) -> dict:
-    return validation.mapping(value, where, PlanError, keys, required)
+    return input_checks.mapping(value, where, PlanError, keys, required)
 
 
 def _points(value, where: str) -> np.ndarray:
-    limit = validation.MAX_COORDINATE
+    limit = input_checks.MAX_COORDINATE
     if isinstance(value, list) and len(value) > MAX_POINTS:
         raise PlanError(f"{where}: {len(value)} points, more than the {MAX_POINTS} a plan may hold")
-    return validation.array(value, f"{where} (a list of [x, y] points)", PlanError, (None, 2), -limit, limit, "m")
+    return input_checks.array(value, f"{where} (a list of [x, y] points)", PlanError, (None, 2), -limit, limit, "m")
 
 
 def _merge_collinear(pts: np.ndarray, closed: bool, where: str) -> np.ndarray:
@@ -228,7 +228,7 @@ def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingP
     if isinstance(brick_data, str):
         if brick_data not in BRICK_FORMATS:
             raise PlanError(
-                f"{source}: brick: unknown format {validation.short(brick_data)}; name one of "
+                f"{source}: brick: unknown format {input_checks.short(brick_data)}; name one of "
                 f"{', '.join(BRICK_FORMATS)} or give {{length, width, height, mass}}"
             )
         brick_data = BRICK_FORMATS[brick_data]
@@ -243,7 +243,7 @@ def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingP
     if brick.width > brick.length:
         raise PlanError(f"{source}: brick width {brick.width} m is larger than its length {brick.length} m")
     joint = _number(data["mortar_joint"], f"{source}: mortar_joint", positive=False)
-    layers = validation.integer(data.get("layers", 2), f"{source}: layers", PlanError, 1, MAX_LAYERS)
+    layers = input_checks.integer(data.get("layers", 2), f"{source}: layers", PlanError, 1, MAX_LAYERS)
     supply = None
     if data.get("supply") is not None:
         supply = _points([data["supply"]], f"{source}: supply")[0]
@@ -255,7 +255,7 @@ def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingP
     for w, wd in enumerate(data["walls"]):
         where = f"{source}: wall {w}"
         wd = _mapping(wd, _WALL_KEYS, where, ("points",))
-        closed = validation.boolean(wd.get("closed", False), f"{where}: closed", PlanError)
+        closed = input_checks.boolean(wd.get("closed", False), f"{where}: closed", PlanError)
         pts = _points(wd["points"], f"{where}: points")
         if len(pts) < (3 if closed else 2):
             raise PlanError(
@@ -274,17 +274,17 @@ def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingP
                     _number(od["width"], f"{where} opening {k}: width", hi=1e5),
                 )
             )
-        name = validation.string(wd.get("name", f"wall {w}"), f"{where}: name", PlanError)
+        name = input_checks.string(wd.get("name", f"wall {w}"), f"{where}: name", PlanError)
         walls.append(Wall(pts, closed, tuple(sorted(openings, key=lambda o: o.start)), name))
     if sum(len(w.points) for w in walls) > MAX_POINTS:
         raise PlanError(f"{source}: walls: more than the {MAX_POINTS} points a plan may hold")
-    name = validation.string(data.get("name", source), f"{source}: name", PlanError)
+    name = input_checks.string(data.get("name", source), f"{source}: name", PlanError)
     return BuildingPlan(brick, joint, tuple(walls), layers, supply, name)
 
 
 def load_plan(path: str) -> BuildingPlan:
     """Reads a plan YAML file (see the module docstring for the schema)."""
-    data = validation.load_yaml(path, PlanError)
+    data = input_checks.load_yaml(path, PlanError)
     return plan_from_dict(data, path, os.path.dirname(os.path.abspath(path)))
 
 
@@ -363,7 +363,7 @@ def validate_geometry(plan: BuildingPlan) -> None:
     brick = plan.brick
     if plan.mortar_joint >= brick.length / 2:
         raise PlanError(f"mortar_joint {plan.mortar_joint} m: must be well below half a brick ({brick.length / 2} m)")
-    validation.integer(plan.layers, "layers", PlanError, 1, MAX_LAYERS)
+    input_checks.integer(plan.layers, "layers", PlanError, 1, MAX_LAYERS)
     length = sum(seg.length for seg in plan.segments)
     bricks = length / plan.module * plan.layers
     if bricks > MAX_BRICKS:

@@ -16,7 +16,7 @@ Before each course after the first the gripper's nozzle traces a mortar bead
 along every run of the course below, at one joint above its top.
 The travel height keeps the carried brick ``clearance`` above the course
 being laid; :func:`check_build` verifies that, that no cable touches a brick
-and that every move passes :func:`cdpr_drake.trajectory_check.check_trajectory`
+and that every move passes :func:`cdpr_drake.planning.checks.check_trajectory`
 with the brick's mass carried.
 """
 
@@ -27,14 +27,14 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
+from cdpr_drake.common.errors import PlanError
 from cdpr_drake.construction.layout import Brick, Course, Run, lay_bricks
 from cdpr_drake.construction.plan import BuildingPlan
-from cdpr_drake.errors import PlanError
-from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.payload import PayloadSchedule
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.trajectory import stop_and_go_path
-from cdpr_drake.workspace import capacity_margin, pose_inside_frame
+from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.trajectories import stop_and_go_path
+from cdpr_drake.statics.payload import PayloadSchedule
+from cdpr_drake.statics.workspace import capacity_margin, pose_inside_frame
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@
 | torque_limit              | Saturation at the winches' torque limits      |                        |
 
 The integral is a discrete state stepped every control period from the
-error at the tick, exactly the sampled loop :mod:`cdpr_drake.control_design`
+error at the tick, exactly the sampled loop :mod:`cdpr_drake.control.design`
 analyses; so the IK, which only the PID reads, is evaluated once per control
 step (when the drivers latch the command), never at the plant's integrator steps.
 
@@ -32,16 +32,16 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import AffineSystem, Multiplexer, Saturation
 
-from cdpr_drake.cable_model import WinchModel
-from cdpr_drake.computed_torque import TaskGains
+from cdpr_drake.cables.winch_law import WinchModel
+from cdpr_drake.common.errors import ConfigError
+from cdpr_drake.common.input_checks import short
+from cdpr_drake.control.computed_torque import TaskGains
 from cdpr_drake.diagrams.station import resolved, rest_state
-from cdpr_drake.errors import ConfigError
-from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.simulation import SimulationConfig
 from cdpr_drake.systems import CableSpaceReference, InverseKinematicsSystem
 from cdpr_drake.systems.computed_torque import ComputedTorqueController
-from cdpr_drake.validation import short
 
 CONTROLLER_INPUTS = {
     "desired_pose": "the reference's [pose; pose_dot] (12; m, rad, m/s, rad/s), pose = [p_WPo; rpy] (task-space plans)",
@@ -136,11 +136,11 @@ def make_cable_controller(
     """The controller of ``config.controller`` as the Diagram ``cable_controller`` (see the module docstring).
 
     ``"pid"``: the paper's IK + cable-space PID + feed-forward. ``"computed_torque"``: the task-space
-    computed-torque controller (:mod:`cdpr_drake.computed_torque`) on the same IK; task space only.
+    computed-torque controller (:mod:`cdpr_drake.control.computed_torque`) on the same IK; task space only.
 
     Args:
         robot: the nominal robot (the controller's model; its EA, no friction).
-        config: resolved settings (:func:`cdpr_drake.loop_setup.setup_loop`): gains one number per cable.
+        config: resolved settings (:func:`cdpr_drake.settings.loop.setup_loop`): gains one number per cable.
         space: "task" (input ``desired_pose``) or "cable" (``desired_cable_lengths``).
         corrected: add the ``length_correction`` input (the catenary nominal model's sag correction).
         theta0: (n,) the spools' start angles (rad) the PID's default state starts at rest at (default: at

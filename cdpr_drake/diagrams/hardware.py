@@ -31,11 +31,11 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 
 from cdpr_drake.diagrams.station import make_station, resolved, rest_state
-from cdpr_drake.feedforward import static_tensions
-from cdpr_drake.kinematics import inverse_kinematics
+from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.lcmtypes import cdpr_command_t, cdpr_status_t
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.feedforward import static_tensions
+from cdpr_drake.settings.simulation import SimulationConfig
 from cdpr_drake.systems import ForwardKinematicsEstimator
 
 COMMAND_CHANNEL = "CDPR_COMMAND"

@@ -12,8 +12,8 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.diagrams.hardware import make_driver_simulator
 from cdpr_drake.diagrams.loop import build_diagram, poses_at, simulator_for
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.simulation import SimulationConfig
 
 
 @dataclass

@@ -36,18 +36,19 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Tr
 from pydrake.trajectories import PiecewisePolynomial
 from pydrake.visualization import MeshcatPoseSliders
 
-from cdpr_drake.cable_model import WinchModel, nominal_unstretched_length
+from cdpr_drake.cables.winch_law import WinchModel, nominal_unstretched_length
+from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.controllers import CONTROLLER_OUTPUT, make_cable_controller
 from cdpr_drake.diagrams.hardware import make_station_interface
 from cdpr_drake.diagrams.station import STATION_OUTPUTS, make_station
-from cdpr_drake.errors import ConfigError
-from cdpr_drake.faults import KINDS, FaultSchedule
-from cdpr_drake.feedforward import FeedforwardPlan, plan_feedforward
-from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
-from cdpr_drake.loop_setup import LoopSetup, check_poses, resolve_loop, setup_loop
-from cdpr_drake.payload import PayloadSchedule
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinematics
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.checks import trajectory_space
+from cdpr_drake.planning.feedforward import FeedforwardPlan, plan_feedforward
+from cdpr_drake.settings.fault_schedule import KINDS, FaultSchedule
+from cdpr_drake.settings.loop import LoopSetup, check_poses, resolve_loop, setup_loop
+from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.statics.payload import PayloadSchedule
 from cdpr_drake.systems import (
     CableSpaceReference,
     CarriedBrickVisualizer,
@@ -60,7 +61,6 @@ from cdpr_drake.systems import (
     TeleopCommand,
     Winches,
 )
-from cdpr_drake.trajectory_check import trajectory_space
 
 SUBSYSTEMS = ("reference", "cable_controller", "cdpr_station")
 """The assembled loop's named parts (the station's own: :data:`cdpr_drake.diagrams.station.STATION_SUBSYSTEMS`)."""
@@ -81,7 +81,7 @@ REFERENCE_OUTPUTS = {
 """What a reference offers a controller (a controller input of one of these names is connected to it)."""
 
 KNOWN_CONTROLLERS = ("pid", "computed_torque")
-"""The controllers the loop check (:mod:`cdpr_drake.control_design`) analyses."""
+"""The controllers the loop check (:mod:`cdpr_drake.control.design`) analyses."""
 
 
 @dataclass(frozen=True)
@@ -126,7 +126,7 @@ class CdprStation:
         gripper: the build's gripper (None unless built with a tool).
         teleop: the teleoperation command (None unless teleoperated).
         loop: the loop's resolved settings and its check at the plan's poses
-            (:class:`cdpr_drake.loop_setup.LoopSetup`; for a custom controller only the settings
+            (:class:`cdpr_drake.settings.loop.LoopSetup`; for a custom controller only the settings
             the station uses are meaningful); ``config`` is ``loop.config``.
     """
 
@@ -398,7 +398,7 @@ def build_diagram(
             platform; or a :class:`PayloadSchedule`, which only the feed-forward
             knows: whoever runs the station changes the platform's inertia in
             the context as payloads are picked and released (as
-            :func:`cdpr_drake.diagrams.build.simulate_build` does).
+            :func:`cdpr_drake.diagrams.construction.simulate_build` does).
         faults: faults to inject; adds the fault monitor and the supervisor.
         tool_length: adds a :class:`Gripper` (and, with Meshcat, the tool and
             the carried brick drawn, the tool ``tool_length`` m long).

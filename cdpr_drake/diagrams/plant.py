@@ -27,7 +27,7 @@ from pydrake.multibody.tree import (
     SpatialInertia,
 )
 
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.model.robot import CableRobot
 
 FRAME_RGBA = np.array((0.65, 0.67, 0.7, 1.0))
 PULLEY_RGBA = np.array((0.15, 0.15, 0.15, 1.0))

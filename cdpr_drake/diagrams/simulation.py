@@ -11,15 +11,15 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake import interrupts
+from cdpr_drake.common import interrupts
+from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.loop import KNOWN_CONTROLLERS, CdprStation, build_diagram, make_simulator, poses_at
-from cdpr_drake.errors import ConfigError
-from cdpr_drake.faults import KINDS, FaultSchedule
-from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.pose import quaternion_wxyz_to_rpy, rotation_error
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
-from cdpr_drake.workspace import cable_failure_margins
+from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.kinematics.pose import quaternion_wxyz_to_rpy, rotation_error
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.fault_schedule import KINDS, FaultSchedule
+from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.statics.workspace import cable_failure_margins
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Stability of the sampled cable-control loop at a static pose: :mod:`cdpr_drake.control_design`'s analysis.
+"""Stability of the sampled cable-control loop at a static pose: :mod:`cdpr_drake.control.design`'s analysis.
 
 Kept under ``diagrams`` for the name users know; the analysis needs no
 Diagram (the plant linearises in numpy, checked against Drake's
@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdpr_drake.control_design import linearize
-from cdpr_drake.loop_setup import resolve_loop
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.control.design import linearize
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.loop import resolve_loop
+from cdpr_drake.settings.simulation import SimulationConfig
 
 
 @dataclass(frozen=True)

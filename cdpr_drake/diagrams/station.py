@@ -33,18 +33,18 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import RandomSource
 
-from cdpr_drake.cable_model import WinchModel, nominal_unstretched_length
+from cdpr_drake.cables.winch_law import WinchModel, nominal_unstretched_length
+from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.plant import add_cdpr_plant
-from cdpr_drake.errors import ConfigError
-from cdpr_drake.faults import FaultSchedule
-from cdpr_drake.feedforward import static_tensions
-from cdpr_drake.kinematics import inverse_kinematics
-from cdpr_drake.loop_setup import resolve_loop
-from cdpr_drake.meshcat_scene import frame_the_robot
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.feedforward import static_tensions
+from cdpr_drake.settings.fault_schedule import FaultSchedule
+from cdpr_drake.settings.loop import resolve_loop
+from cdpr_drake.settings.simulation import SimulationConfig
 from cdpr_drake.systems import CableVisualizer, ForwardKinematicsEstimator, Winches
 from cdpr_drake.systems.platform_pose import PlatformPose
+from cdpr_drake.views.meshcat_scene import frame_the_robot
 
 STATION_SUBSYSTEMS = ("winches", "plant", "estimator")
 """The named parts of the station that mirror the paper's Simscape blocks."""

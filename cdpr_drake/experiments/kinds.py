@@ -12,7 +12,7 @@ A run is ``kind.run(robot_name, params, seed) -> {metric: value}``, a pure
 function of its arguments: the randomness of a run (anchor errors, poses, the
 station's noise through Drake's RandomGenerator) comes from ``seed`` alone.
 A user's function is called ``function(robot, params, seed)`` with the loaded
-:class:`~cdpr_drake.robot.CableRobot` and returns a mapping of its metrics.
+:class:`~cdpr_drake.model.robot.CableRobot` and returns a mapping of its metrics.
 """
 
 from __future__ import annotations
@@ -33,23 +33,23 @@ import numpy as np
 from pydrake.common import RandomGenerator
 
 from cdpr_drake import calibration as cal
+from cdpr_drake.common.errors import ExperimentError
 from cdpr_drake.construction import load_plan
 from cdpr_drake.construction.checks import plan_and_check
 from cdpr_drake.construction.plan import default_plan_path
-from cdpr_drake.diagrams.build import build_config, build_report, simulate_build
+from cdpr_drake.diagrams.construction import build_config, build_report, simulate_build
 from cdpr_drake.diagrams.controllers import user_controller
 from cdpr_drake.diagrams.loop import build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import limit_violations, run
-from cdpr_drake.errors import ExperimentError
-from cdpr_drake.faults import KINDS as FAULT_KINDS
-from cdpr_drake.faults import Fault, FaultSchedule
-from cdpr_drake.kinematics import jacobian
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig, config_for_robot
-from cdpr_drake.statics import stiffness_matrix
-from cdpr_drake.trajectory import default_trajectory
-from cdpr_drake.waypoints import build_trajectory, load_waypoints
-from cdpr_drake.workspace import capacity_margin, compute_workspace, sample_poses, wrench_box
+from cdpr_drake.kinematics.loop_closure import jacobian
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.trajectories import default_trajectory
+from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints
+from cdpr_drake.settings.fault_schedule import KINDS as FAULT_KINDS
+from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
+from cdpr_drake.settings.simulation import SimulationConfig, config_for_robot
+from cdpr_drake.statics.tensions import stiffness_matrix
+from cdpr_drake.statics.workspace import capacity_margin, compute_workspace, sample_poses, wrench_box
 
 ParamType = Any  # float, int, bool, str or "path" (a file, made absolute against the spec's folder)
 

@@ -17,7 +17,7 @@ import pyarrow as pa
 
 from cdpr_drake.experiments.spec import SweepSpec
 from cdpr_drake.experiments.summary import MAX_LEVELS, metric_values
-from cdpr_drake.plotting import save_figure
+from cdpr_drake.views.plots import save_figure
 
 MAX_PANELS = 16
 """At most this many metrics are drawn per figure (the first ones of the spec)."""

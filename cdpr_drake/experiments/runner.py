@@ -29,12 +29,12 @@ import dask
 import pyarrow as pa
 from distributed import Client, KilledWorker, LocalCluster, as_completed, get_worker
 
-from cdpr_drake import interrupts
-from cdpr_drake.errors import ExperimentError
+from cdpr_drake.common import interrupts
+from cdpr_drake.common.errors import ExperimentError
+from cdpr_drake.common.input_checks import short
 from cdpr_drake.experiments.kinds import coerce
 from cdpr_drake.experiments.spec import SweepSpec
 from cdpr_drake.experiments.store import ResultStore
-from cdpr_drake.validation import short
 
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 """The local cluster's workers each run one run at a time on one core: numba's and BLAS's thread pools

@@ -1,6 +1,6 @@
 """A sweep's specification: a job kind, a robot, parameters on a grid or drawn, a base seed.
 
-A spec file (YAML, read by the strict loader of :mod:`cdpr_drake.validation`)::
+A spec file (YAML, read by the strict loader of :mod:`cdpr_drake.common.input_checks`)::
 
     name: tracking_mc               # optional; default: the file's stem
     job: simulate                   # simulate | calibrate | workspace | build | module:function | file.py:function
@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
-from cdpr_drake import validation
-from cdpr_drake.errors import ExperimentError
+from cdpr_drake.common import input_checks
+from cdpr_drake.common.errors import ExperimentError
 from cdpr_drake.experiments.kinds import BUILT_IN, JobKind, job_kind
-from cdpr_drake.presets import PRESETS
+from cdpr_drake.model.presets import PRESETS
 
 DISTRIBUTIONS = {
     "uniform": "[low, high]: uniform between the two",
@@ -185,7 +185,7 @@ def _unravel(index: int, sizes: list[int]) -> list[int]:
 
 def load_spec(path: str) -> SweepSpec:
     """Reads a spec file (see the module docstring); every mistake is an ExperimentError naming the file."""
-    data = validation.load_yaml(path, ExperimentError, validation.SMALL_FILE)
+    data = input_checks.load_yaml(path, ExperimentError, input_checks.SMALL_FILE)
     stem = os.path.splitext(os.path.basename(path))[0]
     return spec_from_dict(data, os.path.dirname(os.path.abspath(path)), stem, source=path)
 
@@ -201,21 +201,21 @@ def spec_from_dict(data: Any, folder: str = ".", default_name: str = "sweep", so
 
 def _spec(data: Any, folder: str, default_name: str, source: str) -> SweepSpec:
     E = ExperimentError
-    data = validation.mapping(data, source, E, _KEYS, required=("job",))
-    job = validation.string(data["job"], "field 'job'", E, 300)
+    data = input_checks.mapping(data, source, E, _KEYS, required=("job",))
+    job = input_checks.string(data["job"], "field 'job'", E, 300)
     kind = job_kind(job, folder)
-    name = validation.string(data.get("name", default_name), "field 'name'", E, 80)
+    name = input_checks.string(data.get("name", default_name), "field 'name'", E, 80)
     description = data.get("description", "")
     if not isinstance(description, str) or len(description) > 2000:
         raise E("field 'description': expected a text of at most 2000 characters")
-    robot = _robot_name(validation.string(data.get("robot", "seed"), "field 'robot'", E, 300), folder)
-    seed = validation.integer(data.get("seed", 0), "field 'seed'", E, 0, _MAX_SEED)
-    runs = validation.integer(data.get("runs", 1), "field 'runs'", E, 1, MAX_RUNS)
+    robot = _robot_name(input_checks.string(data.get("robot", "seed"), "field 'robot'", E, 300), folder)
+    seed = input_checks.integer(data.get("seed", 0), "field 'seed'", E, 0, _MAX_SEED)
+    runs = input_checks.integer(data.get("runs", 1), "field 'runs'", E, 1, MAX_RUNS)
     vary = data.get("vary") or {}
     fixed_in = data.get("fixed") or {}
     for where, block in (("vary", vary), ("fixed", fixed_in)):
         if not isinstance(block, dict) or not all(isinstance(k, str) for k in block):
-            raise E(f"field '{where}': expected a mapping of parameter names, got {validation.short(block)}")
+            raise E(f"field '{where}': expected a mapping of parameter names, got {input_checks.short(block)}")
     both = sorted(set(vary) & set(fixed_in))
     if both:
         raise E(f"parameter '{both[0]}' is both varied and fixed")
@@ -234,7 +234,7 @@ def _spec(data: Any, folder: str, default_name: str, source: str) -> SweepSpec:
         else:
             raise E(
                 f"vary: '{pname}': expected a list (a grid axis) or one of {{{', '.join(DISTRIBUTIONS)}}}: "
-                f"[...], got {validation.short(value)} (a value the same for every run goes under 'fixed')"
+                f"[...], got {input_checks.short(value)} (a value the same for every run goes under 'fixed')"
             )
     fixed = []
     for pname, value in fixed_in.items():
@@ -270,8 +270,8 @@ def _robot_name(name: str, folder: str) -> str:
     path = name if os.path.isabs(name) else os.path.join(folder, name)
     if not os.path.exists(path):
         raise ExperimentError(
-            f"field 'robot': {validation.short(name)} is neither a preset ({', '.join(PRESETS)}) nor a file"
-            f" (looked for {validation.short(path, 120)})"
+            f"field 'robot': {input_checks.short(name)} is neither a preset ({', '.join(PRESETS)}) nor a file"
+            f" (looked for {input_checks.short(path, 120)})"
         )
     return os.path.abspath(path)
 
@@ -291,27 +291,27 @@ def _value(pname: str, value: Any, kind: JobKind, folder: str, where: str) -> An
     """One parameter value checked against its declared type (a callable's: any number, flag or name)."""
     E = ExperimentError
     if pname == "robot":
-        return _robot_name(validation.string(value, where, E, 300), folder)
+        return _robot_name(input_checks.string(value, where, E, 300), folder)
     expected = None if kind.parameters is None else kind.parameters[pname]
     if expected is None:
         if isinstance(value, bool | int | float | str):
             if isinstance(value, float) and not math.isfinite(value):
                 raise E(f"{where}: expected a finite number, got {value}")
             return value
-        raise E(f"{where}: expected a number, true/false or a name, got {validation.short(value)}")
+        raise E(f"{where}: expected a number, true/false or a name, got {input_checks.short(value)}")
     if expected is bool:
-        return validation.boolean(value, where, E)
+        return input_checks.boolean(value, where, E)
     if expected is int:
-        return validation.integer(value, where, E, -(2**31), 2**31 - 1)
+        return input_checks.integer(value, where, E, -(2**31), 2**31 - 1)
     if expected is float:
-        return validation.number(value, where, E)
+        return input_checks.number(value, where, E)
     if expected == "path":
-        text = validation.string(value, where, E, 300)
+        text = input_checks.string(value, where, E, 300)
         path = text if os.path.isabs(text) else os.path.join(folder, text)
         if not os.path.exists(path):
-            raise E(f"{where}: no such file {validation.short(path, 120)}")
+            raise E(f"{where}: no such file {input_checks.short(path, 120)}")
         return os.path.abspath(path)
-    return validation.string(value, where, E, 300)
+    return input_checks.string(value, where, E, 300)
 
 
 def _axis(pname: str, values: list, kind: JobKind, folder: str) -> tuple:
@@ -339,9 +339,9 @@ def _same_type(values: list, where: str) -> list:
 def _linspace(pname: str, args: Any) -> list:
     where = f"vary: '{pname}': linspace"
     if not isinstance(args, list) or len(args) != 3:
-        raise ExperimentError(f"{where}: expected [start, stop, count], got {validation.short(args)}")
-    start, stop = (validation.number(a, where, ExperimentError) for a in args[:2])
-    count = validation.integer(args[2], f"{where} count", ExperimentError, 1, MAX_RUNS)
+        raise ExperimentError(f"{where}: expected [start, stop, count], got {input_checks.short(args)}")
+    start, stop = (input_checks.number(a, where, ExperimentError) for a in args[:2])
+    count = input_checks.integer(args[2], f"{where} count", ExperimentError, 1, MAX_RUNS)
     return [float(v) for v in np.linspace(start, stop, count)]
 
 
@@ -349,10 +349,12 @@ def _distribution(pname: str, form: Any, args: Any, kind: JobKind, folder: str) 
     E = ExperimentError
     where = f"vary: '{pname}'"
     if form not in DISTRIBUTIONS:
-        raise E(f"{where}: unknown distribution {validation.short(form)} (expected one of {', '.join(DISTRIBUTIONS)})")
+        raise E(
+            f"{where}: unknown distribution {input_checks.short(form)} (expected one of {', '.join(DISTRIBUTIONS)})"
+        )
     where = f"{where}: {form}"
     if not isinstance(args, list):
-        raise E(f"{where}: expected a list, {DISTRIBUTIONS[form]}, got {validation.short(args)}")
+        raise E(f"{where}: expected a list, {DISTRIBUTIONS[form]}, got {input_checks.short(args)}")
     expected = None if kind.parameters is None else kind.parameters.get(pname)
     if form == "choice":
         if not args:
@@ -360,17 +362,17 @@ def _distribution(pname: str, form: Any, args: Any, kind: JobKind, folder: str) 
         values = [_value(pname, v, kind, folder, f"{where}[{i}]") for i, v in enumerate(args)]
         return Distribution("choice", tuple(_same_type(values, where)))
     if len(args) != 2:
-        raise E(f"{where}: expected two numbers, {DISTRIBUTIONS[form]}, got {validation.short(args)}")
+        raise E(f"{where}: expected two numbers, {DISTRIBUTIONS[form]}, got {input_checks.short(args)}")
     if form == "integers":
         if expected not in (int, None):
             raise E(f"{where}: the parameter is not a whole number")
-        lo, hi = (validation.integer(a, where, E, -(2**31), 2**31 - 1) for a in args)
+        lo, hi = (input_checks.integer(a, where, E, -(2**31), 2**31 - 1) for a in args)
         if lo > hi:
             raise E(f"{where}: low {lo} is above high {hi}")
         return Distribution(form, (lo, hi))
     if expected not in (float, None):
         raise E(f"{where}: the parameter is not a real number (use a list or choice for it)")
-    a, b = (validation.number(v, where, E) for v in args)
+    a, b = (input_checks.number(v, where, E) for v in args)
     if form in ("uniform", "loguniform") and a > b:
         raise E(f"{where}: low {a:g} is above high {b:g}")
     if form == "loguniform" and a <= 0:
@@ -387,8 +389,8 @@ def _metrics(value: Any, kind: JobKind) -> tuple[str, ...]:
             raise E(f"field 'metrics': a {kind.name} job's metrics must be listed (the keys its function returns)")
         return kind.default_metrics
     if not isinstance(value, list) or not value:
-        raise E(f"field 'metrics': expected a list of metric names, got {validation.short(value)}")
-    names = [validation.string(v, f"metrics[{i}]", E, 80) for i, v in enumerate(value)]
+        raise E(f"field 'metrics': expected a list of metric names, got {input_checks.short(value)}")
+    names = [input_checks.string(v, f"metrics[{i}]", E, 80) for i, v in enumerate(value)]
     if len(set(names)) != len(names):
         raise E("field 'metrics': a metric is listed twice")
     if kind.metrics is not None:

@@ -23,9 +23,9 @@ import time
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from cdpr_drake.errors import ExperimentError
+from cdpr_drake.common.errors import ExperimentError
+from cdpr_drake.common.files import file_mode, write_json_atomic
 from cdpr_drake.experiments.spec import SweepSpec
-from cdpr_drake.io_utils import file_mode, write_json_atomic
 
 RESULTS = "results.parquet"
 PARTS = "parts"

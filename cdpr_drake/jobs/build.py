@@ -19,16 +19,17 @@ import time
 
 import numpy as np
 
-from cdpr_drake import interrupts, plotting
+from cdpr_drake.common import interrupts
+from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.construction.checks import BuildCheck, plan_and_check
 from cdpr_drake.construction.plan import BuildingPlan, default_plan_path, load_plan
 from cdpr_drake.construction.sequence import BuildSequence
-from cdpr_drake.diagrams.build import BuildResult, build_config, build_report, simulate_build
+from cdpr_drake.diagrams.construction import BuildResult, build_config, build_report, simulate_build
 from cdpr_drake.diagrams.simulation import limit_violations
-from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
-from cdpr_drake.meshcat_scene import make_meshcat
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import SimulationConfig
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.views import plots
+from cdpr_drake.views.meshcat_scene import make_meshcat
 
 
 def load_plan_or_default(path: str | None) -> BuildingPlan:
@@ -62,7 +63,7 @@ def run_build(
     """Plans, checks and simulates the build of ``plan``; writes the results into ``out``; returns the report.
 
     The set is written beside an earlier one and replaces it only when complete, ``build_report.json``
-    last (:func:`cdpr_drake.io_utils.staged_results`), so
+    last (:func:`cdpr_drake.common.files.staged_results`), so
     a folder holding one holds the whole set; ``interrupted`` in it is true when
     the run was stopped early or a signal came while the files were written.
     ``planned``: the result of :func:`plan_and_check`, if the caller has it, and ``planning_seconds``
@@ -111,12 +112,12 @@ def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, 
     report["violations"] = limit_violations(report["slack_events"], report["max_tension_n"], robot)
     write_text_atomic(os.path.join(out, "bricks.csv"), bricks_csv(result))
     write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())
-    plotting.build_figures(result, out)
+    plots.build_figures(result, out)
     # One part per brick: from its pick to the next brick's (the mortar pass before a course included).
     t_end = float(result.log.t[-1])
     picks = sequence.pick_times[1:]
     edges = np.r_[sequence.trajectory.start_time(), picks[picks < t_end], np.nextafter(t_end, np.inf)]
-    plotting.simulation_figures(result.log, robot, out, segments=edges, part_name="brick")
+    plots.simulation_figures(result.log, robot, out, segments=edges, part_name="brick")
     report["interrupted"] = bool(report["interrupted"] or interrupts.received() is not None)
     write_json_atomic(report_path, report)  # last: its presence says the set is complete
     return report

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdpr_drake import calibration as cal
-from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.workspace import sample_poses
+from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.statics.workspace import sample_poses
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from cdpr_drake.conditioning import conditioning
-from cdpr_drake.kinematics import inverse_kinematics, jacobian
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.kinematics.conditioning import conditioning
+from cdpr_drake.kinematics.loop_closure import inverse_kinematics, jacobian
+from cdpr_drake.model.robot import CableRobot
 
 
 def robot_summary(robot: CableRobot) -> str:

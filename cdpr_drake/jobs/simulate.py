@@ -2,7 +2,7 @@
 
 Writes into the output folder ``metrics.json`` (last: a folder holding one
 holds the whole set), ``recording.html``, ``diagram.dot`` and the plots of
-:func:`cdpr_drake.plotting.simulation_figures`.
+:func:`cdpr_drake.views.plots.simulation_figures`.
 """
 
 from __future__ import annotations
@@ -13,22 +13,23 @@ from dataclasses import dataclass
 from pydrake.geometry import Meshcat
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake import interrupts, plotting
+from cdpr_drake.common import interrupts
+from cdpr_drake.common.errors import CdprError, TrajectoryError
+from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.common.input_checks import parse_integer, parse_number, short
 from cdpr_drake.diagrams.controllers import user_controller
 from cdpr_drake.diagrams.lcm_loop import run_over_lcm
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import limit_violations, run, slack_events
-from cdpr_drake.errors import CdprError, TrajectoryError
-from cdpr_drake.faults import Fault, FaultSchedule
-from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
-from cdpr_drake.meshcat_scene import make_meshcat
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.scenario import Scenario
-from cdpr_drake.sim_config import SimulationConfig, config_for_robot, load_config
-from cdpr_drake.trajectory import default_trajectory
-from cdpr_drake.trajectory_check import check_trajectory
-from cdpr_drake.validation import parse_integer, parse_number, short
-from cdpr_drake.waypoints import build_trajectory, load_waypoints
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.checks import check_trajectory
+from cdpr_drake.planning.trajectories import default_trajectory
+from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints
+from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
+from cdpr_drake.settings.scenario import Scenario
+from cdpr_drake.settings.simulation import SimulationConfig, config_for_robot, load_config
+from cdpr_drake.views import plots
+from cdpr_drake.views.meshcat_scene import make_meshcat
 
 WALL_SECONDS_PER_CABLE_STEP = 150e-6
 """About what one cable step of an 8-cable station costs on a 2-core machine with drawing (s), for the note."""
@@ -45,8 +46,8 @@ class SimulateResult:
 
 
 def load_settings(path: str | None, robot_name: str | None = None) -> SimulationConfig:
-    """The settings file at ``path`` (:func:`cdpr_drake.sim_config.load_config`); without one, the
-    settings shipped for the preset ``robot_name`` (:func:`cdpr_drake.sim_config.config_for_robot`),
+    """The settings file at ``path`` (:func:`cdpr_drake.settings.simulation.load_config`); without one, the
+    settings shipped for the preset ``robot_name`` (:func:`cdpr_drake.settings.simulation.config_for_robot`),
     else the defaults."""
     if path is not None:
         return load_config(path)
@@ -112,11 +113,11 @@ def simulate_job(
     """Simulates, then writes the plots, diagram.dot, recording.html and (last) metrics.json into ``out``.
 
     The plan is checked first, as ``cdpr-drake trajectory`` checks it
-    (:func:`cdpr_drake.trajectory_check.check_trajectory`: lengths, tensions with
+    (:func:`cdpr_drake.planning.checks.check_trajectory`: lengths, tensions with
     the motion's inertia, winch torques, the frame); a plan that breaks a limit is
     refused with the finding unless ``allow_violations``. The set is written
     beside an earlier one and replaces it only when complete (``metrics.json``
-    last; :func:`cdpr_drake.io_utils.staged_results`), so a full disk or a
+    last; :func:`cdpr_drake.common.files.staged_results`), so a full disk or a
     failure leaves the earlier result whole. Its
     ``interrupted`` is true when the run was stopped early or a signal came
     while the files were written; ``violations`` lists the robot's limits the
@@ -155,7 +156,7 @@ def simulate_job(
     with interrupts.deferred(), staged_results(out, "metrics.json") as staging:
         write_text_atomic(os.path.join(staging, "diagram.dot"), log.graphviz)
         write_text_atomic(os.path.join(staging, "recording.html"), meshcat.StaticHtml())
-        plotting.simulation_figures(log, robot, staging)
+        plots.simulation_figures(log, robot, staging)
         m = dict(log.metrics)
         m["violations"] = limit_violations(
             m["slack_events"], m["max_tension_n"], robot, m["max_position_error_m"], m["tracking_tolerance_m"]
@@ -166,8 +167,9 @@ def simulate_job(
 
 
 def scenario_job(scenario: Scenario, out: str, **kwargs) -> SimulateResult | LcmResult:
-    """Runs a :class:`cdpr_drake.scenario.Scenario`: the direct loop (:func:`simulate_job`, ``kwargs`` passed on),
-    or with ``hardware.enabled`` the loop over LCM against the driver simulator (:func:`lcm_job`)."""
+    """Runs a :class:`cdpr_drake.settings.scenario.Scenario`: the direct loop (:func:`simulate_job`,
+    ``kwargs`` passed on), or with ``hardware.enabled`` the loop over LCM against the driver simulator
+    (:func:`lcm_job`)."""
     robot, traj, space = plan_motion(scenario.robot, scenario.waypoints or None, scenario.mode or None,
                                      scenario.space or None)  # fmt: skip
     config = scenario.config()

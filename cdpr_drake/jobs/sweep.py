@@ -12,12 +12,12 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from cdpr_drake import interrupts
+from cdpr_drake.common import interrupts
+from cdpr_drake.common.files import write_json_atomic
 from cdpr_drake.experiments.plots import sweep_figures
 from cdpr_drake.experiments.runner import SweepOutcome, execute, run_sweep
 from cdpr_drake.experiments.spec import SweepSpec, load_spec
 from cdpr_drake.experiments.summary import summarize, summary_lines
-from cdpr_drake.io_utils import write_json_atomic
 
 
 @dataclass(frozen=True)

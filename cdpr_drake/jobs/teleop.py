@@ -5,11 +5,11 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from cdpr_drake import interrupts
+from cdpr_drake.common import interrupts
 from cdpr_drake.diagrams.loop import build_teleop_diagram, make_simulator
-from cdpr_drake.meshcat_scene import make_meshcat
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.systems.teleop import refusal_message
+from cdpr_drake.views.meshcat_scene import make_meshcat
 
 STOP_BUTTON = "Stop teleop"
 

@@ -12,10 +12,10 @@ import os
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake import plotting
-from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.trajectory_check import TrajectoryReport, check_trajectory
+from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.checks import TrajectoryReport, check_trajectory
+from cdpr_drake.views import plots
 
 
 def write_cable_csv(path: str, robot: CableRobot, t: np.ndarray, lengths: np.ndarray, rates: np.ndarray) -> None:
@@ -38,7 +38,7 @@ def trajectory_job(
     """Checks ``traj`` against the robot's limits and writes the job's files into ``out``; the report.
 
     The files replace an earlier set in ``out`` only once all are written (``trajectory_check.json`` last;
-    :func:`cdpr_drake.io_utils.staged_results`): a full disk leaves the earlier set whole."""
+    :func:`cdpr_drake.common.files.staged_results`): a full disk leaves the earlier set whole."""
     report = check_trajectory(robot, traj, space, rate_hz=rate_hz, v_max=v_max, a_max=a_max)
     with staged_results(out, "trajectory_check.json") as staging:  # an earlier set stays whole until this one is
         write_cable_csv(
@@ -57,7 +57,7 @@ def trajectory_job(
             "max_tension_n": float(np.nanmax(report.tensions)) if finite else None,
         }
         write_json_atomic(os.path.join(staging, "trajectory_check.json"), summary)
-        plotting.time_series(
+        plots.time_series(
             report.times,
             [(report.lengths, "-", "")],
             "cable length (m)",
@@ -65,7 +65,7 @@ def trajectory_job(
             os.path.join(staging, "cable_lengths.png"),
             labels=robot.cable_names,
         )
-        plotting.time_series(
+        plots.time_series(
             report.times,
             [(report.poses[:, :3], "-", "")],
             "platform position (m)",

@@ -1,7 +1,7 @@
 """The tune job (``cdpr-drake tune``): the loop designed from the robot's model, printed and written as settings.
 
 The settings file holds every field of the run's resolved
-:class:`cdpr_drake.sim_config.SimulationConfig` that the design chose (the
+:class:`cdpr_drake.settings.simulation.SimulationConfig` that the design chose (the
 controller, the cable step, the gains), so that ``simulate --config`` runs
 exactly the loop that was checked.
 """
@@ -14,11 +14,11 @@ import numpy as np
 import yaml
 from pydrake.trajectories import PiecewisePolynomial
 
+from cdpr_drake.common.files import write_text_atomic
 from cdpr_drake.diagrams.loop import plan_poses
-from cdpr_drake.io_utils import write_text_atomic
-from cdpr_drake.loop_setup import LoopSetup, check_poses, setup_loop
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.sim_config import AUTO, SimulationConfig
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.loop import LoopSetup, check_poses, setup_loop
+from cdpr_drake.settings.simulation import AUTO, SimulationConfig
 
 
 @dataclass(frozen=True)

@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 
-from cdpr_drake import plotting
-from cdpr_drake.conditioning import conditioning
-from cdpr_drake.io_utils import staged_results, write_json_atomic, write_text_atomic
-from cdpr_drake.meshcat_scene import frame_the_robot, make_meshcat, workspace_point_cloud
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.statics import tension_distribution
-from cdpr_drake.workspace import WorkspaceResult, compute_workspace, wrench_box
+from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.kinematics.conditioning import conditioning
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.statics.tensions import tension_distribution
+from cdpr_drake.statics.workspace import WorkspaceResult, compute_workspace, wrench_box
+from cdpr_drake.views import plots
+from cdpr_drake.views.meshcat_scene import frame_the_robot, make_meshcat, workspace_point_cloud
 
 
 def workspace_job(
@@ -39,8 +39,8 @@ def workspace_job(
     summary = {"robot": robot.name, **result.summary(), "wall_seconds": time.perf_counter() - t0}
     with staged_results(out, "workspace.json") as staging:  # an earlier set stays whole until this one is
         write_json_atomic(os.path.join(staging, "workspace.json"), summary)
-        plotting.workspace_slices(result, robot, os.path.join(staging, "workspace_slices.png"))
-        plotting.workspace_3d(result, robot, os.path.join(staging, "workspace_3d.png"))
+        plots.workspace_slices(result, robot, os.path.join(staging, "workspace_slices.png"))
+        plots.workspace_3d(result, robot, os.path.join(staging, "workspace_3d.png"))
         meshcat = make_meshcat("localhost")
         frame_the_robot(meshcat, robot)
         workspace_point_cloud(meshcat, result)

@@ -1,7 +1,7 @@
 """The gripper of a build: which brick it holds, and where in the platform frame, as Context state.
 
 The held brick changes at pick and release events between simulation steps
-(:func:`cdpr_drake.diagrams.build.simulate_build` calls :meth:`Gripper.hold`
+(:func:`cdpr_drake.diagrams.construction.simulate_build` calls :meth:`Gripper.hold`
 and :meth:`Gripper.release` on the root context); the dynamics of a carried
 brick are the platform's spatial inertia, set in the plant's context.
 """

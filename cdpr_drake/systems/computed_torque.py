@@ -1,4 +1,7 @@
-"""ComputedTorqueController: task-space computed-torque control (:mod:`cdpr_drake.computed_torque`) as a system."""
+"""ComputedTorqueController: the task-space computed-torque law as a system.
+
+The law is in :mod:`cdpr_drake.control.computed_torque`.
+"""
 
 from __future__ import annotations
 
@@ -6,16 +9,16 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from cdpr_drake.computed_torque import TaskGains, error_map
-from cdpr_drake.kinematics import jacobian
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.control.computed_torque import TaskGains, error_map
+from cdpr_drake.kinematics.loop_closure import jacobian
+from cdpr_drake.model.robot import CableRobot
 
 
 class ComputedTorqueController(LeafSystem):
     """The wrench of a task-space PID on the pose error through the platform's inertia, as cable tensions,
     on an inner cable-space PD.
 
-    The law is :mod:`cdpr_drake.computed_torque`'s. The pose error's integral is
+    The law is :mod:`cdpr_drake.control.computed_torque`'s. The pose error's integral is
     state, stepped every ``control_period``; the torque is computed from the
     inputs when the drivers latch it.
 

@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from cdpr_drake.cable_model import stretched_length
-from cdpr_drake.kinematics import PoseTracker, frame_diagonal, track_pose
-from cdpr_drake.robot import CableRobot
+from cdpr_drake.cables.winch_law import stretched_length
+from cdpr_drake.kinematics.loop_closure import PoseTracker, frame_diagonal, track_pose
+from cdpr_drake.model.robot import CableRobot
 
 
 class ForwardKinematicsEstimator(LeafSystem):
     """Levenberg-Marquardt FK every ``period`` s, warm-started from its last estimate.
 
     The measured (unstretched) lengths are stretched by the planned tensions
-    (:func:`cdpr_drake.cable_model.stretched_length`, the exact law, nominal EA)
+    (:func:`cdpr_drake.cables.winch_law.stretched_length`, the exact law, nominal EA)
     before the solve. Measured lengths are never exactly consistent (encoder
     quantisation, the stretch of tensions that differ from the planned ones),
     so a warm solve counts as on the right branch when its RMS length residual

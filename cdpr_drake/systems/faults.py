@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from cdpr_drake.faults import KINDS
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.workspace import cable_failure_margins
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.fault_schedule import KINDS
+from cdpr_drake.statics.workspace import cable_failure_margins
 
 # Detection rules' thresholds (per cable), documented in docs/reliability.md.
 BREAK_FRACTION = 0.6  # tension correction below -0.6 f_planned (and -1 N) ...
@@ -56,7 +56,7 @@ class FaultMonitor(LeafSystem):
     Input ports: torque (n), feedforward_torque (n), feedforward_tensions (n),
     measured_spool_state (2n), desired_spool_state (2n).
     Output ports: any_fault (1); detection_times (4n), time of the first detection
-    per kind (rows in :data:`cdpr_drake.faults.KINDS` order) and cable, inf if none.
+    per kind (rows in :data:`cdpr_drake.settings.fault_schedule.KINDS` order) and cable, inf if none.
     """
 
     def __init__(self, robot: CableRobot, period: float, theta0: np.ndarray) -> None:
@@ -143,7 +143,7 @@ class Supervisor(LeafSystem):
     On the first ``fault`` > 0.5 it freezes the planned pose (or lengths) with
     zero velocity, and the feed-forward: the robot holds. If the fault is a
     cable break and the remaining cables cannot hold the platform statically
-    where it is (:func:`cdpr_drake.workspace.cable_failure_margins` < 0), a
+    where it is (:func:`cdpr_drake.statics.workspace.cable_failure_margins` < 0), a
     task-space plan instead lowers the platform at ``lower_speed`` to
     ``floor_z`` and holds it there.
 

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from cdpr_drake.cable_model import WinchModel, length_reference, spool_reference
+from cdpr_drake.cables.winch_law import WinchModel, length_reference, spool_reference
 
 
 class InverseKinematicsSystem(LeafSystem):
     """IK of a pose plan (paper eq. 1) with cable rates (eq. 2), stretch-compensated.
 
     The spools pay out the nominal model's unstretched length under the planned
-    tensions (:func:`cdpr_drake.cable_model.nominal_unstretched_length`).
+    tensions (:func:`cdpr_drake.cables.winch_law.nominal_unstretched_length`).
 
     Args:
         model: the controller's (nominal) winch model.
@@ -22,7 +22,7 @@ class InverseKinematicsSystem(LeafSystem):
         pose_trajectory (12): [pose; pose_dot], pose = [p_WPo; rpy], from a TrajectorySource.
         feedforward_tensions (n): planned tensions (N), for the stretch compensation.
         length_correction (n): added to the unstretched lengths paid out (m): the sag's
-            (:class:`cdpr_drake.feedforward.FeedforwardPlan`); only with ``corrected``.
+            (:class:`cdpr_drake.planning.feedforward.FeedforwardPlan`); only with ``corrected``.
     Output ports:
         spool_state (2n): desired [theta; theta_dot] of the spools (rad, rad/s).
         desired_pose (6): the planned pose.

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from cdpr_drake.cable_model import PLATFORM_STATE_SIZE
-from cdpr_drake.pose import quaternion_wxyz_to_rpy
+from cdpr_drake.cables.winch_law import PLATFORM_STATE_SIZE
+from cdpr_drake.kinematics.pose import quaternion_wxyz_to_rpy
 
 
 class PlatformPose(LeafSystem):

@@ -8,9 +8,9 @@ from pydrake.geometry import Rgba, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.framework import LeafSystem
 
-from cdpr_drake.robot import CableRobot
-from cdpr_drake.statics import tension_distribution
-from cdpr_drake.workspace import capacity_margin, pose_inside_frame
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.statics.tensions import tension_distribution
+from cdpr_drake.statics.workspace import capacity_margin, pose_inside_frame
 
 
 class TeleopCommand(LeafSystem):

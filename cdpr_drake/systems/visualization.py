@@ -20,8 +20,9 @@ from pydrake.geometry import Box, Cylinder, Meshcat, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-from cdpr_drake.cable_model import PLATFORM_STATE_SIZE, rotation_from_quaternion
-from cdpr_drake.meshcat_scene import (
+from cdpr_drake.cables.winch_law import PLATFORM_STATE_SIZE, rotation_from_quaternion
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.views.meshcat_scene import (
     BRICK_RGBA,
     CARRIED_PATH,
     MARK_RGBA,
@@ -31,7 +32,6 @@ from cdpr_drake.meshcat_scene import (
     TOOL_RGBA,
     tension_colors,
 )
-from cdpr_drake.robot import CableRobot
 
 
 def _platform_pose(x: np.ndarray, R: np.ndarray) -> RigidTransform:

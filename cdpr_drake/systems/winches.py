@@ -7,7 +7,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from cdpr_drake.cable_model import (
+from cdpr_drake.cables.winch_law import (
     PLATFORM_STATE_SIZE,
     WinchModel,
     cable_tensions,
@@ -17,14 +17,14 @@ from cdpr_drake.cable_model import (
     winch_step,
     winch_step_catenary,
 )
-from cdpr_drake.faults import FaultSchedule
+from cdpr_drake.settings.fault_schedule import FaultSchedule
 
 
 class Winches(LeafSystem):
     """n winches, their cables and their encoders, stepped together every ``time_step`` seconds.
 
     Each step (at t_k, from the state at t_k) evaluates every cable once
-    (:func:`cdpr_drake.cable_model.cable_tensions`), keeps the tensions and
+    (:func:`cdpr_drake.cables.winch_law.cable_tensions`), keeps the tensions and
     their force on the platform for the plant to integrate over the step, and
     steps the spools by semi-implicit Euler under the motor torques. Every
     ``control_period`` the motor drivers latch the commanded torque (clipped to
@@ -49,7 +49,7 @@ class Winches(LeafSystem):
         default_torque: (n,) the torques (N m) the drivers apply while ``spool_torque`` is unconnected (default:
             none, the input must be connected or fixed).
         catenary: the cables are elastic catenaries of the model's weight per metre
-            (:func:`cdpr_drake.cable_model.cable_tensions_catenary`), each warm-started
+            (:func:`cdpr_drake.cables.winch_law.cable_tensions_catenary`), each warm-started
             from its previous step (the ``catenary_state`` group); else straight.
 
     Input ports:

@@ -23,15 +23,15 @@ import numpy as np
 import yaml as pyyaml
 
 from cdpr_drake.calibration import read_calibration_csv
+from cdpr_drake.common.errors import CdprError
 from cdpr_drake.construction import load_plan
 from cdpr_drake.diagrams.simulation import simulate
-from cdpr_drake.errors import CdprError
-from cdpr_drake.kinematics import forward_kinematics, inverse_kinematics
-from cdpr_drake.presets import SHIPPED_CASPR_DIR
-from cdpr_drake.robot import POSITIVE_MIN, RANGES, CableRobot
-from cdpr_drake.sim_config import load_config
-from cdpr_drake.trajectory import default_trajectory, sample_times
-from cdpr_drake.waypoints import build_trajectory, load_waypoints
+from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinematics
+from cdpr_drake.model.presets import SHIPPED_CASPR_DIR
+from cdpr_drake.model.robot import POSITIVE_MIN, RANGES, CableRobot
+from cdpr_drake.planning.trajectories import default_trajectory, sample_times
+from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints
+from cdpr_drake.settings.simulation import load_config
 
 HOSTILE_SCALARS = (
     "1" + "0" * 400,

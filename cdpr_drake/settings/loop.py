@@ -1,0 +1,233 @@
+"""A run's control loop: its "auto" settings resolved from the robot's model, and checked before the run.
+
+:func:`setup_loop` is what every station calls: the cable step from the
+robot's fastest modes, the gains of the chosen controller (the PID designed by
+:func:`cdpr_drake.control.design.design_pid`, or the computed-torque
+controller's from its natural frequency), and the sampled loop checked at the
+plan's poses, refused when unstable or short of gain margin.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdpr_drake.common.errors import ConfigError
+from cdpr_drake.control.computed_torque import TaskGains, computed_torque_gains, natural_frequency
+from cdpr_drake.control.design import (
+    REFUSE_MARGIN,
+    LoopGains,
+    LoopReport,
+    PidDesign,
+    PidGains,
+    analyse,
+    auto_time_step,
+    check_loop,
+    design_pid,
+    largest_stable_step,
+    linear_plants,
+)
+from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.model.robot import GRAVITY_W, CableRobot
+from cdpr_drake.planning.feedforward import static_tensions
+from cdpr_drake.settings.simulation import SimulationConfig
+
+
+@dataclass(frozen=True)
+class LoopSetup:
+    """A run's loop, resolved from its settings and checked at the plan's poses.
+
+    Attributes:
+        config: the settings with every "auto" replaced by its number (time_step, the gains as one
+            tuple per cable, tracking_tolerance, ct_frequency_hz).
+        gains: the loop's linear gains on the encoders (the PID's diagonal, or the computed-torque
+            controller's linearisation).
+        reports: the loop at each checked pose.
+        stable_step: the largest stable cable step (s).
+        poses: (K, 6) the checked poses.
+        design: the PID design when gains were "auto" (else None).
+    """
+
+    config: SimulationConfig
+    gains: LoopGains
+    reports: tuple[LoopReport, ...]
+    stable_step: float
+    poses: np.ndarray
+    design: PidDesign | None = None
+
+    @property
+    def met(self) -> bool:
+        """Every damping and margin target met at every checked pose."""
+        return all(r.ok for r in self.reports)
+
+    @property
+    def worst(self) -> LoopReport:
+        """The report with the smallest gain margin (then the least damping)."""
+        return min(self.reports, key=lambda r: (r.gain_margin, r.least_damped.damping))
+
+
+def check_poses(robot: CableRobot, poses: np.ndarray, count: int = 5) -> np.ndarray:
+    """Up to ``count`` poses of ``poses`` (T, 6) that span them: the first, the last, and the extremes in x, y, z."""
+    poses = np.atleast_2d(np.asarray(poses, float))
+    picks = [0, poses.shape[0] - 1]
+    for axis in range(3):
+        picks += [int(np.argmin(poses[:, axis])), int(np.argmax(poses[:, axis]))]
+    out: list[np.ndarray] = []
+    scale = 1e-3 * max(float(np.linalg.norm(robot.frame_box[1] - robot.frame_box[0])), 1e-9)
+    for k in picks:
+        if all(np.linalg.norm(poses[k, :3] - p[:3]) > scale or np.abs(poses[k, 3:] - p[3:]).max() > 1e-3 for p in out):
+            out.append(poses[k])
+        if len(out) == count:
+            break
+    return np.array(out)
+
+
+def tracking_tolerance(robot: CableRobot, config) -> float:
+    """The run's position-error tolerance (m): the setting, or 1e-3 of the frame's diagonal when "auto"."""
+    if config.tracking_tolerance != "auto":
+        return float(config.tracking_tolerance)
+    return 1e-3 * float(np.linalg.norm(robot.frame_box[1] - robot.frame_box[0]))
+
+
+TAUT_FRACTION = 0.1
+"""With ``tension_margin: auto`` every planned tension is at least this fraction of the platform's weight."""
+
+
+def auto_tension_margin(robot: CableRobot) -> float:
+    """The feed-forward's tension margin (N) when "auto": enough that every planned tension is at least
+    :data:`TAUT_FRACTION` of the platform's weight (a robot whose f_min is 0 would otherwise plan slack
+    cables; a floor tied to f_max instead pulls an oversized robot's cables against each other so hard that
+    their geometric stiffness turns the platform over)."""
+    weight = robot.mass * float(np.linalg.norm(GRAVITY_W))
+    return float(max(0.0, np.max(TAUT_FRACTION * weight - robot.f_min)))
+
+
+MIN_ENCODER_COUNTS = 4096
+"""The coarsest encoder ``encoder_counts: auto`` chooses (12 bits)."""
+MAX_ENCODER_COUNTS = 2**24
+"""The finest (24 bits)."""
+
+
+def auto_encoder_counts(robot: CableRobot, poses: np.ndarray, tensions: np.ndarray) -> int:
+    """Counts per turn (a power of two) whose length step 2 pi rho / counts is at most a tenth of the smallest
+    cable stretch l f / EA at ``poses`` (K, 6) under ``tensions`` (K, n), within [4096, 2^24]."""
+    stretch = [
+        inverse_kinematics(robot, pose) * np.maximum(f, robot.f_min) / robot.cable_EA
+        for pose, f in zip(np.atleast_2d(poses), np.atleast_2d(tensions), strict=True)
+    ]
+    step = 0.1 * max(float(np.min(stretch)), 1e-12)
+    counts = float(np.max(2 * np.pi * robot.spool_radius / step))
+    return int(min(max(2 ** math.ceil(math.log2(max(counts, 1.0))), MIN_ENCODER_COUNTS), MAX_ENCODER_COUNTS))
+
+
+def _per_cable(value, designed: np.ndarray, name: str, n: int) -> np.ndarray:
+    if value == "auto":
+        return designed
+    array = np.broadcast_to(np.asarray(value, float), (n,)) if np.ndim(value) == 0 else np.asarray(value, float)
+    if array.shape != (n,):
+        raise ConfigError(f"field '{name}': {array.size} gains for a robot of {n} cables")
+    return np.array(array, float)
+
+
+def _pid_setup(robot: CableRobot, config, poses: np.ndarray, tensions: np.ndarray) -> LoopSetup:
+    """The PID's gains (designed where "auto") in ``config`` and their loop at ``poses``."""
+    n = robot.n_cables
+    config_gains = (config.kp, config.ki, config.kd)
+    design = design_pid(robot, config, poses, tensions) if config.gains_auto else None
+    kp, ki, kd = (
+        _per_cable(getattr(config, name), getattr(design.gains, name) if design else np.zeros(n), name, n)
+        for name in ("kp", "ki", "kd")
+    )
+    try:
+        config = config.replace(kp=tuple(kp.tolist()), ki=tuple(ki.tolist()), kd=tuple(kd.tolist()))
+    except ConfigError as e:
+        if design is None:
+            raise
+        raise ConfigError(
+            f"the gains designed for robot '{robot.name}' are beyond the settings' ranges ({e}): its winches "
+            f"(rotor_inertia up to {np.max(robot.rotor_inertia):.4g} kg m^2, spool_radius "
+            f"{np.min(robot.spool_radius):.4g} m) need gains no cable controller here takes; check those fields"
+        ) from None
+    gains = PidGains(kp, ki, kd).loop()
+    all_auto = all(g == "auto" for g in config_gains)
+    reports = design.reports if design is not None and all_auto else check_loop(robot, config, gains, poses, tensions)
+    return LoopSetup(config, gains, reports, 0.0, poses, design)
+
+
+def setup_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
+    """Resolves ``config``'s "auto" settings for ``robot`` and checks the loop at ``poses`` (K, 6).
+
+    Raises ConfigError, naming the largest stable step, for a ``time_step`` the
+    robot's fastest modes make unstable; and, naming the pose and the margin, for
+    gains whose loop is unstable or has a gain margin below :data:`REFUSE_MARGIN`.
+    """
+    setup = resolve_loop(robot, config, poses)
+    worst = setup.worst
+    if not worst.stable or worst.gain_margin < REFUSE_MARGIN:
+        c = setup.config
+        state = "unstable" if not worst.stable else f"gain margin {worst.gain_margin:.2f} < {REFUSE_MARGIN:g}"
+        raise ConfigError(
+            f"the {c.controller} loop of '{robot.name}' is {state} at pose "
+            f"[{', '.join(f'{v:.4g}' for v in worst.pose)}] (spectral radius {worst.spectral_radius:.4f}); "
+            f"design gains with: cdpr-drake tune --robot {robot.name} --out settings.yaml"
+        )
+    return setup
+
+
+def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
+    """:func:`setup_loop` without the refusal of an unstable loop (a refused step still raises)."""
+    poses = np.atleast_2d(np.asarray(poses, float))
+    n = robot.n_cables
+    ea_scale = 1.0 + config.ea_error
+    if config.tension_margin == "auto":
+        config = config.replace(tension_margin=auto_tension_margin(robot))
+    tensions = static_tensions(robot, poses, float(config.tension_margin))  # the loop's equilibria
+    held = np.all(np.isfinite(tensions), axis=1)  # a pose no tensions hold has no equilibrium to check
+    if not held.any():
+        raise ConfigError(f"robot '{robot.name}': no tensions within its limits hold the platform at the plan's poses")
+    poses, tensions = poses[held], tensions[held]
+    stable = largest_stable_step(robot, poses, ea_scale, tensions)
+    if config.time_step == "auto":
+        config = config.replace(time_step=auto_time_step(config.control_period, stable))
+    elif config.time_step > stable:
+        auto = auto_time_step(config.control_period, stable)
+        raise ConfigError(
+            f"time_step {config.time_step:g} s: the cables and spools of '{robot.name}' are unstable at this step "
+            f"(the largest stable step is {stable:.3g} s; time_step: auto takes {auto:.3g} s)"
+        )
+    if config.encoder_counts == "auto":
+        config = config.replace(encoder_counts=auto_encoder_counts(robot, poses, tensions))
+    if config.tracking_tolerance == "auto":
+        config = config.replace(tracking_tolerance=tracking_tolerance(robot, config))
+    if config.controller == "computed_torque":  # the inner PD: the PID's kp and kd, designed or given
+        pid = _pid_setup(robot, config, poses, tensions)
+        config = pid.config.replace(ki=tuple(0.0 for _ in range(n)))
+        design = pid.design
+        if config.ct_frequency_hz == "auto":
+            omega, lam = natural_frequency(robot, config, poses, np.asarray(config.kp), np.asarray(config.kd), tensions)
+            config = config.replace(ct_frequency_hz=omega / (2 * np.pi), ct_regularization=lam)
+        task = TaskGains.from_config(config)
+        gains_at = [computed_torque_gains(robot, pose, task) for pose in poses]
+        plants = linear_plants(robot, poses, ea_scale, tensions)
+        reports = tuple(analyse(p, g, config) for p, g in zip(plants, gains_at, strict=True))
+        gains = gains_at[0]
+    else:
+        pid = _pid_setup(robot, config, poses, tensions)
+        config, gains, reports, design = pid.config, pid.gains, pid.reports, pid.design
+    return LoopSetup(config, gains, reports, stable, poses, design)
+
+
+__all__ = [
+    "MAX_ENCODER_COUNTS",
+    "MIN_ENCODER_COUNTS",
+    "TAUT_FRACTION",
+    "LoopSetup",
+    "auto_encoder_counts",
+    "auto_tension_margin",
+    "check_poses",
+    "resolve_loop",
+    "setup_loop",
+    "tracking_tolerance",
+]
