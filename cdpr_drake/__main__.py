@@ -8,11 +8,12 @@ KeyboardInterrupt traceback or a silent death.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from collections.abc import Sequence
 
-from cdpr_drake import interrupts
+from cdpr_drake.common import interrupts
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -29,9 +30,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         interrupts.note_keyboard_interrupt()
         name = signal.Signals(interrupts.received() or signal.SIGINT).name
-        print(f"error: interrupted ({name}) while starting; nothing was done", file=sys.stderr)
-        interrupts.exit_on_signal()
-        return interrupts.exit_code()
+        print(f"error: interrupted ({name}) while starting; nothing was done", file=sys.stderr, flush=True)
+        # Nothing was done, so nothing is to be cleaned up: end here, so that no KeyboardInterrupt still in
+        # flight in an import can reach the interpreter's exit and turn 128 + N into a death by the signal.
+        os._exit(interrupts.exit_code())
 
 
 if __name__ == "__main__":
