@@ -303,10 +303,21 @@ def _calibrate(args: argparse.Namespace) -> int:
             raise CdprError(f"--{name}: expected {lo} .. {hi}, got {getattr(args, name)}")
     for name in ("anchor_error", "noise"):
         _in_range(name, getattr(args, name), 0.0, 1.0, " m")
+    for name in ("reading_noise", "length_noise"):
+        _in_range(name, getattr(args, name), 1e-9, 1.0, " m")
     nominal = _robot(args)
     if args.data is not None and not args.data.strip():
         raise CdprError("--data: an empty path (give the CSV, or --simulate for a simulated calibration)")
-    job = CalibrationJob(args.lasers, args.data, args.poses, args.seed, args.anchor_error, args.noise)
+    job = CalibrationJob(
+        args.lasers,
+        args.data,
+        args.poses,
+        args.seed,
+        args.anchor_error,
+        args.noise,
+        args.reading_noise,
+        args.length_noise,
+    )
     bar = ProgressBar(f"calibrate {nominal.name}")
     try:
         outcome = calibrate_job(nominal, job, args.out, progress=bar)
@@ -513,7 +524,8 @@ def _parser() -> argparse.ArgumentParser:
     tune.add_argument("--out", default="settings.yaml", help="the settings file to write (default settings.yaml)")
     cal = add(
         "calibrate",
-        "Calibrate the frame anchors from laser-to-plane distances (real CSV or simulated).",
+        "Calibrate the frame anchors from laser-to-plane distances, or (--lasers none) from the redundant cable "
+        "lengths alone (real CSV or simulated).",
         "cdpr-drake calibrate --simulate --lasers three --noise 5e-5 --out results/calibration",
     )
     source = cal.add_mutually_exclusive_group(required=True)
@@ -523,12 +535,23 @@ def _parser() -> argparse.ArgumentParser:
         "pose x, y, z (m), roll, pitch, yaw (deg)",
     )
     source.add_argument("--simulate", action="store_true", help="simulate a true robot with anchor errors")
-    cal.add_argument("--lasers", choices=["one", "three"], default="three", help="laser rig (default three)")
+    cal.add_argument(
+        "--lasers",
+        choices=["one", "three", "none"],
+        default="three",
+        help="laser rig (default three); none: self-calibration of the anchors and encoder offsets (n > 6)",
+    )
     cal.add_argument("--poses", type=_integer_argument, default=60, help="simulated poses (default 60)")
     cal.add_argument(
         "--anchor-error", type=_number_argument, default=5e-3, help="simulated anchor error std, m (default 5e-3)"
     )
     cal.add_argument("--noise", type=_number_argument, default=5e-5, help="simulated laser noise std, m (default 5e-5)")
+    cal.add_argument(
+        "--reading-noise", type=_number_argument, default=1e-4, help="the lasers' noise std the fit assumes, m (1e-4)"
+    )
+    cal.add_argument(
+        "--length-noise", type=_number_argument, default=1e-5, help="the encoders' noise std the fit assumes, m (1e-5)"
+    )
     cal.add_argument("--seed", type=_integer_argument, default=0, help="random seed of the simulation")
     cal.add_argument("--out", default="results/calibration", help="output folder")
     tel = add(

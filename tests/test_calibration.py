@@ -133,23 +133,89 @@ def test_a_seeded_random_study_has_no_local_minimum():
     rng = np.random.default_rng(2026)
     for case in range(10):
         robot, true, commanded, lasers, noise, L, d = _random_case(rng, case)
-        result = cal.calibrate_laser_plane(robot, L, d, lasers, initial_poses=commanded)
+        result = cal.calibrate_laser_plane(
+            robot, L, d, lasers, initial_poses=commanded, reading_noise=noise, length_noise=1e-6
+        )
         assert result.fit_ok, case
         assert result.residual_rms_after < 2 * noise, case
         assert _anchor_rms(result, true) < 0.5e-3, case
 
 
-def test_without_commanded_poses_fit_ok_tells_a_local_minimum_from_a_fit():
-    # The same kind of cases started from the nominal FK poses only: fit_ok must say the truth, True
-    # exactly when the anchors are within 0.5 mm (some such cases do end in a local minimum).
+def test_without_commanded_poses_the_starts_reach_the_global_minimum_and_say_so():
+    # The same kind of cases started from the nominal FK poses only (those starts alone ended in local minima
+    # in 2 of 8 such cases): every fit reaches the truth, and fit_ok says it.
     rng = np.random.default_rng(2027)
-    good = 0
     for case in range(8):
         robot, true, _, lasers, noise, L, d = _random_case(rng, case)
-        result = cal.calibrate_laser_plane(robot, L, d, lasers)
-        assert result.fit_ok == (_anchor_rms(result, true) < 0.5e-3), case
-        good += result.fit_ok
-    assert good >= 4
+        result = cal.calibrate_laser_plane(robot, L, d, lasers, reading_noise=noise, length_noise=1e-6)
+        assert _anchor_rms(result, true) < 0.2e-3, case
+        assert result.fit_ok, case
+
+
+def test_one_start_ends_in_a_local_minimum_the_starts_do_not():
+    # seed_crossed, 6.9 mm anchor errors and encoder offsets, 59 poses, a random rig, started without the
+    # commanded poses: from the nominal model's FK poses from home alone the fit ends 90 mm off; the starts
+    # (and the moves between them) reach the truth.
+    from cdpr_drake.calibration import problem
+
+    robot = CableRobot.preset("seed_crossed")
+    rng = np.random.default_rng(1001)
+    error, offsets = rng.uniform(2e-3, 10e-3), rng.uniform(-5e-3, 5e-3, 8)
+    noise, count = float(rng.uniform(1e-5, 1e-4)), int(rng.integers(30, 61))
+    lasers = cal.random_laser_rig(robot, rng)
+    true = robot.replace(frame_anchors=robot.frame_anchors + rng.normal(0, error, robot.frame_anchors.shape))
+    poses = sample_poses(robot, count, rng, max_angle=np.deg2rad(10))
+    held = poses + np.c_[rng.normal(0, error, (count, 3)), rng.normal(0, np.deg2rad(2), (count, 3))]
+    L, d = cal.simulate_laser_measurements(true, held, lasers, noise_std=noise, rng=rng, length_offsets=offsets)
+    blocks = ("frame_anchors", "length_offsets")
+    result = cal.calibrate_laser_plane(robot, L, d, lasers, parameters=blocks, reading_noise=noise, length_noise=1e-6)
+    assert result.fit_ok and _anchor_rms(result, true) < 0.1e-3
+    np.testing.assert_allclose(result.length_offsets, offsets, atol=0.1e-3)
+    layout = problem.parameter_layout(blocks, problem.PARAMETERS, robot, 3)
+    gauge = 1e3 * problem.gauge_rows(layout, robot, "planar")
+    plane = cal.BASE_PLANE
+    one = problem.JointProblem(
+        robot, L, d, [tuple(map(np.asarray, x)) for x in lasers], plane, layout, gauge, 6, noise / 1e-6
+    )
+    alone = one.solve(200).x[: 3 * robot.n_cables].reshape(-1, 3) + robot.frame_anchors
+    aligned = cal.align_frame(alone, true.frame_anchors)
+    assert np.sqrt(np.mean(np.sum((aligned - true.frame_anchors) ** 2, axis=1))) > 10e-3
+
+
+def test_self_calibration_from_nominal_fk_reaches_the_truth_on_a_random_ten_cable_robot():
+    # The case issue 29 reported: 5 mm anchor errors, 3 mm encoder offsets, started from the nominal model's FK
+    # poses (up to 0.1 rad off): it ended 46 mm off with fit_ok False; now at the truth.
+    from cdpr_drake.model.random_robots import random_robot
+
+    rng = np.random.default_rng(29)
+    robot = random_robot(rng, 10, 1.5, "spatial")
+    true = robot.replace(frame_anchors=robot.frame_anchors + rng.normal(0, 5e-3, robot.frame_anchors.shape))
+    poses = sample_poses(robot, 40, rng, max_angle=np.deg2rad(10))
+    held = poses + np.c_[rng.normal(0, 5e-3, (40, 3)), rng.normal(0, np.deg2rad(2), (40, 3))]
+    offsets = rng.uniform(-3e-3, 3e-3, 10)
+    L, _ = cal.simulate_laser_measurements(true, held, [], length_offsets=offsets)
+    result = cal.calibrate_self(robot, L, length_noise=1e-6)
+    assert result.fit_ok and _anchor_rms(result, true, "spatial") < 1e-5
+    np.testing.assert_allclose(result.length_offsets, offsets, atol=1e-5)
+    # The commanded poses are taken too, as the first start.
+    again = cal.calibrate_self(robot, L, length_noise=1e-6, initial_poses=poses)
+    assert again.fit_ok and again.start == "the commanded poses"
+
+
+def test_fit_ok_means_at_the_stated_noise():
+    true, poses = _setup(5e-3, 40, seed=3)
+    lasers = cal.laser_rig("three", SEED)
+    L, d = cal.simulate_laser_measurements(true, poses, lasers, noise_std=1e-4, rng=np.random.default_rng(3))
+    # Readings with 0.1 mm noise fit when the lasers are said to have it, not when they are said to be 10 x
+    # better: the residual is then far above the noise the user stated.
+    assert cal.calibrate_laser_plane(SEED, L, d, lasers, reading_noise=1e-4).fit_ok
+    tight = cal.calibrate_laser_plane(SEED, L, d, lasers, reading_noise=1e-5, length_noise=1e-6)
+    assert not tight.fit_ok and tight.readings_rms > 3e-5
+    for bad in (0.0, -1e-4, float("nan"), 2.0):
+        with pytest.raises(cal.CalibrationError, match="reading_noise"):
+            cal.calibrate_laser_plane(SEED, L, d, lasers, reading_noise=bad)
+    with pytest.raises(cal.CalibrationError, match="length_noise"):
+        cal.calibrate_self(SEED, L, length_noise=0.0)
 
 
 @pytest.mark.parametrize(
@@ -199,6 +265,14 @@ def test_cli_calibrate_writes_a_loadable_robot(tmp_path, capsys):
     robot = CableRobot.from_yaml(str(tmp_path / "calibrated_robot.yaml"))
     report = json.loads((tmp_path / "calibration_report.json").read_text())
     assert robot.n_cables == 8 and report["fit_ok"] and report["anchor_error_rms_m"] < 0.5e-3
+
+
+def test_cli_self_calibration_from_the_lengths_alone(tmp_path, capsys):
+    from cdpr_drake.cli import main
+
+    assert main(["calibrate", "--simulate", "--lasers", "none", "--poses", "40", "--out", str(tmp_path)]) == 0
+    report = json.loads((tmp_path / "calibration_report.json").read_text())
+    assert report["fit_ok"] and report["anchor_error_rms_m"] < 1e-5 and report["start"] == "the commanded poses"
 
 
 def test_cli_calibrate_refuses_to_write_a_robot_from_a_bad_fit(tmp_path):

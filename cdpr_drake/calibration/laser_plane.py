@@ -13,6 +13,8 @@ from cdpr_drake.calibration.problem import (
     Identifiability,
     JointProblem,
     check_lengths,
+    check_noise,
+    default_starts,
     gauge_rows,
     identifiability,
     parameter_layout,
@@ -21,7 +23,7 @@ from cdpr_drake.calibration.problem import (
 )
 from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import CalibrationError
-from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinematics
+from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.model.robot import CableRobot
 
 
@@ -34,21 +36,27 @@ def calibrate_laser_plane(
     parameters: Sequence[str] = ("frame_anchors",),
     *,
     fixed_orientation: bool = False,
+    reading_noise: float = 1e-4,
+    length_noise: float = 1e-5,
     gauge_weight: float = 1e3,
-    length_weight: float = 10.0,
+    length_weight: float | None = None,
     max_nfev: int = 200,
-    accept_rms: float = 2e-4,
+    accept_rms: float | None = None,
     allow_unidentifiable: bool = False,
     initial_poses: np.ndarray | None = None,
     progress=None,
 ) -> CalibrationResult:
     """Identifies ``parameters`` from laser distances to a plane (paper eq. 4, made to work).
 
-    One sparse least-squares problem over the parameters and the M poses
-    together (see :class:`JointProblem`): the readings and the cable lengths
-    the true robot has at each pose, started from the nominal model's FK
-    poses, with an analytic sparse Jacobian and Jacobian scaling. No pose is
-    recomputed by FK inside a residual.
+    One least-squares problem over the parameters and the M poses together
+    (see :class:`~cdpr_drake.calibration.problem.JointProblem`): the readings
+    and the cable lengths the true robot has at each pose, each over its
+    sensor's noise, with an analytic Jacobian; no pose is recomputed by FK
+    inside a residual. It is run from several starts and the lowest cost kept
+    (:func:`~cdpr_drake.calibration.problem.default_starts`: the commanded
+    poses when given, the nominal model's FK poses from home and its best ones,
+    and a fit with the orientation held level first), so the answer does not
+    hang on one start's luck.
 
     Args:
         nominal_robot: the model before calibration.
@@ -60,20 +68,20 @@ def calibrate_laser_plane(
         parameters: blocks among :data:`PARAMETERS`.
         fixed_orientation: treat the robot as a 3-DoF Cartesian mechanism whose
             orientation is held at zero (the paper's working case).
+        reading_noise, length_noise: the standard deviations of the lasers' and
+            the encoders' readings (m): they weight the residuals and set what
+            "at the noise" means for ``fit_ok``.
         gauge_weight: weight of the convention rows fixing the gauge.
         length_weight: weight of the length residuals against the readings'
-            (1: the encoders and the lasers are trusted alike, per metre).
-        max_nfev: the solver's evaluation budget.
+            (default reading_noise / length_noise).
+        max_nfev: the solver's evaluation budget per start.
         accept_rms: an RMS reading or length residual (m) above which the fit is
-            not to be used (fit_ok False); the measurements' noise is far smaller.
+            not to be used; default :data:`ACCEPT_FACTOR` times each noise.
         allow_unidentifiable: return a fit (fit_ok False) when the poses and
             lasers cannot identify the parameters, instead of raising.
         initial_poses: (M, 6) where the robot was sent (the commanded poses):
-            the start. Without them each pose starts at the nominal model's
-            least-squares FK pose reached from home, which the lengths'
-            inconsistency (the errors being identified) can put on another
-            branch: give them when you have them (docs/calibration.md).
-        progress: called with the fraction of the evaluation budget used.
+            the first start.
+        progress: called with the fraction of the work done.
 
     Raises:
         CalibrationError: bad data, or (unless ``allow_unidentifiable``) a setup
@@ -87,34 +95,14 @@ def calibrate_laser_plane(
     plane = check_plane(plane)
     limit = input_checks.MAX_COORDINATE
     s_meas = input_checks.array(distances, "distances", CalibrationError, (L.shape[0], len(lasers)), -limit, limit, "m")
+    weight, accept = check_noise(reading_noise, length_noise, length_weight, accept_rms)
     layout = parameter_layout(parameters, PARAMETERS, nominal_robot, len(lasers))
     gauge = gauge_weight * gauge_rows(layout, nominal_robot, "planar")
     dof = 3 if fixed_orientation else 6
-    problem = JointProblem(nominal_robot, L, s_meas, lasers, plane, layout, gauge, dof, length_weight, initial_poses)
+    problem = JointProblem(nominal_robot, L, s_meas, lasers, plane, layout, gauge, dof, weight)
     require_identifiable(problem, allow_unidentifiable, f"{L.shape[0]} poses and {len(lasers)} laser(s)")
-    result = solve_and_report(problem, nominal_robot, layout, lasers, max_nfev, accept_rms, progress)
-    if result.fit_ok or fixed_orientation or initial_poses is not None:
-        return result
-    # The encoder lengths are inconsistent for the nominal model by the very errors being identified,
-    # so the start poses (the least-squares poses reached from home) can be on another branch of FK.
-    # A fit that failed is retried once from FK's global best fits, and the better fit kept.
-    retry = JointProblem(
-        nominal_robot,
-        L,
-        s_meas,
-        lasers,
-        plane,
-        layout,
-        gauge,
-        dof,
-        length_weight,
-        forward_kinematics(nominal_robot, L).pose,
-    )
-    try:
-        second = solve_and_report(retry, nominal_robot, layout, lasers, max_nfev, accept_rms, progress)
-    except CalibrationError:  # the retry turned a laser parallel to the plane: keep the first fit
-        return result
-    return second if second.residual_rms_after < result.residual_rms_after else result
+    starts = default_starts(problem, initial_poses, max_nfev)
+    return solve_and_report(problem, nominal_robot, layout, lasers, max_nfev, accept, progress, starts)
 
 
 def observability(

@@ -6,17 +6,25 @@ robot's cable lengths there less their zero offsets: L_j + delta = l(x_j).
 
 Identification (paper eq. 4, with the plain difference of the readings rather
 than the paper's phi = d_exp^2 - d_mes^2: the same zero, better scaled) is one
-sparse least-squares problem over the parameters and all M poses together:
-the residuals are the readings' errors s(x_j) - s_meas (k per pose) and the
-cable lengths the true robot must have, l(x_j) - L_j - delta (n per pose),
-started from the nominal model's FK poses, with an analytic sparse Jacobian
-(scipy's least_squares, trust region, x_scale="jac"). The first version of
-this module recomputed each pose by FK inside every residual and assumed the
-robot sat at the least-squares pose of *commanded* lengths; on the seed robot,
-whose yaw the cable lengths barely see near level, that pose swings 20 to 30
-degrees for 5 mm anchor errors, and the fit stopped in local minima
-(docs/calibration.md). The report's identification Jacobian is the reduced
-one: per pose, the rows against theta with the pose's own columns projected out.
+least-squares problem over the parameters and all M poses together: the
+residuals are the readings' errors s(x_j) - s_meas (k per pose) and the cable
+lengths the true robot must have, l(x_j) - L_j - delta (n per pose), each
+over its sensor's noise, with an analytic Jacobian. It is solved by
+Levenberg-Marquardt with the poses eliminated at each step (the Schur
+complement, as in bundle adjustment: :meth:`JointProblem.solve`). The report's
+identification Jacobian is the reduced one: per pose, the rows against theta
+with the pose's own columns projected out.
+
+Starts (:func:`solve_from_starts`). The encoder lengths are inconsistent for
+the nominal model by the very errors being identified, so its FK poses can be
+tens of degrees off (on the seed robot, whose yaw the lengths barely see near
+level, 20 to 40 degrees for 5 mm anchor errors) and one start can end in a
+local minimum. The fit is run from several starts and the lowest cost kept:
+the commanded poses (when given); the nominal model's FK poses reached from
+home; its globally best FK poses; and a continuation, the same problem with
+the orientation held at zero (a 3-DoF fit, whose parameters land near the
+truth's basin), then the poses by FK of that model. docs/calibration.md has
+the study behind the choice.
 
 Gauge. Plane readings do not change when the whole frame slides in x, y or
 turns about the plane's normal (3 directions); cable lengths alone do not see
@@ -31,6 +39,8 @@ Point anchors only (pulley radii are ignored by calibration).
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,14 +48,18 @@ from scipy import sparse
 from scipy.optimize import least_squares
 
 from cdpr_drake.calibration.lasers import Laser
-from cdpr_drake.common.errors import CalibrationError
+from cdpr_drake.common.errors import CalibrationError, CdprError
 from cdpr_drake.kinematics.loop_closure import forward_kinematics
 from cdpr_drake.kinematics.pose import rotation_matrices
 from cdpr_drake.model.robot import CableRobot
 
 PARAMETERS = ("frame_anchors", "platform_anchors", "length_offsets", "laser_mounting")
-# least_squares settings of both identifications: trust region, Jacobian scaling, run to convergence.
-_SOLVER = dict(method="trf", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+# The outer solve of variable projection: MINPACK, run to convergence (its own tests stop it).
+_PROJECTED = dict(xtol=1e-15, ftol=1e-15, gtol=1e-15)
+_PROJECTED_ROUNDS = 3
+# The first Levenberg-Marquardt damping, relative to the normal matrix's diagonal: a cautious first step
+# (1e-3 jumped, from the commanded poses, into another basin than scipy's trust region found).
+_FIRST_DAMPING = 1.0
 
 
 def check_lengths(robot: CableRobot, lengths) -> np.ndarray:
@@ -190,11 +204,13 @@ class CalibrationResult:
             (readings and weighted lengths) at the start and at the solution (m).
         report: the identifiability of the chosen poses at the solution.
         iterations: function evaluations of the solver.
-        fit_ok: the fit is to be used: identifiable, and the readings' and the
-            lengths' RMS residuals came down to ``accept_rms`` (a larger one means
-            the solver stopped in a local minimum).
+        fit_ok: the fit is to be used: identifiable, finite, and the readings' and
+            the lengths' RMS residuals came down to the noise (:func:`acceptance`;
+            a larger one means no start reached the global minimum, or the data
+            do not fit the model).
         readings_rms, lengths_rms: RMS residual of the laser readings and of the
             cable lengths at the solution (m).
+        start: the start the kept fit came from; starts_tried: how many were run.
     """
 
     robot: CableRobot
@@ -209,6 +225,8 @@ class CalibrationResult:
     fit_ok: bool = True
     readings_rms: float = 0.0
     lengths_rms: float = 0.0
+    start: str = ""
+    starts_tried: int = 1
 
 
 # ------------------------------------------------------------- the pose model
@@ -295,9 +313,6 @@ def _readings(p, R, lasers, nu, c, layout: _Layout) -> _Readings:
 
 
 # ------------------------------------------------------------- identification
-_DENSE_MAX = 4_000_000  # Jacobian entries up to which the trust region is solved exactly (dense)
-
-
 class JointProblem:
     """Identification with the M poses as unknowns beside the parameters theta.
 
@@ -325,6 +340,7 @@ class JointProblem:
         self.z0 = np.r_[np.zeros(P), np.asarray(poses)[:, :dof].ravel()]
         self.k = k
         rows_per_pose = k + n
+        self.rows = rows_per_pose
         rows = np.arange(M * rows_per_pose).reshape(M, rows_per_pose, 1)
         own = P + dof * np.arange(M)[:, None] + np.arange(dof)
         cols = np.concatenate([np.broadcast_to(np.arange(P), (M, P)), own], axis=1)[:, None, :]
@@ -355,13 +371,19 @@ class JointProblem:
 
     def _blocks(self, z):
         """Per pose, the rows against theta (M, k + n, P) and against its own coordinates (M, k + n, dof)."""
+        _, theta_rows, x_rows = self._linearized(z)
+        return theta_rows, x_rows
+
+    def _linearized(self, z):
+        """The residuals per pose (M, k + n) and their rows against theta and the pose (see :meth:`_blocks`)."""
         _, x, lengths, read = self._terms(z)
         to_coords = np.zeros((x.shape[0], 6, 6))  # twist -> [p; rpy]: d/d rpy = d/dw E(rpy)
         to_coords[:, :3, :3] = np.eye(3)
         to_coords[:, 3:, 3:] = _rpy_rate_matrices(x[:, 3:])
+        per_pose = np.concatenate([read.s - self.s_meas, self.w * lengths.rho], axis=1)
         theta_rows = np.concatenate([read.s_theta, self.w * lengths.rho_theta], axis=1)
         x_rows = np.concatenate([read.s_x, self.w * lengths.rho_x], axis=1) @ to_coords
-        return theta_rows, x_rows[..., : self.dof]
+        return per_pose, theta_rows, x_rows[..., : self.dof]
 
     def jacobian(self, z):
         theta_rows, x_rows = self._blocks(z)
@@ -381,42 +403,383 @@ class JointProblem:
         T, X = self._blocks(z)
         return (T - X @ (np.linalg.pinv(X) @ T)).reshape(-1, self.layout.total)
 
-    def solve(self, max_nfev: int, progress=None):
+    def solve(self, max_nfev: int, progress=None, z0: np.ndarray | None = None) -> Solution:
+        """Levenberg-Marquardt from ``z0`` (default :attr:`z0`), each step by the Schur complement.
+
+        The normal equations are block-arrow: theta against every pose, each
+        pose against itself only. Each step eliminates the poses (a 6 x 6
+        system each, batched) and solves the reduced P x P system for theta,
+        then back-substitutes the poses: the cost of a step grows with M, not
+        with M^2 (bundle adjustment's reduced camera system). Damping by
+        Marquardt's scaling (the normal matrix's diagonal), updated by
+        Nielsen's rule.
+        """
+        P, dof = self.layout.total, self.dof
+        G = self.G
+        z = np.array(self.z0 if z0 is None else z0, float)
         calls = [0]
 
-        def fun(z):
+        def evaluate(z):
             calls[0] += 1
             if progress:
                 progress(min(1.0, calls[0] / max_nfev))
-            return self.residual(z)
+            try:
+                with np.errstate(all="ignore"):
+                    res, T, X = self._linearized(z)
+            except CalibrationError:  # a step that turns a laser parallel to the plane is no step
+                return np.inf, None, None, None, None
+            gauge = G @ z[:P]
+            with np.errstate(all="ignore"):
+                cost = 0.5 * (float(np.sum(res**2)) + float(gauge @ gauge))
+            return cost, res, T, X, gauge
 
-        # The exact trust-region solver (dense) where it fits; LSMR's inexact steps on the sparse
-        # matrix take more evaluations to the same point.
-        dense = self.shape[0] * self.shape[1] <= _DENSE_MAX
-        jac = (lambda z: self.jacobian(z).toarray()) if dense else self.jacobian
-        return least_squares(fun, self.z0, jac=jac, max_nfev=max_nfev, **_SOLVER)
+        cost, res, T, X, gauge = evaluate(z)
+        if not np.isfinite(cost):
+            return Solution(z, calls[0], cost, False)
+        mu, nu, converged = 0.0, 2.0, False
+        eye = np.eye(dof)
+        while calls[0] < max_nfev and not converged:
+            H_tt = np.einsum("mrp,mrq->pq", T, T) + G.T @ G
+            H_tx = np.einsum("mrp,mrd->mpd", T, X)
+            H_xx = np.einsum("mrd,mre->mde", X, X)
+            g_t = np.einsum("mrp,mr->p", T, res) + G.T @ gauge
+            g_x = np.einsum("mrd,mr->md", X, res)
+            D_t = np.maximum(np.diag(H_tt), 1e-30)
+            D_x = np.maximum(np.einsum("mdd->md", H_xx), 1e-30)
+            if mu == 0.0:
+                mu = _FIRST_DAMPING
+            while calls[0] < max_nfev:
+                A = H_xx + mu * D_x[:, :, None] * eye
+                A_inv = np.linalg.inv(A)
+                A_inv_H_xt = A_inv @ H_tx.transpose(0, 2, 1)  # (M, dof, P)
+                A_inv_g_x = np.einsum("mde,me->md", A_inv, g_x)
+                S = H_tt + np.diag(mu * D_t) - np.einsum("mpd,mdq->pq", H_tx, A_inv_H_xt)
+                b = -g_t + np.einsum("mpd,md->p", H_tx, A_inv_g_x)
+                d_t = np.linalg.solve(S, b) if P else np.zeros(0)
+                d_x = -(A_inv_g_x + np.einsum("mdp,p->md", A_inv_H_xt, d_t))
+                step = np.r_[d_t, d_x.ravel()]
+                if np.linalg.norm(step) <= 1e-14 * (np.linalg.norm(z) + 1e-14):
+                    converged = True
+                    break
+                g = np.r_[g_t, g_x.ravel()]
+                predicted = 0.5 * float(step @ (mu * np.r_[D_t, D_x.ravel()] * step - g))
+                trial = evaluate(z + step)
+                gain = (cost - trial[0]) / predicted if predicted > 0 and np.isfinite(trial[0]) else -1.0
+                if gain > 0:
+                    converged = cost - trial[0] <= 1e-12 * cost
+                    z = z + step
+                    cost, res, T, X, gauge = trial
+                    mu *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
+                    nu = 2.0
+                    break
+                mu *= nu
+                nu *= 2.0
+                if mu > 1e20:
+                    converged = True
+                    break
+        return Solution(z, calls[0], cost, converged)
+
+    def solve_projected(self, max_nfev: int, progress=None, z0: np.ndarray | None = None) -> Solution:
+        """Variable projection for lengths alone (no laser): the poses eliminated exactly, then polished.
+
+        Each evaluation puts every pose at the current model's least-squares
+        FK pose (the compiled FK, warm from the last), so the outer problem is
+        over theta alone, its Jacobian the reduced one (Kaufman's); scipy's
+        MINPACK Levenberg-Marquardt solves it. Where one pose's orientation is
+        barely seen by the lengths (the seed robot's yaw near level) the joint
+        problem crawls along the valley that eliminating the poses removes.
+        The joint Levenberg-Marquardt (:meth:`solve`) then polishes theta and
+        the poses together.
+        """
+        if self.k or self.dof != 6:
+            raise CalibrationError("variable projection is for self-calibration: six-DoF poses, no laser")
+        P, M = self.layout.total, self.L.shape[0]
+        z = np.array(self.z0 if z0 is None else z0, float)
+        state = {"theta": None, "poses": z[P:].reshape(M, 6).copy()}
+
+        def at(theta: np.ndarray) -> np.ndarray:
+            if state["theta"] is None or not np.array_equal(state["theta"], theta):
+                U, S, delta, _ = _unpack(theta, self.layout, self.robot, self.lasers)
+                model = self.robot.replace(frame_anchors=U, platform_anchors=S)
+                guess = state["poses"]
+                fk = forward_kinematics(model, self.L + delta, initial_guess=guess, fallback=False, max_iterations=200)
+                state["theta"], state["poses"] = theta.copy(), fk.pose
+            return np.r_[theta, np.asarray(state["poses"]).ravel()]
+
+        calls = [0]
+
+        def fun(theta):
+            calls[0] += 1
+            if progress:
+                progress(min(1.0, calls[0] / (2 * max_nfev)))
+            return self.residual(at(theta))
+
+        def jac(theta):
+            return np.vstack([self.reduced_jacobian(at(theta)), self.G])
+
+        final, spent = None, 0
+        for _ in range(_PROJECTED_ROUNDS):  # the polished point can restart the projection a little further on
+            try:
+                with np.errstate(all="ignore"):
+                    outer = least_squares(fun, z[:P], jac=jac, method="lm", max_nfev=max_nfev, **_PROJECTED)
+                start = at(outer.x)
+            except (CdprError, ValueError, np.linalg.LinAlgError):  # FK refused a model on the way: polish z
+                start = z
+            polish = (lambda f: progress(0.5 + 0.5 * f)) if progress else None
+            step = self.solve(max_nfev, polish, start)
+            spent += step.nfev
+            if final is not None and not step.cost < 0.5 * final.cost:
+                final = step if step.cost < final.cost else final
+                break
+            final, z = step, step.x
+            state["poses"] = z[P:].reshape(M, 6).copy()
+            state["theta"] = None
+        assert final is not None
+        return Solution(final.x, calls[0] + spent, final.cost, final.converged)
 
 
-def solve_and_report(problem: JointProblem, nominal, layout, lasers, max_nfev, accept_rms, progress):
-    sol = problem.solve(max_nfev, progress)
-    theta = sol.x[: layout.total]
-    r_after, r_before = problem.residual(sol.x), problem.residual(problem.z0)
+@dataclass(frozen=True)
+class Solution:
+    """Where the solver stopped: z, the evaluations it used, the cost 0.5 |r|^2, and whether it converged."""
+
+    x: np.ndarray
+    nfev: int
+    cost: float
+    converged: bool
+
+
+ACCEPT_FACTOR = 3.0
+"""A fit is used when its RMS reading and length residuals are at most this many times the sensors' noise."""
+
+
+@dataclass(frozen=True)
+class Start:
+    """A start of the joint problem: its name and a function making z0 (called only when tried)."""
+
+    name: str
+    make: Callable[[], np.ndarray]
+
+
+def pose_start(problem: JointProblem, name: str, poses: np.ndarray) -> Start:
+    """The start from ``poses`` (M, 6) with the nominal parameters."""
+    return Start(name, lambda: np.r_[np.zeros(problem.layout.total), np.asarray(poses)[:, : problem.dof].ravel()])
+
+
+def continuation_start(problem: JointProblem, max_nfev: int) -> Start:
+    """The start from a fit with the orientation held at zero: its parameters, and the poses by FK of its model.
+
+    Held level, each pose has only its position free, so the nominal model's
+    length inconsistency cannot swing an orientation far; the parameters of
+    that (biased) fit land in the basin of the full fit's global minimum.
+    """
+
+    def make() -> np.ndarray:
+        level = JointProblem(
+            problem.robot, problem.L, problem.s_meas, problem.lasers, (problem.nu, problem.c), problem.layout,
+            problem.G, 3, problem.w,
+        )  # fmt: skip
+        z = level.solve(max_nfev).x
+        theta, positions = z[: problem.layout.total], z[problem.layout.total :].reshape(-1, 3)
+        U, S, delta, _ = _unpack(theta, problem.layout, problem.robot, problem.lasers)
+        model = problem.robot.replace(frame_anchors=U, platform_anchors=S)
+        guess = np.c_[positions, np.zeros_like(positions)]
+        poses = forward_kinematics(model, problem.L + delta, initial_guess=guess, fallback=False).pose
+        return np.r_[theta, poses[:, : problem.dof].ravel()]
+
+    return Start("orientation held level first", make)
+
+
+def default_starts(problem: JointProblem, initial_poses: np.ndarray | None, max_nfev: int) -> list[Start]:
+    """The starts both calibrations try, cheapest first (see the module's docstring)."""
+    starts = [] if initial_poses is None else [pose_start(problem, "the commanded poses", initial_poses)]
+    starts.append(Start("the nominal model's FK poses from home", lambda: problem.z0))
+    starts.append(
+        Start(
+            "the nominal model's best FK poses",
+            lambda: pose_start(problem, "", forward_kinematics(problem.robot, problem.L).pose).make(),
+        )
+    )
+    if problem.dof == 6:
+        starts.append(continuation_start(problem, max_nfev))
+    return starts
+
+
+_RESEATS = 3  # rounds of moving poses to a better FK branch and solving again
+
+
+def reseated(problem: JointProblem, z: np.ndarray) -> np.ndarray | None:
+    """z with each pose that sits on a worse FK branch than the fitted model's best moved there, or None.
+
+    At a local minimum one pose or two can sit on another branch of the
+    fitted model's FK (a yaw the lengths barely see, 8 degrees off, carrying
+    ten times the others' residual). The fitted model's global FK (several
+    starts per pose) finds the better branch; a pose whose own residual there
+    is lower moves.
+    """
+    if problem.dof != 6:
+        return None
+    P, M = problem.layout.total, problem.L.shape[0]
+    theta = z[:P]
+    U, S, delta, _ = _unpack(theta, problem.layout, problem.robot, problem.lasers)
+    model = problem.robot.replace(frame_anchors=U, platform_anchors=S)
+    try:
+        best = forward_kinematics(model, problem.L + delta).pose
+    except CdprError:
+        return None
+    current = z[P:].reshape(M, 6)
+    candidate = np.r_[theta, best.ravel()]
+    try:
+        now, other = problem.residual(z)[: M * problem.rows].reshape(M, -1), problem.residual(candidate)
+    except CalibrationError:
+        return None
+    other = other[: M * problem.rows].reshape(M, -1)
+    better = np.sum(other**2, axis=1) < 0.5 * np.sum(now**2, axis=1)
+    if not np.any(better):
+        return None
+    poses = np.where(better[:, None], best, current)
+    return np.r_[theta, poses.ravel()]
+
+
+def trimmed(problem: JointProblem, z: np.ndarray, solver_of, max_nfev: int) -> np.ndarray | None:
+    """z refitted without the poses carrying the most residual, then every pose by the new model's best FK.
+
+    A pose on a wrong branch pulls the whole fit towards a model under which
+    that branch is the best one (so :func:`reseated` cannot see it). Fitted
+    without the worst fifth of the poses, the model comes near the truth, and
+    its global FK puts those poses back on their branch.
+    """
+    if problem.dof != 6:
+        return None
+    P, M = problem.layout.total, problem.L.shape[0]
+    try:
+        per_pose = np.sum(problem.residual(z)[: M * problem.rows].reshape(M, -1) ** 2, axis=1)
+    except CalibrationError:
+        return None
+    keep = per_pose <= np.quantile(per_pose, 1.0 - _TRIM)
+    poses = z[P:].reshape(M, 6)
+    sub = JointProblem(
+        problem.robot, problem.L[keep], problem.s_meas[keep], problem.lasers, (problem.nu, problem.c),
+        problem.layout, problem.G, 6, problem.w, poses[keep],
+    )  # fmt: skip
+    theta = solver_of(sub)(max_nfev, None, np.r_[z[:P], poses[keep].ravel()]).x[:P]
+    U, S, delta, _ = _unpack(theta, problem.layout, problem.robot, problem.lasers)
+    model = problem.robot.replace(frame_anchors=U, platform_anchors=S)
+    try:
+        best = forward_kinematics(model, problem.L + delta).pose
+    except CdprError:
+        return None
+    return np.r_[theta, best.ravel()]
+
+
+_TRIM = 0.2  # the fraction of the poses left out by :func:`trimmed`
+
+
+def _solver_of(problem: JointProblem):
+    return problem.solve_projected if problem.k == 0 and problem.dof == 6 else problem.solve
+
+
+def _at_noise(problem: JointProblem, solution: Solution, accept: tuple[float, float]) -> bool:
+    if not np.all(np.isfinite(solution.x)):
+        return False
+    readings, lengths = problem.rms(solution.x)
+    return readings <= accept[0] and lengths <= accept[1]
+
+
+def solve_from_starts(
+    problem: JointProblem, starts: Sequence[Start], max_nfev: int, accept: tuple[float, float], progress=None
+):
+    """Runs the problem from the starts in turn until a fit reaches the noise (``accept``: the RMS readings and
+    lengths residuals, m), and keeps the lowest cost: (solution, its start's name, its z0, starts tried).
+
+    After each start's solve, poses on a worse FK branch move (:func:`reseated`)
+    and, still above the noise, the fit is redone without its worst poses
+    (:func:`trimmed`); each kept only when it lowers the cost.
+    """
+    best: tuple[Solution, str, np.ndarray] | None = None
+    solver = _solver_of(problem)
+    tried = 0
+    for i, start in enumerate(starts):
+        share = (lambda f, i=i: progress((i + f) / len(starts))) if progress else None
+        try:
+            z0 = start.make()
+        except CdprError:  # a start that cannot be made (FK refused the lengths) is no start
+            continue
+        tried += 1
+        solution = solver(max_nfev, share, z0)
+        for move in (reseated, trimmed) * _RESEATS:
+            if _at_noise(problem, solution, accept):
+                break
+            z = (
+                reseated(problem, solution.x)
+                if move is reseated
+                else trimmed(problem, solution.x, _solver_of, max_nfev)
+            )
+            if z is None:
+                continue
+            again = solver(max_nfev, None, z)
+            if again.cost < solution.cost:
+                solution = again
+        if best is None or (np.isfinite(solution.cost) and not solution.cost >= best[0].cost):
+            best = (solution, start.name, z0)
+        if _at_noise(problem, best[0], accept):
+            break
+    if best is None:
+        raise CalibrationError("no start of the calibration could be made from these lengths")
+    return (*best, tried)
+
+
+def solve_and_report(
+    problem: JointProblem, nominal, layout, lasers, max_nfev, accept, progress, starts: Sequence[Start]
+) -> CalibrationResult:
+    """Solves from ``starts`` and reports; ``accept`` = (readings, lengths) RMS up to which the fit is used (m)."""
+    solution, start, z0, tried = solve_from_starts(problem, starts, max_nfev, accept, progress)
+    theta = solution.x[: layout.total]
+    r_after, r_before = problem.residual(solution.x), problem.residual(z0)
     measured = slice(0, r_after.size - problem.G.shape[0])
     result = _result(
         nominal,
         layout,
         theta,
-        int(sol.nfev),
+        int(solution.nfev),
         r_after[measured],
         r_before[measured],
-        problem.reduced_jacobian(sol.x),
+        problem.reduced_jacobian(solution.x),
         problem.G.shape[0],
         problem.L.shape[0],
         lasers,
     )
-    readings, lengths = problem.rms(sol.x)
-    fit_ok = max(readings, lengths) <= accept_rms and result.report.identifiable
-    return dataclasses.replace(result, fit_ok=bool(fit_ok), readings_rms=readings, lengths_rms=lengths)
+    readings, lengths = problem.rms(solution.x)
+    finite = bool(np.all(np.isfinite(solution.x)))
+    fit_ok = finite and readings <= accept[0] and lengths <= accept[1] and result.report.identifiable
+    return dataclasses.replace(
+        result,
+        fit_ok=bool(fit_ok),
+        readings_rms=readings,
+        lengths_rms=lengths,
+        start=start,
+        starts_tried=tried,
+    )
+
+
+def check_noise(
+    reading_noise: float, length_noise: float, length_weight: float | None, accept_rms: float | None
+) -> tuple[float, tuple[float, float]]:
+    """The length residuals' weight and the RMS residuals (readings, lengths) a usable fit stays within (m).
+
+    The weight is ``length_weight``, or reading_noise / length_noise; the
+    bounds ``accept_rms`` for both when given, else :data:`ACCEPT_FACTOR` times
+    each sensor's noise.
+    """
+    for name, value in (("reading_noise", reading_noise), ("length_noise", length_noise)):
+        if not (isinstance(value, int | float) and math.isfinite(value) and 0 < value <= 1):
+            raise CalibrationError(f"{name}: expected a standard deviation in (0, 1] m, got {value!r}")
+    for name, given in (("length_weight", length_weight), ("accept_rms", accept_rms)):
+        if given is not None and not (isinstance(given, int | float) and math.isfinite(given) and given > 0):
+            raise CalibrationError(f"{name}: expected a positive number, got {given!r}")
+    weight = reading_noise / length_noise if length_weight is None else float(length_weight)
+    if accept_rms is not None:
+        return weight, (float(accept_rms), float(accept_rms))
+    return weight, (ACCEPT_FACTOR * reading_noise, ACCEPT_FACTOR * length_noise)
 
 
 def parameter_layout(parameters, allowed, robot: CableRobot, k: int) -> _Layout:

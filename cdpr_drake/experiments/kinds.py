@@ -54,6 +54,7 @@ from cdpr_drake.statics.workspace import capacity_margin, compute_workspace, sam
 ParamType = Any  # float, int, bool, str or "path" (a file, made absolute against the spec's folder)
 
 LOCAL_MINIMUM_M = 0.5e-3
+ENCODER_NOISE_M = 1e-6  # the simulated encoders read exact lengths; the fit is told a micrometre
 """A calibration whose anchors end farther than this (RMS, after removing the gauge motion) from the truth
 is a local minimum (the calibration study's threshold)."""
 
@@ -250,6 +251,7 @@ CALIBRATE_METRICS: dict[str, type] = {
     "rank": int,
     "condition_number": float,
     "evaluations": int,
+    "starts_tried": int,
 }
 """``local_minimum``: the anchors ended more than :data:`LOCAL_MINIMUM_M` off; ``fit_ok_wrong``: the fit's
 flag says otherwise than that."""
@@ -300,7 +302,11 @@ def run_calibrate(robot_name: str, params: dict, seed: int) -> dict:
         held[:, 3:] = 0.0
     L, d = cal.simulate_laser_measurements(true, held, rig, noise_std=float(p["noise"]), rng=rng)
     start = poses if p["commanded_start"] else None
-    result = cal.calibrate_laser_plane(nominal, L, d, rig, fixed_orientation=fixed, initial_poses=start)
+    # The fit is told the sensors' noise as simulated (the encoders exact: a micrometre).
+    result = cal.calibrate_laser_plane(
+        nominal, L, d, rig, fixed_orientation=fixed, initial_poses=start,
+        reading_noise=max(float(p["noise"]), ENCODER_NOISE_M), length_noise=ENCODER_NOISE_M,
+    )  # fmt: skip
     aligned = cal.align_frame(result.robot.frame_anchors, true.frame_anchors)
     anchor = float(np.sqrt(np.mean(np.sum((aligned - true.frame_anchors) ** 2, axis=1))))
     local = anchor > LOCAL_MINIMUM_M
@@ -315,6 +321,7 @@ def run_calibrate(robot_name: str, params: dict, seed: int) -> dict:
         "rank": result.report.rank,
         "condition_number": result.report.condition_number,
         "evaluations": result.iterations,
+        "starts_tried": result.starts_tried,
     }
 
 

@@ -22,12 +22,14 @@ from cdpr_drake.statics.workspace import sample_poses
 class CalibrationJob:
     """What to calibrate: a real data set (``data``, a CSV) or a simulated robot with anchor errors."""
 
-    lasers: str = "three"
+    lasers: str = "three"  # a rig of cdpr_drake.calibration.laser_rig, or "none": self-calibration
     data: str | None = None
     poses: int = 60
     seed: int = 0
     anchor_error: float = 5e-3  # m, std of the simulated anchor errors
     noise: float = 5e-5  # m, std of the simulated laser noise
+    reading_noise: float = 1e-4  # m, the lasers' std the fit assumes
+    length_noise: float = 1e-5  # m, the encoders' std the fit assumes
 
 
 @dataclass(frozen=True)
@@ -55,17 +57,28 @@ def _simulated(nominal: CableRobot, job: CalibrationJob, lasers):
 
 def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=None) -> CalibrationOutcome:
     """Calibrates ``nominal`` from the job's data and writes the report (and the robot, if it fits) into ``out``."""
-    lasers = cal.laser_rig(job.lasers, nominal)
+    lasers = [] if job.lasers == "none" else cal.laser_rig(job.lasers, nominal)
     true_robot = None
     if job.data:
         lengths, distances, commanded = cal.read_calibration_csv(job.data, nominal, len(lasers))
     else:
         true_robot, commanded, lengths, distances = _simulated(nominal, job, lasers)
-    # An unidentifiable setup is a CalibrationError: one error line, nothing written.
-    result = cal.calibrate_laser_plane(nominal, lengths, distances, lasers, initial_poses=commanded, progress=progress)
+    # An unidentifiable setup is a CalibrationError: one error line, nothing written. The commanded poses,
+    # when the data file has them, are the first start of the fit.
+    if lasers:
+        result = cal.calibrate_laser_plane(
+            nominal, lengths, distances, lasers, initial_poses=commanded, progress=progress,
+            reading_noise=job.reading_noise, length_noise=job.length_noise,
+        )  # fmt: skip
+    else:
+        result = cal.calibrate_self(
+            nominal, lengths, initial_poses=commanded, progress=progress, length_noise=job.length_noise
+        )
     report = {
         "robot": nominal.name,
         "lasers": job.lasers,
+        "start": result.start,
+        "starts_tried": result.starts_tried,
         "poses": int(lengths.shape[0]),
         "residual_rms_before_m": result.residual_rms_before,
         "residual_rms_after_m": result.residual_rms_after,
@@ -81,13 +94,15 @@ def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=N
     lines = [result.report.summary()]
     if not result.fit_ok:
         lines.append(
-            f"ERROR: no robot fits these data (readings RMS {result.readings_rms * 1e3:.3f} mm, "
-            f"lengths RMS {result.lengths_rms * 1e3:.3f} mm, far above measurement noise): "
-            "do not use this fit; no calibrated robot was written"
+            f"ERROR: no robot fits these data (readings RMS {result.readings_rms * 1e3:.4f} mm, lengths RMS "
+            f"{result.lengths_rms * 1e3:.4f} mm, above 3 x the stated noise of {job.reading_noise * 1e3:g} and "
+            f"{job.length_noise * 1e3:g} mm, from {result.starts_tried} starts): do not use this fit; no "
+            "calibrated robot was written"
         )
     lines.append(f"residual RMS {result.residual_rms_before * 1e3:.4f} mm -> {result.residual_rms_after * 1e3:.4f} mm")
     if true_robot is not None:
-        aligned = cal.align_frame(result.robot.frame_anchors, true_robot.frame_anchors)
+        dims = "planar" if lasers else "spatial"  # the gauge: what the measurements cannot see
+        aligned = cal.align_frame(result.robot.frame_anchors, true_robot.frame_anchors, dims)
         anchor_rms = float(np.sqrt(np.mean(np.sum((aligned - true_robot.frame_anchors) ** 2, axis=1))))
         test = sample_poses(nominal, 200, np.random.default_rng(job.seed + 1), max_angle=np.deg2rad(1))
         before = cal.pose_errors(nominal, true_robot, test).mean()
