@@ -27,6 +27,7 @@ from scipy.optimize import least_squares
 from cdpr_drake import CableRobot, forward_kinematics, inverse_kinematics
 from cdpr_drake.kinematics import _kernels as K
 from cdpr_drake.kinematics import fk_tolerance
+from cdpr_drake.kinematics import loop_closure as LC
 from cdpr_drake.kinematics.pose import rotation_error
 from cdpr_drake.model.presets import caspr_reference_dir
 from cdpr_drake.model.random_robots import random_robot
@@ -91,9 +92,16 @@ def accuracy(robot: CableRobot, poses: np.ndarray) -> dict:
 
 
 def speed(robot: CableRobot, poses: np.ndarray) -> dict:
+    """Single calls through the Python API and the compiled kernel alone, cold and warm, and a batch (us)."""
     lengths = inverse_kinematics(robot, poses)
     forward_kinematics(robot, lengths[0])  # compile / warm caches
-    cold = _times_us(lambda l: forward_kinematics(robot, l), lengths)
+    forward_kinematics(robot, lengths[:100])
+    c = LC._fk_constants(robot)
+    settings = (c.rpy_home, c.z_top, LC.FK_MAX_STARTS, 100, LC._FK_STEP_TOL, c.tol)
+    out = np.empty(6)
+    rows = [np.ascontiguousarray(l) for l in lengths]
+    cold = _times_us(lambda l: forward_kinematics(robot, l), rows)
+    cold_kernel = _times_us(lambda l: K.fk_global(*c.arrays, l, *settings, out), rows)
     # Warm: each solve starts from the previous pose of a smooth path (0.1 % of the frame, 0.1 deg a step).
     t = np.linspace(-0.5, 0.5, poses.shape[0])[:, None]
     scale = float(np.linalg.norm(robot.frame_box[1] - robot.frame_box[0]))
@@ -102,7 +110,13 @@ def speed(robot: CableRobot, poses: np.ndarray) -> dict:
     path_lengths = inverse_kinematics(robot, path)
     pairs = list(zip(path_lengths[1:], path[:-1], strict=True))
     warm = _times_us(lambda lp: forward_kinematics(robot, lp[0], initial_guess=lp[1]), pairs)
-    return dict(cold=cold, warm=warm)
+    warm_kernel = _times_us(lambda lp: K.fk_warm(*c.arrays, lp[0], lp[1], True, *settings, out), pairs)
+    batch = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        forward_kinematics(robot, lengths)
+        batch.append((time.perf_counter() - t0) / lengths.shape[0] * 1e6)
+    return dict(cold=cold, cold_kernel=cold_kernel, warm=warm, warm_kernel=warm_kernel, batch=float(np.median(batch)))
 
 
 def scipy_baseline(robot: CableRobot, poses: np.ndarray) -> float:
@@ -137,7 +151,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     print(
         f"{'robot':<40}{'n':>3}{'poses':>7}{'wrong':>6}{'flags':>6}{'worst dp m':>11}{'worst da':>10}"
-        f"{'starts':>7}{'cold us':>8}{'p99.9':>7}{'max':>7}{'warm us':>8}"
+        f"{'starts':>7}{'cold us':>8}{'kernel':>7}{'p99.9':>7}{'max':>7}{'warm us':>8}{'kernel':>7}{'batch us':>9}"
     )
     all_cold, all_warm, totals = [], [], np.zeros(3, int)
     for name, robot in robots(args.random_robots, rng).items():
@@ -153,8 +167,9 @@ def main() -> None:
         totals += [poses.shape[0], a["wrong"], a["flags"]]
         print(
             f"{name:<40}{robot.n_cables:3d}{poses.shape[0]:7d}{a['wrong']:6d}{a['flags']:6d}{a['worst_p']:11.1e}"
-            f"{a['worst_a']:10.1e}{a['starts']:7d}{np.median(s['cold']):8.1f}{np.percentile(s['cold'], 99.9):7.0f}"
-            f"{s['cold'].max():7.0f}{np.median(s['warm']):8.1f}"
+            f"{a['worst_a']:10.1e}{a['starts']:7d}{np.median(s['cold']):8.1f}{np.median(s['cold_kernel']):7.1f}"
+            f"{np.percentile(s['cold'], 99.9):7.0f}{s['cold'].max():7.0f}{np.median(s['warm']):8.1f}"
+            f"{np.median(s['warm_kernel']):7.1f}{s['batch']:9.2f}"
         )
     cold, warm = np.concatenate(all_cold), np.concatenate(all_warm)
     print(
@@ -164,21 +179,30 @@ def main() -> None:
     )
     print(
         "(wrong: n >= 7 more than 1e-9 m / rad from the original pose, n = 6 not a pose with the lengths; "
-        "'starts' is the most Levenberg-Marquardt starts one cold solve used; times are single calls "
-        "through the Python API)"
+        "'starts' is the most Levenberg-Marquardt starts one cold solve used; 'cold us' and 'warm us' are "
+        "single calls through the Python API, each 'kernel' beside them the compiled solve alone on the same "
+        "lengths, 'batch us' a cold batch of all the speed poses in one call, per pose; medians)"
     )
 
-    print(f"\n{'robot':<14}{'FK cold us':>11}{'scipy lm us':>12}{'speed-up':>9}{'IK Mposes/s':>13}")
+    print(
+        f"\n{'robot':<14}{'FK cold us':>11}{'kernel us':>10}{'Python us':>10}{'warm us':>8}{'kernel':>7}"
+        f"{'batch us':>9}{'scipy lm us':>12}{'speed-up':>9}{'IK Mposes/s':>13}"
+    )
     for name in ("seed", "seed_crossed"):
         robot = CableRobot.preset(name)
-        poses = sample_poses(robot, 200, rng, max_angle=np.deg2rad(15))
-        lengths = inverse_kinematics(robot, poses)
-        cold = float(np.median(_times_us(lambda l, r=robot: forward_kinematics(r, l), lengths)))
-        base = scipy_baseline(robot, poses)
+        poses = sample_poses(robot, 2000, rng, max_angle=np.deg2rad(15))
+        s = speed(robot, poses)
+        cold, kernel = float(np.median(s["cold"])), float(np.median(s["cold_kernel"]))
+        base = scipy_baseline(robot, poses[:200])
         ik = ik_throughput(robot, args.ik_poses, rng) / 1e6
-        print(f"{name:<14}{cold:11.1f}{base:12.0f}{base / cold:8.0f}x{ik:13.1f}")
+        print(
+            f"{name:<14}{cold:11.1f}{kernel:10.1f}{cold - kernel:10.1f}{np.median(s['warm']):8.1f}"
+            f"{np.median(s['warm_kernel']):7.1f}{s['batch']:9.2f}{base:12.0f}{base / cold:8.0f}x{ik:13.1f}"
+        )
     print(
-        f"(scipy: least_squares 'lm' from Pott's box centre, median of 200; IK over {args.ik_poses} poses, median of 5)"
+        "(2000 poses: single calls cold and warm, the kernel alone on the same lengths, 'Python us' the difference; "
+        f"batch: the 2000 in one call, per pose, on every core; scipy: least_squares 'lm' from Pott's box centre, "
+        f"median of 200; IK over {args.ik_poses} poses, median of 5)"
     )
 
 

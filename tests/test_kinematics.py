@@ -288,3 +288,36 @@ def test_fk_round_trip_and_flag_on_every_caspr_model(caspr_dir):
             assert np.max(rotation_error(result.pose[:, 3:], poses[:, 3:])) < 1e-9, name
         count += 1
     assert count == 10  # the ten models of ../shared/reference/caspr
+
+
+def test_the_single_call_path_checks_in_the_kernel_and_agrees_with_the_batch():
+    """One call's lengths and guess are checked in the compiled call (issue 29's lean path): the same errors as
+    the batch's, and the same poses, flags and residuals on random robots."""
+    from cdpr_drake.model.random_robots import random_robot
+
+    rng = np.random.default_rng(29)
+    for kind in ("spatial", "suspended"):
+        robot = random_robot(rng, 8, float(np.exp(rng.uniform(np.log(0.5), np.log(20)))), kind)
+        lo, hi = robot.frame_box
+        poses = np.c_[rng.uniform(lo, hi, (20, 3)) * 0.5 + (lo + hi) / 4, rng.normal(0, 0.05, (20, 3))]
+        L = inverse_kinematics(robot, poses)
+        batch = forward_kinematics(robot, L)
+        for j in range(20):
+            one = forward_kinematics(robot, L[j])
+            np.testing.assert_allclose(one.pose, batch.pose[j], atol=1e-9)
+            assert one.converged == batch.converged[j] and one.starts == batch.starts[j]
+            warm = forward_kinematics(robot, L[j], initial_guess=poses[j] + 1e-3)
+            assert warm.converged and "converged" == warm.message
+    seed = CableRobot.preset("seed")
+    l = inverse_kinematics(seed, seed.home_pose)
+    cases = [(np.r_[l[:7], np.nan], "non-finite"), (np.r_[l[:7], -1.0], "negative"), (np.r_[l[:7], 1e6], "beyond")]
+    for bad, match in [*cases, (l[:7], "shape"), (l.astype(np.float32), None)]:
+        if match is None:  # float32 and lists take the checked path and work (float32 to its precision)
+            np.testing.assert_allclose(forward_kinematics(seed, bad).pose, seed.home_pose, atol=1e-6)
+            assert forward_kinematics(seed, list(l)).converged
+            continue
+        with pytest.raises(KinematicsError, match=match):
+            forward_kinematics(seed, bad)
+    for guess in (np.full(6, np.nan), np.full(6, 1e300), np.zeros(5)):
+        with pytest.raises(KinematicsError, match="initial_guess"):
+            forward_kinematics(seed, l, initial_guess=guess)

@@ -49,7 +49,7 @@ from scipy.optimize import least_squares
 
 from cdpr_drake.calibration.lasers import Laser
 from cdpr_drake.common.errors import CalibrationError, CdprError
-from cdpr_drake.kinematics.loop_closure import forward_kinematics
+from cdpr_drake.kinematics.loop_closure import fk_with_anchors, forward_kinematics
 from cdpr_drake.kinematics.pose import rotation_matrices
 from cdpr_drake.model.robot import CableRobot
 
@@ -57,6 +57,8 @@ PARAMETERS = ("frame_anchors", "platform_anchors", "length_offsets", "laser_moun
 # The outer solve of variable projection: MINPACK, run to convergence (its own tests stop it).
 _PROJECTED = dict(xtol=1e-15, ftol=1e-15, gtol=1e-15)
 _PROJECTED_ROUNDS = 3
+_POLISH_NFEV = 60  # the joint polish after a projection: near a minimum it converges in a few steps
+_OUTER_NFEV = 100  # evaluations of one projection round (a start that needs more is in the wrong place)
 # The first Levenberg-Marquardt damping, relative to the normal matrix's diagonal: a cautious first step
 # (1e-3 jumped, from the commanded poses, into another basin than scipy's trust region found).
 _FIRST_DAMPING = 1.0
@@ -439,24 +441,28 @@ class JointProblem:
         mu, nu, converged = 0.0, 2.0, False
         eye = np.eye(dof)
         while calls[0] < max_nfev and not converged:
-            H_tt = np.einsum("mrp,mrq->pq", T, T) + G.T @ G
-            H_tx = np.einsum("mrp,mrd->mpd", T, X)
-            H_xx = np.einsum("mrd,mre->mde", X, X)
-            g_t = np.einsum("mrp,mr->p", T, res) + G.T @ gauge
-            g_x = np.einsum("mrd,mr->md", X, res)
+            T_all = T.reshape(-1, P)
+            Tt = T.transpose(0, 2, 1)
+            Xt = X.transpose(0, 2, 1)
+            H_tt = T_all.T @ T_all + G.T @ G
+            H_tx = Tt @ X  # (M, P, dof)
+            H_xx = Xt @ X  # (M, dof, dof)
+            g_t = T_all.T @ res.ravel() + G.T @ gauge
+            g_x = (Xt @ res[:, :, None])[:, :, 0]
             D_t = np.maximum(np.diag(H_tt), 1e-30)
-            D_x = np.maximum(np.einsum("mdd->md", H_xx), 1e-30)
+            D_x = np.maximum(np.diagonal(H_xx, axis1=1, axis2=2), 1e-30)
             if mu == 0.0:
                 mu = _FIRST_DAMPING
             while calls[0] < max_nfev:
                 A = H_xx + mu * D_x[:, :, None] * eye
                 A_inv = np.linalg.inv(A)
                 A_inv_H_xt = A_inv @ H_tx.transpose(0, 2, 1)  # (M, dof, P)
-                A_inv_g_x = np.einsum("mde,me->md", A_inv, g_x)
-                S = H_tt + np.diag(mu * D_t) - np.einsum("mpd,mdq->pq", H_tx, A_inv_H_xt)
-                b = -g_t + np.einsum("mpd,md->p", H_tx, A_inv_g_x)
+                A_inv_g_x = (A_inv @ g_x[:, :, None])[:, :, 0]
+                H_tx_all = H_tx.transpose(1, 0, 2).reshape(P, -1)  # (P, M dof)
+                S = H_tt + np.diag(mu * D_t) - H_tx_all @ A_inv_H_xt.reshape(-1, P)
+                b = -g_t + H_tx_all @ A_inv_g_x.ravel()
                 d_t = np.linalg.solve(S, b) if P else np.zeros(0)
-                d_x = -(A_inv_g_x + np.einsum("mdp,p->md", A_inv_H_xt, d_t))
+                d_x = -(A_inv_g_x + A_inv_H_xt @ d_t)
                 step = np.r_[d_t, d_x.ravel()]
                 if np.linalg.norm(step) <= 1e-14 * (np.linalg.norm(z) + 1e-14):
                     converged = True
@@ -495,15 +501,17 @@ class JointProblem:
             raise CalibrationError("variable projection is for self-calibration: six-DoF poses, no laser")
         P, M = self.layout.total, self.L.shape[0]
         z = np.array(self.z0 if z0 is None else z0, float)
-        state = {"theta": None, "poses": z[P:].reshape(M, 6).copy()}
+        state: dict[str, np.ndarray | None] = {"theta": None, "poses": z[P:].reshape(M, 6).copy()}
 
         def at(theta: np.ndarray) -> np.ndarray:
             if state["theta"] is None or not np.array_equal(state["theta"], theta):
                 U, S, delta, _ = _unpack(theta, self.layout, self.robot, self.lasers)
-                model = self.robot.replace(frame_anchors=U, platform_anchors=S)
+                if not (np.all(np.isfinite(theta)) and np.all(self.L + delta >= 0)):
+                    raise CalibrationError("the projection left the lengths' range")
                 guess = state["poses"]
-                fk = forward_kinematics(model, self.L + delta, initial_guess=guess, fallback=False, max_iterations=200)
-                state["theta"], state["poses"] = theta.copy(), fk.pose
+                assert guess is not None
+                poses = fk_with_anchors(self.robot, U, S, self.L + delta, guess, 200)
+                state["theta"], state["poses"] = theta.copy(), poses
             return np.r_[theta, np.asarray(state["poses"]).ravel()]
 
         calls = [0]
@@ -521,12 +529,14 @@ class JointProblem:
         for _ in range(_PROJECTED_ROUNDS):  # the polished point can restart the projection a little further on
             try:
                 with np.errstate(all="ignore"):
-                    outer = least_squares(fun, z[:P], jac=jac, method="lm", max_nfev=max_nfev, **_PROJECTED)
+                    outer = least_squares(
+                        fun, z[:P], jac=jac, method="lm", max_nfev=min(max_nfev, _OUTER_NFEV), **_PROJECTED
+                    )
                 start = at(outer.x)
             except (CdprError, ValueError, np.linalg.LinAlgError):  # FK refused a model on the way: polish z
                 start = z
             polish = (lambda f: progress(0.5 + 0.5 * f)) if progress else None
-            step = self.solve(max_nfev, polish, start)
+            step = self.solve(min(max_nfev, _POLISH_NFEV), polish, start)
             spent += step.nfev
             if final is not None and not step.cost < 0.5 * final.cost:
                 final = step if step.cost < final.cost else final
@@ -691,9 +701,9 @@ def solve_from_starts(
     """Runs the problem from the starts in turn until a fit reaches the noise (``accept``: the RMS readings and
     lengths residuals, m), and keeps the lowest cost: (solution, its start's name, its z0, starts tried).
 
-    After each start's solve, poses on a worse FK branch move (:func:`reseated`)
-    and, still above the noise, the fit is redone without its worst poses
-    (:func:`trimmed`); each kept only when it lowers the cost.
+    When no start reaches the noise, from the best one: poses on a worse FK
+    branch move (:func:`reseated`) and the fit is redone without its worst
+    poses (:func:`trimmed`), each kept only when it lowers the cost.
     """
     best: tuple[Solution, str, np.ndarray] | None = None
     solver = _solver_of(problem)
@@ -706,25 +716,23 @@ def solve_from_starts(
             continue
         tried += 1
         solution = solver(max_nfev, share, z0)
-        for move in (reseated, trimmed) * _RESEATS:
-            if _at_noise(problem, solution, accept):
-                break
-            z = (
-                reseated(problem, solution.x)
-                if move is reseated
-                else trimmed(problem, solution.x, _solver_of, max_nfev)
-            )
-            if z is None:
-                continue
-            again = solver(max_nfev, None, z)
-            if again.cost < solution.cost:
-                solution = again
         if best is None or (np.isfinite(solution.cost) and not solution.cost >= best[0].cost):
             best = (solution, start.name, z0)
         if _at_noise(problem, best[0], accept):
-            break
+            return (*best, tried)
     if best is None:
         raise CalibrationError("no start of the calibration could be made from these lengths")
+    solution = best[0]
+    for move in (reseated, trimmed) * _RESEATS:  # from the best start, the moves between branches
+        if _at_noise(problem, solution, accept):
+            break
+        z = reseated(problem, solution.x) if move is reseated else trimmed(problem, solution.x, _solver_of, max_nfev)
+        if z is None:
+            continue
+        again = solver(max_nfev, None, z)
+        if again.cost < solution.cost:
+            solution = again
+    best = (solution, best[1], best[2])
     return (*best, tried)
 
 

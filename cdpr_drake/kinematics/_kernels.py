@@ -25,6 +25,12 @@ from numba import njit, prange
 
 _JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
 
+# What check_values finds in an array (0: every value finite and within [lo, hi]).
+VALUES_OK = 0
+VALUES_NOT_FINITE = 1
+VALUES_BELOW = 2
+VALUES_ABOVE = 3
+
 # Status codes of fk_solve.
 FK_CONVERGED = 0
 FK_MAX_ITERATIONS = 1
@@ -498,6 +504,20 @@ def fk_batch(
         status[j], iters[j], res[j], starts[j] = st, it, rr, ns
 
 
+@njit(parallel=True, **_JIT)
+def fk_batch_parallel(U, S, r, k, lms, x0s, cold, fallback, rpy0, z_top, max_starts, max_iter, step_tol, tol,
+                      out, status, iters, res, starts):  # fmt: skip
+    """:func:`fk_batch` without tracking, its rows on every core (each row's solve is independent)."""
+    for j in prange(lms.shape[0]):
+        if cold:
+            st, it, rr, ns = fk_global(U, S, r, k, lms[j], rpy0, z_top, max_starts, max_iter, step_tol, tol, out[j])
+        else:
+            st, it, rr, ns = fk_warm(
+                U, S, r, k, lms[j], x0s[j], fallback, rpy0, z_top, max_starts, max_iter, step_tol, tol, out[j]
+            )
+        status[j], iters[j], res[j], starts[j] = st, it, rr, ns
+
+
 @njit(**_JIT)
 def jacobian_batch(U, S, r, k, poses, out_J):
     """J (N, n, 6) at poses (N, 6) (paper eq. 2)."""
@@ -542,3 +562,42 @@ def ik_with_rates(U, S, r, k, pose, pose_dot, l, l_dot):
         vb1 = pose_dot[1] + w2 * b[i, 0] - w0 * b[i, 2]
         vb2 = pose_dot[2] + w0 * b[i, 1] - w1 * b[i, 0]
         l_dot[i] = nv[i, 0] * vb0 + nv[i, 1] * vb1 + nv[i, 2] * vb2
+
+
+@njit(**_JIT)
+def check_values(values, lo, hi):
+    """One pass over ``values`` (1-D): :data:`VALUES_OK`, or the first fault met (not finite, below lo, above hi)."""
+    for i in range(values.shape[0]):
+        v = values[i]
+        if not math.isfinite(v):
+            return VALUES_NOT_FINITE
+        if v < lo:
+            return VALUES_BELOW
+        if v > hi:
+            return VALUES_ABOVE
+    return VALUES_OK
+
+
+@njit(**_JIT)
+def fk_one(
+    U, S, r, k, lm, x0, warm, fallback, rpy0, z_top, max_starts, max_iter, step_tol, tol, max_length, pose_limit, out
+):
+    """One FK solve with its inputs checked in the same call (the single-call path of the Python API).
+
+    Returns (check, status, iterations, residual, starts): ``check`` is
+    :func:`check_values` of lm against [0, max_length], then (warm) of x0
+    against [-pose_limit, pose_limit], plus 10 for a fault in x0; nothing is
+    solved unless it is VALUES_OK. Then :func:`fk_warm` from x0 when ``warm``,
+    else :func:`fk_global`.
+    """
+    check = check_values(lm, 0.0, max_length)
+    if check == VALUES_OK and warm:
+        guess = check_values(x0, -pose_limit, pose_limit)
+        check = VALUES_OK if guess == VALUES_OK else 10 + guess
+    if check != VALUES_OK:
+        return check, FK_EMPTY_BOX, 0, np.inf, 0
+    if warm:
+        st, it, rr, ns = fk_warm(U, S, r, k, lm, x0, fallback, rpy0, z_top, max_starts, max_iter, step_tol, tol, out)
+    else:
+        st, it, rr, ns = fk_global(U, S, r, k, lm, rpy0, z_top, max_starts, max_iter, step_tol, tol, out)
+    return VALUES_OK, st, it, rr, ns

@@ -19,7 +19,7 @@ import numpy as np
 
 from cdpr_drake.common.errors import KinematicsError
 from cdpr_drake.kinematics import _kernels as K
-from cdpr_drake.kinematics.pose import PoseLike, as_pose_array
+from cdpr_drake.kinematics.pose import POSE_LIMIT, PoseLike, as_pose_array
 from cdpr_drake.model.robot import CableRobot
 
 _PARALLEL_MIN = 20_000  # batches at least this large use every core
@@ -29,6 +29,7 @@ _FK_CONSISTENT_REL = 1e-9  # of the frame diagonal: above this RMS residual, no 
 # frame anchor (9 positions x 10 orientations); 180 searches above it too (no gravity).
 FK_MAX_STARTS = 90
 _FK_CHUNK = 1024  # rows of a batch FK per compiled call (Ctrl-C is handled between calls)
+_FK_PARALLEL_ROWS = 64  # rows from which an untracked batch runs on every core (threads cost ~20 us to start)
 
 
 MAX_LENGTH = 1e5
@@ -99,7 +100,6 @@ def pose_velocity(robot: CableRobot, pose: PoseLike, l_dot: np.ndarray) -> np.nd
     return np.linalg.pinv(jacobian(robot, pose)) @ l_dot
 
 
-@dataclass(frozen=True)
 class FKResult:
     """Forward kinematics of one set of cable lengths.
 
@@ -110,16 +110,29 @@ class FKResult:
             (about 1e-9 of the frame's diagonal). False for inconsistent lengths
             and for a solve that did not find the pose; ``message`` says which.
         iterations: Levenberg-Marquardt iterations, over all starts.
-        message: what happened, in words.
+        message: what happened, in words (made when read).
         starts: Levenberg-Marquardt starts used (1 when the first one succeeded).
+
+    A plain class with slots, not a frozen dataclass: made on every single
+    call, its construction is part of what the call costs (0.3 us against 1 to
+    2 us). Treat it as read-only.
     """
 
-    pose: np.ndarray
-    residual: float
-    converged: bool
-    iterations: int
-    message: str
-    starts: int = 1
+    __slots__ = ("pose", "residual", "converged", "iterations", "starts", "_status", "_tolerance")
+
+    def __init__(self, pose, residual, converged, iterations, status, tolerance, starts=1):
+        self.pose, self.residual, self.converged, self.iterations = pose, residual, converged, iterations
+        self.starts, self._status, self._tolerance = starts, status, tolerance
+
+    @property
+    def message(self) -> str:
+        return _message(self._status, self.residual, self._tolerance, self.starts)
+
+    def __repr__(self) -> str:
+        return (
+            f"FKResult(pose={self.pose!r}, residual={self.residual!r}, converged={self.converged!r}, "
+            f"iterations={self.iterations!r}, starts={self.starts!r}, message={self.message!r})"
+        )
 
 
 @dataclass(frozen=True)
@@ -157,6 +170,8 @@ class _FKConstants:
     rpy_home: np.ndarray
     z_top: float
     tol: float
+    one_shape: tuple[int]  # (n,): the lengths of one solve
+    no_guess: np.ndarray  # (6,) passed where no guess is (the cold kernel does not read it)
 
 
 _CONSTANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -171,6 +186,8 @@ def _fk_constants(robot: CableRobot) -> _FKConstants:
             np.ascontiguousarray(robot.home_pose[3:]),
             float(robot.frame_anchors[:, 2].max()),
             fk_tolerance(robot),
+            (robot.n_cables,),
+            np.zeros(6),
         )
         _CONSTANTS[robot] = c
     return c
@@ -203,6 +220,25 @@ def _message(status: int, residual: float, tol: float, starts: int) -> str:
         f"inconsistent lengths: no pose found has them; least-squares pose with RMS residual {residual:.3g} m "
         f"(tolerance {tol:.3g} m, {starts} starts)"
     )
+
+
+def _fk_single(robot: CableRobot, c: _FKConstants, lm: np.ndarray, initial_guess, fallback: bool, settings) -> FKResult:
+    """One solve by the kernels directly, the lengths checked there (the batch path costs tens of us more)."""
+    out = np.empty(6)
+    lm = lm if lm.flags.c_contiguous else np.ascontiguousarray(lm)
+    g = initial_guess
+    if g is None:
+        guess = c.no_guess
+    elif type(g) is np.ndarray and g.shape == (6,) and g.dtype == np.float64 and g.flags.c_contiguous:
+        guess = g  # checked in the kernel
+    else:
+        guess = np.ascontiguousarray(as_pose_array(g, "initial_guess").reshape(6))
+    warm = g is not None
+    check, st, it, rr, ns = K.fk_one(*c.arrays, lm, guess, warm, fallback, *settings, MAX_LENGTH, POSE_LIMIT, out)
+    if check != K.VALUES_OK:  # the error naming the fault
+        _validate_lengths(robot, lm)
+        as_pose_array(guess, "initial_guess")
+    return FKResult(out, rr, st != K.FK_EMPTY_BOX and rr <= c.tol, it, st, c.tol, ns)
 
 
 def forward_kinematics(
@@ -242,23 +278,17 @@ def forward_kinematics(
         True only when the pose has the lengths (RMS residual <= :func:`fk_tolerance`);
         otherwise the pose is the best least-squares pose found.
     """
-    lm = _validate_lengths(robot, lengths)
     if max_iterations < 1 or max_starts < 1:
         raise KinematicsError("max_iterations and max_starts must be at least 1")
     c = _fk_constants(robot)
     settings = (c.rpy_home, c.z_top, int(max_starts), int(max_iterations), _FK_STEP_TOL, c.tol)
-    if lm.ndim == 1:  # one solve: the kernels directly (the batch path costs tens of us more)
-        out = np.empty(6)
-        lm = np.ascontiguousarray(lm)
-        if initial_guess is None:
-            st, it, rr, ns = K.fk_global(*c.arrays, lm, *settings, out)
-        else:
-            guess = as_pose_array(initial_guess, "initial_guess")
-            if guess.shape != (6,) or not guess.flags.c_contiguous:
-                guess = np.ascontiguousarray(guess.reshape(6))
-            st, it, rr, ns = K.fk_warm(*c.arrays, lm, guess, fallback, *settings, out)
-        ok = st != K.FK_EMPTY_BOX and rr <= c.tol
-        return FKResult(out, float(rr), bool(ok), int(it), _message(int(st), float(rr), c.tol, int(ns)), int(ns))
+    if type(lengths) is np.ndarray and lengths.shape == c.one_shape and lengths.dtype == np.float64:
+        return _fk_single(
+            robot, c, lengths, initial_guess, fallback, settings
+        )  # the common case, checked in the kernel
+    lm = _validate_lengths(robot, lengths)
+    if lm.ndim == 1:
+        return _fk_single(robot, c, lm, initial_guess, fallback, settings)
     batch = np.ascontiguousarray(lm)
     N = batch.shape[0]
     cold = initial_guess is None
@@ -279,10 +309,39 @@ def forward_kinematics(
         if track and a > 0:  # the chunk goes on from the previous one's last pose
             x0 = np.ascontiguousarray(x0s[a:b])
             x0[0] = out[a - 1]
-        K.fk_batch(*c.arrays, batch[a:b], x0, cold and not (track and a > 0), track, fallback, *settings,
-                   out[a:b], status[a:b], iters[a:b], res[a:b], starts[a:b])  # fmt: skip
+        if track or b - a < _FK_PARALLEL_ROWS:
+            K.fk_batch(*c.arrays, batch[a:b], x0, cold and not (track and a > 0), track, fallback, *settings,
+                       out[a:b], status[a:b], iters[a:b], res[a:b], starts[a:b])  # fmt: skip
+        else:  # independent rows: on every core
+            K.fk_batch_parallel(*c.arrays, batch[a:b], np.ascontiguousarray(x0), cold, fallback, *settings,
+                                out[a:b], status[a:b], iters[a:b], res[a:b], starts[a:b])  # fmt: skip
     converged = (status != K.FK_EMPTY_BOX) & (res <= c.tol)
     return FKBatchResult(out, res, converged, iters, starts)
+
+
+def fk_with_anchors(
+    robot: CableRobot, U_W: np.ndarray, S_P: np.ndarray, lengths: np.ndarray, guess: np.ndarray, max_iterations: int
+) -> np.ndarray:
+    """Least-squares FK poses (N, 6) of ``robot`` with its anchors replaced, warm from ``guess`` (N, 6).
+
+    For an identification's inner loop, which changes the anchors every
+    evaluation: U_W (n, 3) frame anchors, S_P (n, 3) platform anchors, lengths
+    (N, n), all already checked by the caller; no CableRobot is built, nothing
+    is validated, no global search (the pose nearest the guess is the one
+    wanted).
+    """
+    c = _fk_constants(robot)
+    _, _, r, k = c.arrays
+    N = lengths.shape[0]
+    U, S = np.array(U_W, float), np.array(S_P, float)
+    U.flags.writeable = S.flags.writeable = False  # as the robot's own: the kernel's compiled signature
+    out = np.empty((N, 6))
+    status, iters, res, starts = np.empty(N, np.int64), np.empty(N, np.int64), np.empty(N), np.empty(N, np.int64)
+    K.fk_batch(U, S, r, k,
+               np.ascontiguousarray(lengths, float), np.ascontiguousarray(guess, float), False, False, False,
+               c.rpy_home, c.z_top, FK_MAX_STARTS, int(max_iterations), _FK_STEP_TOL, c.tol,
+               out, status, iters, res, starts)  # fmt: skip
+    return out
 
 
 @dataclass(frozen=True)
@@ -322,28 +381,12 @@ def track_pose(
     run as well and the better fit kept, and ``restarted`` is True.
     """
     t = tracker
-    pose = np.empty((1, 6))
-    status, iters, res, starts = (np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1), np.empty(1, np.int64))
-    K.fk_batch(
-        t.U,
-        t.S,
-        t.r,
-        t.k,
-        np.ascontiguousarray(lengths, dtype=float).reshape(1, -1),
-        np.ascontiguousarray(guess, dtype=float).reshape(1, 6),
-        False,
-        False,
-        True,
-        t.rpy_home,
-        t.z_top,
-        FK_MAX_STARTS,
-        max_iterations,
-        step_tolerance,
-        t.tolerance,
-        pose,
-        status,
-        iters,
-        res,
-        starts,
-    )
-    return pose[0], bool(starts[0] > 1)
+    pose = np.empty(6)
+    lm = lengths if lengths.flags.c_contiguous and lengths.dtype == np.float64 else np.ascontiguousarray(lengths, float)
+    x0 = guess if guess.flags.c_contiguous and guess.dtype == np.float64 else np.ascontiguousarray(guess, float)
+    # The warm kernel itself (the lean path): no validation, no result object, one allocation.
+    _, _, _, starts = K.fk_warm(
+        t.U, t.S, t.r, t.k, lm, x0, True, t.rpy_home, t.z_top, FK_MAX_STARTS, max_iterations, step_tolerance,
+        t.tolerance, pose,
+    )  # fmt: skip
+    return pose, bool(starts > 1)
