@@ -45,6 +45,20 @@ def _times_us(fn, items) -> np.ndarray:
     return np.array(times) * 1e6
 
 
+def _paired_us(fn_a, fn_b, items) -> tuple[np.ndarray, np.ndarray]:
+    """Both functions timed on each item in turn, so that the machine's load falls on both alike."""
+    a, b = [], []
+    for item in items:
+        t0 = time.perf_counter()
+        fn_a(item)
+        t1 = time.perf_counter()
+        fn_b(item)
+        t2 = time.perf_counter()
+        a.append(t1 - t0)
+        b.append(t2 - t1)
+    return np.array(a) * 1e6, np.array(b) * 1e6
+
+
 def robots(count: int, rng: np.random.Generator) -> dict[str, CableRobot]:
     out = {name: CableRobot.preset(name) for name in ("seed", "seed_crossed")}
     folder = caspr_reference_dir()
@@ -100,8 +114,9 @@ def speed(robot: CableRobot, poses: np.ndarray) -> dict:
     settings = (c.rpy_home, c.z_top, LC.FK_MAX_STARTS, 100, LC._FK_STEP_TOL, c.tol)
     out = np.empty(6)
     rows = [np.ascontiguousarray(l) for l in lengths]
-    cold = _times_us(lambda l: forward_kinematics(robot, l), rows)
-    cold_kernel = _times_us(lambda l: K.fk_global(*c.arrays, l, *settings, out), rows)
+    cold, cold_kernel = _paired_us(
+        lambda l: forward_kinematics(robot, l), lambda l: K.fk_global(*c.arrays, l, *settings, out), rows
+    )
     # Warm: each solve starts from the previous pose of a smooth path (0.1 % of the frame, 0.1 deg a step).
     t = np.linspace(-0.5, 0.5, poses.shape[0])[:, None]
     scale = float(np.linalg.norm(robot.frame_box[1] - robot.frame_box[0]))
@@ -109,8 +124,11 @@ def speed(robot: CableRobot, poses: np.ndarray) -> dict:
     path = poses[0] + t * step
     path_lengths = inverse_kinematics(robot, path)
     pairs = list(zip(path_lengths[1:], path[:-1], strict=True))
-    warm = _times_us(lambda lp: forward_kinematics(robot, lp[0], initial_guess=lp[1]), pairs)
-    warm_kernel = _times_us(lambda lp: K.fk_warm(*c.arrays, lp[0], lp[1], True, *settings, out), pairs)
+    warm, warm_kernel = _paired_us(
+        lambda lp: forward_kinematics(robot, lp[0], initial_guess=lp[1]),
+        lambda lp: K.fk_warm(*c.arrays, lp[0], lp[1], True, *settings, out),
+        pairs,
+    )
     batch = []
     for _ in range(5):
         t0 = time.perf_counter()

@@ -297,3 +297,21 @@ def test_cli_calibrate_too_few_poses_is_one_error_and_writes_nothing(tmp_path, c
     assert main(["calibrate", "--simulate", "--poses", "2", "--out", str(tmp_path / "out")]) == 2
     assert "cannot identify" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_joint_problems_jacobian_is_the_residuals_derivative():
+    # The solver's steps stand on it: the analytic Jacobian against central differences, with lasers and
+    # every parameter block, at a pose set away from the nominal.
+    from cdpr_drake.calibration import problem
+
+    true, poses = _setup(5e-3, 6, seed=8)
+    lasers = cal.laser_rig("three", SEED)
+    L, d = cal.simulate_laser_measurements(true, poses, lasers, length_offsets=np.full(8, 1e-3))
+    layout = problem.parameter_layout(problem.PARAMETERS, problem.PARAMETERS, SEED, 3)
+    gauge = problem.gauge_rows(layout, SEED, "planar")
+    jp = problem.JointProblem(SEED, L, d, lasers, cal.BASE_PLANE, layout, gauge, 6, 10.0, poses)
+    z = jp.z0 + np.random.default_rng(8).normal(0, 1e-3, jp.z0.size)
+    J = jp.jacobian(z).toarray()
+    h = 1e-7
+    numeric = np.array([(jp.residual(z + h * e) - jp.residual(z - h * e)) / (2 * h) for e in np.eye(z.size)]).T
+    np.testing.assert_allclose(J, numeric, atol=1e-6 * np.abs(numeric).max())

@@ -336,7 +336,7 @@ class JointProblem:
             home = np.tile(robot.home_pose, (M, 1))
             poses = _fk_position_only(robot.frame_anchors, robot.platform_anchors, lengths, home)
         elif poses is None:
-            # The least-squares pose reached from home (see calibrate_laser_plane for the retry).
+            # The least-squares pose reached from home: the second of the default starts.
             home = np.tile(robot.home_pose, (M, 1))
             poses = forward_kinematics(robot, lengths, initial_guess=home, fallback=False).pose
         self.z0 = np.r_[np.zeros(P), np.asarray(poses)[:, :dof].ravel()]
@@ -590,10 +590,9 @@ def continuation_start(problem: JointProblem, max_nfev: int) -> Start:
         )  # fmt: skip
         z = level.solve(max_nfev).x
         theta, positions = z[: problem.layout.total], z[problem.layout.total :].reshape(-1, 3)
-        U, S, delta, _ = _unpack(theta, problem.layout, problem.robot, problem.lasers)
-        model = problem.robot.replace(frame_anchors=U, platform_anchors=S)
-        guess = np.c_[positions, np.zeros_like(positions)]
-        poses = forward_kinematics(model, problem.L + delta, initial_guess=guess, fallback=False).pose
+        poses = _fitted_fk(problem, theta, np.c_[positions, np.zeros_like(positions)])
+        if poses is None:
+            raise CalibrationError("the level fit's model has no FK poses")  # no start (solve_from_starts)
         return np.r_[theta, poses[:, : problem.dof].ravel()]
 
     return Start("orientation held level first", make)
@@ -630,24 +629,36 @@ def reseated(problem: JointProblem, z: np.ndarray) -> np.ndarray | None:
         return None
     P, M = problem.layout.total, problem.L.shape[0]
     theta = z[:P]
-    U, S, delta, _ = _unpack(theta, problem.layout, problem.robot, problem.lasers)
-    model = problem.robot.replace(frame_anchors=U, platform_anchors=S)
-    try:
-        best = forward_kinematics(model, problem.L + delta).pose
-    except CdprError:
+    best = _fitted_fk(problem, theta)
+    if best is None:
         return None
-    current = z[P:].reshape(M, 6)
-    candidate = np.r_[theta, best.ravel()]
-    try:
-        now, other = problem.residual(z)[: M * problem.rows].reshape(M, -1), problem.residual(candidate)
-    except CalibrationError:
+    now, other = _pose_costs(problem, z), _pose_costs(problem, np.r_[theta, best.ravel()])
+    if now is None or other is None:
         return None
-    other = other[: M * problem.rows].reshape(M, -1)
-    better = np.sum(other**2, axis=1) < 0.5 * np.sum(now**2, axis=1)
+    better = other < 0.5 * now
     if not np.any(better):
         return None
-    poses = np.where(better[:, None], best, current)
+    poses = np.where(better[:, None], best, z[P:].reshape(M, 6))
     return np.r_[theta, poses.ravel()]
+
+
+def _fitted_fk(problem: JointProblem, theta: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray | None:
+    """The poses (M, 6) by FK of the model theta describes (global, or warm from ``guess``), or None."""
+    U, S, delta, _ = _unpack(theta, problem.layout, problem.robot, problem.lasers)
+    try:
+        model = problem.robot.replace(frame_anchors=U, platform_anchors=S)
+        return forward_kinematics(model, problem.L + delta, initial_guess=guess, fallback=guess is None).pose
+    except CdprError:  # a model or lengths FK refuses
+        return None
+
+
+def _pose_costs(problem: JointProblem, z: np.ndarray) -> np.ndarray | None:
+    """Each pose's squared residual (M,) at z, or None where a laser turned parallel to the plane."""
+    M = problem.L.shape[0]
+    try:
+        return np.sum(problem.residual(z)[: M * problem.rows].reshape(M, -1) ** 2, axis=1)
+    except CalibrationError:
+        return None
 
 
 def trimmed(problem: JointProblem, z: np.ndarray, solver_of, max_nfev: int) -> np.ndarray | None:
@@ -661,9 +672,8 @@ def trimmed(problem: JointProblem, z: np.ndarray, solver_of, max_nfev: int) -> n
     if problem.dof != 6:
         return None
     P, M = problem.layout.total, problem.L.shape[0]
-    try:
-        per_pose = np.sum(problem.residual(z)[: M * problem.rows].reshape(M, -1) ** 2, axis=1)
-    except CalibrationError:
+    per_pose = _pose_costs(problem, z)
+    if per_pose is None:
         return None
     keep = per_pose <= np.quantile(per_pose, 1.0 - _TRIM)
     poses = z[P:].reshape(M, 6)
@@ -672,13 +682,8 @@ def trimmed(problem: JointProblem, z: np.ndarray, solver_of, max_nfev: int) -> n
         problem.layout, problem.G, 6, problem.w, poses[keep],
     )  # fmt: skip
     theta = solver_of(sub)(max_nfev, None, np.r_[z[:P], poses[keep].ravel()]).x[:P]
-    U, S, delta, _ = _unpack(theta, problem.layout, problem.robot, problem.lasers)
-    model = problem.robot.replace(frame_anchors=U, platform_anchors=S)
-    try:
-        best = forward_kinematics(model, problem.L + delta).pose
-    except CdprError:
-        return None
-    return np.r_[theta, best.ravel()]
+    best = _fitted_fk(problem, theta)
+    return None if best is None else np.r_[theta, best.ravel()]
 
 
 _TRIM = 0.2  # the fraction of the poses left out by :func:`trimmed`
