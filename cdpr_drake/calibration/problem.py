@@ -455,13 +455,20 @@ class JointProblem:
                 mu = _FIRST_DAMPING
             while calls[0] < max_nfev:
                 A = H_xx + mu * D_x[:, :, None] * eye
-                A_inv = np.linalg.inv(A)
-                A_inv_H_xt = A_inv @ H_tx.transpose(0, 2, 1)  # (M, dof, P)
-                A_inv_g_x = (A_inv @ g_x[:, :, None])[:, :, 0]
-                H_tx_all = H_tx.transpose(1, 0, 2).reshape(P, -1)  # (P, M dof)
-                S = H_tt + np.diag(mu * D_t) - H_tx_all @ A_inv_H_xt.reshape(-1, P)
-                b = -g_t + H_tx_all @ A_inv_g_x.ravel()
-                d_t = np.linalg.solve(S, b) if P else np.zeros(0)
+                try:
+                    A_inv = np.linalg.inv(A)
+                    A_inv_H_xt = A_inv @ H_tx.transpose(0, 2, 1)  # (M, dof, P)
+                    A_inv_g_x = (A_inv @ g_x[:, :, None])[:, :, 0]
+                    H_tx_all = H_tx.transpose(1, 0, 2).reshape(P, -1)  # (P, M dof)
+                    S = H_tt + np.diag(mu * D_t) - H_tx_all @ A_inv_H_xt.reshape(-1, P)
+                    b = -g_t + H_tx_all @ A_inv_g_x.ravel()
+                    d_t = np.linalg.solve(S, b) if P else np.zeros(0)
+                except np.linalg.LinAlgError:  # singular in floating point: damp more
+                    mu, nu = mu * nu, nu * 2.0
+                    if mu > 1e20:
+                        converged = True
+                        break
+                    continue
                 d_x = -(A_inv_g_x + A_inv_H_xt @ d_t)
                 step = np.r_[d_t, d_x.ravel()]
                 if np.linalg.norm(step) <= 1e-14 * (np.linalg.norm(z) + 1e-14):
