@@ -238,9 +238,13 @@ def _fk_position_only(U, S, L, guesses):
     poses[:, 3:] = 0.0
     for _ in range(30):
         d = poses[:, None, :3] + S[None] - U[None]
-        l = np.linalg.norm(d, axis=2)
+        l = np.maximum(np.linalg.norm(d, axis=2), 1e-300)
         n = d / l[..., None]
-        step = np.linalg.solve(np.einsum("mia,mib->mab", n, n), np.einsum("mia,mi->ma", n, l - L)[..., None])[..., 0]
+        # Damped a little (1e-12 of the trace): lengths no position has can make n^T n singular.
+        H = np.einsum("mia,mib->mab", n, n) + 1e-12 * L.shape[1] * np.eye(3)
+        step = np.linalg.solve(H, np.einsum("mia,mi->ma", n, l - L)[..., None])[..., 0]
+        if not np.all(np.isfinite(step)):
+            break
         poses[:, :3] -= step
         if np.abs(step).max() < 1e-13:
             break
@@ -734,15 +738,15 @@ def solve_from_starts(
             return (*best, tried)
     if best is None:
         raise CalibrationError("no start of the calibration could be made from these lengths")
-    solution = best[0]
+    solution, idle = best[0], 0
     for move in (reseated, trimmed) * _RESEATS:  # from the best start, the moves between branches
-        if _at_noise(problem, solution, accept):
+        if _at_noise(problem, solution, accept) or idle == 2:  # both moves in a row did nothing: done
             break
         z = reseated(problem, solution.x) if move is reseated else trimmed(problem, solution.x, _solver_of, max_nfev)
-        if z is None:
-            continue
-        again = solver(max_nfev, None, z)
-        if again.cost < solution.cost:
+        again = None if z is None else solver(max_nfev, None, z)
+        # A move that finds the branch cuts the cost by orders of magnitude; one that shaves it is idle.
+        idle = 0 if again is not None and again.cost < 0.5 * solution.cost else idle + 1
+        if again is not None and again.cost < solution.cost:
             solution = again
     best = (solution, best[1], best[2])
     return (*best, tried)
