@@ -315,3 +315,18 @@ def test_the_joint_problems_jacobian_is_the_residuals_derivative():
     h = 1e-7
     numeric = np.array([(jp.residual(z + h * e) - jp.residual(z - h * e)) / (2 * h) for e in np.eye(z.size)]).T
     np.testing.assert_allclose(J, numeric, atol=1e-6 * np.abs(numeric).max())
+
+
+def test_random_data_is_no_fit_and_no_numpy_error():
+    # Lengths and readings no robot has (uniform at random): both calibrations end with fit_ok False, not
+    # numpy's LinAlgError (the level start's position-only FK met a singular normal matrix on such data).
+    from cdpr_drake.model.random_robots import random_robot
+
+    rng = np.random.default_rng(7)
+    robot = random_robot(rng, 10, 3.0, "suspended")
+    scale = float(np.linalg.norm(robot.frame_box[1] - robot.frame_box[0]))
+    L, d = rng.uniform(0.1, 1.0, (12, 10)) * scale, rng.uniform(0.0, 1.0, (12, 3)) * scale
+    assert not cal.calibrate_laser_plane(
+        robot, L, d, cal.random_laser_rig(robot, rng), allow_unidentifiable=True
+    ).fit_ok
+    assert not cal.calibrate_self(robot, L, allow_unidentifiable=True).fit_ok
