@@ -20,6 +20,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Installs the signal handlers, imports the command line, runs it (see :func:`cdpr_drake.cli.main`)."""
     interrupts.install()
     try:
+        # pydrake's initialisation reports a KeyboardInterrupt raised inside it on a "critical" log line of
+        # its own before re-raising it: a first signal in that second is held back until it is done.
+        with interrupts.deferred():
+            import pydrake.common  # noqa: F401
+        if interrupts.received():
+            raise KeyboardInterrupt
         from cdpr_drake import cli
 
         status = cli.main(argv, restore_signals=False)
