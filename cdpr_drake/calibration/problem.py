@@ -59,8 +59,9 @@ _PROJECTED = dict(xtol=1e-15, ftol=1e-15, gtol=1e-15)
 _PROJECTED_ROUNDS = 3
 _POLISH_NFEV = 60  # the joint polish after a projection: near a minimum it converges in a few steps
 _OUTER_NFEV = 100  # evaluations of one projection round (a start that needs more is in the wrong place)
-# The first Levenberg-Marquardt damping, relative to the normal matrix's diagonal: a cautious first step
-# (1e-3 jumped, from the commanded poses, into another basin than scipy's trust region found).
+# The first Levenberg-Marquardt damping, relative to the normal matrix's diagonal: a cautious first step.
+# (One seeded case from the commanded poses ends in a local minimum with 1e-3, 0.1, 1 or 10 alike, where
+# scipy's trust region did not; the starts and branch moves of solve_from_starts are what reach it.)
 _FIRST_DAMPING = 1.0
 
 
@@ -442,7 +443,7 @@ class JointProblem:
         cost, res, T, X, gauge = evaluate(z)
         if not np.isfinite(cost):
             return Solution(z, calls[0], cost, False)
-        mu, nu, converged = 0.0, 2.0, False
+        mu, nu, converged = _FIRST_DAMPING, 2.0, False
         eye = np.eye(dof)
         while calls[0] < max_nfev and not converged:
             T_all = T.reshape(-1, P)
@@ -455,8 +456,6 @@ class JointProblem:
             g_x = (Xt @ res[:, :, None])[:, :, 0]
             D_t = np.maximum(np.diag(H_tt), 1e-30)
             D_x = np.maximum(np.diagonal(H_xx, axis1=1, axis2=2), 1e-30)
-            if mu == 0.0:
-                mu = _FIRST_DAMPING
             while calls[0] < max_nfev:
                 A = H_xx + mu * D_x[:, :, None] * eye
                 try:
