@@ -8,7 +8,10 @@ its orientation level (the seed robot holds at most 1.7 deg of yaw against
 gravity): the supply station, a feeder with a turntable, presents each
 brick already turned to its wall's heading.
 
-For each brick, straight stop-to-stop lines (quintic time scaling):
+For each brick, straight stop-to-stop lines, each timed by :func:`cdpr_drake.planning.timing.time_optimal`
+(``timing="optimal"``: the fastest timing within the tension margin and the winches' limits, the slow
+approaches and the mortar bead at most at their speeds) or by hand (``timing="hand"``: quintic time
+scaling at the settings' speed and acceleration):
     above supply -> down to the brick -> grip -> lift -> over the target at
     travel height -> down (slowly for the last ``approach_height``) -> settle
     -> release -> up -> back above the supply.
@@ -32,7 +35,8 @@ from cdpr_drake.construction.layout import Brick, Course, Run, lay_bricks
 from cdpr_drake.construction.plan import BuildingPlan
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.model.robot import CableRobot
-from cdpr_drake.planning.trajectories import stop_and_go_path
+from cdpr_drake.planning.timing import Timing, TimingLimits, time_optimal
+from cdpr_drake.planning.trajectories import stop_and_go_path, with_space
 from cdpr_drake.statics.payload import PayloadSchedule
 from cdpr_drake.statics.workspace import capacity_margin, pose_inside_frame
 
@@ -53,8 +57,9 @@ class BuildSettings:
     settle_time: float = 0.4  # s at the target before releasing
     release_time: float = 0.2  # s after releasing before retreating
     min_move_time: float = 0.2  # s
-    winch_speed: float | None = None  # the winches' cable speed limit (m/s), checked; None: not checked
-    winch_acceleration: float | None = None  # their cable acceleration limit (m/s^2); None: not checked
+    winch_speed: float | None = 0.5  # the winches' cable speed limit (m/s), timed to and checked; None: neither
+    winch_acceleration: float | None = 5.0  # their cable acceleration limit (m/s^2); None: neither
+    tension_margin: float = 1.0  # N: the optimal timing keeps every tension within [f_min + it, f_max - it]
     cable_radius: float = 0.0005  # m: the cable's radius with a margin, for the cable-brick clearance
     check_rate_hz: float = 100.0  # how often the check samples the build's moves (Hz)
 
@@ -74,6 +79,7 @@ FULL_SIZE_SETTINGS = BuildSettings(
     min_move_time=0.5,
     winch_speed=2.0,
     winch_acceleration=3.0,
+    tension_margin=50.0,
     cable_radius=0.004,
     check_rate_hz=20.0,
 )
@@ -246,17 +252,49 @@ def _check_supply_clear(plan: BuildingPlan, courses: list[Course], supply: np.nd
                 )
 
 
-class _Planner:
-    """Appends stop-to-stop moves, keeping time and pose."""
+TIMINGS = ("optimal", "hand")
 
-    def __init__(self, pose: np.ndarray, settings: BuildSettings) -> None:
+
+class _Planner:
+    """Appends stop-to-stop moves, keeping time and pose; with ``robot`` given, each move is timed
+    optimally (the knots of its timed line kept for the trajectory), else by hand."""
+
+    def __init__(self, pose: np.ndarray, settings: BuildSettings, robot: CableRobot | None = None,
+                 plan: BuildingPlan | None = None, p_PoBo_P: np.ndarray | None = None) -> None:  # fmt: skip
         self.t, self.pose, self.s = 0.0, pose.copy(), settings
         self.moves: list[Move] = []
+        self.robot, self.plan, self.p_PoBo_P = robot, plan, p_PoBo_P
+        self.knots: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [(np.zeros(1), pose[:, None], np.zeros((6, 1)))]
+        self._timings: dict[tuple, Timing] = {}
+        if robot is not None:
+            assert settings.winch_speed is not None and settings.winch_acceleration is not None
+            self.limits = TimingLimits(settings.winch_speed, settings.winch_acceleration, settings.tension_margin)
+
+    def _timed(self, pose: np.ndarray, cap: float | None, mass: float) -> Timing:
+        key = (*np.round(self.pose[:3], 9), *np.round(pose[:3], 9), cap, mass)
+        timing = self._timings.get(key)
+        if timing is None:
+            assert self.robot is not None
+            limits = self.limits.replace(path_speed=cap)
+            timing = time_optimal(self.robot, (self.pose, pose), limits, payload_mass=mass, p_PoPayload_P=self.p_PoBo_P)
+            self._timings[key] = timing
+        return timing
 
     def go(self, kind: str, xyz, speed: float | None = None, brick=None, carrying=False, run=None) -> Move:
         pose = np.r_[np.asarray(xyz, float), self.pose[3:]]
         d = float(np.linalg.norm(pose[:3] - self.pose[:3]))
-        T = _duration(d, speed or self.s.speed, self.s.acceleration, self.s.min_move_time)
+        if self.robot is None:
+            T = _duration(d, speed or self.s.speed, self.s.acceleration, self.s.min_move_time)
+        elif d < 1e-9:  # nowhere to go (the first return starts above the supply): a pause, as by hand
+            T = self.s.min_move_time
+            self.knots.append((np.array([self.t + T]), pose[:, None], np.zeros((6, 1))))
+        else:
+            assert self.plan is not None
+            mass = self.plan.brick.mass * brick.length / self.plan.brick.length if carrying else 0.0
+            timing = self._timed(pose, speed, mass)
+            T = timing.duration
+            t, values, rates = timing.samples(self.t)
+            self.knots.append((t[1:], values[:, 1:], rates[:, 1:]))
         move = Move(kind, self.t, self.t + T, self.pose.copy(), pose, brick, carrying, run)
         self.moves.append(move)
         self.t, self.pose = move.t1, pose
@@ -266,16 +304,42 @@ class _Planner:
         move = Move(kind, self.t, self.t + seconds, self.pose.copy(), self.pose.copy(), brick, carrying)
         self.moves.append(move)
         self.t = move.t1
+        self.knots.append((np.array([self.t]), self.pose[:, None], np.zeros((6, 1))))
         return move
+
+    def trajectory(self) -> PiecewisePolynomial:
+        """The whole build's pose trajectory: the timed lines' knots, or quintic lines (hand timing)."""
+        if self.robot is None:
+            poses = np.array([self.moves[0].pose0] + [m.pose1 for m in self.moves])
+            times = np.array([self.moves[0].t0] + [m.t1 for m in self.moves])
+            return stop_and_go_path(poses, times)
+        t = np.concatenate([k[0] for k in self.knots])
+        values = np.hstack([k[1] for k in self.knots])
+        rates = np.hstack([k[2] for k in self.knots])
+        return with_space(PiecewisePolynomial.CubicHermite(t, values, rates), "task")
 
 
 def plan_build(
-    robot: CableRobot, plan: BuildingPlan, settings: BuildSettings | None = None, layers: int | None = None
+    robot: CableRobot,
+    plan: BuildingPlan,
+    settings: BuildSettings | None = None,
+    layers: int | None = None,
+    timing: str | None = None,
 ) -> BuildSequence:
-    """Lays out the plan's courses and plans every move of the build (see the module docstring)."""
+    """Lays out the plan's courses and plans every move of the build (see the module docstring).
+
+    ``timing``: "optimal" or "hand"; None: optimal where the settings give the winches' limits
+    (both shipped settings do), by hand otherwise.
+    """
     if layers is not None:
         plan = plan.with_layers(int(layers))
     settings = settings or settings_for(plan)
+    limited = settings.winch_speed is not None and settings.winch_acceleration is not None
+    timing = timing or ("optimal" if limited else "hand")
+    if timing not in TIMINGS:
+        raise PlanError(f"timing: expected optimal or hand, got {timing!r}")
+    if timing == "optimal" and not limited:
+        raise PlanError("timing optimal: the build settings give no winch_speed and winch_acceleration to time to")
     courses = lay_bricks(plan)
     supply = default_supply(plan, courses) if plan.supply is None else np.asarray(plan.supply, float)
     _check_supply_clear(plan, courses, supply)
@@ -285,7 +349,7 @@ def plan_build(
     p_PoBo_P = np.array([0.0, 0.0, robot.platform_box[0][2] - settings.tool_length - h / 2])
 
     start = np.r_[supply, travel_z(robot, plan, settings, 0), 0.0, 0.0, 0.0]
-    p = _Planner(start, settings)
+    p = _Planner(start, settings, *((robot, plan, p_PoBo_P) if timing == "optimal" else ()))
     picks, releases, beads, bricks = [], [], [], []
     for course in courses:
         z_travel = travel_z(robot, plan, settings, course.layer)
@@ -318,8 +382,6 @@ def plan_build(
             bricks.append(brick)
     p.go("return", np.r_[supply, start[2]])
     p.wait("hold", 0.5)
-    poses = np.array([p.moves[0].pose0] + [m.pose1 for m in p.moves])
-    times = np.array([p.moves[0].t0] + [m.t1 for m in p.moves])
     masses = np.array([plan.brick.mass * b.length / plan.brick.length for b in bricks])  # cut bricks weigh less
     payload = PayloadSchedule(np.array(picks), np.array(releases), masses, np.tile(p_PoBo_P, (len(picks), 1)))
     return BuildSequence(
@@ -328,7 +390,7 @@ def plan_build(
         courses,
         bricks,
         p.moves,
-        stop_and_go_path(poses, times),
+        p.trajectory(),
         payload,
         np.array(picks),
         np.array(releases),

@@ -1,0 +1,345 @@
+"""Time-optimal timing of a task-space path within every cable limit (TOPP-RA).
+
+A path q(s), s in [0, 1], poses [p_WPo; rpy] (6,), is timed by s(t): with
+u = s_ddot and x = s_dot^2 the platform's twist is V = v_s(s) sqrt(x) and its
+acceleration a_s(s) x + v_s(s) u, so the wrench the cables must balance
+(gravity, the d'Alembert terms, a held payload) is affine in (u, x):
+w = C(s) + Au(s) u + Bx(s) x. At each grid point s_k of the path the
+admissible (u, x) form a convex polygon:
+
+* tensions within [f_min + margin, f_max - margin] that balance w: every facet
+  c of the wrench-feasible zonotope {A f : lo <= f <= hi} (hyperplane shifting,
+  :mod:`cdpr_drake.statics._workspace_kernels`) is one half-plane in (u, x);
+* every winch's cable speed |l_i'| sqrt(x) <= v_max and acceleration
+  |l_i' u + l_i'' x| <= a_max (l' = dl/ds, l'' = d2l/ds2);
+* every winch's torque |rho f + J_r theta_ddot + b theta_dot + c_coulomb| <= tau_max,
+  as a tighter tension limit hi_i = (tau_max - J_r a_max / rho - b v_max / rho - c_coulomb) / rho
+  (exact where the winch runs at its speed and acceleration limits, conservative elsewhere);
+* a path speed |p'| sqrt(x) <= v_path (a process limit: a slow approach, a mortar bead).
+
+Reachability analysis (Pham and Pham, "A new approach to time-optimal path
+parameterization based on reachability analysis", IEEE T-RO 2018) then finds the
+fastest s(t) from rest to rest: backward, the controllable sets K_k (the x from
+which the end can still be reached at rest); forward, the largest u at each
+step that stays in them. u is constant on each grid interval, so s(t) is
+piecewise quadratic and the pose trajectory a cubic Hermite exact at the grid.
+docs/trajectories.md says why the tensions enter as the zonotope's facets
+rather than as a linear program per grid point.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.trajectories import PiecewisePolynomial
+
+from cdpr_drake.common import input_checks
+from cdpr_drake.common.errors import TrajectoryError
+from cdpr_drake.kinematics.loop_closure import jacobian, structure_matrix
+from cdpr_drake.kinematics.pose import angular_velocity_from_rpy_rate, as_pose_array
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning import _timing_kernels as TK
+from cdpr_drake.planning.trajectories import with_space
+from cdpr_drake.statics.payload import PayloadSchedule, motion_wrench
+
+DEFAULT_GRID = 64
+"""Grid intervals along a path (a 10 m move: one every 16 cm; the constraints hold at the grid points)."""
+REST_MARGIN_SHARE = 0.5
+"""Where the path's own static tension margin is below the asked one, the timing keeps this share of it
+(the full static margin would leave no acceleration to start or stop with)."""
+_FD_STEP = 1e-4
+"""Central-difference step in s for d2l/ds2 and the angular acceleration per unit s."""
+
+KINDS = {
+    TK.BOX_U: "acceleration bound",
+    TK.BOX_X: "speed bound",
+    TK.TENSION: "tensions",
+    TK.WINCH_SPEED: "winch speed",
+    TK.WINCH_ACCELERATION: "winch acceleration",
+    TK.PATH_SPEED: "path speed",
+    TK.REACH: "braking for a later limit",
+}
+"""What each constraint kind is called in a :class:`Timing`'s ``limiting``."""
+
+
+@dataclass(frozen=True)
+class TimingLimits:
+    """The limits a timing keeps (SI units).
+
+    winch_speed, winch_acceleration: every winch's cable speed (m/s) and acceleration (m/s^2) limit.
+    tension_margin: every tension stays within [f_min + margin, f_max - margin] (N).
+    path_speed: the platform origin's speed limit (m/s), or None.
+    """
+
+    winch_speed: float
+    winch_acceleration: float
+    tension_margin: float = 0.0
+    path_speed: float | None = None
+
+    def __post_init__(self) -> None:
+        check = input_checks.number
+        check(self.winch_speed, "winch_speed", TrajectoryError, 0.0, 1e3, "m/s", lo_open=True)
+        check(self.winch_acceleration, "winch_acceleration", TrajectoryError, 0.0, 1e4, "m/s^2", lo_open=True)
+        check(self.tension_margin, "tension_margin", TrajectoryError, 0.0, 1e9, "N")
+        if self.path_speed is not None:
+            check(self.path_speed, "path_speed", TrajectoryError, 0.0, 1e3, "m/s", lo_open=True)
+
+    def replace(self, **changes) -> TimingLimits:
+        return TimingLimits(**{**self.__dict__, **changes})
+
+
+# ----------------------------------------------------------------- paths
+class LinePath:
+    """The straight line pose0 -> pose1 (6,), s in [0, 1]; the orientation on SO(3)'s geodesic."""
+
+    def __init__(self, pose0, pose1) -> None:
+        self.pose0 = as_pose_array(pose0, "pose0").astype(float)
+        self.pose1 = as_pose_array(pose1, "pose1").astype(float)
+        if self.pose0.shape != (6,) or self.pose1.shape != (6,):
+            raise TrajectoryError("line path: expected two poses (6,)")
+        self.turns = not np.allclose(self.pose0[3:], self.pose1[3:], atol=1e-12)
+        if self.turns:
+            R0 = RotationMatrix(RollPitchYaw(self.pose0[3:]))
+            aa = (R0.inverse() @ RotationMatrix(RollPitchYaw(self.pose1[3:]))).ToAngleAxis()
+            self._R0, self._theta, self._k = R0, aa.angle(), aa.axis()
+            self._w = R0.matrix() @ self._k * self._theta  # w_WP per unit s, constant on the geodesic
+
+    def sample(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(q (K, 6), dq/ds (K, 6) in pose coordinates, v_s (K, 6) twist per unit s, a_s (K, 6))."""
+        s = np.asarray(s, float)
+        d = self.pose1[:3] - self.pose0[:3]
+        q = np.empty((s.size, 6))
+        dq = np.zeros((s.size, 6))
+        q[:, :3] = self.pose0[:3] + np.outer(s, d)
+        dq[:, :3] = d
+        v = np.zeros((s.size, 6))
+        v[:, :3] = d
+        if not self.turns:
+            q[:, 3:] = self.pose0[3:]
+            return q, dq, v, np.zeros((s.size, 6))
+        from pydrake.common.eigen_geometry import AngleAxis
+
+        for j, sj in enumerate(s):
+            rpy = RollPitchYaw(self._R0 @ RotationMatrix(AngleAxis(sj * self._theta, self._k)))
+            q[j, 3:] = rpy.vector()
+            dq[j, 3:] = rpy.CalcRpyDtFromAngularVelocityInParent(self._w)
+        q[:, 3:] = np.unwrap(q[:, 3:], axis=0)
+        v[:, 3:] = self._w
+        return q, dq, v, np.zeros((s.size, 6))
+
+
+class CurvePath:
+    """A task-space PiecewisePolynomial (6 rows) as a geometric path: s in [0, 1] over its time span."""
+
+    def __init__(self, trajectory: PiecewisePolynomial) -> None:
+        if trajectory.rows() != 6 or trajectory.cols() != 1:
+            raise TrajectoryError(f"curve path: expected a 6-row pose trajectory, got {trajectory.rows()} rows")
+        self.trajectory = trajectory
+        self._t0, self._T = trajectory.start_time(), trajectory.end_time() - trajectory.start_time()
+        self._d1, self._d2 = trajectory.derivative(1), trajectory.derivative(2)
+
+    def _at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = self._t0 + np.clip(s, 0.0, 1.0) * self._T
+        q = np.array([self.trajectory.value(ti).ravel() for ti in t])
+        dq = np.array([self._d1.value(ti).ravel() for ti in t]) * self._T
+        return q, dq
+
+    def _omega(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        return np.array([angular_velocity_from_rpy_rate(a[3:], b[3:]) for a, b in zip(q, dq, strict=True)])
+
+    def sample(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        s = np.asarray(s, float)
+        q, dq = self._at(s)
+        ddp = np.array([self._d2.value(ti).ravel()[:3] for ti in self._t0 + s * self._T]) * self._T**2
+        w = self._omega(q, dq)
+        qp, dqp = self._at(s + _FD_STEP)
+        qm, dqm = self._at(s - _FD_STEP)
+        alpha = (self._omega(qp, dqp) - self._omega(qm, dqm)) / (2 * _FD_STEP)
+        return q, dq, np.c_[dq[:, :3], w], np.c_[ddp, alpha]
+
+
+def as_path(path) -> LinePath | CurvePath:
+    """A path object from a (pose0, pose1) pair, a task-space PiecewisePolynomial or a path object."""
+    if isinstance(path, LinePath | CurvePath):
+        return path
+    if isinstance(path, PiecewisePolynomial):
+        return CurvePath(path)
+    if isinstance(path, tuple | list) and len(path) == 2:
+        return LinePath(*path)
+    raise TrajectoryError(f"path: expected (pose0, pose1), a 6-row PiecewisePolynomial or a path, got {type(path)}")
+
+
+# ----------------------------------------------------------------- result
+@dataclass
+class Timing:
+    """The fastest timing of a path: grid (K,) s, s_dot^2 x (K,), s_ddot u (K - 1,) on each interval,
+    times t (K,) s from 0, and the constraint that bounds each interval's u (``limiting``)."""
+
+    path: LinePath | CurvePath
+    limits: TimingLimits
+    s: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    t: np.ndarray
+    labels: np.ndarray
+    tension_margin: float  # N, the margin kept (the asked one, or a share of the path's own static margin)
+    poses: np.ndarray = field(repr=False)  # (K, 6) q(s_k)
+    dq: np.ndarray = field(repr=False)  # (K, 6) dq/ds at s_k
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def s_dot(self) -> np.ndarray:
+        return np.sqrt(np.maximum(self.x, 0.0))
+
+    @property
+    def speed(self) -> np.ndarray:
+        """(K,) the platform origin's speed (m/s) at the grid points."""
+        return np.linalg.norm(self.dq[:, :3], axis=1) * self.s_dot
+
+    @property
+    def limiting(self) -> list[str]:
+        """Per interval (K - 1): what bounds its acceleration, e.g. "winch speed (cable 3)"."""
+        out = []
+        for label in self.labels:
+            kind, index = divmod(int(label), TK.LABEL_BASE)
+            name = KINDS.get(kind, "unknown")
+            out.append(f"{name} (cable {index})" if kind in (TK.WINCH_SPEED, TK.WINCH_ACCELERATION) else name)
+        return out
+
+    def samples(self, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(times (K,), poses (6, K), pose rates (6, K)) from t0: the knots of :meth:`trajectory`."""
+        return t0 + self.t, self.poses.T, (self.dq * self.s_dot[:, None]).T
+
+    def trajectory(self, t0: float = 0.0) -> PiecewisePolynomial:
+        """The timed path as a task-space cubic Hermite through the grid (exact for a line: s(t) is
+        piecewise quadratic)."""
+        return with_space(PiecewisePolynomial.CubicHermite(*self.samples(t0)), "task")
+
+
+# ----------------------------------------------------------------- timing
+def _combos(n: int) -> np.ndarray:
+    return np.array(list(itertools.combinations(range(n), 5)), dtype=np.int64).reshape(-1, 5)
+
+
+def tension_limits(robot: CableRobot, limits: TimingLimits, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (n,) N: the tension limits with the margin and the winch torque folded in."""
+    rho = robot.spool_radius
+    spare = (
+        robot.torque_max
+        - robot.rotor_inertia * limits.winch_acceleration / rho
+        - robot.spool_viscous_friction * limits.winch_speed / rho
+        - robot.spool_coulomb_friction
+    )
+    return robot.f_min + margin, np.minimum(robot.f_max - margin, spare / rho)
+
+
+def _wrench_terms(robot, q, v, a, payload_mass, p_PoPayload_P):
+    """C, Au, Bx (K, 6): w = C + Au u + Bx x along the path, with the payload held at p_PoPayload_P."""
+    K = q.shape[0]
+    t = np.zeros(K)
+    payload: float | PayloadSchedule = 0.0
+    if payload_mass > 0:
+        p = np.zeros(3) if p_PoPayload_P is None else np.asarray(p_PoPayload_P, float)
+        payload = PayloadSchedule(np.array([-1.0]), np.array([1.0]), np.array([payload_mass]), p[None])
+    zero = np.zeros((K, 6))
+    C = motion_wrench(robot, t, q, zero, zero, payload)
+    return C, motion_wrench(robot, t, q, zero, v, payload) - C, motion_wrench(robot, t, q, v, a, payload) - C
+
+
+def time_optimal(
+    robot: CableRobot,
+    path,
+    limits: TimingLimits,
+    *,
+    payload_mass: float = 0.0,
+    p_PoPayload_P: np.ndarray | None = None,
+    grid: int = DEFAULT_GRID,
+) -> Timing:
+    """The fastest rest-to-rest timing of ``path`` within ``limits`` (see the module docstring).
+
+    Args:
+        path: (pose0, pose1) for a straight line, a task-space PiecewisePolynomial (its time is only the
+            path's parameter), or a :class:`LinePath` / :class:`CurvePath`.
+        payload_mass: a payload (kg) held at p_PoPayload_P (3,) in P (default: at Po).
+        grid: grid intervals along the path.
+
+    Raises TrajectoryError, naming the pose, where no timing can hold the path: a pose the tensions
+    cannot hold at rest, or one the winch limits cannot pass.
+    """
+    path = as_path(path)
+    grid = input_checks.integer(grid, "grid", TrajectoryError, 2, 100_000)
+    payload_mass = input_checks.number(payload_mass, "payload_mass", TrajectoryError, 0.0, 1e6, "kg")
+    s = np.linspace(0.0, 1.0, grid + 1)
+    q, dq, v, a = path.sample(s)
+    K, n = s.size, robot.n_cables
+    A = np.ascontiguousarray(structure_matrix(robot, q))
+    dl = np.einsum("kij,kj->ki", jacobian(robot, q), v)
+    qp, _, vp, _ = path.sample(s + _FD_STEP)
+    qm, _, vm, _ = path.sample(s - _FD_STEP)
+    ddl = (np.einsum("kij,kj->ki", jacobian(robot, qp), vp) - np.einsum("kij,kj->ki", jacobian(robot, qm), vm)) / (
+        2 * _FD_STEP
+    )
+    C, Au, Bx = _wrench_terms(robot, q, v, a, payload_mass, p_PoPayload_P)
+    with np.errstate(divide="ignore"):
+        x_speed = limits.winch_speed**2 / dl**2
+        p_speed = np.linalg.norm(v[:, :3], axis=1)
+        path_x = np.full(K, np.inf) if limits.path_speed is None else limits.path_speed**2 / np.maximum(p_speed**2, 0)
+    x_cap = np.minimum(x_speed.min(axis=1), path_x)  # (K,) each grid point's own speed limit
+    if not np.all(np.isfinite(x_cap)):
+        raise TrajectoryError("path: no cable length changes along it (a zero-length move); nothing to time")
+    X0 = 1.01 * float(x_cap.max())  # the box stays above every point's own limit, which bounds it
+    # |l_j' u| <= a_max + |l_j''| x for the cable j that moves most bounds |u|: the box, twice that, never binds.
+    U0 = 2 * float(np.max((limits.winch_acceleration + np.abs(ddl).max(axis=1) * X0) / np.abs(dl).max(axis=1)))
+    combos = _combos(n)
+    margin = float(limits.tension_margin)
+
+    def polygons(m):
+        lo, hi = tension_limits(robot, limits, m)
+        V = 2 * combos.shape[0] + 3 * n + 8
+        out = (
+            np.empty((K, V)),
+            np.empty((K, V)),
+            np.empty((K, V), np.int64),
+            np.empty(K, np.int64),
+            np.empty(K),
+        )
+        TK.build_polygons(A, lo, hi, C, Au, Bx, dl, ddl, x_speed, path_x, float(limits.winch_acceleration),
+                          combos, U0, X0, *out)  # fmt: skip
+        return out
+
+    poly_u, poly_x, poly_lab, sizes, rest = polygons(margin)
+    if margin > 0 and rest.min() < 0:  # the path's own static margin is below the asked one somewhere
+        _, _, _, _, rest0 = polygons(0.0)
+        margin = min(margin, REST_MARGIN_SHARE * float(rest0.min()))
+        if margin > 0:
+            poly_u, poly_x, poly_lab, sizes, rest = polygons(margin)
+    if rest.min() <= 0 or margin < 0:
+        k = int(np.argmin(rest))
+        raise TrajectoryError(
+            f"path: the tensions cannot hold the platform at rest at s = {s[k]:.3f}, pose "
+            f"{np.array2string(q[k], precision=4)} (the limits, with the winch torque, leave no margin)"
+        )
+    ratio = 2 * np.diff(s) * U0 / X0
+    TK.hold_to_next(poly_u, poly_x, poly_lab, sizes, ratio)
+    K_lo, K_hi, x, u, labels = np.empty(K), np.empty(K), np.empty(K), np.empty(K - 1), np.empty(K - 1, np.int64)
+    stuck = TK.reachability(poly_u, poly_x, poly_lab, sizes, ratio, 1e-12, K_lo, K_hi, x, u, labels)
+    if stuck >= 0:
+        raise TrajectoryError(
+            f"path: no timing within the limits passes s = {s[stuck]:.3f}, pose "
+            f"{np.array2string(q[stuck], precision=4)} (the winches' speed or acceleration limits, or the "
+            "tensions, close it)"
+        )
+    x, u = x * X0, u * U0
+    x[-1] = 0.0
+    root = np.sqrt(np.maximum(x, 0.0))
+    dt = 2 * np.diff(s) / np.maximum(root[:-1] + root[1:], 1e-300)
+    return Timing(path, limits, s, x, u, np.r_[0.0, np.cumsum(dt)], labels, margin, q, dq)
+
+
+__all__ = ["DEFAULT_GRID", "KINDS", "CurvePath", "LinePath", "Timing", "TimingLimits", "as_path", "time_optimal"]
