@@ -55,7 +55,7 @@ from cdpr_drake.jobs.workspace import empty_workspace_reason, workspace_job, wor
 from cdpr_drake.model.presets import PRESETS
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.model.sdformat import robot_to_sdformat
-from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints
+from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints, timing_limits
 from cdpr_drake.settings.scenario import load_scenario
 from cdpr_drake.views.meshcat_scene import serve_until_interrupted
 
@@ -285,7 +285,20 @@ def _trajectory(args: argparse.Namespace) -> int:
             raise CdprError(f"--{name.replace('_', '-')}: expected a limit in (0, 1e6], got {value:g}")
     plan = load_waypoints(args.waypoints)
     robot = CableRobot.load(args.robot if args.robot != "seed" or plan.robot is None else plan.robot)
-    traj, space = build_trajectory(robot, plan, mode=args.mode, space=args.space)
+    timing = "optimal" if args.time_optimal else None
+    limits = None
+    if args.time_optimal or plan.timing == "optimal":
+        limits = timing_limits(
+            plan, winch_speed=args.v_max, winch_acceleration=args.a_max, tension_margin=args.tension_margin
+        )
+        space = args.space or "task"
+        if space != "task":
+            raise CdprError("--time-optimal times a task-space path; drop --space cable")
+        args.space = space
+    traj, space = build_trajectory(robot, plan, mode=args.mode, space=args.space, timing=timing, limits=limits)
+    if limits is not None:
+        print(f"timed optimally within {limits.winch_speed:g} m/s, {limits.winch_acceleration:g} m/s^2 and a "
+              f"{limits.tension_margin:g} N tension margin: {traj.end_time() - traj.start_time():.3f} s")  # fmt: skip
     report = trajectory_job(robot, traj, space, args.out, args.rate, args.v_max, args.a_max)
     print(report.summary())
     print(
@@ -465,6 +478,15 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument("--rate", type=_number_argument, default=100.0, help="CSV sample rate, Hz (default 100)")
     tr.add_argument("--v-max", type=_number_argument, default=None, help="winch cable speed limit, m/s")
     tr.add_argument("--a-max", type=_number_argument, default=None, help="winch cable acceleration limit, m/s^2")
+    tr.add_argument(
+        "--time-optimal",
+        action="store_true",
+        help="replace the waypoints' times by the fastest timing within --v-max, --a-max and the tension margin "
+        "(a task-space path; the file's limits: fill in what the flags leave out)",
+    )
+    tr.add_argument(
+        "--tension-margin", type=_number_argument, default=None, help="with --time-optimal: tension margin, N"
+    )
     tr.add_argument(
         "--allow-violations", action="store_true", help="exit 0 even when the check finds a violation (default: 1)"
     )

@@ -60,6 +60,7 @@ class BuildSettings:
     winch_speed: float | None = 0.5  # the winches' cable speed limit (m/s), timed to and checked; None: neither
     winch_acceleration: float | None = 5.0  # their cable acceleration limit (m/s^2); None: neither
     tension_margin: float = 1.0  # N: the optimal timing keeps every tension within [f_min + it, f_max - it]
+    timing_smoothing: float = 0.05  # s: the optimal timing's moving average (continuous accelerations)
     cable_radius: float = 0.0005  # m: the cable's radius with a margin, for the cable-brick clearance
     check_rate_hz: float = 100.0  # how often the check samples the build's moves (Hz)
 
@@ -79,7 +80,8 @@ FULL_SIZE_SETTINGS = BuildSettings(
     min_move_time=0.5,
     winch_speed=2.0,
     winch_acceleration=3.0,
-    tension_margin=50.0,
+    tension_margin=80.0,
+    timing_smoothing=0.05,
     cable_radius=0.004,
     check_rate_hz=20.0,
 )
@@ -270,13 +272,20 @@ class _Planner:
             assert settings.winch_speed is not None and settings.winch_acceleration is not None
             self.limits = TimingLimits(settings.winch_speed, settings.winch_acceleration, settings.tension_margin)
 
-    def _timed(self, pose: np.ndarray, cap: float | None, mass: float) -> Timing:
-        key = (*np.round(self.pose[:3], 9), *np.round(pose[:3], 9), cap, mass)
+    def _timed(self, pose: np.ndarray, cap: float | None, mass: float, smoothing: float) -> Timing:
+        key = (*np.round(self.pose[:3], 9), *np.round(pose[:3], 9), cap, mass, smoothing)
         timing = self._timings.get(key)
         if timing is None:
             assert self.robot is not None
             limits = self.limits.replace(path_speed=cap)
-            timing = time_optimal(self.robot, (self.pose, pose), limits, payload_mass=mass, p_PoPayload_P=self.p_PoBo_P)
+            timing = time_optimal(
+                self.robot,
+                (self.pose, pose),
+                limits,
+                payload_mass=mass,
+                p_PoPayload_P=self.p_PoBo_P,
+                smoothing=smoothing,
+            )
             self._timings[key] = timing
         return timing
 
@@ -291,7 +300,7 @@ class _Planner:
         else:
             assert self.plan is not None
             mass = self.plan.brick.mass * brick.length / self.plan.brick.length if carrying else 0.0
-            timing = self._timed(pose, speed, mass)
+            timing = self._timed(pose, speed, mass, self.s.timing_smoothing)
             T = timing.duration
             t, values, rates = timing.samples(self.t)
             self.knots.append((t[1:], values[:, 1:], rates[:, 1:]))

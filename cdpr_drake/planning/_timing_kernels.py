@@ -184,6 +184,28 @@ def hold_to_next(poly_u, poly_x, poly_lab, sizes, ratio):
 
 
 @njit(**_JIT)
+def inside(poly_u, poly_x, sizes, u, x, tol):
+    """(K,) whether (u[k], x[k]) (scaled) lies in polygon k, to ``tol``."""
+    K = sizes.shape[0]
+    out = np.empty(K, np.bool_)
+    for k in range(K):
+        n = sizes[k]
+        ok = n >= 3
+        for i in range(n):
+            j = i + 1 if i + 1 < n else 0
+            du = poly_u[k, j] - poly_u[k, i]
+            dx = poly_x[k, j] - poly_x[k, i]
+            length = math.sqrt(du * du + dx * dx)
+            if length <= _SAME:
+                continue
+            if du * (x[k] - poly_x[k, i]) - dx * (u[k] - poly_u[k, i]) < -tol * length:
+                ok = False
+                break
+        out[k] = ok
+    return out
+
+
+@njit(**_JIT)
 def _with_next(vu, vx, lab, n, ratio, lo, hi, ou, ox, olab, tu, tx, tlab):
     """P_k clipped by lo <= x + ratio u <= hi (scaled), copied into (ou, ox, olab); its size."""
     for i in range(n):

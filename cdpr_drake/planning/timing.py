@@ -30,7 +30,7 @@ rather than as a linear program per grid point.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
@@ -42,20 +42,27 @@ from cdpr_drake.kinematics.loop_closure import jacobian, structure_matrix
 from cdpr_drake.kinematics.pose import angular_velocity_from_rpy_rate, as_pose_array
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning import _timing_kernels as TK
-from cdpr_drake.planning.trajectories import with_space
+from cdpr_drake.planning.trajectories import stop_runs, with_space
 from cdpr_drake.statics.payload import PayloadSchedule, motion_wrench
 
 DEFAULT_GRID = 64
 """Grid intervals along a path (a 10 m move: one every 16 cm; the constraints hold at the grid points)."""
 REST_MARGIN_SHARE = 0.5
-"""Where the path's own static tension margin is below the asked one, the timing keeps this share of it
-(the full static margin would leave no acceleration to start or stop with)."""
+"""Where the path's own static margin (the most that the tensions can keep from their limits with the
+platform at rest, N) is below about twice the asked margin, the timing keeps this share of it instead:
+the full static margin would leave no acceleration to start or stop with."""
+MIDPOINT_TOLERANCE = 1e-6
+"""How far (in the polygons' scaled units, which span about 1) an interval's u may lie outside the
+admissible set at the interval's middle before the grid is refined."""
+LIMIT_SHARE = 0.998
+"""The timing aims at this share of the speed and acceleration limits: they are kept at the grid points,
+and between them a cable's rate drifts with the geometry (by up to 4e-5 of the limit on the build's moves)."""
 _FD_STEP = 1e-4
 """Central-difference step in s for d2l/ds2 and the angular acceleration per unit s."""
 
 KINDS = {
     TK.BOX_U: "acceleration bound",
-    TK.BOX_X: "speed bound",
+    TK.BOX_X: "coming to rest",
     TK.TENSION: "tensions",
     TK.WINCH_SPEED: "winch speed",
     TK.WINCH_ACCELERATION: "winch acceleration",
@@ -176,7 +183,12 @@ def as_path(path) -> LinePath | CurvePath:
 @dataclass
 class Timing:
     """The fastest timing of a path: grid (K,) s, s_dot^2 x (K,), s_ddot u (K - 1,) on each interval,
-    times t (K,) s from 0, and the constraint that bounds each interval's u (``limiting``)."""
+    times t (K,) s from 0, and the constraint that bounds each interval's u (``labels``, :attr:`limiting`).
+
+    With ``smoothing`` tau > 0 (s) the timing is s_f(t) = (1 / tau) int_{t - tau}^{t} s, the profile through
+    a moving average of tau: its acceleration is continuous (the mean of the optimal one over the last
+    tau, so within the same limits where they change little over tau) and the move takes tau longer.
+    """
 
     path: LinePath | CurvePath
     limits: TimingLimits
@@ -186,21 +198,16 @@ class Timing:
     t: np.ndarray
     labels: np.ndarray
     tension_margin: float  # N, the margin kept (the asked one, or a share of the path's own static margin)
-    poses: np.ndarray = field(repr=False)  # (K, 6) q(s_k)
-    dq: np.ndarray = field(repr=False)  # (K, 6) dq/ds at s_k
+    smoothing: float = 0.0
+    verified: bool = True  # every interval's u also admissible at the interval's middle (time_optimal)
 
     @property
     def duration(self) -> float:
-        return float(self.t[-1])
+        return float(self.t[-1]) + self.smoothing
 
     @property
     def s_dot(self) -> np.ndarray:
         return np.sqrt(np.maximum(self.x, 0.0))
-
-    @property
-    def speed(self) -> np.ndarray:
-        """(K,) the platform origin's speed (m/s) at the grid points."""
-        return np.linalg.norm(self.dq[:, :3], axis=1) * self.s_dot
 
     @property
     def limiting(self) -> list[str]:
@@ -212,14 +219,57 @@ class Timing:
             out.append(f"{name} (cable {index})" if kind in (TK.WINCH_SPEED, TK.WINCH_ACCELERATION) else name)
         return out
 
+    def _raw(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, s_dot, int_0^t s) of the optimal profile at times t (any: 0 before, at rest at 1 after)."""
+        t = np.asarray(t, float)
+        r = self.s_dot
+        u = np.diff(self.x) / (2 * np.diff(self.s))
+        dt = np.diff(self.t)
+        S = np.r_[0.0, np.cumsum(self.s[:-1] * dt + r[:-1] * dt**2 / 2 + u * dt**3 / 6)]
+        k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, u.size - 1)
+        tau = np.clip(t, 0.0, self.t[-1]) - self.t[k]
+        s = self.s[k] + r[k] * tau + u[k] * tau**2 / 2
+        s_dot = r[k] + u[k] * tau
+        integral = S[k] + self.s[k] * tau + r[k] * tau**2 / 2 + u[k] * tau**3 / 6 + np.maximum(t - self.t[-1], 0.0)
+        before = t <= 0
+        return (
+            np.where(before, 0.0, s),
+            np.where(before | (t >= self.t[-1]), 0.0, s_dot),
+            np.where(before, 0.0, integral),
+        )
+
+    def profile(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s, s_dot) at times t (s from 0) of the timing (smoothed when it is)."""
+        s, s_dot, integral = self._raw(t)
+        if self.smoothing == 0:
+            return s, s_dot
+        s_past, s_dot_past, integral_past = self._raw(np.asarray(t, float) - self.smoothing)
+        return (integral - integral_past) / self.smoothing, (s - s_past) / self.smoothing
+
+    def knot_times(self) -> np.ndarray:
+        """The times (from 0) where the profile's pieces meet: the grid's, and tau later when smoothed."""
+        if self.smoothing == 0:
+            return self.t.copy()
+        return np.unique(np.r_[self.t, self.t + self.smoothing])
+
     def samples(self, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(times (K,), poses (6, K), pose rates (6, K)) from t0: the knots of :meth:`trajectory`."""
-        return t0 + self.t, self.poses.T, (self.dq * self.s_dot[:, None]).T
+        """(times (M,), poses (6, M), pose rates (6, M)) from t0 at :meth:`knot_times`: the knots of
+        :meth:`trajectory`."""
+        t = self.knot_times()
+        s, s_dot = self.profile(t)
+        q, dq, _, _ = self.path.sample(np.clip(s, 0.0, 1.0))
+        return t0 + t, q.T, (dq * s_dot[:, None]).T
 
     def trajectory(self, t0: float = 0.0) -> PiecewisePolynomial:
-        """The timed path as a task-space cubic Hermite through the grid (exact for a line: s(t) is
-        piecewise quadratic)."""
+        """The timed path as a task-space cubic Hermite through the knots (exact for a line: s(t) is
+        piecewise quadratic, and piecewise cubic smoothed)."""
         return with_space(PiecewisePolynomial.CubicHermite(*self.samples(t0)), "task")
+
+    def speed(self, t: np.ndarray) -> np.ndarray:
+        """The platform origin's speed (m/s) at times t."""
+        s, s_dot = self.profile(t)
+        _, dq, _, _ = self.path.sample(np.clip(s, 0.0, 1.0))
+        return np.linalg.norm(dq[:, :3], axis=1) * s_dot
 
 
 # ----------------------------------------------------------------- timing
@@ -252,33 +302,24 @@ def _wrench_terms(robot, q, v, a, payload_mass, p_PoPayload_P):
     return C, motion_wrench(robot, t, q, zero, v, payload) - C, motion_wrench(robot, t, q, v, a, payload) - C
 
 
-def time_optimal(
-    robot: CableRobot,
-    path,
-    limits: TimingLimits,
-    *,
-    payload_mass: float = 0.0,
-    p_PoPayload_P: np.ndarray | None = None,
-    grid: int = DEFAULT_GRID,
-) -> Timing:
-    """The fastest rest-to-rest timing of ``path`` within ``limits`` (see the module docstring).
+@dataclass
+class _Terms:
+    """The constraint data of grid points s (K,): poses, structure matrices, cable rates per unit s and
+    their derivatives, the wrench's terms, the speed limits on x."""
 
-    Args:
-        path: (pose0, pose1) for a straight line, a task-space PiecewisePolynomial (its time is only the
-            path's parameter), or a :class:`LinePath` / :class:`CurvePath`.
-        payload_mass: a payload (kg) held at p_PoPayload_P (3,) in P (default: at Po).
-        grid: grid intervals along the path.
+    q: np.ndarray
+    A: np.ndarray
+    dl: np.ndarray
+    ddl: np.ndarray
+    C: np.ndarray
+    Au: np.ndarray
+    Bx: np.ndarray
+    x_speed: np.ndarray
+    path_x: np.ndarray
 
-    Raises TrajectoryError, naming the pose, where no timing can hold the path: a pose the tensions
-    cannot hold at rest, or one the winch limits cannot pass.
-    """
-    path = as_path(path)
-    grid = input_checks.integer(grid, "grid", TrajectoryError, 2, 100_000)
-    payload_mass = input_checks.number(payload_mass, "payload_mass", TrajectoryError, 0.0, 1e6, "kg")
-    s = np.linspace(0.0, 1.0, grid + 1)
-    q, dq, v, a = path.sample(s)
-    K, n = s.size, robot.n_cables
-    A = np.ascontiguousarray(structure_matrix(robot, q))
+
+def _terms(robot, path, s, limits, payload_mass, p_PoPayload_P) -> _Terms:
+    q, _, v, a = path.sample(s)
     dl = np.einsum("kij,kj->ki", jacobian(robot, q), v)
     qp, _, vp, _ = path.sample(s + _FD_STEP)
     qm, _, vm, _ = path.sample(s - _FD_STEP)
@@ -287,43 +328,96 @@ def time_optimal(
     )
     C, Au, Bx = _wrench_terms(robot, q, v, a, payload_mass, p_PoPayload_P)
     with np.errstate(divide="ignore"):
-        x_speed = limits.winch_speed**2 / dl**2
+        x_speed = (LIMIT_SHARE * limits.winch_speed / dl) ** 2
         p_speed = np.linalg.norm(v[:, :3], axis=1)
-        path_x = np.full(K, np.inf) if limits.path_speed is None else limits.path_speed**2 / np.maximum(p_speed**2, 0)
-    x_cap = np.minimum(x_speed.min(axis=1), path_x)  # (K,) each grid point's own speed limit
+        path_x = (
+            np.full(s.size, np.inf) if limits.path_speed is None else (LIMIT_SHARE * limits.path_speed / p_speed) ** 2
+        )
+    A = np.ascontiguousarray(structure_matrix(robot, q))
+    return _Terms(q, A, dl, ddl, C, Au, Bx, x_speed, path_x)
+
+
+def _polygons(robot, limits, terms: _Terms, margin: float, U0: float, X0: float):
+    """(poly_u, poly_x, poly_lab, sizes, rest margins) of the grid points of ``terms``."""
+    lo, hi = tension_limits(robot, limits, margin)
+    combos = _combos(robot.n_cables)
+    K, V = terms.q.shape[0], 2 * combos.shape[0] + 3 * robot.n_cables + 8
+    out = (np.empty((K, V)), np.empty((K, V)), np.empty((K, V), np.int64), np.empty(K, np.int64), np.empty(K))
+    TK.build_polygons(terms.A, lo, hi, terms.C, terms.Au, terms.Bx, terms.dl, terms.ddl, terms.x_speed,
+                      terms.path_x, LIMIT_SHARE * limits.winch_acceleration, combos, U0, X0, *out)  # fmt: skip
+    return out
+
+
+MAX_GRID = 4096
+"""The finest grid a timing refines to (:func:`time_optimal`)."""
+
+
+def time_optimal(
+    robot: CableRobot,
+    path,
+    limits: TimingLimits,
+    *,
+    payload_mass: float = 0.0,
+    p_PoPayload_P: np.ndarray | None = None,
+    grid: int = DEFAULT_GRID,
+    smoothing: float = 0.0,
+) -> Timing:
+    """The fastest rest-to-rest timing of ``path`` within ``limits`` (see the module docstring).
+
+    The constraints are imposed at the grid points (at both ends of each interval, for the interval's
+    constant u), then checked at every interval's midpoint; where a midpoint breaks one, the grid is made
+    four times finer (up to :data:`MAX_GRID`) and the path timed again. :attr:`Timing.verified` says
+    whether the final timing passed that check.
+
+    Args:
+        path: (pose0, pose1) for a straight line, a task-space PiecewisePolynomial (its time is only the
+            path's parameter), or a :class:`LinePath` / :class:`CurvePath`.
+        payload_mass: a payload (kg) held at p_PoPayload_P (3,) in P (default: at Po).
+        grid: grid intervals along the path (the first try).
+        smoothing: the moving average's length tau (s) that makes the acceleration continuous (:class:`Timing`).
+
+    Raises TrajectoryError, naming the pose, where no timing can hold the path: a pose the tensions
+    cannot hold at rest, or one the winch limits cannot pass.
+    """
+    path = as_path(path)
+    grid = input_checks.integer(grid, "grid", TrajectoryError, 2, MAX_GRID)
+    payload_mass = input_checks.number(payload_mass, "payload_mass", TrajectoryError, 0.0, 1e6, "kg")
+    smoothing = input_checks.number(smoothing, "smoothing", TrajectoryError, 0.0, 10.0, "s")
+    margin = None
+    while True:
+        timing = _solve(robot, path, limits, payload_mass, p_PoPayload_P, grid, smoothing, margin)
+        margin = timing.tension_margin  # a finer grid keeps the margin the first one found
+        if timing.verified or grid >= MAX_GRID:
+            return timing
+        grid = min(4 * grid, MAX_GRID)
+
+
+def _solve(robot, path, limits, payload_mass, p_PoPayload_P, grid, smoothing, margin) -> Timing:
+    s = np.linspace(0.0, 1.0, grid + 1)
+    K = s.size
+    terms = _terms(robot, path, s, limits, payload_mass, p_PoPayload_P)
+    x_cap = np.minimum(terms.x_speed.min(axis=1), terms.path_x)  # (K,) each grid point's own speed limit
     if not np.all(np.isfinite(x_cap)):
         raise TrajectoryError("path: no cable length changes along it (a zero-length move); nothing to time")
     X0 = 1.01 * float(x_cap.max())  # the box stays above every point's own limit, which bounds it
     # |l_j' u| <= a_max + |l_j''| x for the cable j that moves most bounds |u|: the box, twice that, never binds.
-    U0 = 2 * float(np.max((limits.winch_acceleration + np.abs(ddl).max(axis=1) * X0) / np.abs(dl).max(axis=1)))
-    combos = _combos(n)
-    margin = float(limits.tension_margin)
-
-    def polygons(m):
-        lo, hi = tension_limits(robot, limits, m)
-        V = 2 * combos.shape[0] + 3 * n + 8
-        out = (
-            np.empty((K, V)),
-            np.empty((K, V)),
-            np.empty((K, V), np.int64),
-            np.empty(K, np.int64),
-            np.empty(K),
-        )
-        TK.build_polygons(A, lo, hi, C, Au, Bx, dl, ddl, x_speed, path_x, float(limits.winch_acceleration),
-                          combos, U0, X0, *out)  # fmt: skip
-        return out
-
-    poly_u, poly_x, poly_lab, sizes, rest = polygons(margin)
-    if margin > 0 and rest.min() < 0:  # the path's own static margin is below the asked one somewhere
-        _, _, _, _, rest0 = polygons(0.0)
-        margin = min(margin, REST_MARGIN_SHARE * float(rest0.min()))
-        if margin > 0:
-            poly_u, poly_x, poly_lab, sizes, rest = polygons(margin)
+    a_winch = LIMIT_SHARE * limits.winch_acceleration
+    U0 = 2 * float(np.max((a_winch + np.abs(terms.ddl).max(axis=1) * X0) / np.abs(terms.dl).max(axis=1)))
+    if margin is None:
+        margin = float(limits.tension_margin)
+        poly_u, poly_x, poly_lab, sizes, rest = _polygons(robot, limits, terms, margin, U0, X0)
+        if margin > 0 and rest.min() < margin:  # the path's static margin is below about twice the asked one
+            rest0 = _polygons(robot, limits, terms, 0.0, U0, X0)[4]
+            margin = min(margin, REST_MARGIN_SHARE * float(rest0.min()))
+            if margin > 0:
+                poly_u, poly_x, poly_lab, sizes, rest = _polygons(robot, limits, terms, margin, U0, X0)
+    else:
+        poly_u, poly_x, poly_lab, sizes, rest = _polygons(robot, limits, terms, margin, U0, X0)
     if rest.min() <= 0 or margin < 0:
         k = int(np.argmin(rest))
         raise TrajectoryError(
             f"path: the tensions cannot hold the platform at rest at s = {s[k]:.3f}, pose "
-            f"{np.array2string(q[k], precision=4)} (the limits, with the winch torque, leave no margin)"
+            f"{np.array2string(terms.q[k], precision=4)} (the limits, with the winch torque, leave no margin)"
         )
     ratio = 2 * np.diff(s) * U0 / X0
     TK.hold_to_next(poly_u, poly_x, poly_lab, sizes, ratio)
@@ -332,14 +426,83 @@ def time_optimal(
     if stuck >= 0:
         raise TrajectoryError(
             f"path: no timing within the limits passes s = {s[stuck]:.3f}, pose "
-            f"{np.array2string(q[stuck], precision=4)} (the winches' speed or acceleration limits, or the "
+            f"{np.array2string(terms.q[stuck], precision=4)} (the winches' speed or acceleration limits, or the "
             "tensions, close it)"
         )
-    x, u = x * X0, u * U0
     x[-1] = 0.0
+    # Each interval's u, held over it, at the interval's middle (x is linear in s on an interval).
+    mid = _terms(robot, path, (s[:-1] + s[1:]) / 2, limits, payload_mass, p_PoPayload_P)
+    mu, mx, _, msizes, _ = _polygons(robot, limits, mid, margin, U0, X0)
+    u_held = np.diff(x) / ratio
+    verified = bool(TK.inside(mu, mx, msizes, u_held, (x[:-1] + x[1:]) / 2, MIDPOINT_TOLERANCE).all())
+    x = x * X0
     root = np.sqrt(np.maximum(x, 0.0))
     dt = 2 * np.diff(s) / np.maximum(root[:-1] + root[1:], 1e-300)
-    return Timing(path, limits, s, x, u, np.r_[0.0, np.cumsum(dt)], labels, margin, q, dq)
+    return Timing(path, limits, s, x, u * U0, np.r_[0.0, np.cumsum(dt)], labels, margin, smoothing, verified)
 
 
-__all__ = ["DEFAULT_GRID", "KINDS", "CurvePath", "LinePath", "Timing", "TimingLimits", "as_path", "time_optimal"]
+# ----------------------------------------------------------------- waypoints
+ROTATION_LENGTH = 0.1
+"""m per rad: how much a turn counts against a move when a path through waypoints is parametrised by its
+length (a turn of 1 rad counts as 10 cm)."""
+
+
+def waypoint_path(poses: np.ndarray) -> LinePath | CurvePath:
+    """The geometric path through poses (K, 6) from rest to rest: a straight line for two, else a C2 cubic
+    spline parametrised by length (position plus :data:`ROTATION_LENGTH` per rad), its end tangents along
+    the first and last chords (a path needs a non-zero tangent where it starts and stops)."""
+    poses = np.array(poses, float)
+    if poses.shape[0] == 2:
+        return LinePath(poses[0], poses[1])
+    poses[:, 3:] = np.unwrap(poses[:, 3:], axis=0)
+    step = np.linalg.norm(np.diff(poses[:, :3], axis=0), axis=1) + ROTATION_LENGTH * np.linalg.norm(
+        np.diff(poses[:, 3:], axis=0), axis=1
+    )
+    if np.any(step < 1e-9):
+        k = int(np.flatnonzero(step < 1e-9)[0])
+        raise TrajectoryError(f"path: waypoints {k} and {k + 1} are the same pose; a path needs distinct ones")
+    s = np.r_[0.0, np.cumsum(step)]
+    d0 = (poses[1] - poses[0]) / step[0]
+    d1 = (poses[-1] - poses[-2]) / step[-1]
+    spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(s, poses.T, d0[:, None], d1[:, None])
+    return CurvePath(spline)
+
+
+def time_waypoints(
+    robot: CableRobot, waypoints, limits: TimingLimits, *, grid: int = DEFAULT_GRID, smoothing: float = 0.0
+) -> tuple[PiecewisePolynomial, list[Timing]]:
+    """The fastest task-space trajectory through waypoints (``Waypoint`` objects; their times are not used):
+    each run between two stops timed by :func:`time_optimal` on :func:`waypoint_path` (a run through k
+    waypoints on ``grid`` intervals per waypoint gap), the runs one after another. Returns the trajectory
+    and the runs' timings."""
+    timings, knots, t0 = [], [], 0.0
+    for idx in stop_runs(waypoints):
+        poses = np.array([waypoints[i].pose for i in idx])
+        timing = time_optimal(robot, waypoint_path(poses), limits, grid=grid * (len(idx) - 1), smoothing=smoothing)
+        t, values, rates = timing.samples(t0)
+        first = 0 if not knots else 1
+        knots.append((t[first:], values[:, first:], rates[:, first:]))
+        timings.append(timing)
+        t0 = float(t[-1])
+    values = np.hstack([k[1] for k in knots])
+    values[3:] = np.unwrap(values[3:], axis=1)
+    traj = PiecewisePolynomial.CubicHermite(
+        np.concatenate([k[0] for k in knots]), values, np.hstack([k[2] for k in knots])
+    )
+    return with_space(traj, "task"), timings
+
+
+__all__ = [
+    "DEFAULT_GRID",
+    "KINDS",
+    "LIMIT_SHARE",
+    "ROTATION_LENGTH",
+    "CurvePath",
+    "LinePath",
+    "Timing",
+    "TimingLimits",
+    "as_path",
+    "time_optimal",
+    "time_waypoints",
+    "waypoint_path",
+]

@@ -126,7 +126,7 @@ def _check_times(waypoints: Sequence[Waypoint]) -> None:
             )
 
 
-def _stop_segments(waypoints: Sequence[Waypoint]) -> list[list[int]]:
+def stop_runs(waypoints: Sequence[Waypoint]) -> list[list[int]]:
     """Index runs between stops; the first and last waypoints always stop."""
     stops = [0] + [i for i in range(1, len(waypoints) - 1) if waypoints[i].mode == "stop"] + [len(waypoints) - 1]
     return [list(range(a, b + 1)) for a, b in zip(stops[:-1], stops[1:], strict=True)]
@@ -158,7 +158,7 @@ def cable_space_spline(robot: CableRobot, waypoints: Sequence[Waypoint]) -> Piec
     times = np.array([w.time for w in waypoints])
     lengths = inverse_kinematics(robot, np.array([w.pose for w in waypoints])).T
     return with_space(
-        _concatenate([_spline_through(times[idx], lengths[:, idx]) for idx in _stop_segments(waypoints)]), "cable"
+        _concatenate([_spline_through(times[idx], lengths[:, idx]) for idx in stop_runs(waypoints)]), "cable"
     )
 
 
@@ -218,7 +218,7 @@ def task_space_path(
     _check_times(waypoints)
     check_waypoints_reachable(robot, waypoints)
     pieces = []
-    for idx in _stop_segments(waypoints):
+    for idx in stop_runs(waypoints):
         if len(idx) == 2:
             a, b = waypoints[idx[0]], waypoints[idx[1]]
             pieces.append(_line_segment(a.pose, b.pose, a.time, b.time, time_scaling_kind, samples_per_segment))

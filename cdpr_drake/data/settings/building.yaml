@@ -8,10 +8,10 @@ ki: 3000.0
 kd: 15.0
 velocity_filter_hz: 100.0
 encoder_counts: 16384
-tension_margin: 50.0
+tension_margin: 80.0
 cable_model: catenary
 nominal_cable_model: catenary
-feedforward_rate_hz: 20.0
+feedforward_rate_hz: 50.0
 log_period: 0.02
 estimator_period: 0.05
 visual_fps: 2.0
