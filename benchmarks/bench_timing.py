@@ -6,7 +6,7 @@ For each of the seed, seed_crossed and building robots: ``--moves`` random strai
 orientation between poses the cables hold at rest (the building robot carrying an NF brick, 3.6 kg,
 lumped at the platform's centre of mass as the station carries a payload), each timed twice: by hand
 (the build's quintic at its settings' speed and acceleration,
-:func:`cdpr_drake.construction.sequence._duration`) and optimally
+:func:`cdpr_drake.construction.sequence.hand_duration`) and optimally
 (:func:`cdpr_drake.planning.timing.time_optimal` within the build settings' winch limits and tension
 margin, smoothed as the build smooths it). Every move is then checked three ways, none of them the
 timing's own zonotope facets:
@@ -33,7 +33,7 @@ from scipy.optimize import linprog
 
 from cdpr_drake import CableRobot
 from cdpr_drake.common.errors import ConfigError, TrajectoryError
-from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, BuildSettings, _duration
+from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, BuildSettings, hand_duration
 from cdpr_drake.diagrams.construction import build_config
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import run
@@ -103,7 +103,7 @@ def study(name: str, count: int, simulate: int, rng: np.random.Generator) -> dic
     worst = ""
     for j, (a, b) in enumerate(moves):
         d = float(np.linalg.norm(b[:3] - a[:3]))
-        hand = _duration(d, settings.speed, settings.acceleration, settings.min_move_time)
+        hand = hand_duration(d, settings.speed, settings.acceleration, settings.min_move_time)
         t0 = time.perf_counter()
         timing = time_optimal(
             robot, (a, b), limits, payload_mass=mass, p_PoPayload_P=offset, smoothing=settings.timing_smoothing

@@ -220,10 +220,26 @@ def test_every_move_passes_the_checker(seed, short):
 
 def test_too_fast_a_build_is_reported_with_its_brick(seed):
     fast = BuildSettings(speed=3.0, acceleration=60.0, min_move_time=0.05)
-    seq = plan_build(seed, plan([{"points": [[-0.06, 0.0], [0.06, 0.0]]}], supply=[0.19, 0.0], layers=1), fast)
+    wall = plan([{"points": [[-0.06, 0.0], [0.06, 0.0]]}], supply=[0.19, 0.0], layers=1)
+    seq = plan_build(seed, wall, fast, timing="hand")
     check = check_build(seed, seq)
     assert not check.ok
     assert any("layer 1 brick" in p and ("tracking" in p or "slack" in p) for p in check.problems)
+    # Timed optimally, the same settings' winch limits and tension margin hold (their hand speeds do not apply).
+    optimal = plan_build(seed, wall, fast)
+    assert check_build(seed, optimal).ok
+    assert optimal.duration < plan_build(seed, wall, timing="hand").duration
+
+
+def test_timing_choices(seed):
+    wall = plan([{"points": [[-0.06, 0.0], [0.06, 0.0]]}], supply=[0.19, 0.0], layers=1)
+    with pytest.raises(PlanError, match="timing: expected optimal or hand"):
+        plan_build(seed, wall, timing="fast")
+    with pytest.raises(PlanError, match="no winch_speed and winch_acceleration"):
+        plan_build(seed, wall, BuildSettings(winch_speed=None), timing="optimal")
+    assert plan_build(seed, wall, BuildSettings(winch_speed=None)).duration == pytest.approx(
+        plan_build(seed, wall, timing="hand").duration
+    )  # no winch limits: by hand
 
 
 def test_low_travel_is_caught_as_a_collision(seed):

@@ -10,7 +10,7 @@ from scipy.optimize import linprog
 
 from cdpr_drake import CableRobot
 from cdpr_drake.common.errors import TrajectoryError
-from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, _duration
+from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, hand_duration
 from cdpr_drake.kinematics.loop_closure import structure_matrix
 from cdpr_drake.kinematics.pose import angular_velocity_from_rpy_rate
 from cdpr_drake.model.random_robots import random_robot
@@ -86,7 +86,7 @@ def across_the_house(building):
 def test_a_building_move_is_faster_than_by_hand_and_holds_every_limit(building, across_the_house):
     a, b, limits, timing = across_the_house
     s = FULL_SIZE_SETTINGS
-    hand = _duration(float(np.linalg.norm(b[:3] - a[:3])), s.speed, s.acceleration, s.min_move_time)
+    hand = hand_duration(float(np.linalg.norm(b[:3] - a[:3])), s.speed, s.acceleration, s.min_move_time)
     assert timing.duration < 0.7 * hand  # 3.84 s against 6.23 s
     assert timing.tension_margin == 50.0
     traj = timing.trajectory()

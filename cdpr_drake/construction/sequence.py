@@ -166,7 +166,7 @@ class BuildSequence:
         return self.moves[max(int(np.searchsorted(starts, t, side="right")) - 1, 0)]
 
 
-def _duration(distance: float, speed: float, acceleration: float, minimum: float) -> float:
+def hand_duration(distance: float, speed: float, acceleration: float, minimum: float) -> float:
     """Quintic time scaling: peak speed 1.875 d / T, peak acceleration 5.7735 d / T^2."""
     return max(1.875 * distance / speed, np.sqrt(5.7735 * distance / acceleration), minimum)
 
@@ -293,7 +293,7 @@ class _Planner:
         pose = np.r_[np.asarray(xyz, float), self.pose[3:]]
         d = float(np.linalg.norm(pose[:3] - self.pose[:3]))
         if self.robot is None:
-            T = _duration(d, speed or self.s.speed, self.s.acceleration, self.s.min_move_time)
+            T = hand_duration(d, speed or self.s.speed, self.s.acceleration, self.s.min_move_time)
         elif d < 1e-9:  # nowhere to go (the first return starts above the supply): a pause, as by hand
             T = self.s.min_move_time
             self.knots.append((np.array([self.t + T]), pose[:, None], np.zeros((6, 1))))

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numba import njit
 
-from cdpr_drake.statics._workspace_kernels import _normal
+from cdpr_drake.statics._workspace_kernels import facet_normal
 
 _JIT = dict(cache=True, nogil=True)
 
@@ -116,7 +116,7 @@ def build_polygons(
                 scale = max(scale, abs(col[r, j]))
         rest = math.inf
         for t in range(combos.shape[0]):
-            _normal(col, combos[t], c, M)
+            facet_normal(col, combos[t], c, M)
             norm = math.sqrt(c[0] ** 2 + c[1] ** 2 + c[2] ** 2 + c[3] ** 2 + c[4] ** 2 + c[5] ** 2)
             if norm < 1e-12 * scale**5:
                 continue

@@ -33,6 +33,7 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -127,8 +128,6 @@ class LinePath:
         if not self.turns:
             q[:, 3:] = self.pose0[3:]
             return q, dq, v, np.zeros((s.size, 6))
-        from pydrake.common.eigen_geometry import AngleAxis
-
         for j, sj in enumerate(s):
             rpy = RollPitchYaw(self._R0 @ RotationMatrix(AngleAxis(sj * self._theta, self._k)))
             q[j, 3:] = rpy.vector()

@@ -46,7 +46,7 @@ def _det5(M):
 
 
 @njit(**_JIT)
-def _normal(Acol, combo, out, M):
+def facet_normal(Acol, combo, out, M):
     """Generalized cross product of the 5 columns ``combo`` of A (6, n) into out (6,)."""
     for k in range(6):
         rr = 0
@@ -75,7 +75,7 @@ def _margin_one(Acol, fmin, fmax, wc, rbox, combos):
         for j in range(n):
             scale = max(scale, abs(Acol[r, j]))
     for t in range(combos.shape[0]):
-        _normal(Acol, combos[t], c, M)
+        facet_normal(Acol, combos[t], c, M)
         norm = math.sqrt(c[0] ** 2 + c[1] ** 2 + c[2] ** 2 + c[3] ** 2 + c[4] ** 2 + c[5] ** 2)
         if norm < 1e-12 * scale**5:
             continue
