@@ -2,13 +2,15 @@
 
 Run: .venv/bin/python benchmarks/bench_build.py [--runs 3]
 Targets: every brick within 1 mm and 1 deg of plan, no slack, tensions within limits, the default
-plan's build (planning, checking, simulating with drawing and recording) within 10 minutes.
+plan's build (planning, checking, simulating with drawing and recording) within 10 minutes, and (issue
+30) the robot's build time, timed optimally, at least 30 % shorter than by hand.
 
     .venv/bin/python benchmarks/bench_build.py --building [--compare-bricks 24]
 
 the building-scale job (issue 16): the `building` robot lays examples/plan_house_full.yaml with sagging
 cables. Targets: every brick within 1 mm and 1 deg with the catenary plant, no slack, tensions within
-limits; >= 200 bricks per hour of robot time; the whole job within 15 minutes. It also prints where the
+limits; >= 300 bricks per hour of robot time (issue 30: the moves timed optimally, 210 by hand); the
+whole job within 15 minutes. It also prints where the
 bricks land when the build is planned with straight cables but the cables sag (statically for every
 brick, and simulated for the first ``--compare-bricks``), the sag at the worst pose, the catenary
 kernel's cost per cable per step and the station's real-time factor with either cable law.
@@ -89,6 +91,7 @@ def building(compare_bricks: int) -> None:
     wall0 = time.perf_counter()
     sequence, check = plan_and_check(robot, plan, cable_model="catenary")
     t_plan = time.perf_counter() - wall0
+    hand = plan_build(robot, plan, timing="hand")
     result = simulate_build(robot, sequence, config)
     wall = time.perf_counter() - wall0
     rep = build_report(result)
@@ -107,8 +110,9 @@ def building(compare_bricks: int) -> None:
         f"{rep['max_tension_n']:.1f} N [{robot.f_min.min():.0f}..{robot.f_max.max():.0f}]"
     )
     print(
-        f"throughput: {per_hour:.0f} bricks per hour of robot time [>= 200; a mason 40-60, SAM100 about 375, "
-        f"Hadrian X 200 blocks]"
+        f"throughput: {per_hour:.0f} bricks per hour of robot time [>= 300; by hand "
+        f"{3600 * bricks / hand.duration:.0f}; a mason 40-60, SAM100 about 375, Hadrian X 174 on average in "
+        "2020, 300 sustained in 2023 tests]"
     )
     print(
         f"whole job (plan, check, simulate without drawing): {wall:.0f} s [<= 900 s]; simulation "
@@ -169,6 +173,7 @@ def main() -> None:
     t0 = time.perf_counter()
     sequence = plan_build(robot, plan)
     t_sequence = time.perf_counter() - t0
+    hand = plan_build(robot, plan, timing="hand")
     t0 = time.perf_counter()
     check = check_build(robot, sequence)
     t_check = time.perf_counter() - t0
@@ -188,6 +193,11 @@ def main() -> None:
         f"{sequence.duration:.1f} s of build, {sequence.mortar_length:.3f} m of mortar"
     )
     print(f"layout {t_layout * 1e3:.0f} ms, sequence {t_sequence:.2f} s, check {t_check:.2f} s: {check.summary()}")
+    shorter = 1 - sequence.duration / hand.duration
+    print(
+        f"robot's build time: {sequence.duration:.1f} s timed optimally, {hand.duration:.1f} s by hand: "
+        f"{100 * shorter:.0f} % shorter [>= 30 %]"
+    )
     print()
     print(f"{'simulation':<22}{'wall s':>8}{'sim s/wall s':>14}{'err rms mm':>12}{'err max mm':>12}"
           f"{'yaw max deg':>12}{'slack':>7}{'T min..max N':>16}")  # fmt: skip

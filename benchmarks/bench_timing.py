@@ -43,6 +43,7 @@ from cdpr_drake.planning.timing import TimingLimits, time_optimal
 from cdpr_drake.planning.trajectories import stop_and_go_path
 from cdpr_drake.statics.payload import PayloadSchedule, motion_wrench
 from cdpr_drake.statics.workspace import capacity_margin, sample_poses
+from cdpr_drake.views import plots
 
 ROBOTS = {
     "seed": (BuildSettings(), 0.0),
@@ -156,13 +157,28 @@ def study(name: str, count: int, simulate: int, rng: np.random.Generator) -> dic
     )
 
 
+def plot(path: str) -> None:
+    """The building robot's move from the feeder across the house with a brick, optimal and by hand."""
+    robot = CableRobot.preset("building")
+    s = FULL_SIZE_SETTINGS
+    a, b = np.array([0.5, 1.5, 2.0, 0, 0, 0]), np.array([4.5, -3.5, 1.2, 0, 0, 0])
+    limits = TimingLimits(s.winch_speed, s.winch_acceleration, s.tension_margin)
+    timing = time_optimal(robot, (a, b), limits, payload_mass=3.6, p_PoPayload_P=robot.p_PoPcm_P)
+    hand = hand_duration(float(np.linalg.norm(b[:3] - a[:3])), s.speed, s.acceleration, s.min_move_time)
+    plots.timing_figure(timing, path, "building robot, feeder to a far corner with a brick (6.5 m)", hand)
+    print(f"wrote {path}: optimal {timing.duration:.2f} s, by hand {hand:.2f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--moves", type=int, default=100, help="random moves per robot")
     parser.add_argument("--simulate", type=int, default=100, help="of them, simulated in the station")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--robots", nargs="*", default=list(ROBOTS))
+    parser.add_argument("--plot", help="also draw a building move's timing into this PNG (docs/images/)")
     args = parser.parse_args()
+    if args.plot:
+        plot(args.plot)
     rng = np.random.default_rng(args.seed)
     rows = [study(name, args.moves, args.simulate, rng) for name in args.robots]
     print(f"{'robot':<14}{'moves':>6}{'refused':>8}{'T opt/hand':>12}{'worst':>7}{'slower':>7}{'LP bad':>8}"

@@ -15,9 +15,9 @@ from cdpr_drake.cables.winch_law import nominal_unstretched_length
 from cdpr_drake.construction.checks import plan_and_check
 from cdpr_drake.construction.layout import lay_bricks
 from cdpr_drake.construction.plan import BRICK_FORMATS, PlanError, load_plan, plan_from_dict
-from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, settings_for
+from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, plan_build, settings_for
 from cdpr_drake.diagrams import build_diagram, run
-from cdpr_drake.diagrams.construction import build_config
+from cdpr_drake.diagrams.construction import build_config, build_report, simulate_build
 from cdpr_drake.jobs.simulate import load_settings
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.planning.trajectories import stop_and_go_path
@@ -125,3 +125,18 @@ def test_a_full_size_wall_is_planned_and_checked_with_sagging_cables():
     assert sequence.settings == FULL_SIZE_SETTINGS and len(sequence.bricks) == 17  # two courses of a 2 m wall
     assert check.report.max_sag > 0.05 and check.cable_hits == 0
     assert check.min_tension >= BUILDING.f_min.min() - 1e-6
+
+
+def test_a_full_size_wall_timed_optimally_lays_its_first_bricks_within_targets():
+    """Issue 30: the building robot's optimal timing in the catenary station (the first three bricks)."""
+    plan = plan_from_dict(
+        {"name": "wall", "brick": "NF", "mortar_joint": 0.01, "supply": [0.5, 1.5],
+         "walls": [{"points": [[-1.0, -2.0], [1.0, -2.0]]}]}
+    )  # fmt: skip
+    sequence = plan_build(BUILDING, plan)
+    assert sequence.duration < 0.75 * plan_build(BUILDING, plan, timing="hand").duration
+    result = simulate_build(BUILDING, sequence, build_config(BUILDING), t_final=float(sequence.release_times[2]) + 0.5)
+    report = build_report(result)
+    assert report["bricks_placed"] == 3 and report["placement_error_max_m"] <= 1e-3
+    assert report["slack_events"] == 0
+    assert BUILDING.f_min.min() <= report["min_tension_n"] and report["max_tension_n"] <= BUILDING.f_max.max()

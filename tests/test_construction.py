@@ -15,6 +15,7 @@ from cdpr_drake.common.errors import PlanError
 from cdpr_drake.construction import lay_bricks, load_plan, plan_from_dict
 from cdpr_drake.construction.checks import check_build, segments_hit_boxes
 from cdpr_drake.construction.layout import head_joints, overlapping_pairs, unsupported
+from cdpr_drake.construction.plan import default_plan_path
 from cdpr_drake.construction.sequence import BuildSettings, plan_build
 from cdpr_drake.model.robot import CableRobot
 
@@ -315,3 +316,14 @@ def test_a_wall_ending_in_a_door_is_refused():
         PlanError, match=r"wall 1 ends at \(0.1250, 0.0000\) m less than 0.0215 m from wall 0 opening 0"
     ):
         lay_bricks(plan(walls))
+
+
+def test_the_default_house_timed_optimally_is_at_least_30_percent_faster(seed):
+    """Issue 30: the seed's default house, every move timed within the winch limits and the tension margin."""
+    house = load_plan(default_plan_path())
+    optimal, hand = plan_build(seed, house), plan_build(seed, house, timing="hand")
+    assert optimal.duration <= 0.7 * hand.duration  # 182 s against 326 s
+    assert [m.kind for m in optimal.moves] == [m.kind for m in hand.moves]  # the same moves, faster
+    approach = [m for m in optimal.moves if m.kind == "approach"][0]
+    d = float(np.linalg.norm(approach.pose1[:3] - approach.pose0[:3]))
+    assert d / (approach.t1 - approach.t0) <= optimal.settings.approach_speed  # the slow approach stays slow

@@ -52,9 +52,11 @@ REST_MARGIN_SHARE = 0.5
 """Where the path's own static margin (the most that the tensions can keep from their limits with the
 platform at rest, N) is below about twice the asked margin, the timing keeps this share of it instead:
 the full static margin would leave no acceleration to start or stop with."""
-MIDPOINT_TOLERANCE = 1e-6
+MIDPOINT_TOLERANCE = 1e-4
 """How far (in the polygons' scaled units, which span about 1) an interval's u may lie outside the
-admissible set at the interval's middle before the grid is refined."""
+admissible set at the interval's middle before the grid is refined: 1e-4 of the span is within the 0.2 %
+the speed and acceleration limits are aimed below (:data:`LIMIT_SHARE`). On the full house's moves every
+midpoint misses by less (at 1e-6 a third of them were refined, for 0.02 % of the build's time)."""
 LIMIT_SHARE = 0.998
 """The timing aims at this share of the speed and acceleration limits: they are kept at the grid points,
 and between them a cable's rate drifts with the geometry (by up to 4e-5 of the limit on the build's moves)."""

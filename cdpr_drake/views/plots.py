@@ -152,6 +152,40 @@ def time_series(
     return save_figure(fig, path)
 
 
+def timing_figure(timing, path: str, title: str, hand_duration: float | None = None) -> str:
+    """A timed path's speed (m/s) and acceleration along it, each grid interval coloured by the constraint
+    that bounds it (:class:`cdpr_drake.planning.timing.Timing`, before its smoothing); with
+    ``hand_duration`` (s), the quintic hand timing of the same straight path for comparison."""
+    _, dq, _, _ = timing.path.sample(timing.s)
+    rate = np.linalg.norm(dq[:, :3], axis=1)  # m per unit s
+    distance = np.r_[0.0, np.cumsum((rate[:-1] + rate[1:]) / 2 * np.diff(timing.s))]
+    speed = rate * timing.s_dot
+    accel = np.diff(speed**2) / (2 * np.maximum(np.diff(distance), 1e-300))
+    names = [name.split(" (")[0] for name in timing.limiting]
+    kinds = list(dict.fromkeys(names))
+    colors = {k: plt.cm.tab10(i % 10) for i, k in enumerate(kinds)}
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, height_ratios=[2, 1])
+    for k in range(len(names)):
+        kw = dict(color=colors[names[k]], lw=2.2)
+        ax.plot(distance[k : k + 2], speed[k : k + 2], **kw)
+        ax2.plot(distance[k : k + 2], [accel[k], accel[k]], **kw)
+    for name in kinds:
+        ax.plot([], [], color=colors[name], lw=2.2, label=f"optimal, bounded by {name}")
+    if hand_duration is not None:
+        tau = np.linspace(0.0, 1.0, 400)
+        d = distance[-1]
+        along, rate = d * (10 * tau**3 - 15 * tau**4 + 6 * tau**5), d * (30 * tau**2 - 60 * tau**3 + 30 * tau**4)
+        ax.plot(along, rate / hand_duration, "k--", lw=1.2, label=f"by hand (quintic, {hand_duration:.2f} s)")
+    ax.set_ylabel("platform speed (m/s)")
+    ax.set_title(f"{title}: {timing.duration:.2f} s optimal")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower center")
+    ax2.set_xlabel("distance along the path (m)")
+    ax2.set_ylabel("acceleration (m/s^2)")
+    ax2.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
 def tension_figure(log, robot: CableRobot, path: str) -> str:
     """The cable tensions over time with the f_min line, and the f_max line when the tensions come within
     half of it (else the title gives f_max: drawn, it would flatten every line at the bottom)."""
