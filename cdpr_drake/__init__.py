@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     )
     from cdpr_drake.kinematics.pose import pose_from_rigid_transform, rigid_transform_from_pose
     from cdpr_drake.model.robot import GRAVITY_W, CableRobot
+    from cdpr_drake.planning.timing import TimingLimits, time_optimal
 
 __version__ = "0.1.0"
 
@@ -41,6 +42,7 @@ _LAZY = {
     ),
     "cdpr_drake.kinematics.pose": ("pose_from_rigid_transform", "rigid_transform_from_pose"),
     "cdpr_drake.model.robot": ("GRAVITY_W", "CableRobot"),
+    "cdpr_drake.planning.timing": ("TimingLimits", "time_optimal"),
 }
 """The names the package exports, by module. They are imported on first use, so that ``import cdpr_drake``
 (and the command line, which installs its signal handlers first) does not wait ~2 s for numba and Drake."""
@@ -70,6 +72,7 @@ __all__ = [
     "KinematicsError",
     "RobotFileError",
     "RobotModelError",
+    "TimingLimits",
     "forward_kinematics",
     "inverse_kinematics",
     "jacobian",
@@ -77,4 +80,5 @@ __all__ = [
     "pose_velocity",
     "rigid_transform_from_pose",
     "structure_matrix",
+    "time_optimal",
 ]

@@ -286,6 +286,8 @@ def _trajectory(args: argparse.Namespace) -> int:
     plan = load_waypoints(args.waypoints)
     robot = CableRobot.load(args.robot if args.robot != "seed" or plan.robot is None else plan.robot)
     timing = "optimal" if args.time_optimal else None
+    if args.tension_margin is not None and not (args.time_optimal or plan.timing == "optimal"):
+        raise CdprError("--tension-margin: only an optimal timing keeps a margin; add --time-optimal")
     limits = None
     if args.time_optimal or plan.timing == "optimal":
         limits = timing_limits(

@@ -327,3 +327,13 @@ def test_the_default_house_timed_optimally_is_at_least_30_percent_faster(seed):
     approach = [m for m in optimal.moves if m.kind == "approach"][0]
     d = float(np.linalg.norm(approach.pose1[:3] - approach.pose0[:3]))
     assert d / (approach.t1 - approach.t0) <= optimal.settings.approach_speed  # the slow approach stays slow
+
+
+def test_a_move_no_timing_can_hold_is_named(seed):
+    wall = plan([{"points": [[-0.06, 0.0], [0.06, 0.0]]}], supply=[0.19, 0.0], layers=1)
+    weak = seed.replace(torque_max=np.full(8, 0.05))  # drums that hold 5 N: no tensions hold the platform
+    with pytest.raises(
+        PlanError,
+        match=r"^layer 1 brick 0 \(wall 0 segment 0\) descend_pick: timing the move: path: the tensions cannot hold",
+    ):
+        plan_build(weak, wall)

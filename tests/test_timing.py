@@ -235,3 +235,10 @@ def test_cli_trajectory_time_optimal(tmp_path, capsys):
     assert (out / "cable_trajectory.csv").exists()
     code = main(["trajectory", "--waypoints", "examples/waypoints_tour.yaml", "--time-optimal", "--out", str(out)])
     assert code != 0 and "no winch_speed or winch_acceleration" in capsys.readouterr().err
+
+
+def test_cli_tension_margin_needs_an_optimal_timing(capsys):
+    from cdpr_drake.cli import main
+
+    code = main(["trajectory", "--waypoints", "examples/waypoints_tour.yaml", "--tension-margin", "1"])
+    assert code != 0 and "--tension-margin: only an optimal timing keeps a margin" in capsys.readouterr().err

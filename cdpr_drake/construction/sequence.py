@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.common.errors import PlanError
+from cdpr_drake.common.errors import PlanError, TrajectoryError
 from cdpr_drake.construction.layout import Brick, Course, Run, lay_bricks
 from cdpr_drake.construction.plan import BuildingPlan
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
@@ -300,7 +300,11 @@ class _Planner:
         else:
             assert self.plan is not None
             mass = self.plan.brick.mass * brick.length / self.plan.brick.length if carrying else 0.0
-            timing = self._timed(pose, speed, mass, self.s.timing_smoothing)
+            try:
+                timing = self._timed(pose, speed, mass, self.s.timing_smoothing)
+            except TrajectoryError as e:
+                move = Move(kind, self.t, self.t, self.pose.copy(), pose, brick, carrying, run)
+                raise PlanError(f"{move.label}: timing the move: {e}") from None
             T = timing.duration
             t, values, rates = timing.samples(self.t)
             self.knots.append((t[1:], values[:, 1:], rates[:, 1:]))
