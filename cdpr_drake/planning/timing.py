@@ -54,12 +54,13 @@ platform at rest, N) is below about twice the asked margin, the timing keeps thi
 the full static margin would leave no acceleration to start or stop with."""
 MIDPOINT_TOLERANCE = 1e-4
 """How far (in the polygons' scaled units, which span about 1) an interval's u may lie outside the
-admissible set at the interval's middle before the grid is refined: 1e-4 of the span is within the 0.2 %
-the speed and acceleration limits are aimed below (:data:`LIMIT_SHARE`). On the full house's moves every
+admissible set at the interval's middle before the grid is refined: 1e-4 of the span is well within the
+1 % the speed and acceleration limits are aimed below (:data:`LIMIT_SHARE`). On the full house's moves every
 midpoint misses by less (at 1e-6 a third of them were refined, for 0.02 % of the build's time)."""
-LIMIT_SHARE = 0.998
+LIMIT_SHARE = 0.99
 """The timing aims at this share of the speed and acceleration limits: they are kept at the grid points,
-and between them a cable's rate drifts with the geometry (by up to 4e-5 of the limit on the build's moves)."""
+and between them a cable's rate drifts with the geometry (by up to 4e-5 of the limit on the build's moves)
+and a smoothed profile's acceleration by up to 0.13 % (the default house's moves, checked at 100 Hz)."""
 _FD_STEP = 1e-4
 """Central-difference step in s for d2l/ds2 and the angular acceleration per unit s."""
 
