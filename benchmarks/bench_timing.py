@@ -16,8 +16,12 @@ timing's own zonotope facets:
   the inertial wrench, margin' the timing's margin less 1 % of it;
 * :func:`cdpr_drake.planning.checks.check_trajectory` at 500 Hz (minimum-norm tensions, winch speed,
   acceleration and torque against the limits);
-* the first ``--simulate`` moves simulated in the Drake station with the robot's shipped settings:
-  no slack, tensions within [f_min, f_max].
+* the first ``--simulate`` moves simulated in the Drake station with the build's settings (the
+  feed-forward's tension margin the timing's): no slack, tensions within [f_min, f_max]; the hand-timed
+  move simulated beside it ("hand sim bad"). Where the shipped gains do not hold the loop at a pose of
+  the move (the station refuses them), the move runs on gains designed for it (``kp: auto``, as
+  ``cdpr-drake tune`` designs them: "retuned"), and is not simulated if those do not hold it either
+  ("unstable").
 
 Prints one row per robot and the worst cases.
 """
@@ -54,9 +58,11 @@ ROBOTS = {
 
 
 def random_moves(robot: CableRobot, count: int, rng: np.random.Generator, mass: float, limits: TimingLimits):
-    """``count`` pairs of level poses whose straight line the cables hold at rest (a positive capacity
-    margin at 11 points along it, with the payload, and tensions within the winches' torque: the timing
-    raises where they are not); and how many drawn lines were refused for that."""
+    """``count`` pairs of level poses whose straight line the cables hold at rest with the timing's tension
+    margin (a positive capacity margin at 11 points along it, with the payload, the winches' torque, and a
+    static margin of at least twice the asked one, so that the timing keeps it); and how many drawn lines
+    were refused for that (lines near the workspace's edge, where even the hand timing goes slack in the
+    station)."""
     pool = sample_poses(robot, 8 * count, rng, max_angle=0.0)
     pool[:, 3:] = 0.0
     moves, refused = [], 0
@@ -69,8 +75,11 @@ def random_moves(robot: CableRobot, count: int, rng: np.random.Generator, mass: 
             refused += 1
             continue
         try:
-            time_optimal(robot, (a, b), limits, payload_mass=mass, grid=8)
+            trial = time_optimal(robot, (a, b), limits, payload_mass=mass, p_PoPayload_P=robot.p_PoPcm_P, grid=8)
         except TrajectoryError:
+            refused += 1
+            continue
+        if trial.tension_margin < limits.tension_margin:  # the line's static margin is below twice the asked one
             refused += 1
             continue
         moves.append((a, b))
@@ -97,10 +106,10 @@ def study(name: str, count: int, simulate: int, rng: np.random.Generator) -> dic
     settings, mass = ROBOTS[name]
     offset = robot.p_PoPcm_P  # the brick lumped at the platform's centre of mass, as the station carries one
     limits = TimingLimits(settings.winch_speed, settings.winch_acceleration, settings.tension_margin)
-    config = build_config(robot)
+    config = build_config(robot).replace(tension_margin=settings.tension_margin)  # the feed-forward's = the timing's
     moves, refused = random_moves(robot, count, rng, mass, limits)
     ratios, lp_bad, check_bad, hand_bad, sim_bad, seconds, sim_lo, sim_hi = [], 0, 0, 0, 0, [], np.inf, 0.0
-    simulated = unstable = 0
+    simulated = unstable = retuned = hand_sim_bad = 0
     worst = ""
     for j, (a, b) in enumerate(moves):
         d = float(np.linalg.norm(b[:3] - a[:3]))
@@ -125,13 +134,26 @@ def study(name: str, count: int, simulate: int, rng: np.random.Generator) -> dic
         hand_ok = check_trajectory(robot, hand_traj, "task", rate_hz=500.0, loop_bandwidth_hz=None, **kw).ok
         hand_bad += not hand_ok
         if j < simulate:
+            move_config = config
             try:
                 station = build_diagram(robot, traj, config, space="task", payload_mass=mass)
-            except ConfigError as e:  # the shipped gains do not hold the loop at some pose of the move
-                unstable += 1
-                worst += f"\n  {name} move {j}: not simulated: {e}"
-                continue
+            except ConfigError:  # the shipped gains do not hold the loop at some pose: gains designed for the move
+                move_config = config.replace(kp="auto", ki="auto", kd="auto")
+                try:
+                    station = build_diagram(robot, traj, move_config, space="task", payload_mass=mass)
+                    retuned += 1
+                except ConfigError as e:
+                    unstable += 1
+                    worst += f"\n  {name} move {j}: not simulated: {e}"
+                    continue
             simulated += 1
+            hand_log = run(build_diagram(robot, hand_traj, move_config, space="task", payload_mass=mass))
+            h = hand_log.metrics
+            hand_sim_bad += (
+                bool(h["slack_events"])
+                or h["min_tension_n"] < robot.f_min.min()
+                or h["max_tension_n"] > robot.f_max.max()
+            )
             log = run(station, t_final=traj.end_time() + 0.5)
             m = log.metrics
             sim_lo, sim_hi = min(sim_lo, m["min_tension_n"]), max(sim_hi, m["max_tension_n"])
@@ -150,7 +172,9 @@ def study(name: str, count: int, simulate: int, rng: np.random.Generator) -> dic
         hand_bad=hand_bad,
         simulated=simulated,
         unstable=unstable,
+        retuned=retuned,
         sim_bad=sim_bad,
+        hand_sim_bad=hand_sim_bad,
         sim_range=(sim_lo, sim_hi),
         ms=1e3 * statistics.median(seconds),
         worst=worst,
@@ -182,12 +206,14 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     rows = [study(name, args.moves, args.simulate, rng) for name in args.robots]
     print(f"{'robot':<14}{'moves':>6}{'refused':>8}{'T opt/hand':>12}{'worst':>7}{'slower':>7}{'LP bad':>8}"
-          f"{'check bad':>10}{'hand bad':>9}{'simulated':>10}{'unstable':>9}{'sim bad':>8}{'sim T N':>16}"
+          f"{'check bad':>10}{'hand bad':>9}{'simulated':>10}{'retuned':>8}{'unstable':>9}{'sim bad':>8}"
+          f"{'hand sim bad':>13}{'sim T N':>16}"
           f"{'ms/move':>8}")  # fmt: skip
     for r in rows:
         print(
             f"{r['robot']:<14}{r['moves']:>6}{r['refused']:>8}{r['median_ratio']:>12.3f}{r['max_ratio']:>7.3f}{r['slower']:>7}"
-            f"{r['lp_bad']:>8}{r['check_bad']:>10}{r['hand_bad']:>9}{r['simulated']:>10}{r['unstable']:>9}{r['sim_bad']:>8}"
+            f"{r['lp_bad']:>8}{r['check_bad']:>10}{r['hand_bad']:>9}{r['simulated']:>10}{r['retuned']:>8}{r['unstable']:>9}"
+            f"{r['sim_bad']:>8}{r['hand_sim_bad']:>13}"
             f"{r['sim_range'][0]:>8.1f}..{r['sim_range'][1]:<7.1f}{r['ms']:>8.1f}"
         )
     for r in rows:

@@ -86,9 +86,8 @@ FULL_SIZE_SETTINGS = BuildSettings(
     check_rate_hz=20.0,
 )
 """How the building robot builds with full-size bricks: a 0.35 m tool, a feeder table at 0.8 m,
-moves at the winches' 2 m/s (a translation's cable speeds are at most the platform's speed) and
-2 m/s^2 (cable accelerations add v^2 / l, so the winches are checked against 3 m/s^2), 0.8 s to grip
-and to settle (docs/construction.md)."""
+every move timed optimally within the winches' 2 m/s and 3 m/s^2 of cable and an 80 N tension margin
+(by hand: quintic at 2 m/s and 2 m/s^2), 0.8 s to grip and to settle (docs/construction.md)."""
 
 FULL_SIZE_BRICK = 0.10
 """A plan whose brick is at least this long (m) is built with :data:`FULL_SIZE_SETTINGS`."""

@@ -291,7 +291,8 @@ def tension_limits(robot: CableRobot, limits: TimingLimits, margin: float) -> tu
     return robot.f_min + margin, np.minimum(robot.f_max - margin, spare / rho)
 
 
-def _wrench_terms(robot, q, v, a, payload_mass, p_PoPayload_P):
+def _wrench_terms(robot: CableRobot, q: np.ndarray, v: np.ndarray, a: np.ndarray, payload_mass: float,
+                  p_PoPayload_P) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """C, Au, Bx (K, 6): w = C + Au u + Bx x along the path, with the payload held at p_PoPayload_P."""
     K = q.shape[0]
     t = np.zeros(K)
@@ -477,7 +478,9 @@ def time_waypoints(
     each run between two stops timed by :func:`time_optimal` on :func:`waypoint_path` (a run through k
     waypoints on ``grid`` intervals per waypoint gap), the runs one after another. Returns the trajectory
     and the runs' timings."""
-    timings, knots, t0 = [], [], 0.0
+    timings: list[Timing] = []
+    knots: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    t0 = 0.0
     for idx in stop_runs(waypoints):
         poses = np.array([waypoints[i].pose for i in idx])
         timing = time_optimal(robot, waypoint_path(poses), limits, grid=grid * (len(idx) - 1), smoothing=smoothing)
