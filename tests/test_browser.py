@@ -90,7 +90,7 @@ def test_build_recording_shows_laid_bricks_and_hides_future_mortar(tmp_path):
     report = run_build(CableRobot.preset("seed"), plan, str(tmp_path))
     assert report["bricks_placed"] == 5
     shots = {}
-    for budget in (8000, 18000):
+    for budget in (6200, 11500):
         png = str(tmp_path / f"shot_{budget}.png")
         _screenshot(str(tmp_path / "recording.html"), png, str(tmp_path / f"profile_{budget}"), budget)
         shots[budget] = matplotlib.image.imread(png)[..., :3]
@@ -101,10 +101,11 @@ def test_build_recording_shows_laid_bricks_and_hides_future_mortar(tmp_path):
         mortar = (r > 0.7) & (g > 0.65) & (b > 0.45) & (r - b > 0.15)  # sandy: not the page, frame or platform
         return int(bricks.sum()), int(mortar.sum())
 
-    # The page plays the recording from its start. About 6 s in, the first bricks are laid (brick
-    # red) and the mortar bead, traced from 10.8 to 14.5 s before the second course, is not shown
-    # yet; about 16 s in it is.
-    early, later = count(shots[8000]), count(shots[18000])
+    # The page plays the recording from its start (about 2 s after the budget's start). About 4 s in,
+    # the first bricks are laid (brick red; released at 2.3 and 5.3 s, the moves timed optimally) and
+    # the mortar bead, traced from 6.1 to 8.2 s before the second course, is not shown yet; about 9.5 s
+    # in it is (the next brick lands on it at 10.9 s).
+    early, later = count(shots[6200]), count(shots[11500])
     assert early[0] > 50, "no laid brick drawn"
     assert early[1] < 5, "mortar drawn before its pass"
     assert later[1] > 10, "no mortar bead drawn after its pass"

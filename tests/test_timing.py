@@ -147,8 +147,8 @@ def test_random_robots_are_timed_within_their_limits(kind, size, cables, seed):
             assert "at rest" in str(e)  # only a line the tensions cannot hold at rest (the winch torque)
             continue
         traj = timing.trajectory()
-        assert lp_feasible(robot, traj, 0.99 * timing.tension_margin, rate_hz=200.0).all()
-        assert timing.verified
+        assert timing.verified  # every interval's middle keeps 90 % of the margin: so does every 5 ms sample
+        assert lp_feasible(robot, traj, 0.9 * timing.tension_margin, rate_hz=200.0).all()
         report = check_trajectory(robot, traj, "task", rate_hz=500.0, v_max=limits.winch_speed,
                                   a_max=limits.winch_acceleration, loop_bandwidth_hz=None)  # fmt: skip
         assert report.ok, report.summary()

@@ -52,11 +52,12 @@ REST_MARGIN_SHARE = 0.5
 """Where the path's own static margin (the most that the tensions can keep from their limits with the
 platform at rest, N) is below about twice the asked margin, the timing keeps this share of it instead:
 the full static margin would leave no acceleration to start or stop with."""
-MIDPOINT_TOLERANCE = 1e-4
-"""How far (in the polygons' scaled units, which span about 1) an interval's u may lie outside the
-admissible set at the interval's middle before the grid is refined: 1e-4 of the span is well within the
-1 % the speed and acceleration limits are aimed below (:data:`LIMIT_SHARE`). On the full house's moves every
-midpoint misses by less (at 1e-6 a third of them were refined, for 0.02 % of the build's time)."""
+MIDPOINT_MARGIN_SHARE = 0.9
+"""At an interval's middle the held u must keep the speed and acceleration limits themselves (the grid
+points aim at :data:`LIMIT_SHARE` of them) and this share of the tension margin; else the grid is
+refined. On the full house's 2,003 distinct moves none was (nor on the default house's 284)."""
+MIDPOINT_TOLERANCE = 1e-9
+"""Rounding allowed in the midpoint test (the polygons' scaled units span about 1)."""
 LIMIT_SHARE = 0.99
 """The timing aims at this share of the speed and acceleration limits: they are kept at the grid points,
 and between them a cable's rate drifts with the geometry (by up to 4e-5 of the limit on the build's moves)
@@ -321,7 +322,7 @@ class _Terms:
     path_x: np.ndarray
 
 
-def _terms(robot, path, s, limits, payload_mass, p_PoPayload_P) -> _Terms:
+def _terms(robot, path, s, limits, payload_mass, p_PoPayload_P, share: float = LIMIT_SHARE) -> _Terms:
     q, _, v, a = path.sample(s)
     dl = np.einsum("kij,kj->ki", jacobian(robot, q), v)
     qp, _, vp, _ = path.sample(s + _FD_STEP)
@@ -331,23 +332,21 @@ def _terms(robot, path, s, limits, payload_mass, p_PoPayload_P) -> _Terms:
     )
     C, Au, Bx = _wrench_terms(robot, q, v, a, payload_mass, p_PoPayload_P)
     with np.errstate(divide="ignore"):
-        x_speed = (LIMIT_SHARE * limits.winch_speed / dl) ** 2
+        x_speed = (share * limits.winch_speed / dl) ** 2
         p_speed = np.linalg.norm(v[:, :3], axis=1)
-        path_x = (
-            np.full(s.size, np.inf) if limits.path_speed is None else (LIMIT_SHARE * limits.path_speed / p_speed) ** 2
-        )
+        path_x = np.full(s.size, np.inf) if limits.path_speed is None else (share * limits.path_speed / p_speed) ** 2
     A = np.ascontiguousarray(structure_matrix(robot, q))
     return _Terms(q, A, dl, ddl, C, Au, Bx, x_speed, path_x)
 
 
-def _polygons(robot, limits, terms: _Terms, margin: float, U0: float, X0: float):
+def _polygons(robot, limits, terms: _Terms, margin: float, U0: float, X0: float, share: float = LIMIT_SHARE):
     """(poly_u, poly_x, poly_lab, sizes, rest margins) of the grid points of ``terms``."""
     lo, hi = tension_limits(robot, limits, margin)
     combos = _combos(robot.n_cables)
     K, V = terms.q.shape[0], 2 * combos.shape[0] + 3 * robot.n_cables + 8
     out = (np.empty((K, V)), np.empty((K, V)), np.empty((K, V), np.int64), np.empty(K, np.int64), np.empty(K))
     TK.build_polygons(terms.A, lo, hi, terms.C, terms.Au, terms.Bx, terms.dl, terms.ddl, terms.x_speed,
-                      terms.path_x, LIMIT_SHARE * limits.winch_acceleration, combos, U0, X0, *out)  # fmt: skip
+                      terms.path_x, share * limits.winch_acceleration, combos, U0, X0, *out)  # fmt: skip
     return out
 
 
@@ -368,8 +367,9 @@ def time_optimal(
     """The fastest rest-to-rest timing of ``path`` within ``limits`` (see the module docstring).
 
     The constraints are imposed at the grid points (at both ends of each interval, for the interval's
-    constant u), then checked at every interval's midpoint; where a midpoint breaks one, the grid is made
-    four times finer (up to :data:`MAX_GRID`) and the path timed again. :attr:`Timing.verified` says
+    constant u), then checked at every interval's midpoint (the limits themselves and
+    :data:`MIDPOINT_MARGIN_SHARE` of the margin); where a midpoint fails, the grid is made four times
+    finer (up to :data:`MAX_GRID`) and the path timed again. :attr:`Timing.verified` says
     whether the final timing passed that check.
 
     Args:
@@ -434,8 +434,8 @@ def _solve(robot, path, limits, payload_mass, p_PoPayload_P, grid, smoothing, ma
         )
     x[-1] = 0.0
     # Each interval's u, held over it, at the interval's middle (x is linear in s on an interval).
-    mid = _terms(robot, path, (s[:-1] + s[1:]) / 2, limits, payload_mass, p_PoPayload_P)
-    mu, mx, _, msizes, _ = _polygons(robot, limits, mid, margin, U0, X0)
+    mid = _terms(robot, path, (s[:-1] + s[1:]) / 2, limits, payload_mass, p_PoPayload_P, share=1.0)
+    mu, mx, _, msizes, _ = _polygons(robot, limits, mid, MIDPOINT_MARGIN_SHARE * margin, U0, X0, share=1.0)
     u_held = np.diff(x) / ratio
     verified = bool(TK.inside(mu, mx, msizes, u_held, (x[:-1] + x[1:]) / 2, MIDPOINT_TOLERANCE).all())
     x = x * X0
@@ -501,6 +501,7 @@ __all__ = [
     "DEFAULT_GRID",
     "KINDS",
     "LIMIT_SHARE",
+    "MIDPOINT_MARGIN_SHARE",
     "ROTATION_LENGTH",
     "CurvePath",
     "LinePath",
