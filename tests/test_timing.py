@@ -17,7 +17,7 @@ from cdpr_drake.model.random_robots import random_robot
 from cdpr_drake.planning.checks import check_trajectory
 from cdpr_drake.planning.timing import TimingLimits, time_optimal, time_waypoints
 from cdpr_drake.planning.trajectories import Waypoint
-from cdpr_drake.planning.waypoints import build_trajectory, plan_from_dict
+from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints, plan_from_dict
 from cdpr_drake.statics.payload import PayloadSchedule, motion_wrench
 from cdpr_drake.statics.workspace import capacity_margin, sample_poses
 
@@ -242,3 +242,13 @@ def test_cli_tension_margin_needs_an_optimal_timing(capsys):
 
     code = main(["trajectory", "--waypoints", "examples/waypoints_tour.yaml", "--tension-margin", "1"])
     assert code != 0 and "--tension-margin: only an optimal timing keeps a margin" in capsys.readouterr().err
+
+
+def test_the_optimal_tour_example_is_timed_from_its_own_limits():
+    plan = load_waypoints("examples/waypoints_tour_optimal.yaml")
+    assert plan.timing == "optimal" and plan.limits == {"winch_speed": 0.5, "winch_acceleration": 5.0,
+                                                        "tension_margin": 1.0}  # fmt: skip
+    seed = CableRobot.preset("seed")
+    traj, _ = build_trajectory(seed, plan)
+    report = check_trajectory(seed, traj, "task", rate_hz=1000.0, v_max=0.5, a_max=5.0, loop_bandwidth_hz=None)
+    assert report.ok and traj.end_time() < 0.3 * 8.5  # waypoints_tour.yaml takes 8.5 s by its times
