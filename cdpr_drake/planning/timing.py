@@ -21,9 +21,11 @@ Reachability analysis (Pham and Pham, "A new approach to time-optimal path
 parameterization based on reachability analysis", IEEE T-RO 2018) then finds the
 fastest s(t) from rest to rest: backward, the controllable sets K_k (the x from
 which the end can still be reached at rest); forward, the largest u at each
-step that stays in them. u is constant on each grid interval, so s(t) is
-piecewise quadratic and the pose trajectory a cubic Hermite exact at the grid.
-docs/trajectories.md says why the tensions enter as the zonotope's facets
+step that stays in them. u is constant on each grid interval and admissible at
+both of its ends, so s(t) is piecewise quadratic and the pose trajectory a cubic
+Hermite exact at the grid; each interval's u is then checked at its middle (the
+grid refined where it fails). A moving average of the profile (``smoothing``)
+makes the acceleration continuous. docs/trajectories.md says why the tensions enter as the zonotope's facets
 rather than as a linear program per grid point.
 """
 
