@@ -255,7 +255,15 @@ class Timing:
         """The times (from 0) where the profile's pieces meet: the grid's, and tau later when smoothed."""
         if self.smoothing == 0:
             return self.t.copy()
-        return np.unique(np.r_[self.t, self.t + self.smoothing])
+        t = np.unique(np.r_[self.t, self.t + self.smoothing])
+        # A grid time within a nanosecond of another one tau later is one knot (a nanosecond piece of a
+        # spline is ill-conditioned); the end stays.
+        keep = np.r_[True, np.diff(t) > 1e-9]
+        if not keep[-1]:
+            last = int(np.flatnonzero(keep)[-1])
+            keep[last] = last == 0
+            keep[-1] = True
+        return t[keep]
 
     def samples(self, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(times (M,), poses (6, M), pose rates (6, M)) from t0 at :meth:`knot_times`: the knots of
