@@ -167,9 +167,10 @@ class CurvePath:
         q, dq = self._at(s)
         ddp = np.array([self._d2.value(ti).ravel()[:3] for ti in self._t0 + s * self._T]) * self._T**2
         w = self._omega(q, dq)
-        qp, dqp = self._at(s + _FD_STEP)
-        qm, dqm = self._at(s - _FD_STEP)
-        alpha = (self._omega(qp, dqp) - self._omega(qm, dqm)) / (2 * _FD_STEP)
+        sp, sm = np.minimum(s + _FD_STEP, 1.0), np.maximum(s - _FD_STEP, 0.0)  # one-sided at the ends
+        qp, dqp = self._at(sp)
+        qm, dqm = self._at(sm)
+        alpha = (self._omega(qp, dqp) - self._omega(qm, dqm)) / (sp - sm)[:, None]
         return q, dq, np.c_[dq[:, :3], w], np.c_[ddp, alpha]
 
 
@@ -335,11 +336,12 @@ class _Terms:
 def _terms(robot, path, s, limits, payload_mass, p_PoPayload_P, share: float = LIMIT_SHARE) -> _Terms:
     q, _, v, a = path.sample(s)
     dl = np.einsum("kij,kj->ki", jacobian(robot, q), v)
-    qp, _, vp, _ = path.sample(s + _FD_STEP)
-    qm, _, vm, _ = path.sample(s - _FD_STEP)
+    sp, sm = np.minimum(s + _FD_STEP, 1.0), np.maximum(s - _FD_STEP, 0.0)  # one-sided at the ends
+    qp, _, vp, _ = path.sample(sp)
+    qm, _, vm, _ = path.sample(sm)
     ddl = (np.einsum("kij,kj->ki", jacobian(robot, qp), vp) - np.einsum("kij,kj->ki", jacobian(robot, qm), vm)) / (
-        2 * _FD_STEP
-    )
+        sp - sm
+    )[:, None]
     C, Au, Bx = _wrench_terms(robot, q, v, a, payload_mass, p_PoPayload_P)
     with np.errstate(divide="ignore"):
         x_speed = (share * limits.winch_speed / dl) ** 2
