@@ -288,20 +288,19 @@ def _trajectory(args: argparse.Namespace) -> int:
     timing = "optimal" if args.time_optimal else None
     if args.tension_margin is not None and not (args.time_optimal or plan.timing == "optimal"):
         raise CdprError("--tension-margin: only an optimal timing keeps a margin; add --time-optimal")
-    limits = None
+    limits, space, v_max, a_max = None, args.space, args.v_max, args.a_max
     if args.time_optimal or plan.timing == "optimal":
         limits = timing_limits(
             plan, winch_speed=args.v_max, winch_acceleration=args.a_max, tension_margin=args.tension_margin
         )
-        space = args.space or "task"
-        if space != "task":
+        if space == "cable":
             raise CdprError("--time-optimal times a task-space path; drop --space cable")
-        args.space = space
-    traj, space = build_trajectory(robot, plan, mode=args.mode, space=args.space, timing=timing, limits=limits)
+        space, v_max, a_max = "task", limits.winch_speed, limits.winch_acceleration  # checked to what it was timed to
+    traj, space = build_trajectory(robot, plan, mode=args.mode, space=space, timing=timing, limits=limits)
     if limits is not None:
         print(f"timed optimally within {limits.winch_speed:g} m/s, {limits.winch_acceleration:g} m/s^2 and a "
               f"{limits.tension_margin:g} N tension margin: {traj.end_time() - traj.start_time():.3f} s")  # fmt: skip
-    report = trajectory_job(robot, traj, space, args.out, args.rate, args.v_max, args.a_max)
+    report = trajectory_job(robot, traj, space, args.out, args.rate, v_max, a_max)
     print(report.summary())
     print(
         f"wrote {args.out}/cable_trajectory.csv ({report.times.size} rows at {args.rate:g} Hz), "

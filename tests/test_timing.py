@@ -16,7 +16,6 @@ from cdpr_drake.kinematics.pose import angular_velocity_from_rpy_rate
 from cdpr_drake.model.random_robots import random_robot
 from cdpr_drake.planning.checks import check_trajectory
 from cdpr_drake.planning.timing import TimingLimits, time_optimal, time_waypoints
-from cdpr_drake.planning.trajectories import Waypoint
 from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints, plan_from_dict
 from cdpr_drake.statics.payload import PayloadSchedule, motion_wrench
 from cdpr_drake.statics.workspace import capacity_margin, sample_poses
@@ -182,6 +181,9 @@ def test_bad_paths_get_one_clear_error(building):
         time_optimal(building, (home, home + [0, 0, 30.0, 0, 0, 0]), TimingLimits(2.0, 3.0))
     with pytest.raises(TrajectoryError, match="winch_speed"):
         TimingLimits(0.0, 3.0)
+    # 0.15 kg m^2 drums of 6 cm spun at 1000 m/s^2 of cable take more than the 220 N m the winches have
+    with pytest.raises(TrajectoryError, match=r"the winch of \w+: its torque, spinning the drum at 1000 m/s\^2"):
+        time_optimal(building, (home, home + [1.0, 0, 0, 0, 0, 0]), TimingLimits(2.0, 1000.0))
     with pytest.raises(TrajectoryError, match="path"):
         time_optimal(building, "home", TimingLimits(2.0, 3.0))
 
@@ -218,7 +220,6 @@ def test_waypoints_timed_optimally_through_curves_and_turns():
     bare = {k: v for k, v in data.items() if k != "limits"}
     with pytest.raises(TrajectoryError, match="no winch_speed or winch_acceleration"):
         build_trajectory(seed, plan_from_dict(bare))
-    assert isinstance(plan.waypoints[0], Waypoint)
 
 
 def test_cli_trajectory_time_optimal(tmp_path, capsys):

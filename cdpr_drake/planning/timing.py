@@ -31,6 +31,7 @@ rather than as a linear program per grid point.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass
 
@@ -102,7 +103,7 @@ class TimingLimits:
             check(self.path_speed, "path_speed", TrajectoryError, 0.0, 1e3, "m/s", lo_open=True)
 
     def replace(self, **changes) -> TimingLimits:
-        return TimingLimits(**{**self.__dict__, **changes})
+        return dataclasses.replace(self, **changes)
 
 
 # ----------------------------------------------------------------- paths
@@ -228,8 +229,7 @@ class Timing:
     def _raw(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s, s_dot, int_0^t s) of the optimal profile at times t (any: 0 before, at rest at 1 after)."""
         t = np.asarray(t, float)
-        r = self.s_dot
-        u = np.diff(self.x) / (2 * np.diff(self.s))
+        r, u = self.s_dot, self.u
         dt = np.diff(self.t)
         S = np.r_[0.0, np.cumsum(self.s[:-1] * dt + r[:-1] * dt**2 / 2 + u * dt**3 / 6)]
         k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, u.size - 1)
@@ -278,12 +278,6 @@ class Timing:
         """The timed path as a task-space cubic Hermite through the knots (exact for a line: s(t) is
         piecewise quadratic, and piecewise cubic smoothed)."""
         return with_space(PiecewisePolynomial.CubicHermite(*self.samples(t0)), "task")
-
-    def speed(self, t: np.ndarray) -> np.ndarray:
-        """The platform origin's speed (m/s) at times t."""
-        s, s_dot = self.profile(t)
-        _, dq, _, _ = self.path.sample(np.clip(s, 0.0, 1.0))
-        return np.linalg.norm(dq[:, :3], axis=1) * s_dot
 
 
 # ----------------------------------------------------------------- timing
@@ -408,6 +402,14 @@ def time_optimal(
 
 
 def _solve(robot, path, limits, payload_mass, p_PoPayload_P, grid, smoothing, margin) -> Timing:
+    lo, hi = tension_limits(robot, limits, 0.0)
+    if np.any(hi <= lo):
+        i = int(np.argmin(hi - lo))
+        raise TrajectoryError(
+            f"the winch of {robot.cable_names[i]}: its torque, spinning the drum at {limits.winch_acceleration:g} "
+            f"m/s^2 and {limits.winch_speed:g} m/s of cable, leaves {hi[i]:.6g} N of tension at most, not above "
+            f"f_min {lo[i]:.6g} N: lower the winch limits"
+        )
     s = np.linspace(0.0, 1.0, grid + 1)
     K = s.size
     terms = _terms(robot, path, s, limits, payload_mass, p_PoPayload_P)
@@ -453,7 +455,8 @@ def _solve(robot, path, limits, payload_mass, p_PoPayload_P, grid, smoothing, ma
     x = x * X0
     root = np.sqrt(np.maximum(x, 0.0))
     dt = 2 * np.diff(s) / np.maximum(root[:-1] + root[1:], 1e-300)
-    return Timing(path, limits, s, x, u * U0, np.r_[0.0, np.cumsum(dt)], labels, margin, smoothing, verified)
+    # The u the profile holds: the forward pass's, to the clamps into the controllable sets and the stop.
+    return Timing(path, limits, s, x, u_held * U0, np.r_[0.0, np.cumsum(dt)], labels, margin, smoothing, verified)
 
 
 # ----------------------------------------------------------------- waypoints
