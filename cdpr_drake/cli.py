@@ -357,6 +357,8 @@ def _sweep(args: argparse.Namespace) -> int:
             raise CdprError("--workers sizes the local cluster; with --scheduler the workers are the cluster's")
         if not 1 <= args.workers <= 1024:
             raise CdprError(f"--workers: expected 1 .. 1024, got {args.workers}")
+    if not 0 <= args.dashboard_port <= 65535:
+        raise CdprError(f"--dashboard-port: expected 0 .. 65535, got {args.dashboard_port}")
     if args.scheduler is not None and not args.scheduler.strip():
         raise CdprError("--scheduler: an empty address (expected tcp://host:8786)")
     where = (
@@ -390,6 +392,7 @@ def _sweep(args: argparse.Namespace) -> int:
             progress=bar,
             announce=lambda text: print(text, flush=True),
             host=args.host,
+            dashboard_port=args.dashboard_port,
         )
     finally:
         bar.close()
@@ -636,6 +639,12 @@ def _parser() -> argparse.ArgumentParser:
         default="127.0.0.1",
         help="the address the local cluster's scheduler, workers and dashboard listen on (default 127.0.0.1: this "
         "machine only; 0.0.0.0 opens them to the network)",
+    )
+    swp.add_argument(
+        "--dashboard-port",
+        type=_integer_argument,
+        default=0,
+        help="the local cluster's dashboard port (default 0: a free one, announced; Dask's usual is 8787)",
     )
     swp.add_argument(
         "--workers", type=_integer_argument, help="local cluster size (default: one per core; 1: serial, no Dask)"

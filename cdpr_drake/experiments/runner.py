@@ -126,11 +126,13 @@ def execute(spec: SweepSpec, run_id: int) -> dict:
     return row
 
 
-def local_cluster(workers: int | None = None, host: str = "127.0.0.1", dashboard_port: int = 8787) -> LocalCluster:
+def local_cluster(workers: int | None = None, host: str = "127.0.0.1", dashboard_port: int = 0) -> LocalCluster:
     """A Dask cluster on this machine: ``workers`` processes (default: one per core), one thread each.
 
-    Its scheduler, workers, nannies and dashboard (``dashboard_port``, or the next free one; 0: any) listen on ``host``,
-    the loopback interface unless asked (Dask's default ":8787" would answer on every interface).
+    Its scheduler, workers, nannies and dashboard listen on ``host``, the loopback interface unless asked
+    (Dask's default ":8787" would answer on every interface). The dashboard's port is ``dashboard_port``, by
+    default 0: a free one the system picks, so that two sweeps (or two tests) at once never meet on Dask's
+    8787; the sweep announces the address it got.
     """
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     count = workers or cores
@@ -181,13 +183,14 @@ def run_sweep(
     progress: Callable[[float, str], None] | None = None,
     announce: Callable[[str], None] = print,
     host: str = "127.0.0.1",
+    dashboard_port: int = 0,
 ) -> SweepOutcome:
     """Runs the runs of ``spec`` not yet in ``out``; returns the outcome (the table: every finished run).
 
     ``workers=1`` (and no scheduler or client): serially, in this process, no Dask. Otherwise on
     ``client`` if given, else on the Dask scheduler at ``scheduler`` (``tcp://host:8786``), else on a
     local cluster of ``workers`` processes (default one per core), started and stopped here, listening on
-    ``host`` (this machine only by default).
+    ``host`` (this machine only by default), its dashboard on ``dashboard_port`` (0: a free one).
     ``announce`` is told the dashboard's address; ``progress(fraction, note)`` follows the runs.
     """
     t0 = time.perf_counter()
@@ -220,7 +223,7 @@ def run_sweep(
             own_cluster = None
             if client is None:
                 # Runs go on here while the local cluster starts (its workers import Drake for seconds).
-                own_cluster, pending = _start_cluster_running(spec, pending, workers, arrived, host)
+                own_cluster, pending = _start_cluster_running(spec, pending, workers, arrived, host, dashboard_port)
                 client = own_client = Client(own_cluster, set_as_default=False)
             try:
                 dashboard = _dashboard(client)
@@ -266,7 +269,12 @@ def connect(scheduler: str, timeout: float = CONNECT_SECONDS) -> Client:
 
 
 def _start_cluster_running(
-    spec: SweepSpec, pending: list[int], workers: int | None, arrived: Callable[[dict], None], host: str
+    spec: SweepSpec,
+    pending: list[int],
+    workers: int | None,
+    arrived: Callable[[dict], None],
+    host: str,
+    dashboard_port: int,
 ) -> tuple[LocalCluster, list[int]]:
     """Starts the local cluster in a thread while this process runs pending runs; (cluster, runs left).
 
@@ -276,7 +284,7 @@ def _start_cluster_running(
 
     def start() -> None:
         try:
-            box["cluster"] = local_cluster(workers, host)
+            box["cluster"] = local_cluster(workers, host, dashboard_port)
         except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
             box["error"] = e
 

@@ -40,12 +40,13 @@ def sweep_job(
     progress: Callable[[float, str], None] | None = None,
     announce: Callable[[str], None] = print,
     host: str = "127.0.0.1",
+    dashboard_port: int = 0,
 ) -> SweepJobResult:
     """Runs the sweep into ``out`` (resuming what is there), then writes summary.json and the plots.
-    ``host``: where a local cluster listens (:func:`cdpr_drake.experiments.runner.run_sweep`)."""
+    ``host``, ``dashboard_port``: where a local cluster listens (:func:`cdpr_drake.experiments.runner.run_sweep`)."""
     outcome = run_sweep(
         spec, out, workers=workers, scheduler=scheduler, client=client, progress=progress, announce=announce,
-        host=host,
+        host=host, dashboard_port=dashboard_port,
     )  # fmt: skip
     with interrupts.deferred():
         summary = summarize(spec, outcome.table)
