@@ -101,11 +101,41 @@ def test_meshcat_keeps_serving_until_ctrl_c_and_only_then_prints_its_url(tmp_pat
     assert "listening for connections" not in stderr
 
 
-@pytest.mark.parametrize("sig, code, delay", [(signal.SIGINT, 130, 0.6), (signal.SIGHUP, 129, 1.5)])
-def test_a_signal_while_the_command_starts_is_one_line_and_128_plus_n(sig, code, delay):
+# The command's start with one import held for 3 s once it begins: the signal then comes inside that import
+# whatever this machine's speed (a fixed delay after the process starts found `info` already done here once
+# numba's cache was warm).
+_HELD_START = """
+import sys, time
+from importlib.abc import MetaPathFinder
+HELD = sys.argv[1]
+class _Hold(MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name == HELD:
+            sys.meta_path.remove(self)
+            print("importing " + name, flush=True)
+            time.sleep(3.0)
+        return None
+sys.meta_path.insert(0, _Hold())
+sys.argv = ["cdpr-drake", "info"]
+from cdpr_drake.__main__ import main
+sys.exit(main())
+"""
+
+
+@pytest.mark.parametrize(
+    "sig, code, module",
+    [(signal.SIGINT, 130, "pydrake.common"), (signal.SIGHUP, 129, "cdpr_drake.cli"), (signal.SIGTERM, 143, "numba")],
+)
+def test_a_signal_while_the_command_starts_is_one_line_and_128_plus_n(sig, code, module):
     """The handlers are in before numba and Drake are imported (~3 s): no traceback, no silent death."""
-    proc = _start(["info"])
-    time.sleep(delay)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _HELD_START, module],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    _wait_for(proc, f"importing {module}")
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == code, stderr
