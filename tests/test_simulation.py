@@ -99,7 +99,9 @@ def test_free_platform_conserves_momentum_while_cables_are_slack():
     context = simulator.get_mutable_context()
     plant, winches = station.plant, station.winches
     winches_context = winches.GetMyMutableContextFromRoot(context)
-    winches_context.SetDiscreteState(winches.state_index("spool_state"), np.r_[np.full(8, -20.0), np.zeros(8)])
+    z = winches_context.get_discrete_state(winches.state_group).get_value().copy()
+    winches.part("spool_state", z)[:] = np.r_[np.full(8, -20.0), np.zeros(8)]
+    winches_context.SetDiscreteState(winches.state_group, z)
     plant_context = plant.GetMyMutableContextFromRoot(context)  # pay out 200 mm: every cable slack
     v0 = np.r_[0.3, -0.2, 0.5, 0.01, 0.02, -0.015]  # [w; v]
     plant.SetVelocities(plant_context, v0)

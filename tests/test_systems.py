@@ -44,7 +44,16 @@ def _x_P(pose=HOME, v=None):
 def _winches(faults=None, counts=4096, noise=0.0, theta0=None):
     model = WinchModel.from_robot(SEED, L_REF, coulomb=False)
     theta0 = np.full(N, 0.01) if theta0 is None else theta0
-    return Winches(model, SEED.torque_max, 1e-3, 1e-3, counts, 400.0, theta0, _x_P(), faults, noise), model
+    winches = Winches(
+        model, torque_limit=SEED.torque_max, time_step=1e-3, control_period=1e-3, encoder_counts=counts,
+        filter_hz=400.0, theta0=theta0, x_P0=_x_P(), faults=faults, noise_rms=noise,
+    )  # fmt: skip
+    return winches, model
+
+
+def _out(winches, context, name):
+    """The part ``name`` of the winches' output (the station's port of that name)."""
+    return winches.part(name, winches.GetOutputPort("winch_state").Eval(context))
 
 
 def _meshcat() -> Meshcat:
@@ -56,14 +65,13 @@ def _meshcat() -> Meshcat:
 def test_winches_default_state_is_the_spools_at_rest_with_their_tensions():
     winches, model = _winches()
     context = winches.CreateDefaultContext()
-    spools = winches.GetOutputPort("spool_state").Eval(context)
+    spools = _out(winches, context, "spool_state")
     assert_allclose(spools, np.r_[np.full(N, 0.01), np.zeros(N)])
     l0 = L_REF - SEED.spool_radius * 0.01
-    assert_allclose(winches.GetOutputPort("cable_tensions").Eval(context), SEED.cable_EA * (L_REF - l0) / l0)
+    assert_allclose(_out(winches, context, "cable_tensions"), SEED.cable_EA * (L_REF - l0) / l0)
     q = 2 * np.pi / 4096
-    measured = winches.GetOutputPort("measured_spool_state").Eval(context)[:N]
+    measured = _out(winches, context, "measured_spool_state")[:N]
     assert_allclose(measured, np.round(0.01 / q) * q)  # quantised to a count
-    assert_allclose(winches.GetOutputPort("cable_lengths").Eval(context), L_REF - SEED.spool_radius * measured)
 
 
 def test_winches_step_latches_the_clipped_torque_and_steps_the_spools():
@@ -72,16 +80,16 @@ def test_winches_step_latches_the_clipped_torque_and_steps_the_spools():
     winches.GetInputPort("plant_state").FixValue(context, _x_P())
     command = np.r_[np.full(N - 1, 0.05), 5.0]  # the last beyond the 0.4 N m limit
     winches.GetInputPort("spool_torque").FixValue(context, command)
-    tensions = winches.GetOutputPort("cable_tensions").Eval(context).copy()
+    tensions = _out(winches, context, "cable_tensions").copy()
     update = winches.EvalUniquePeriodicDiscreteUpdate(context)
-    torque = update.get_value(winches.state_index("spool_torques"))
+    torque = winches.part("spool_torques", update.get_value(winches.state_group))
     assert_allclose(torque, np.r_[np.full(N - 1, 0.05), SEED.torque_max[-1]])
     # Semi-implicit Euler: theta_dot = h (tau - rho T - b theta_dot) / J, theta += h theta_dot.
     acc = (torque - SEED.spool_radius * tensions) / SEED.rotor_inertia
-    spools = update.get_value(winches.state_index("spool_state"))
+    spools = winches.part("spool_state", update.get_value(winches.state_group))
     assert_allclose(spools[N:], 1e-3 * acc, rtol=1e-12)
     assert_allclose(spools[:N], 0.01 + 1e-3 * spools[N:], rtol=1e-12)
-    assert_allclose(update.get_value(winches.state_index("cable_tensions")), tensions, rtol=1e-12)
+    assert_allclose(winches.part("cable_tensions", update.get_value(winches.state_group)), tensions, rtol=1e-12)
 
 
 def test_winches_break_a_cable_and_slip_an_encoder_at_their_times():
@@ -91,11 +99,11 @@ def test_winches_break_a_cable_and_slip_an_encoder_at_their_times():
     winches.GetInputPort("plant_state").FixValue(context, _x_P())
     winches.GetInputPort("spool_torque").FixValue(context, np.zeros(N))
     before = winches.EvalUniquePeriodicDiscreteUpdate(context)
-    assert before.get_value(winches.state_index("cable_tensions"))[2] > 0
+    assert winches.part("cable_tensions", before.get_value(winches.state_group))[2] > 0
     context.SetTime(0.5)
     after = winches.EvalUniquePeriodicDiscreteUpdate(context)
-    assert after.get_value(winches.state_index("cable_tensions"))[2] == 0.0
-    measured = after.get_value(winches.state_index("measured_spool_state"))[:N]
+    assert winches.part("cable_tensions", after.get_value(winches.state_group))[2] == 0.0
+    measured = winches.part("measured_spool_state", after.get_value(winches.state_group))[:N]
     assert measured[4] == pytest.approx(0.01 + 0.1) and measured[3] == pytest.approx(0.01)
 
 
@@ -106,7 +114,7 @@ def test_winches_noise_comes_from_the_input_port():
     winches.GetInputPort("spool_torque").FixValue(context, np.zeros(N))
     winches.GetInputPort("encoder_noise").FixValue(context, np.arange(N, dtype=float))
     update = winches.EvalUniquePeriodicDiscreteUpdate(context)
-    measured = update.get_value(winches.state_index("measured_spool_state"))[:N]
+    measured = winches.part("measured_spool_state", update.get_value(winches.state_group))[:N]
     assert_allclose(measured, 0.01 + 1e-3 * np.arange(N))
 
 
@@ -264,9 +272,12 @@ def test_catenary_winches_pull_with_each_cables_catenary_and_keep_it_as_warm_sta
     sag = sag_tension_distribution(BUILDING, B_POSE)
     theta0 = (L_ref - sag.unstretched_lengths[0]) / BUILDING.spool_radius
     n = BUILDING.n_cables
-    winches = Winches(model, BUILDING.torque_max, 2e-3, 2e-3, 0, 100.0, theta0, _x_P(B_POSE), catenary=True)
+    winches = Winches(
+        model, torque_limit=BUILDING.torque_max, time_step=2e-3, control_period=2e-3, encoder_counts=0,
+        filter_hz=100.0, theta0=theta0, x_P0=_x_P(B_POSE), cable_model="catenary",
+    )  # fmt: skip
     context = winches.CreateDefaultContext()
-    force = winches.GetOutputPort("generalized_force").Eval(context)
+    force = _out(winches, context, "generalized_force")
     total = np.zeros(6)
     tensions_A = []
     for i in range(n):
@@ -279,13 +290,13 @@ def test_catenary_winches_pull_with_each_cables_catenary_and_keep_it_as_warm_sta
     assert_allclose(force, total, rtol=1e-9, atol=1e-6)
     weight = BUILDING.mass * 9.81
     assert_allclose(force[5], weight, rtol=1e-6)  # the planned tensions hold the platform up
-    assert_allclose(winches.GetOutputPort("cable_tensions").Eval(context), tensions_A, rtol=1e-9)
-    HV = context.get_discrete_state(winches.state_index("catenary_state")).get_value().reshape(n, 2)
+    assert_allclose(_out(winches, context, "cable_tensions"), tensions_A, rtol=1e-9)
+    HV = winches.part("law_state", context.get_discrete_state(winches.state_group).get_value()).reshape(n, 2)
     assert np.all(HV[:, 0] > 0)
     winches.GetInputPort("plant_state").FixValue(context, _x_P(B_POSE))
     winches.GetInputPort("spool_torque").FixValue(context, BUILDING.spool_radius * np.array(tensions_A))
     after = winches.EvalUniquePeriodicDiscreteUpdate(context)
-    assert_allclose(after.get_value(winches.state_index("catenary_state")).reshape(n, 2), HV, rtol=1e-9)
+    assert_allclose(winches.part("law_state", after.get_value(winches.state_group)).reshape(n, 2), HV, rtol=1e-9)
 
 
 def test_ik_system_adds_the_sag_correction():

@@ -124,6 +124,32 @@ class WinchModel(NamedTuple):
         return self.U.shape[0]
 
 
+PACKED_COLUMNS = 18
+"""Columns of a packed winch model (n, 18): U (3), S (3), r, k (3), L_ref, rho, EA, damping, inertia,
+viscous, coulomb, weight (:func:`pack`)."""
+
+
+def pack(model: WinchModel) -> np.ndarray:
+    """The model's arrays as one contiguous (n, :data:`PACKED_COLUMNS`) array: what the compiled ticks take
+    from Python (a NamedTuple of arrays costs about 7 us a call to pass, one array well under 1 us)."""
+    m = model
+    return np.ascontiguousarray(
+        np.column_stack(
+            [m.U, m.S, m.r, m.k, m.L_ref, m.rho, m.EA, m.damping, m.inertia, m.viscous, m.coulomb, m.weight]
+        ),
+        dtype=float,
+    )
+
+
+@njit(**_JIT)
+def unpack(P, omega_eps, ea_scale):
+    """The :class:`WinchModel` of a packed model P (views of it), its EA scaled by ``ea_scale`` (n,)."""
+    return WinchModel(
+        P[:, 0:3], P[:, 3:6], P[:, 6], P[:, 7:10], P[:, 10], P[:, 11], P[:, 12] * ea_scale, P[:, 13], P[:, 14],
+        P[:, 15], P[:, 16], P[:, 17], omega_eps,
+    )  # fmt: skip
+
+
 @njit(**_JIT)
 def rotation_from_quaternion(qw, qx, qy, qz, R):
     """R (3, 3) of the quaternion (w, x, y, z), normalised on the way."""
@@ -273,24 +299,6 @@ def spool_step(m, spool, torque, tensions, h, out):
 
 
 @njit(**_JIT)
-def winch_step(m, x_P, spool, torque, intact, h, tensions, F_P):
-    """One cable step: the tensions (n,) and their force F_P (6,) at the step's start, then the spools
-    (2n,) stepped in place by :func:`spool_step`; returns the slack count. One call per step (the
-    model's NamedTuple costs a few microseconds to pass from Python)."""
-    slack = cable_tensions(m, x_P, spool, intact, tensions, F_P)
-    spool_step(m, spool, torque, tensions, h, spool)
-    return slack
-
-
-@njit(**_JIT)
-def winch_step_catenary(m, x_P, spool, torque, intact, HV, h, tensions, F_P):
-    """:func:`winch_step` with the catenary law (:func:`cable_tensions_catenary`); HV (n, 2) is updated."""
-    slack = cable_tensions_catenary(m, x_P, spool, intact, HV, tensions, F_P)
-    spool_step(m, spool, torque, tensions, h, spool)
-    return slack
-
-
-@njit(**_JIT)
 def encoder_sample(theta, offset, q, alpha, gain, old, new):
     """One encoder sample (2n,): [quantised angles (step q; 0 = exact); filtered speed].
 
@@ -320,6 +328,30 @@ def spool_reference(m, pose, pose_dot, f, out):
     for i in range(n):
         out[i] = (m.L_ref[i] - nominal_unstretched_length(l[i], f[i], m.EA[i])) / m.rho[i]
         out[n + i] = -l_dot[i] / m.rho[i]
+
+
+@njit(**_JIT)
+def spool_reference_packed(P, x, f, out):
+    """:func:`spool_reference` of a packed model P (:func:`pack`) at x = [pose; pose_dot] (12,): the IK's one
+    compiled call a control tick."""
+    spool_reference(unpack(P, 0.0, np.ones(P.shape[0])), x[0:6], x[6:12], f, out)
+
+
+@njit(**_JIT)
+def spool_references(P, x, f, out):
+    """:func:`spool_reference_packed` at T samples: x (T, 12), f (T, n) -> out (T, 2n)."""
+    m = unpack(P, 0.0, np.ones(P.shape[0]))
+    for k in range(x.shape[0]):
+        spool_reference(m, x[k, 0:6], x[k, 6:12], f[k], out[k])
+
+
+@njit(**_JIT)
+def length_references(P, x, f, out):
+    """:func:`length_reference` of a packed model at T samples: x = [l; l_dot] (T, 2n), f (T, n) -> out (T, 2n)."""
+    m = unpack(P, 0.0, np.ones(P.shape[0]))
+    n = P.shape[0]
+    for k in range(x.shape[0]):
+        length_reference(m, x[k, 0:n], x[k, n : 2 * n], f[k], out[k])
 
 
 @njit(**_JIT)
@@ -369,13 +401,17 @@ __all__ = [
     "evaluate",
     "latch_torque",
     "length_reference",
+    "length_references",
+    "pack",
+    "PACKED_COLUMNS",
     "nominal_unstretched_length",
     "rotation_from_quaternion",
     "spool_acceleration",
     "spool_reference",
+    "spool_reference_packed",
+    "spool_references",
     "spool_step",
+    "unpack",
     "stretched_length",
     "unstretched_length",
-    "winch_step",
-    "winch_step_catenary",
 ]

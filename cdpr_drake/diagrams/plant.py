@@ -39,7 +39,7 @@ class CdprPlant:
     """Handles to the plant's parts."""
 
     plant: MultibodyPlant
-    scene_graph: object
+    scene_graph: object  # None when built without geometry
     platform: RigidBody
 
 
@@ -60,17 +60,46 @@ def _frame_edges(box: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     return edges
 
 
-def add_cdpr_plant(builder, robot: CableRobot, pose0: np.ndarray | None = None) -> CdprPlant:
+def add_cdpr_plant(builder, robot: CableRobot, pose0: np.ndarray | None = None, geometry: bool = True) -> CdprPlant:
     """Adds the continuous MultibodyPlant and SceneGraph of ``robot`` to ``builder`` (finalized).
 
-    The platform's default pose is ``pose0`` (6,) (default: home), at rest.
+    The platform's default pose is ``pose0`` (6,) (default: home), at rest. ``geometry=False``: the plant
+    alone, no SceneGraph and no visual geometry (nothing to draw; each Drake system the simulation carries
+    costs every step, see docs/simulation.md).
     """
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    ground = plant.AddModelInstance("ground")
+    if geometry:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    else:
+        plant, scene_graph = builder.AddSystem(MultibodyPlant(time_step=0.0)), None
+    plant.AddModelInstance("ground")  # the frame's geometry is on the world body
     platform_instance = plant.AddModelInstance("platform")
-    del ground  # the frame's geometry is on the world body
 
-    # Ground: frame edges (beams) and pulleys.
+    if geometry:
+        _add_frame_geometry(plant, robot)
+
+    # The platform: a free body, P at the platform origin Po.
+    inertia = SpatialInertia.MakeFromCentralInertia(
+        robot.mass,
+        robot.p_PoPcm_P,
+        RotationalInertia(*np.diag(robot.I_PPcm_P), robot.I_PPcm_P[0, 1], robot.I_PPcm_P[0, 2], robot.I_PPcm_P[1, 2]),
+    )
+    platform = plant.AddRigidBody("platform", platform_instance, inertia)
+    free = plant.AddJoint(QuaternionFloatingJoint("platform_free", plant.world_frame(), platform.body_frame()))
+    pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
+    free.SetDefaultPose(RigidTransform(RollPitchYaw(pose0[3:]), pose0[:3]))
+    if geometry:
+        lo, hi = robot.platform_box
+        plant.RegisterVisualGeometry(
+            platform, RigidTransform((lo + hi) / 2), Box(*(hi - lo)), "platform/box", PLATFORM_RGBA
+        )
+
+    plant.Finalize()
+    _check_state_layout(plant, free)
+    return CdprPlant(plant, scene_graph, platform)
+
+
+def _add_frame_geometry(plant: MultibodyPlant, robot: CableRobot) -> None:
+    """The ground's visual geometry on the world body: the frame's edges (beams) and the pulleys."""
     world = plant.world_body()
     size = robot.frame_box[1] - robot.frame_box[0]
     beam = min(float(size.min()) / 15, 0.1)  # the seed's 20 mm extrusions
@@ -83,25 +112,6 @@ def add_cdpr_plant(builder, robot: CableRobot, pose0: np.ndarray | None = None) 
         plant.RegisterVisualGeometry(
             world, RigidTransform(robot.frame_anchors[i]), Sphere(pulley_r), f"ground/pulley_{name}", PULLEY_RGBA
         )
-
-    # The platform: a free body, P at the platform origin Po.
-    inertia = SpatialInertia.MakeFromCentralInertia(
-        robot.mass,
-        robot.p_PoPcm_P,
-        RotationalInertia(*np.diag(robot.I_PPcm_P), robot.I_PPcm_P[0, 1], robot.I_PPcm_P[0, 2], robot.I_PPcm_P[1, 2]),
-    )
-    platform = plant.AddRigidBody("platform", platform_instance, inertia)
-    free = plant.AddJoint(QuaternionFloatingJoint("platform_free", plant.world_frame(), platform.body_frame()))
-    pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
-    free.SetDefaultPose(RigidTransform(RollPitchYaw(pose0[3:]), pose0[:3]))
-    lo, hi = robot.platform_box
-    plant.RegisterVisualGeometry(
-        platform, RigidTransform((lo + hi) / 2), Box(*(hi - lo)), "platform/box", PLATFORM_RGBA
-    )
-
-    plant.Finalize()
-    _check_state_layout(plant, free)
-    return CdprPlant(plant, scene_graph, platform)
 
 
 def _check_state_layout(plant: MultibodyPlant, free: QuaternionFloatingJoint) -> None:

@@ -31,10 +31,10 @@ from pydrake.common import RandomDistribution
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import RandomSource
+from pydrake.systems.primitives import AffineSystem, Demultiplexer, RandomSource
 
+from cdpr_drake.cables.laws import plant_cable_law
 from cdpr_drake.cables.winch_law import WinchModel, nominal_unstretched_length
-from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.plant import add_cdpr_plant
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.model.robot import CableRobot
@@ -85,6 +85,31 @@ def rest_state(robot: CableRobot, pose: np.ndarray, tension_margin: float, L_ref
     return (L_ref - l0) / robot.spool_radius
 
 
+_WINCH_OUTPUTS = ("cable_lengths", "cable_tensions", "spool_state", "measured_spool_state", "spool_torques")
+
+
+def _add_winch_outputs(builder: DiagramBuilder, winches: Winches, L_ref: np.ndarray, rho: np.ndarray) -> dict:
+    """The winch state cut into its named signals by Drake systems (C++: no Python per evaluation).
+
+    A ``Demultiplexer`` (``winch_outputs``) splits the state into its parts; the encoders' cable lengths
+    L_ref - rho theta_m are a state-less ``AffineSystem`` (``encoder_lengths``) of measured_spool_state.
+    """
+    parts = winches.layout.parts
+    sizes = [parts[name].stop - parts[name].start for name in parts if parts[name].stop > parts[name].start]
+    demux = builder.AddNamedSystem("winch_outputs", Demultiplexer(sizes))
+    builder.Connect(winches.GetOutputPort("winch_state"), demux.get_input_port())
+    ports = {name: demux.get_output_port(i) for i, name in enumerate(parts) if i < len(sizes)}
+    n = rho.size
+    D = np.hstack([-np.diag(rho), np.zeros((n, n))])
+    lengths = builder.AddNamedSystem(
+        "encoder_lengths", AffineSystem(np.zeros((0, 0)), np.zeros((0, 2 * n)), np.zeros(0), np.zeros((n, 0)), D,
+                                        np.asarray(L_ref, float), 0.0),
+    )  # fmt: skip
+    builder.Connect(ports["measured_spool_state"], lengths.get_input_port())
+    ports["cable_lengths"] = lengths.get_output_port()
+    return ports
+
+
 def make_station(
     robot: CableRobot,
     config: SimulationConfig | None = None,
@@ -118,11 +143,7 @@ def make_station(
     L_ref = inverse_kinematics(robot, robot.home_pose)
     if theta0 is None:
         theta0 = rest_state(robot, pose0, float(config.tension_margin), L_ref)
-    if robot.has_pulleys and config.cable_model == "catenary":
-        raise ConfigError(
-            f"cable_model 'catenary': robot '{robot.name}' has pulleys, and the catenary law takes point anchors; "
-            "use 'straight'"
-        )
+    plant_cable_law(config.cable_model).check(robot)
     n = robot.n_cables
     builder = DiagramBuilder()
     real = robot.replace(mass=robot.mass + payload_mass) if payload_mass else robot
@@ -130,7 +151,7 @@ def make_station(
     f_rest = static_tensions(robot, pose0[None], margin)[0]  # the estimator's default stretch
     f_hold = static_tensions(real, pose0[None], margin)[0] if payload_mass else f_rest  # the drivers' default
     real_winches = WinchModel.from_robot(real, L_ref, ea_scale=1.0 + config.ea_error, coulomb=config.coulomb_friction)
-    parts = add_cdpr_plant(builder, real, pose0)
+    parts = add_cdpr_plant(builder, real, pose0, geometry=meshcat is not None)
     plant = parts.plant
     plant.set_name("plant")
     q = RigidTransform(RollPitchYaw(pose0[3:]), pose0[:3]).rotation().ToQuaternion()
@@ -139,20 +160,21 @@ def make_station(
         "winches",
         Winches(
             real_winches,
-            robot.torque_max,
-            config.number("time_step"),
-            config.control_period,
-            int(config.number("encoder_counts")),
-            config.velocity_filter_hz,
-            np.asarray(theta0, float),
-            x_P0,
-            faults,
-            config.encoder_noise,
-            config.ea_uncertainty,
-            catenary=config.cable_model == "catenary",
+            torque_limit=robot.torque_max,
+            time_step=config.number("time_step"),
+            control_period=config.control_period,
+            encoder_counts=int(config.number("encoder_counts")),
+            filter_hz=config.velocity_filter_hz,
+            theta0=np.asarray(theta0, float),
+            x_P0=x_P0,
+            faults=faults,
+            noise_rms=config.encoder_noise,
+            ea_uncertainty=config.ea_uncertainty,
+            cable_model=config.cable_model,
             default_torque=robot.spool_radius * f_hold,
         ),
     )
+    winch_outputs = _add_winch_outputs(builder, winches, L_ref, robot.spool_radius)
     if winches.HasInputPort("encoder_noise"):
         noise = builder.AddNamedSystem(
             "encoder_noise", RandomSource(RandomDistribution.kGaussian, n, config.control_period)
@@ -162,24 +184,20 @@ def make_station(
         draw = builder.AddNamedSystem("ea_draw", RandomSource(RandomDistribution.kGaussian, n, 1e12))
         builder.Connect(draw.get_output_port(), winches.GetInputPort("ea_draw"))
     builder.Connect(plant.get_state_output_port(), winches.GetInputPort("plant_state"))
-    builder.Connect(winches.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
+    builder.Connect(winch_outputs["generalized_force"], plant.get_applied_generalized_force_input_port())
     builder.ExportInput(winches.GetInputPort("spool_torque"), "spool_torque")
     pose = builder.AddNamedSystem("platform_pose", PlatformPose())
     builder.Connect(plant.get_state_output_port(), pose.get_input_port())
     outputs = {
         "plant_state": plant.get_state_output_port(),
         "platform_pose": pose.get_output_port(),
-        "cable_lengths": winches.GetOutputPort("cable_lengths"),
-        "cable_tensions": winches.GetOutputPort("cable_tensions"),
-        "spool_state": winches.GetOutputPort("spool_state"),
-        "measured_spool_state": winches.GetOutputPort("measured_spool_state"),
-        "spool_torques": winches.GetOutputPort("spool_torques"),
+        **{name: winch_outputs[name] for name in _WINCH_OUTPUTS},
     }
     if estimator:
         fk = builder.AddNamedSystem(
             "estimator", ForwardKinematicsEstimator(robot, config.estimator_period, pose0, f_rest)
         )
-        builder.Connect(winches.GetOutputPort("cable_lengths"), fk.GetInputPort("cable_lengths"))
+        builder.Connect(winch_outputs["cable_lengths"], fk.GetInputPort("cable_lengths"))
         builder.ExportInput(fk.GetInputPort("feedforward_tensions"), "feedforward_tensions")
         outputs["estimated_pose"] = fk.GetOutputPort("estimated_pose")
         outputs["estimator_cold_restarts"] = fk.GetOutputPort("cold_restarts")
@@ -191,8 +209,8 @@ def make_station(
             "cable_visualizer", CableVisualizer(meshcat, robot, config.visual_fps, record=record)
         )
         builder.Connect(plant.get_state_output_port(), cables.GetInputPort("plant_state"))
-        builder.Connect(winches.GetOutputPort("cable_tensions"), cables.GetInputPort("tensions"))
-        builder.Connect(winches.GetOutputPort("spool_state"), cables.GetInputPort("spool_state"))
+        builder.Connect(winch_outputs["cable_tensions"], cables.GetInputPort("tensions"))
+        builder.Connect(winch_outputs["spool_state"], cables.GetInputPort("spool_state"))
         frame_the_robot(meshcat, robot)
     for name in STATION_OUTPUTS:
         if name in outputs:

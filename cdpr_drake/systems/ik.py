@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from cdpr_drake.cables.winch_law import WinchModel, length_reference, spool_reference
+from cdpr_drake.cables.winch_law import WinchModel, length_references, pack, spool_reference_packed
 
 
 class InverseKinematicsSystem(LeafSystem):
@@ -32,6 +31,7 @@ class InverseKinematicsSystem(LeafSystem):
         super().__init__()
         n = model.n
         self._model = model
+        self._P = pack(model)
         self._pose_port = self.DeclareVectorInputPort("pose_trajectory", 12)
         self._ff_port = self.DeclareVectorInputPort("feedforward_tensions", n)
         self._correction_port = self.DeclareVectorInputPort("length_correction", n) if corrected else None
@@ -40,9 +40,9 @@ class InverseKinematicsSystem(LeafSystem):
         self.DeclareVectorOutputPort("desired_pose", 6, self._calc_pose, prerequisites_of_calc=inputs)
 
     def _calc_spool(self, context, output: BasicVector) -> None:
-        x = self._pose_port.Eval(context)
+        # Once a control tick: each input read once, one compiled call on plain arrays, the output in place.
         out = output.get_mutable_value()
-        spool_reference(self._model, x[:6], x[6:], self._ff_port.Eval(context), out)
+        spool_reference_packed(self._P, self._pose_port.Eval(context), self._ff_port.Eval(context), out)
         if self._correction_port is not None:
             out[: self._model.n] -= self._correction_port.Eval(context) / self._model.rho
 
@@ -64,6 +64,7 @@ class CableSpaceReference(LeafSystem):
         super().__init__()
         n = model.n
         self._model, self._n = model, n
+        self._P = pack(model)
         self._traj_port = self.DeclareVectorInputPort("cable_trajectory", 2 * n)
         self._ff_port = self.DeclareVectorInputPort("feedforward_tensions", n)
         self._correction_port = self.DeclareVectorInputPort("length_correction", n) if corrected else None
@@ -71,14 +72,9 @@ class CableSpaceReference(LeafSystem):
         self.DeclareVectorOutputPort("spool_state", 2 * n, self._calc_spool, prerequisites_of_calc=inputs)
 
     def _calc_spool(self, context, output: BasicVector) -> None:
-        x = self._traj_port.Eval(context)
         n = self._n
-        length_reference(
-            self._model,
-            np.ascontiguousarray(x[:n]),
-            np.ascontiguousarray(x[n:]),
-            self._ff_port.Eval(context),
-            output.get_mutable_value(),
-        )
+        x = self._traj_port.Eval(context)
+        f = self._ff_port.Eval(context)
+        length_references(self._P, x[None], f[None], output.get_mutable_value()[None])
         if self._correction_port is not None:
             output.get_mutable_value()[:n] -= self._correction_port.Eval(context) / self._model.rho

@@ -7,30 +7,22 @@ import math
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from cdpr_drake.cables.winch_law import (
-    PLATFORM_STATE_SIZE,
-    WinchModel,
-    cable_tensions,
-    cable_tensions_catenary,
-    encoder_sample,
-    latch_torque,
-    winch_step,
-    winch_step_catenary,
-)
+from cdpr_drake.cables.laws import PLANT_CABLE_LAWS, WinchStateLayout
+from cdpr_drake.cables.winch_law import PLATFORM_STATE_SIZE, WinchModel, encoder_sample, pack
 from cdpr_drake.settings.fault_schedule import FaultSchedule
 
 
 class Winches(LeafSystem):
     """n winches, their cables and their encoders, stepped together every ``time_step`` seconds.
 
-    Each step (at t_k, from the state at t_k) evaluates every cable once
-    (:func:`cdpr_drake.cables.winch_law.cable_tensions`), keeps the tensions and
-    their force on the platform for the plant to integrate over the step, and
-    steps the spools by semi-implicit Euler under the motor torques. Every
-    ``control_period`` the motor drivers latch the commanded torque (clipped to
-    the winch's limit) and the encoders sample the spool angles: quantised to
-    2 pi / ``encoder_counts`` (0: exact), with the speed from the count
-    difference through a first-order filter of cutoff ``filter_hz``.
+    Each step (at t_k, from the state at t_k) evaluates every cable once with the plant's cable law
+    (:data:`cdpr_drake.cables.laws.PLANT_CABLE_LAWS`), keeps the tensions and their force on the
+    platform for the plant to integrate over the step, and steps the spools by semi-implicit Euler
+    under the motor torques. Every ``control_period`` the motor drivers latch the commanded torque
+    (clipped to the winch's limit) and the encoders sample the spool angles: quantised to
+    2 pi / ``encoder_counts`` (0: exact), with the speed from the count difference through a
+    first-order filter of cutoff ``filter_hz``. The whole step is one compiled call
+    (:func:`cdpr_drake.cables.laws.tick_straight`) on the one state vector, updated in place.
 
     Args:
         model: the cables and spools (the "real" plant's: EA, friction).
@@ -46,33 +38,34 @@ class Winches(LeafSystem):
             encoder_noise fault, the ``encoder_noise`` input port exists.
         ea_uncertainty: with it > 0 the ``ea_draw`` input port exists and each cable's
             EA is the model's times max(0.1, 1 + ea_uncertainty z_i) (:meth:`model_in`).
+        cable_model: the plant's cable law, a name of :data:`cdpr_drake.cables.laws.PLANT_CABLE_LAWS`
+            ("catenary": elastic catenaries of the model's weight per metre, each warm-started from its
+            previous step).
         default_torque: (n,) the torques (N m) the drivers apply while ``spool_torque`` is unconnected (default:
             none, the input must be connected or fixed).
-        catenary: the cables are elastic catenaries of the model's weight per metre
-            (:func:`cdpr_drake.cables.winch_law.cable_tensions_catenary`), each warm-started
-            from its previous step (the ``catenary_state`` group); else straight.
 
     Input ports:
-        plant_state (13): the platform's [q_WP; p_WPo; w_WP; v_WPo] (see cable_model).
+        plant_state (13): the platform's [q_WP; p_WPo; w_WP; v_WPo] (see :mod:`cdpr_drake.cables.winch_law`).
         spool_torque (n): commanded motor torques (N m); may stay unconnected with ``default_torque``.
         encoder_noise (n): standard normal samples (only with noise, see above).
         ea_draw (n): standard normal samples, constant over a run (only with ea_uncertainty).
-    Output ports (all state, held over a step):
-        generalized_force (6): the cables' force on the platform [tau_Po_W; f_Po_W] (N m, N).
-        cable_tensions (n): tensions at the step's start (N), exactly 0 when slack; with catenaries,
-            at the winch (frame) end.
+    Output port ``winch_state`` (the state, held over a step), laid out by :attr:`layout`
+    (:class:`cdpr_drake.cables.laws.WinchStateLayout`; :meth:`part` cuts one part out):
         spool_state (2n): true [theta; theta_dot] (rad, rad/s).
         spool_torques (n): the latched, limited motor torques (N m).
         measured_spool_state (2n): the encoders' [theta; theta_dot].
-        cable_lengths (n): the encoders' unstretched lengths L_ref - rho theta (m), computed from
-            measured_spool_state (not state: only the estimator reads it, ten times less often).
-    State: one discrete group per output above but cable_lengths, with the output's name; with
-        catenaries also ``catenary_state`` (2n): each cable's (H, V) (N), interleaved.
+        cable_tensions (n): tensions at the step's start (N), exactly 0 when slack; with catenaries,
+            at the winch (frame) end.
+        generalized_force (6): the cables' force on the platform [tau_Po_W; f_Po_W] (N m, N).
+        law_state: the cable law's own state (the catenaries' (H, V), interleaved; empty when straight).
+    The station (:func:`cdpr_drake.diagrams.station.make_station`) cuts these into its named outputs with a
+    Drake ``Demultiplexer``, so that neither the plant nor a logger ever calls back into Python.
     """
 
     def __init__(
         self,
         model: WinchModel,
+        *,
         torque_limit: np.ndarray,
         time_step: float,
         control_period: float,
@@ -83,28 +76,33 @@ class Winches(LeafSystem):
         faults: FaultSchedule | None = None,
         noise_rms: float = 0.0,
         ea_uncertainty: float = 0.0,
-        catenary: bool = False,
+        cable_model: str = "straight",
         default_torque: np.ndarray | None = None,
     ) -> None:
         super().__init__()
         n = model.n
+        self._law = PLANT_CABLE_LAWS[cable_model]
+        self.layout = WinchStateLayout(n, self._law.extra)
         self._default_torque = None if default_torque is None else np.asarray(default_torque, float)
         self._model = model
+        self._P = pack(model)
         self._h = float(time_step)
         self._every = int(round(control_period / time_step))
-        self._q = 2 * math.pi / encoder_counts if encoder_counts else 0.0
-        self._alpha = math.exp(-2 * math.pi * filter_hz * control_period)
-        self._gain = (1 - self._alpha) / control_period
+        q = 2 * math.pi / encoder_counts if encoder_counts else 0.0
+        alpha = math.exp(-2 * math.pi * filter_hz * control_period)
+        self._c = np.array([self._h, q, alpha, (1 - alpha) / control_period, model.omega_eps])
         f = faults or FaultSchedule(())
         self._break_times = f.times("cable_break", n)
-        self._limit = np.asarray(torque_limit, float).copy()
+        limit = np.asarray(torque_limit, float)
         self._limit_times = f.times("winch_saturation", n)
-        self._lowered_limit = np.minimum(self._limit, f.values("winch_saturation", n, np.inf))
+        self._lowered_limit = np.minimum(limit, f.values("winch_saturation", n, np.inf))
         self._slip_times, self._slip = f.times("encoder_slip", n), f.values("encoder_slip", n, 0.0)
         self._noise_times, self._noise_std = f.times("encoder_noise", n), f.values("encoder_noise", n, 0.0)
         self._noise_rms = float(noise_rms)
         self._has_faults = faults is not None and len(faults.faults) > 0
-        self._ones, self._no_offset = np.ones(n), np.zeros(n)
+        # The tick's drive rows (cdpr_drake.cables.laws.DRIVE_ROWS) while nothing varies them.
+        self._drive = np.ascontiguousarray(np.vstack([limit, np.zeros(n), np.ones(n), np.ones(n)]))
+        self._no_command = np.zeros(n)
 
         self._state_port = self.DeclareVectorInputPort("plant_state", PLATFORM_STATE_SIZE)
         self._torque_port = self.DeclareVectorInputPort("spool_torque", n)
@@ -114,45 +112,18 @@ class Winches(LeafSystem):
         self._ea_port = self.DeclareVectorInputPort("ea_draw", n) if self._ea_uncertainty > 0 else None
         # The step needs the time only for faults, noise or a latch every few cable steps.
         self._timed = self._has_faults or self._every > 1 or self._noise_port is not None
+        # Only faults and draws change the drive rows from step to step.
+        self._varied = self._timed or self._ea_port is not None
 
         theta0 = np.asarray(theta0, float)
         spools0 = np.r_[theta0, np.zeros(n)]
         encoders0 = np.zeros(2 * n)
-        encoder_sample(theta0, np.zeros(n), self._q, 0.0, 0.0, np.r_[theta0, np.zeros(n)], encoders0)
-        tensions0, force0 = np.empty(n), np.empty(6)
-        self._catenary = bool(catenary)
-        HV0 = np.full((n, 2), -1.0)
-        if self._catenary:
-            cable_tensions_catenary(model, np.asarray(x_P0, float), spools0, np.ones(n), HV0, tensions0, force0)
-        else:
-            cable_tensions(model, np.asarray(x_P0, float), spools0, np.ones(n), tensions0, force0)
-        self._groups = {}
-        if self._catenary:
-            self._groups["catenary_state"] = self.DeclareDiscreteState(HV0.ravel())
-        for name, value in (
-            ("generalized_force", force0),
-            ("cable_tensions", tensions0),
-            ("spool_state", spools0),
-            ("spool_torques", model.rho * tensions0),
-            ("measured_spool_state", encoders0),
-        ):
-            index = self.DeclareDiscreteState(value)
-            self._groups[name] = index
-            self.DeclareStateOutputPort(name, index)
-        g = self._groups
-        self.DeclareVectorOutputPort(
-            "cable_lengths",
-            n,
-            self._calc_lengths,
-            prerequisites_of_calc={self.discrete_state_ticket(g["measured_spool_state"])},
-        )
-        self._i_spools, self._i_torques = g["spool_state"], g["spool_torques"]
-        self._i_catenary = g.get("catenary_state")
-        self._i_encoders, self._i_tensions, self._i_force = (
-            g["measured_spool_state"],
-            g["cable_tensions"],
-            g["generalized_force"],
-        )
+        encoder_sample(theta0, np.zeros(n), q, 0.0, 0.0, np.r_[theta0, np.zeros(n)], encoders0)
+        extra0 = self._law.initial_extra(n)
+        tensions0, force0, _ = self._law.tensions(model, np.asarray(x_P0, float), spools0, np.ones(n), extra0)
+        z0 = np.r_[spools0, model.rho * tensions0, encoders0, tensions0, force0, extra0]
+        self._index = self.DeclareDiscreteState(z0)
+        self.DeclareStateOutputPort("winch_state", self._index)
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
 
     @property
@@ -160,57 +131,62 @@ class Winches(LeafSystem):
         return self._model
 
     @property
+    def cable_model(self) -> str:
+        """The plant's cable law's name."""
+        return self._law.name
+
+    @property
     def break_times(self) -> np.ndarray:
         """(n,) when each cable breaks (inf: never)."""
         return self._break_times
 
+    @property
+    def state_group(self):
+        """The DiscreteStateIndex of the winch state (one group; :meth:`part` cuts it)."""
+        return self._index
+
+    def part(self, name: str, z: np.ndarray) -> np.ndarray:
+        """The part ``name`` of a winch state z (see the class docstring), a view."""
+        return np.asarray(z)[self.layout.parts[name]]
+
     def model_in(self, root_context) -> WinchModel:
         """The cables and spools this run simulates: the model, its EA scaled by the run's draw if any."""
-        return self._model_for(self.GetMyContextFromRoot(root_context))
+        context = self.GetMyContextFromRoot(root_context)
+        return self._model._replace(EA=np.ascontiguousarray(self._model.EA * self._ea_scale(context)))
 
-    def _model_for(self, context) -> WinchModel:
+    def _ea_scale(self, context) -> np.ndarray:
         if self._ea_port is None:
-            return self._model
-        factor = np.maximum(0.1, 1.0 + self._ea_uncertainty * self._ea_port.Eval(context))
-        return self._model._replace(EA=np.ascontiguousarray(self._model.EA * factor))
+            return np.ones(self._model.n)
+        return np.maximum(0.1, 1.0 + self._ea_uncertainty * self._ea_port.Eval(context))
 
-    def state_index(self, name: str):
-        """The DiscreteStateIndex of the group ``name`` (an output port's name)."""
-        return self._groups[name]
+    def _drive_at(self, context, t: float) -> np.ndarray:
+        """The drive rows at time t: faults from their times on, the encoder noise, the EA draw."""
+        if not self._has_faults:
+            limit, offset, intact = self._drive[0], np.zeros(self._model.n), self._drive[2]
+        else:
+            limit = np.where(t >= self._limit_times, self._lowered_limit, self._drive[0])
+            offset = np.where(t >= self._slip_times, self._slip, 0.0)
+            intact = (t < self._break_times).astype(float)
+        if self._noise_port is not None:
+            std = self._noise_rms + np.where(t >= self._noise_times, self._noise_std, 0.0)
+            offset = offset + std * self._noise_port.Eval(context)
+        return np.ascontiguousarray(np.vstack([limit, offset, intact, self._ea_scale(context)]))
 
     def _update(self, context, discrete_state) -> None:
-        # The hot path (every cable step): the groups are updated in place (discrete_state starts
-        # as a copy of the state), by compiled kernels, with as few calls into Drake as possible.
-        t = context.get_time() if self._timed else 0.0
-        spools = discrete_state.get_mutable_value(self._i_spools)
-        torques = discrete_state.get_mutable_value(self._i_torques)
-        if self._every == 1 or round(t / self._h) % self._every == 0:
-            # The drivers latch the command; the encoders read theta_k.
-            limit = self._limit
-            offset = self._no_offset
-            if self._has_faults:
-                limit = np.where(t >= self._limit_times, self._lowered_limit, limit)
-                offset = np.where(t >= self._slip_times, self._slip, 0.0)
-            if self._noise_port is not None:
-                std = self._noise_rms + np.where(t >= self._noise_times, self._noise_std, 0.0)
-                offset = offset + std * self._noise_port.Eval(context)
-            port = self._torque_port
-            held = self._default_torque is not None and not port.HasValue(context)
-            latch_torque(self._default_torque if held else port.Eval(context), limit, torques)
-            encoders = discrete_state.get_mutable_value(self._i_encoders)
-            encoder_sample(spools, offset, self._q, self._alpha, self._gain, encoders, encoders)
-        intact = (t < self._break_times).astype(float) if self._has_faults else self._ones
-        tensions = discrete_state.get_mutable_value(self._i_tensions)
-        force = discrete_state.get_mutable_value(self._i_force)
-        m = self._model if self._ea_port is None else self._model_for(context)
-        if self._catenary:
-            HV = discrete_state.get_mutable_value(self._i_catenary).reshape(-1, 2)
-            winch_step_catenary(
-                m, self._state_port.Eval(context), spools, torques, intact, HV, self._h, tensions, force
-            )
-        else:
-            winch_step(m, self._state_port.Eval(context), spools, torques, intact, self._h, tensions, force)
-
-    def _calc_lengths(self, context, output) -> None:
-        theta = context.get_discrete_state(self._groups["measured_spool_state"]).get_value()[: self._model.n]
-        output.SetFromVector(self._model.L_ref - self._model.rho * theta)
+        # The hot path (every cable step): one state vector updated in place (discrete_state starts as a copy
+        # of the state) by one compiled call; each input read once, the command only when the drivers latch.
+        latch, t = True, 0.0
+        if self._timed:
+            t = context.get_time()
+            latch = self._every == 1 or round(t / self._h) % self._every == 0
+        drive = self._drive_at(context, t) if self._varied else self._drive
+        command = self._no_command
+        if latch:
+            try:
+                command = self._torque_port.Eval(context)
+            except RuntimeError:  # unconnected, nothing fixed: the drivers hold the default torques
+                if self._default_torque is None or self._torque_port.HasValue(context):
+                    raise  # (a connected source that failed raises its own error again here)
+                command = self._default_torque
+        z = discrete_state.get_mutable_value()
+        self._law.tick(self._P, self._c, drive, self._state_port.Eval(context), command, latch, z)
