@@ -50,6 +50,8 @@ CONTROLLER_INPUTS = {
     "feedforward_torque": "the reference's feed-forward motor torques (n; N m)",
     "length_correction": "the reference's sag correction of the unstretched lengths (n; m), catenary nominal model",
     "measured_spool_state": "the station's encoder [theta; theta_dot] (2n; rad, rad/s)",
+    "desired_spool_state": "the reference's desired spool [theta; theta_dot] (2n; rad, rad/s), the IK sampled "
+    "before the run (settings ik: precomputed; the PID then has no IK)",
 }
 """The inputs the project's controllers declare (a user's may declare any reference or station output)."""
 
@@ -126,6 +128,25 @@ def add_discrete_pid(
     return mux, law
 
 
+def _precomputed_pid(robot: CableRobot, config: SimulationConfig, theta0: np.ndarray | None) -> Diagram:
+    """The PID + feed-forward on a desired spool state sampled before the run (input ``desired_spool_state``)."""
+    kp, ki, kd = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
+    if theta0 is None:
+        L_ref = inverse_kinematics(robot, robot.home_pose)
+        theta0 = rest_state(robot, robot.home_pose, float(config.number("tension_margin")), L_ref)
+    b = DiagramBuilder()
+    mux, pid = add_discrete_pid(b, kp, ki, kd, config.control_period, theta0)
+    sat = b.AddNamedSystem("torque_limit", Saturation(-robot.torque_max, robot.torque_max))
+    b.Connect(pid.get_output_port(), sat.get_input_port())
+    b.ExportInput(mux.get_input_port(0), "desired_spool_state")
+    b.ExportInput(mux.get_input_port(1), "measured_spool_state")
+    b.ExportInput(mux.get_input_port(2), "feedforward_torque")
+    b.ExportOutput(sat.get_output_port(), CONTROLLER_OUTPUT)
+    diagram = b.Build()
+    diagram.set_name("cable_controller")
+    return diagram
+
+
 def make_cable_controller(
     robot: CableRobot,
     config: SimulationConfig,
@@ -152,6 +173,12 @@ def make_cable_controller(
     """
     if space not in ("task", "cable"):
         raise ConfigError(f"space {space!r}: must be 'task' or 'cable'")
+    if config.ik == "precomputed":
+        if config.controller != "pid":
+            raise ConfigError(
+                f"ik 'precomputed': the {config.controller!r} controller needs the IK online (the PID only)"
+            )
+        return _precomputed_pid(robot, config, theta0)
     if config.controller == "computed_torque" and space != "task":
         raise ConfigError("controller 'computed_torque': needs a task-space plan (the cable-space plan has no pose)")
     nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)

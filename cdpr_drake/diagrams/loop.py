@@ -36,6 +36,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Tr
 from pydrake.trajectories import PiecewisePolynomial
 from pydrake.visualization import MeshcatPoseSliders
 
+from cdpr_drake.cables.laws import check_cable_models
 from cdpr_drake.cables.winch_law import WinchModel, nominal_unstretched_length
 from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.controllers import CONTROLLER_OUTPUT, make_cable_controller
@@ -44,7 +45,7 @@ from cdpr_drake.diagrams.station import STATION_OUTPUTS, make_station
 from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinematics
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.checks import trajectory_space
-from cdpr_drake.planning.feedforward import FeedforwardPlan, plan_feedforward
+from cdpr_drake.planning.feedforward import FeedforwardPlan, plan_feedforward, sampled_spool_reference
 from cdpr_drake.settings.fault_schedule import KINDS, FaultSchedule
 from cdpr_drake.settings.loop import LoopSetup, check_poses, resolve_loop, setup_loop
 from cdpr_drake.settings.simulation import SimulationConfig
@@ -77,6 +78,7 @@ REFERENCE_OUTPUTS = {
     "feedforward_tensions": "the planned tensions (n; N)",
     "feedforward_torque": "the feed-forward motor torques (n; N m)",
     "length_correction": "the sag correction (n; m), with the catenary nominal model only",
+    "desired_spool_state": "the IK of the plan sampled at every control tick (2n; rad, rad/s), with ik: precomputed",
 }
 """What a reference offers a controller (a controller input of one of these names is connected to it)."""
 
@@ -415,11 +417,7 @@ def build_diagram(
         faults.check(robot.n_cables)
     loop_setup = _loop_setup(robot, config, plan_poses(robot, trajectory, space), controller)
     config = loop_setup.config
-    if robot.has_pulleys and "catenary" in (config.cable_model, config.nominal_cable_model):
-        raise ConfigError(
-            f"cable_model 'catenary': robot '{robot.name}' has pulleys, and the catenary law takes point anchors; "
-            "use 'straight'"
-        )
+    check_cable_models(robot, config.cable_model, config.nominal_cable_model)
     ff = plan_feedforward(
         robot,
         trajectory,
@@ -433,8 +431,13 @@ def build_diagram(
     )
     L_ref = inverse_kinematics(robot, robot.home_pose)
     pose0, theta0 = start_state(robot, trajectory, space, ff, L_ref)
+    spools = None
+    if config.ik == "precomputed":
+        if controller is not None:
+            raise ConfigError("ik 'precomputed': feeds the project's PID; a controller of your own reads the plan")
+        spools = sampled_spool_reference(robot, trajectory, space, ff, config.control_period)
     builder = DiagramBuilder()
-    reference = builder.AddSystem(make_reference(trajectory, space, ff))
+    reference = builder.AddSystem(make_reference(trajectory, space, ff, spools))
     if hardware:
         station = make_station_interface(robot, config, lcm=lcm, pose0=pose0, theta0=theta0)
     else:
@@ -464,12 +467,18 @@ def build_diagram(
     )  # fmt: skip
 
 
-def make_reference(trajectory: PiecewisePolynomial, space: str, feedforward: FeedforwardPlan) -> Diagram:
+def make_reference(
+    trajectory: PiecewisePolynomial,
+    space: str,
+    feedforward: FeedforwardPlan,
+    spools: PiecewisePolynomial | None = None,
+) -> Diagram:
     """The plan and its feed-forward as the Diagram ``reference`` (outputs: :data:`REFERENCE_OUTPUTS`).
 
     Task space: ``desired_pose`` (12) from the pose trajectory and its derivative; cable space:
     ``desired_cable_lengths`` (2n); both: ``feedforward_tensions``, ``feedforward_torque`` and, with a
-    catenary nominal model, ``length_correction``.
+    catenary nominal model, ``length_correction``; with ``spools`` (the IK sampled before the run,
+    :func:`cdpr_drake.planning.feedforward.sampled_spool_reference`) also ``desired_spool_state``.
     """
     b = DiagramBuilder()
     plan = b.AddNamedSystem("plan", TrajectorySource(trajectory, output_derivative_order=1))
@@ -478,6 +487,7 @@ def make_reference(trajectory: PiecewisePolynomial, space: str, feedforward: Fee
         ("feedforward_tensions", feedforward.tensions),
         ("feedforward_torque", feedforward.torques),
         ("length_correction", feedforward.length_correction),
+        ("desired_spool_state", spools),
     ):
         if traj is not None:
             b.ExportOutput(b.AddNamedSystem(name, TrajectorySource(traj)).get_output_port(), name)

@@ -23,8 +23,15 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.cables.sag import sag_columns_at, sag_tension_distribution
-from cdpr_drake.cables.winch_law import COULOMB_SMOOTHING_SPEED, nominal_unstretched_length
-from cdpr_drake.kinematics.loop_closure import structure_matrix
+from cdpr_drake.cables.winch_law import (
+    COULOMB_SMOOTHING_SPEED,
+    WinchModel,
+    length_references,
+    nominal_unstretched_length,
+    pack,
+    spool_references,
+)
+from cdpr_drake.kinematics.loop_closure import inverse_kinematics, structure_matrix
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.checks import sample_motion
 from cdpr_drake.statics.payload import PayloadSchedule, motion_wrench
@@ -147,3 +154,38 @@ def plan_feedforward(
         float(np.mean(feasible)),
         None if correction is None else PiecewisePolynomial.FirstOrderHold(t, correction.T),
     )
+
+
+def sampled_spool_reference(
+    robot: CableRobot,
+    trajectory: PiecewisePolynomial,
+    space: str,
+    feedforward: FeedforwardPlan,
+    period: float,
+    t_end: float | None = None,
+) -> PiecewisePolynomial:
+    """The desired spool state [theta; theta_dot] (2n rows; rad, rad/s) of a plan, sampled once at every
+    control tick k ``period`` from 0 to ``t_end`` (default: the plan's and the feed-forward's end) and held
+    linearly between ticks.
+
+    At each tick it is what the IK LeafSystem (:class:`cdpr_drake.systems.InverseKinematicsSystem`, or
+    :class:`~cdpr_drake.systems.CableSpaceReference` in cable space) computes there: the same kernel on the
+    same samples of the plan, its planned tensions and its sag correction; after the end it holds the last
+    value, as the plan does. A Drake ``TrajectorySource`` of it replaces the IK in the loop (the settings'
+    ``ik: precomputed``), so that no Python runs for the reference during the run.
+    """
+    ends = [trajectory.end_time(), feedforward.tensions.end_time()]
+    if feedforward.length_correction is not None:
+        ends.append(feedforward.length_correction.end_time())
+    t_last = max(ends) if t_end is None else float(t_end)
+    ticks = np.arange(int(np.ceil(t_last / period - 1e-9)) + 2) * period
+    values = np.c_[trajectory.vector_values(ticks).T, trajectory.MakeDerivative(1).vector_values(ticks).T]
+    f = np.ascontiguousarray(feedforward.tensions.vector_values(ticks).T)
+    nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)
+    out = np.empty((ticks.size, 2 * robot.n_cables))
+    kernel = spool_references if space == "task" else length_references
+    kernel(pack(nominal), np.ascontiguousarray(values), f, out)
+    if feedforward.length_correction is not None:
+        n = robot.n_cables
+        out[:, :n] -= feedforward.length_correction.vector_values(ticks).T / robot.spool_radius
+    return PiecewisePolynomial.FirstOrderHold(ticks, out.T)

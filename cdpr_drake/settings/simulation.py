@@ -18,12 +18,20 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 
+from cdpr_drake.cables.laws import NOMINAL_CABLE_MODELS, PLANT_CABLE_LAWS
 from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import ConfigError
 
-CABLE_MODELS = ("straight", "catenary")
-"""The cable laws: the straight elastic cable, and Irvine's elastic catenary (heavy, sagging cables; with a
-robot's ``cable_weight`` of 0 it is the straight cable)."""
+CABLE_MODELS = tuple(PLANT_CABLE_LAWS)
+"""The plant's cable laws (:data:`cdpr_drake.cables.laws.PLANT_CABLE_LAWS`): the straight elastic cable, and
+Irvine's elastic catenary (heavy, sagging cables; with a robot's ``cable_weight`` of 0 it is the straight cable)."""
+
+IK_MODES = ("online", "precomputed")
+"""Where the PID's desired spool angles come from: "online", the IK LeafSystem in the loop once a control tick
+(the paper's MATLAB Code block; teleoperation and a user's online reference need it), or "precomputed", a
+planned trajectory's IK sampled once before the run at every tick into a Drake ``TrajectorySource``
+(:func:`cdpr_drake.planning.feedforward.sampled_spool_reference`): the same values at the ticks, no Python
+for the reference during the run."""
 
 CONTROLLERS = ("pid", "computed_torque")
 """The cable controllers: the paper's cable-space PID on the spool angles with feed-forward, and a task-space
@@ -89,6 +97,7 @@ class SimulationConfig:
             catenaries' end tangents and pays out the sag-aware unstretched lengths
             (:mod:`cdpr_drake.cables.sag`), "straight" the straight stretched lengths.
         feedforward_rate_hz: how often the feed-forward samples the plan (Hz).
+        ik: "online" (the default) or "precomputed", see :data:`IK_MODES` (the PID only).
     """
 
     control_period: float = 1e-3
@@ -116,6 +125,7 @@ class SimulationConfig:
     cable_model: str = "straight"
     nominal_cable_model: str = "straight"
     feedforward_rate_hz: float = 200.0
+    ik: str = "online"
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit) in _RANGES.items():
@@ -125,7 +135,8 @@ class SimulationConfig:
             object.__setattr__(self, name, value)
         input_checks.choice(self.integrator, "field 'integrator'", ConfigError, INTEGRATORS)
         input_checks.choice(self.cable_model, "field 'cable_model'", ConfigError, CABLE_MODELS)
-        input_checks.choice(self.nominal_cable_model, "field 'nominal_cable_model'", ConfigError, CABLE_MODELS)
+        input_checks.choice(self.nominal_cable_model, "field 'nominal_cable_model'", ConfigError, NOMINAL_CABLE_MODELS)
+        input_checks.choice(self.ik, "field 'ik'", ConfigError, IK_MODES)
         for name in ("feedforward", "coulomb_friction"):
             input_checks.boolean(getattr(self, name), f"field '{name}'", ConfigError)
         if self.encoder_counts != AUTO:
