@@ -296,3 +296,35 @@ def test_an_uncertain_cable_stiffness_is_drawn_once_per_run_by_the_seed():
     assert log.metrics["slack_events"] == 0
     # Other cables, other tension sharing: at the final hold some cable's tension differs by over 1%.
     assert np.max(np.abs(log.tensions[-1] / exact.tensions[-1] - 1)) > 0.01
+
+
+@pytest.mark.parametrize("space", ["task", "cable"])
+def test_the_precomputed_ik_tracks_as_the_online_ik(space):
+    """ik: precomputed samples the plan's IK and feed-forward at the control ticks before the run: the same
+    commands at the ticks, so the same run as the IK LeafSystem's (to rounding), in both spaces."""
+    if space == "task":
+        trajectory = default_trajectory(SEED, duration=0.4, hold=0.1)
+    else:
+        p0, p1 = SEED.home_pose, SEED.home_pose + np.r_[0.02, -0.01, 0.01, 0, 0, 0]
+        trajectory = cable_space_cubic(SEED, p0, p1, 0.0, 0.4)
+    online = run(build_diagram(SEED, trajectory, space=space), t_final=0.6)
+    station = build_diagram(SEED, trajectory, SimulationConfig(ik="precomputed"), space=space)
+    assert "desired_spool_state" in [
+        station.diagram.GetSubsystemByName("reference").get_output_port(i).get_name()
+        for i in range(station.diagram.GetSubsystemByName("reference").num_output_ports())
+    ]
+    precomputed = run(station, t_final=0.6)
+    assert np.abs(online.actual_pose[:, :3]).max() > 0.1  # a real move, not the origin
+    assert_allclose(precomputed.actual_pose, online.actual_pose, atol=1e-9)
+    assert_allclose(precomputed.torques, online.torques, atol=1e-6)
+
+
+def test_the_precomputed_ik_is_for_the_projects_pid():
+    with pytest.raises(ConfigError, match="ik"):
+        SimulationConfig(ik="offline")
+    with pytest.raises(ConfigError, match="precomputed"):
+        build_diagram(
+            SEED,
+            default_trajectory(SEED, duration=0.2),
+            SimulationConfig(ik="precomputed", controller="computed_torque"),
+        )
