@@ -328,3 +328,36 @@ def test_the_precomputed_ik_is_for_the_projects_pid():
             default_trajectory(SEED, duration=0.2),
             SimulationConfig(ik="precomputed", controller="computed_torque"),
         )
+
+
+def test_a_loop_built_to_a_final_time_runs_as_the_whole_plans_loop_to_that_time():
+    """build_diagram(t_final=...) samples and plans only the plan's window (plan_window): the same run, to
+    the last bit, and no run past it."""
+    trajectory = default_trajectory(SEED, duration=2.0, hold=0.25)
+    whole = run(build_diagram(SEED, trajectory), t_final=0.8)
+    station = build_diagram(SEED, trajectory, t_final=0.8)
+    assert station.trajectory.end_time() < trajectory.end_time()  # a window, not the whole plan
+    assert station.feedforward.tensions.end_time() < trajectory.end_time()
+    windowed = run(station)
+    assert windowed.t[-1] == pytest.approx(0.8) and np.array_equal(windowed.t, whole.t)
+    assert np.array_equal(windowed.actual_pose, whole.actual_pose)
+    assert np.array_equal(windowed.torques, whole.torques)
+    with pytest.raises(ConfigError, match="past the 0.8 s"):
+        run(station, t_final=1.0)
+    with pytest.raises(ConfigError, match="t_final"):
+        build_diagram(SEED, trajectory, t_final=-1.0)
+
+
+def test_a_plan_window_keeps_whole_segments_through_the_pad():
+    from cdpr_drake.planning.trajectories import TrajectoryError, plan_window
+
+    trajectory = default_trajectory(SEED, duration=2.0, hold=0.25)
+    assert plan_window(trajectory, None) is trajectory and plan_window(trajectory, 5.0) is trajectory
+    window = plan_window(trajectory, 0.5, pad=0.2)
+    assert 0.7 <= window.end_time() < trajectory.end_time()
+    k = trajectory.get_segment_index(0.7)
+    assert window.get_number_of_segments() == k + 1
+    t = np.linspace(0.0, window.end_time(), 50)
+    assert_allclose(window.vector_values(t), trajectory.vector_values(t), atol=0, rtol=0)
+    with pytest.raises(TrajectoryError, match="before the plan starts"):
+        plan_window(trajectory, -3.0)

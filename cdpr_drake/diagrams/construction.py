@@ -97,6 +97,7 @@ def simulate_build(
         payload_mass=sequence.payload,
         tool_length=sequence.settings.tool_length,
         controller=controller,
+        t_final=t_final,
     )
     plant, platform, gripper = station.plant, station.platform, station.gripper
     assert gripper is not None

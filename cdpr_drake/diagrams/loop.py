@@ -22,6 +22,7 @@ output (:data:`OUTPUT_PORTS`) and ``fault_detections``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,7 @@ from pydrake.visualization import MeshcatPoseSliders
 
 from cdpr_drake.cables.laws import check_cable_models
 from cdpr_drake.cables.winch_law import WinchModel, nominal_unstretched_length
+from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.controllers import CONTROLLER_OUTPUT, make_cable_controller
 from cdpr_drake.diagrams.hardware import make_station_interface
@@ -46,6 +48,7 @@ from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinem
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.checks import trajectory_space
 from cdpr_drake.planning.feedforward import FeedforwardPlan, plan_feedforward, sampled_spool_reference
+from cdpr_drake.planning.trajectories import plan_window
 from cdpr_drake.settings.fault_schedule import KINDS, FaultSchedule
 from cdpr_drake.settings.loop import LoopSetup, check_poses, resolve_loop, setup_loop
 from cdpr_drake.settings.simulation import SimulationConfig
@@ -130,6 +133,7 @@ class CdprStation:
         loop: the loop's resolved settings and its check at the plan's poses
             (:class:`cdpr_drake.settings.loop.LoopSetup`; for a custom controller only the settings
             the station uses are meaningful); ``config`` is ``loop.config``.
+        t_final: the time the loop was built to run to (None: any); ``trajectory`` is then the plan's window.
     """
 
     diagram: Diagram
@@ -157,6 +161,7 @@ class CdprStation:
     gripper: Gripper | None = None
     teleop: TeleopCommand | None = None
     loop: LoopSetup | None = None
+    t_final: float | None = None
 
     def output_port(self, name: str) -> OutputPort:
         """The exported output port ``name`` (one of :data:`OUTPUT_PORTS`)."""
@@ -383,6 +388,7 @@ def build_diagram(
     controller: System | None = None,
     hardware: bool = False,
     lcm=None,
+    t_final: float | None = None,
 ) -> CdprStation:
     """Builds the loop of ``robot`` following ``trajectory``: reference -> controller -> station.
 
@@ -410,9 +416,16 @@ def build_diagram(
         hardware, lcm: the station is the LCM interface to the winch drivers on ``lcm`` (a DrakeLcm;
             :mod:`cdpr_drake.diagrams.hardware`): the same loop, driving the real robot (no plant, no
             drawing; run it with a Simulator, or against the driver simulator with ``run_over_lcm``).
+        t_final: the loop is run no further than this (s; None: the plan's end and after). Only the plan's
+            part that such a run reads is sampled and planned
+            (:func:`cdpr_drake.planning.trajectories.plan_window`): the same plan up to ``t_final``, at the
+            cost of those seconds; :func:`cdpr_drake.diagrams.simulation.run` refuses to go past it.
     """
     config = config or SimulationConfig()
     space = trajectory_space(robot, trajectory, space)
+    if t_final is not None:
+        t_final = input_checks.number(t_final, "t_final", ConfigError, trajectory.start_time(), math.inf, "s", True)
+        trajectory = plan_window(trajectory, t_final)
     if faults is not None:
         faults.check(robot.n_cables)
     loop_setup = _loop_setup(robot, config, plan_poses(robot, trajectory, space), controller)
@@ -463,7 +476,7 @@ def build_diagram(
     diagram.set_name("cdpr_simulation")
     return _handles(
         diagram, parts, robot, config, trajectory, space, ff, pose0, theta0, faults, meshcat, record, live,
-        kind=controller_kind(config, controller), loop_setup=loop_setup,
+        kind=controller_kind(config, controller), loop_setup=loop_setup, t_final=t_final,
     )  # fmt: skip
 
 
@@ -497,7 +510,7 @@ def make_reference(
 
 
 def _handles(diagram, parts: _Assembled, robot, config, trajectory, space, ff, pose0, theta0, faults, meshcat, record,
-             live, *, kind: str, teleop=None, loop_setup=None) -> CdprStation:  # fmt: skip
+             live, *, kind: str, teleop=None, loop_setup=None, t_final=None) -> CdprStation:  # fmt: skip
     station = parts.station
     plant = station.GetSubsystemByName("plant") if station.HasSubsystemNamed("plant") else None
     return CdprStation(
@@ -528,6 +541,7 @@ def _handles(diagram, parts: _Assembled, robot, config, trajectory, space, ff, p
         gripper=parts.gripper,
         teleop=teleop,
         loop=loop_setup,
+        t_final=t_final,
     )
 
 

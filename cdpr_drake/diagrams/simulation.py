@@ -169,7 +169,8 @@ def run(
     events: Sequence[tuple[float, Callable[[Context], None]]] = (),
     simulator: Simulator | None = None,
 ) -> SimulationLog:
-    """Simulates a station to ``t_final`` (default: the trajectory's end plus 0.5 s).
+    """Simulates a station to ``t_final`` (default: the trajectory's end plus 0.5 s, or the ``t_final`` the
+    station was built for, which a run may not pass).
 
     ``events`` are (time, callback) pairs: the simulation stops at each time
     and calls callback(root context), which may change parameters or state
@@ -187,7 +188,15 @@ def run(
     assert loggers.plant_state and loggers.spool_state and loggers.cable_tensions and loggers.spool_torques
     assert loggers.estimated_pose
     traj = station.trajectory
-    t_end = traj.end_time() + 0.5 if t_final is None else float(t_final)
+    if t_final is None:
+        t_end = traj.end_time() + 0.5 if station.t_final is None else station.t_final
+    else:
+        t_end = float(t_final)
+    if station.t_final is not None and t_end > station.t_final:
+        raise ConfigError(
+            f"run(): t_final {t_end:.6g} s is past the {station.t_final:.6g} s this loop was built to run to "
+            "(build_diagram's t_final: its plan ends there); build it with a later t_final or none"
+        )
     simulator = simulator or make_simulator(station)
     context = simulator.get_mutable_context()
     recorder = station.visualizer if station.record else None
@@ -318,7 +327,9 @@ def simulate(
     """Builds the diagram (:func:`build_diagram`) and runs it; returns the logs with their metrics."""
     if faults is not None:
         faults.check(robot.n_cables, trajectory.end_time() + 0.5 if t_final is None else float(t_final))
-    station = build_diagram(robot, trajectory, config, space=space, meshcat=meshcat, record=record, faults=faults)
+    station = build_diagram(
+        robot, trajectory, config, space=space, meshcat=meshcat, record=record, faults=faults, t_final=t_final
+    )
     return run(station, t_final, progress)
 
 

@@ -140,9 +140,10 @@ def simulate_job(
     system = user_controller(controller, robot, config) if controller else None
     station = build_diagram(
         robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults,
-        controller=system,
+        controller=system, t_final=t_final,
     )  # fmt: skip
-    steps = (trajectory.end_time() + 0.5 - trajectory.start_time()) / station.config.number("time_step")
+    t_end = trajectory.end_time() + 0.5 if t_final is None else t_final
+    steps = (t_end - trajectory.start_time()) / station.config.number("time_step")
     expected = steps * WALL_SECONDS_PER_CABLE_STEP * robot.n_cables / 8
     if expected > LONG_RUN_S and station.loop is not None:
         announce(

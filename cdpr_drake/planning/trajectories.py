@@ -290,6 +290,30 @@ def task_to_cable(robot: CableRobot, pose_traj: PiecewisePolynomial, rate_hz: fl
     return with_space(PiecewisePolynomial.CubicHermite(t, inverse_kinematics(robot, poses).T, rates.T), "cable")
 
 
+WINDOW_PAD = 1.0
+"""How far past a run's end (s) :func:`plan_window` keeps the plan: the feed-forward's samples near the end
+then have both neighbours (its accelerations are central differences), so a windowed run plans exactly what
+the whole plan would up to its end."""
+
+
+def plan_window(traj: PiecewisePolynomial, t_final: float | None, pad: float = WINDOW_PAD) -> PiecewisePolynomial:
+    """The part of ``traj`` that a run to ``t_final`` (s) reads: its whole segments from the start through
+    t_final + ``pad``; ``traj`` itself when that reaches its end, or when ``t_final`` is None.
+
+    A run over the first minutes of an hour-long plan (a build's first bricks) then samples, plans and
+    holds only those minutes: the feed-forward, its margin search and the reference cost as much as the
+    simulation does, not as much as the whole plan's.
+    """
+    if t_final is None:
+        return traj
+    t_stop = float(t_final) + pad
+    if not np.isfinite(t_stop) or t_stop >= traj.end_time():
+        return traj
+    if t_stop <= traj.start_time():
+        raise TrajectoryError(f"t_final: {t_final:.6g} s is before the plan starts ({traj.start_time():.6g} s)")
+    return traj.slice(0, traj.get_segment_index(t_stop) + 1)
+
+
 def sample_times(traj: PiecewisePolynomial, rate_hz: float) -> np.ndarray:
     """Times from start to end of ``traj`` at ``rate_hz``, the end time included."""
     if not 0 < rate_hz <= 1e6:
