@@ -321,3 +321,22 @@ def test_the_single_call_path_checks_in_the_kernel_and_agrees_with_the_batch():
     for guess in (np.full(6, np.nan), np.full(6, 1e300), np.zeros(5)):
         with pytest.raises(KinematicsError, match="initial_guess"):
             forward_kinematics(seed, l, initial_guess=guess)
+
+
+def test_the_angular_velocity_of_rpy_rates_row_by_row_is_drakes():
+    """The batch form of angular_velocity_from_rpy_rate (the plan's samples at once) is Drake's per sample,
+    pitch near +-90 degrees included."""
+    from pydrake.math import RollPitchYaw
+
+    from cdpr_drake.kinematics.pose import angular_velocity_from_rpy_rate
+
+    rng = np.random.default_rng(7)
+    rpy = rng.uniform(-np.pi, np.pi, (200, 3))
+    rpy[:10, 1] = np.pi / 2 - rng.uniform(0, 1e-6, 10)
+    rpy_dot = rng.normal(0.0, 2.0, (200, 3))
+    batch = angular_velocity_from_rpy_rate(rpy, rpy_dot)
+    pairs = zip(rpy, rpy_dot, strict=True)
+    drake = np.array([RollPitchYaw(a).CalcAngularVelocityInParentFromRpyDt(b) for a, b in pairs])
+    assert batch.shape == (200, 3)
+    np.testing.assert_allclose(batch, drake, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(angular_velocity_from_rpy_rate(rpy[0], rpy_dot[0]), drake[0])

@@ -82,8 +82,18 @@ def rotation_matrices(rpy: np.ndarray) -> np.ndarray:
 
 
 def angular_velocity_from_rpy_rate(rpy: np.ndarray, rpy_dot: np.ndarray) -> np.ndarray:
-    """w_WP (3,) in W from RollPitchYaw angles (3,) and their rates (3,)."""
-    return RollPitchYaw(rpy).CalcAngularVelocityInParentFromRpyDt(rpy_dot)
+    """w_WP in W from RollPitchYaw angles and their rates: (3,) from (3,) and (3,), or (N, 3) from rows (N, 3).
+
+    R = Rz(y) Ry(p) Rx(r) gives w = [cy cp r' - sy p', sy cp r' + cy p', y' - sp r'], as Drake's
+    ``RollPitchYaw.CalcAngularVelocityInParentFromRpyDt`` (one sample), for all rows at once.
+    """
+    rpy, rpy_dot = np.asarray(rpy, float), np.asarray(rpy_dot, float)
+    if rpy.ndim == 1:
+        return RollPitchYaw(rpy).CalcAngularVelocityInParentFromRpyDt(rpy_dot)
+    p, y = rpy[:, 1], rpy[:, 2]
+    dr, dp, dy = rpy_dot[:, 0], rpy_dot[:, 1], rpy_dot[:, 2]
+    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.stack([cy * cp * dr - sy * dp, sy * cp * dr + cy * dp, dy - sp * dr], axis=1)
 
 
 def rotation_error(rpy_a: np.ndarray, rpy_b: np.ndarray) -> Any:

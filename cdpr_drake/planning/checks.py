@@ -121,9 +121,7 @@ def sample_motion(robot: CableRobot, traj: PiecewisePolynomial, space: str | Non
     d1, d2 = traj.derivative(1), traj.derivative(2)
     mismatch = np.zeros(t.size)
     if space == "cable":
-        lengths = np.array([traj.value(ti).ravel() for ti in t])
-        rates = np.array([d1.value(ti).ravel() for ti in t])
-        accel = np.array([d2.value(ti).ravel() for ti in t])
+        lengths, rates, accel = traj.vector_values(t).T, d1.vector_values(t).T, d2.vector_values(t).T
         start = forward_kinematics(robot, lengths[0])
         # Cable-space lengths belong to no rigid pose mid-move (that is what this measures): follow the
         # least-squares pose along the path, never a global restart at every inconsistent sample.
@@ -132,11 +130,9 @@ def sample_motion(robot: CableRobot, traj: PiecewisePolynomial, space: str | Non
         J = jacobian(robot, poses)
         twists = np.array([np.linalg.lstsq(J[j], rates[j], rcond=None)[0] for j in range(t.size)])
     else:
-        poses = np.array([traj.value(ti).ravel() for ti in t])
-        dp = np.array([d1.value(ti).ravel() for ti in t])
-        twists = np.c_[
-            dp[:, :3], [angular_velocity_from_rpy_rate(p[3:], d[3:]) for p, d in zip(poses, dp, strict=True)]
-        ]
+        poses = traj.vector_values(t).T
+        dp = d1.vector_values(t).T
+        twists = np.c_[dp[:, :3], angular_velocity_from_rpy_rate(poses[:, 3:], dp[:, 3:])]
         lengths = inverse_kinematics(robot, poses)
         J = jacobian(robot, poses)
         rates = np.einsum("tij,tj->ti", J, twists)

@@ -155,18 +155,18 @@ class CurvePath:
         self._d1, self._d2 = trajectory.derivative(1), trajectory.derivative(2)
 
     def _at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        t = self._t0 + np.clip(s, 0.0, 1.0) * self._T
-        q = np.array([self.trajectory.value(ti).ravel() for ti in t])
-        dq = np.array([self._d1.value(ti).ravel() for ti in t]) * self._T
+        t = self._t0 + np.clip(np.atleast_1d(s), 0.0, 1.0) * self._T
+        q = self.trajectory.vector_values(t).T
+        dq = self._d1.vector_values(t).T * self._T
         return q, dq
 
     def _omega(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        return np.array([angular_velocity_from_rpy_rate(a[3:], b[3:]) for a, b in zip(q, dq, strict=True)])
+        return angular_velocity_from_rpy_rate(np.atleast_2d(q)[:, 3:], np.atleast_2d(dq)[:, 3:])
 
     def sample(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         s = np.asarray(s, float)
         q, dq = self._at(s)
-        ddp = np.array([self._d2.value(ti).ravel()[:3] for ti in self._t0 + s * self._T]) * self._T**2
+        ddp = self._d2.vector_values(np.atleast_1d(self._t0 + s * self._T)).T[:, :3] * self._T**2
         w = self._omega(q, dq)
         sp, sm = np.minimum(s + _FD_STEP, 1.0), np.maximum(s - _FD_STEP, 0.0)  # one-sided at the ends
         qp, dqp = self._at(sp)

@@ -279,14 +279,10 @@ def task_to_cable(robot: CableRobot, pose_traj: PiecewisePolynomial, rate_hz: fl
     """Cable lengths of a pose trajectory: IK at ``rate_hz`` samples, cubic Hermite with exact rates J twist."""
 
     t = sample_times(pose_traj, rate_hz)
-    poses = np.array([pose_traj.value(ti).ravel() for ti in t])
-    dposes = pose_traj.derivative(1)
-    rates = np.empty((t.size, robot.n_cables))
-    J = jacobian(robot, poses)
-    for j, ti in enumerate(t):
-        d = dposes.value(ti).ravel()
-        twist = np.r_[d[:3], angular_velocity_from_rpy_rate(poses[j, 3:], d[3:])]
-        rates[j] = J[j] @ twist
+    poses = pose_traj.vector_values(t).T
+    d = pose_traj.derivative(1).vector_values(t).T
+    twists = np.c_[d[:, :3], angular_velocity_from_rpy_rate(poses[:, 3:], d[:, 3:])]
+    rates = np.einsum("tij,tj->ti", jacobian(robot, poses), twists)
     return with_space(PiecewisePolynomial.CubicHermite(t, inverse_kinematics(robot, poses).T, rates.T), "cable")
 
 
