@@ -203,14 +203,15 @@ def side_by_side(before: str, runs: int, building_runs: int) -> None:
         subprocess.run(["git", "-C", here, "worktree", "add", "--detach", "-q", tree, before], check=True)
         try:
             rows = []
-            for mode, count in (("default", runs), ("drawing", runs), ("building", building_runs)):
-                old, new = [], []
-                for _ in range(count):
-                    old.append(_child(tree, mode))
-                    new.append(_child(here, mode))
-                flat = [[r if isinstance(r, dict) else r[0] for r in side] for side in (old, new)]
-                medians = [float(np.median([r["sim_per_cpu"] for r in side])) for side in flat]
-                rows.append((mode, *medians, count))
+            modes = (("default", "default", runs), ("drawing", "drawing", runs), ("precomputed", "default", runs))
+            for mode, old_mode, count in (*modes, ("building", "building", building_runs)):
+                old: list[float] = []
+                new: list[float] = []
+                for _ in range(count):  # three runs in each seed process, one building run
+                    for side, tree_, mode_ in ((old, tree, old_mode), (new, here, mode)):
+                        done = _child(tree_, mode_, 3)
+                        side.extend(r["sim_per_cpu"] for r in (done if isinstance(done, list) else [done]))
+                rows.append((mode, float(np.median(old)), float(np.median(new)), len(new)))
         finally:
             subprocess.run(["git", "-C", here, "worktree", "remove", "--force", tree], check=False)
     print(f"\nagainst {before} (separate processes, alternated, simulated s per CPU s, medians)")
@@ -218,6 +219,7 @@ def side_by_side(before: str, runs: int, building_runs: int) -> None:
     names = {
         "default": "default loop, no drawing (the IK in it) [>= 2x]",
         "drawing": "default loop, drawing + recording",
+        "precomputed": "ik: precomputed (before: the default loop) [>= 3x]",
         "building": "building station, first 20 bricks, drawing [>= 2x]",
     }
     for mode, old, new, count in rows:
