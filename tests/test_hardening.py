@@ -560,3 +560,17 @@ def test_a_fault_time_or_value_that_is_not_a_finite_ascii_number_is_refused(spec
 
     with pytest.raises(CdprError, match="TIME and VALUE must be finite numbers in ASCII digits"):
         parse_faults([spec], CableRobot.preset("seed"))
+
+
+@pytest.mark.parametrize("t_final, says", [("0", "out of range"), ("-1", "out of range"), (".nan", "finite")])
+def test_a_scenario_whose_t_final_no_run_can_reach_is_one_error(tmp_path, capsys, t_final, says):
+    """t_final 0 divided by zero in the run's progress, -1 and .nan reached Drake's AdvanceTo (SystemExit):
+    now build_diagram refuses them before anything is built or written."""
+    moves = tmp_path / "w.yaml"
+    moves.write_text("space: task\nwaypoints:\n  - {xyz: [0, 0, 0.15]}\n  - {xyz: [0.01, 0, 0.15], duration: 0.2}\n")
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(f"robot: seed\nwaypoints: w.yaml\nt_final: {t_final}\n")
+    assert main(["simulate", "--scenario", str(scenario), "--out", str(tmp_path / "out")]) == 2
+    line = _one_error_line(capsys)
+    assert "t_final" in line and says in line
+    assert not (tmp_path / "out").exists()
