@@ -361,3 +361,10 @@ def test_a_plan_window_keeps_whole_segments_through_the_pad():
     assert_allclose(window.vector_values(t), trajectory.vector_values(t), atol=0, rtol=0)
     with pytest.raises(TrajectoryError, match="before the plan starts"):
         plan_window(trajectory, -3.0)
+
+
+@pytest.mark.parametrize("t_final", [0.0, -1.0, float("nan"), float("inf")])
+def test_a_run_to_no_reachable_time_is_refused(t_final):
+    station = build_diagram(SEED, default_trajectory(SEED, duration=0.2))
+    with pytest.raises(ConfigError, match="t_final"):
+        run(station, t_final=t_final)

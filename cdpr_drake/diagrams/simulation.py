@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -192,6 +193,8 @@ def run(
         t_end = traj.end_time() + 0.5 if station.t_final is None else station.t_final
     else:
         t_end = float(t_final)
+    if not math.isfinite(t_end) or t_end <= traj.start_time():
+        raise ConfigError(f"run(): t_final {t_end:.6g} s: expected a finite time after the plan's start")
     if station.t_final is not None and t_end > station.t_final:
         raise ConfigError(
             f"run(): t_final {t_end:.6g} s is past the {station.t_final:.6g} s this loop was built to run to "
