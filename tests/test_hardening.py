@@ -574,3 +574,23 @@ def test_a_scenario_whose_t_final_no_run_can_reach_is_one_error(tmp_path, capsys
     line = _one_error_line(capsys)
     assert "t_final" in line and says in line
     assert not (tmp_path / "out").exists()
+
+
+def test_an_empty_scenario_is_every_default(tmp_path):
+    """An empty scenario file (or one of comments) said "expected str, bytes or os.PathLike object"."""
+    from cdpr_drake.settings.scenario import load_scenario
+
+    for text in ("", "# nothing here\n"):
+        path = tmp_path / "empty.yaml"
+        path.write_text(text)
+        scenario = load_scenario(str(path))
+        assert scenario.robot == "seed" and scenario.waypoints == "" and scenario.t_final is None
+
+
+def test_a_file_that_is_no_mapping_is_not_echoed(tmp_path, capsys):
+    """A waypoints file of plain text (say /etc/passwd) was quoted in the error; now only its size is."""
+    secret = tmp_path / "passwd"
+    secret.write_text("root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n")
+    assert main(["trajectory", "--waypoints", str(secret), "--out", str(tmp_path / "out")]) == 2
+    line = _one_error_line(capsys)
+    assert "expected a mapping" in line and "root:x" not in line and "text of 79 characters" in line

@@ -263,7 +263,9 @@ def mapping(
     """``value`` as a mapping with string keys among ``keys`` and every key in ``required``."""
     if not isinstance(value, dict):
         need = f" with {', '.join(required)}" if required else ""
-        raise error(f"{where}: expected a mapping{need}, got {short(value)}")
+        # A whole file read as one string (a file that is no YAML mapping) is not echoed: it may be anything.
+        got = f"text of {len(value)} characters" if isinstance(value, str) else short(value)
+        raise error(f"{where}: expected a mapping{need}, got {got}")
     for key in value:
         if not isinstance(key, str):
             raise error(f"{where}: key {short(key)} is not a name")

@@ -96,8 +96,8 @@ def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationCo
     max_bytes, max_nodes = input_checks.SETTINGS_FILE
     text = input_checks.read_text(path, ConfigError, max_bytes)
     data = input_checks.parse_yaml(text, path, ConfigError, max_nodes)
-    if data is None:
-        data = {}
+    if data is None:  # an empty file (or only comments): every field at its default
+        data, text = {}, "{}"
     input_checks.mapping(data, path, ConfigError, _FIELDS)
     settings = data.get("settings") or {}
     input_checks.mapping(settings, f"{path}: settings", ConfigError, {f.name for f in dataclasses.fields(_SETTINGS)})
