@@ -238,13 +238,12 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _floats(text: str, count: int, what: str) -> np.ndarray:
-    try:
-        values = np.array([float(v) for v in text.split(",")])
-    except ValueError:
-        raise CdprError(f"{what}: expected {count} comma-separated numbers, got {short(text)}") from None
-    if values.shape != (count,) or not np.all(np.isfinite(values)):
-        raise CdprError(f"{what}: expected {count} comma-separated finite numbers, got {short(text)}")
-    return values
+    """``count`` comma-separated finite numbers in ASCII digits (float() also reads full-width and Arabic-Indic
+    digits and 1_0, which no other loader here takes)."""
+    values = [parse_number(v) for v in text.split(",")]
+    if len(values) != count or any(v is None for v in values):
+        raise CdprError(f"{what}: expected {count} comma-separated finite numbers in ASCII digits, got {short(text)}")
+    return np.array(values, dtype=float)
 
 
 @_command("workspace")

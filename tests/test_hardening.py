@@ -594,3 +594,9 @@ def test_a_file_that_is_no_mapping_is_not_echoed(tmp_path, capsys):
     assert main(["trajectory", "--waypoints", str(secret), "--out", str(tmp_path / "out")]) == 2
     line = _one_error_line(capsys)
     assert "expected a mapping" in line and "root:x" not in line and "text of 79 characters" in line
+
+
+@pytest.mark.parametrize("text", ["０,０,５", "٣,0,0", "1_0,0,0", "1,2", "1,2,3,4", "nan,0,0", "1e999,0,0"])
+def test_an_orientation_in_other_than_ascii_digits_is_refused(tmp_path, capsys, text):
+    assert main(["workspace", "--orientation", text, "--out", str(tmp_path / "out")]) == 2
+    assert "--orientation" in _one_error_line(capsys)
