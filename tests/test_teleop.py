@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from pydrake.geometry import Meshcat, MeshcatParams
 
 from cdpr_drake import CableRobot
@@ -29,3 +30,12 @@ def test_platform_follows_the_sliders_and_holds_at_an_infeasible_target():
     refused = refusals.Eval(context)
     assert refused[0] == 1 and refused[2 + 2] == 0.295 and 3.0 <= refused[1] <= 3.01
     np.testing.assert_allclose(pose.Eval(context)[:3], [0.05, 0.0, 0.17], atol=2e-4)
+
+
+def test_teleoperation_refuses_a_precomputed_ik():
+    from cdpr_drake.settings.simulation import ConfigError, SimulationConfig
+
+    params = MeshcatParams()
+    params.port = 0
+    with pytest.raises(ConfigError, match="teleoperation has none"):
+        build_teleop_diagram(CableRobot.preset("seed"), Meshcat(params), SimulationConfig(ik="precomputed"))

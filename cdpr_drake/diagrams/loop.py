@@ -555,6 +555,10 @@ def build_teleop_diagram(
     ``refusals`` port, exported as ``teleop_refusals``).
     """
     config = config or SimulationConfig()
+    if config.ik == "precomputed":
+        raise ConfigError(
+            "ik 'precomputed' samples a planned trajectory before the run; teleoperation has none: use 'online'"
+        )
     home = robot.home_pose
     lo, hi = robot.frame_box
     loop_setup = _loop_setup(robot, config, home[None], controller)
