@@ -368,3 +368,24 @@ def test_a_run_to_no_reachable_time_is_refused(t_final):
     station = build_diagram(SEED, default_trajectory(SEED, duration=0.2))
     with pytest.raises(ConfigError, match="t_final"):
         run(station, t_final=t_final)
+
+
+def test_a_windowed_loop_is_designed_at_the_whole_plans_poses():
+    """On seed_crossed the auto gains depend on the poses they are designed at: a loop built for the first
+    0.5 s of a 3 s move has the whole move's gains and runs as its loop does (a review found kp 0.0036
+    against 0.585 when the window's poses were used)."""
+    robot = CableRobot.preset("seed_crossed")
+    trajectory = default_trajectory(robot, duration=3.0, hold=0.5)
+    windowed = build_diagram(robot, trajectory, t_final=0.5)
+    whole = build_diagram(robot, trajectory)
+    assert windowed.config.kp == whole.config.kp and windowed.config.kd == whole.config.kd
+    a, b = run(windowed), run(whole, t_final=0.5)
+    assert np.array_equal(a.actual_pose, b.actual_pose) and np.array_equal(a.torques, b.torques)
+
+
+def test_the_precomputed_ik_is_refused_with_faults():
+    from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
+
+    faults = FaultSchedule((Fault("cable_break", 1, 0.5),))
+    with pytest.raises(ConfigError, match="supervisor"):
+        build_diagram(SEED, default_trajectory(SEED, duration=0.5), SimulationConfig(ik="precomputed"), faults=faults)

@@ -423,12 +423,18 @@ def build_diagram(
     """
     config = config or SimulationConfig()
     space = trajectory_space(robot, trajectory, space)
+    # The loop is designed at the whole plan's poses, so that a loop built for a window has the same gains.
+    poses = plan_poses(robot, trajectory, space)
     if t_final is not None:
         t_final = input_checks.number(t_final, "t_final", ConfigError, trajectory.start_time(), math.inf, "s", True)
         trajectory = plan_window(trajectory, t_final)
     if faults is not None:
         faults.check(robot.n_cables)
-    loop_setup = _loop_setup(robot, config, plan_poses(robot, trajectory, space), controller)
+        if config.ik == "precomputed":
+            raise ConfigError(
+                "ik 'precomputed': the fault supervisor holds or lowers the plan during the run; use 'online'"
+            )
+    loop_setup = _loop_setup(robot, config, poses, controller)
     config = loop_setup.config
     check_cable_models(robot, config.cable_model, config.nominal_cable_model)
     ff = plan_feedforward(
