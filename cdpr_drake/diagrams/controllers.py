@@ -128,23 +128,18 @@ def add_discrete_pid(
     return mux, law
 
 
-def _precomputed_pid(robot: CableRobot, config: SimulationConfig, theta0: np.ndarray | None) -> Diagram:
-    """The PID + feed-forward on a desired spool state sampled before the run (input ``desired_spool_state``)."""
+def _add_pid(b: DiagramBuilder, robot: CableRobot, config: SimulationConfig, theta0, sat) -> System:
+    """The PID + feed-forward into ``sat``, its measured and feed-forward inputs exported; returns its input
+    multiplexer, whose port 0 (the desired spool state) the caller connects."""
     kp, ki, kd = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
     if theta0 is None:
         L_ref = inverse_kinematics(robot, robot.home_pose)
         theta0 = rest_state(robot, robot.home_pose, float(config.number("tension_margin")), L_ref)
-    b = DiagramBuilder()
     mux, pid = add_discrete_pid(b, kp, ki, kd, config.control_period, theta0)
-    sat = b.AddNamedSystem("torque_limit", Saturation(-robot.torque_max, robot.torque_max))
     b.Connect(pid.get_output_port(), sat.get_input_port())
-    b.ExportInput(mux.get_input_port(0), "desired_spool_state")
     b.ExportInput(mux.get_input_port(1), "measured_spool_state")
     b.ExportInput(mux.get_input_port(2), "feedforward_torque")
-    b.ExportOutput(sat.get_output_port(), CONTROLLER_OUTPUT)
-    diagram = b.Build()
-    diagram.set_name("cable_controller")
-    return diagram
+    return mux
 
 
 def make_cable_controller(
@@ -173,23 +168,25 @@ def make_cable_controller(
     """
     if space not in ("task", "cable"):
         raise ConfigError(f"space {space!r}: must be 'task' or 'cable'")
-    if config.ik == "precomputed":
-        if config.controller != "pid":
-            raise ConfigError(
-                f"ik 'precomputed': the {config.controller!r} controller needs the IK online (the PID only)"
-            )
-        return _precomputed_pid(robot, config, theta0)
+    if config.ik == "precomputed" and config.controller != "pid":
+        raise ConfigError(f"ik 'precomputed': the {config.controller!r} controller needs the IK online (the PID only)")
     if config.controller == "computed_torque" and space != "task":
         raise ConfigError("controller 'computed_torque': needs a task-space plan (the cable-space plan has no pose)")
-    nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)
     b = DiagramBuilder()
+    sat = b.AddNamedSystem("torque_limit", Saturation(-robot.torque_max, robot.torque_max))
+    if config.ik == "precomputed":  # the reference brings the sampled IK: the PID alone
+        b.ExportInput(_add_pid(b, robot, config, theta0, sat).get_input_port(0), "desired_spool_state")
+        b.ExportOutput(sat.get_output_port(), CONTROLLER_OUTPUT)
+        diagram = b.Build()
+        diagram.set_name("cable_controller")
+        return diagram
+    nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)
     ik = b.AddNamedSystem(
         "ik",
         InverseKinematicsSystem(nominal, corrected) if space == "task" else CableSpaceReference(nominal, corrected),
     )
     b.ExportInput(ik.GetInputPort("pose_trajectory" if space == "task" else "cable_trajectory"),
                   "desired_pose" if space == "task" else "desired_cable_lengths")  # fmt: skip
-    sat = b.AddNamedSystem("torque_limit", Saturation(-robot.torque_max, robot.torque_max))
     if config.controller == "computed_torque":
         ct = b.AddNamedSystem(
             "computed_torque",
@@ -203,14 +200,7 @@ def make_cable_controller(
         b.ExportInput(ik.GetInputPort("feedforward_tensions"), "feedforward_tensions")
         b.ConnectInput("feedforward_tensions", ct.GetInputPort("feedforward_tensions"))
     elif config.controller == "pid":
-        kp, ki, kd = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
-        if theta0 is None:
-            theta0 = rest_state(robot, robot.home_pose, float(config.number("tension_margin")), nominal.L_ref)
-        mux, pid = add_discrete_pid(b, kp, ki, kd, config.control_period, theta0)
-        b.Connect(ik.GetOutputPort("spool_state"), mux.get_input_port(0))
-        b.Connect(pid.get_output_port(), sat.get_input_port())
-        b.ExportInput(mux.get_input_port(1), "measured_spool_state")
-        b.ExportInput(mux.get_input_port(2), "feedforward_torque")
+        b.Connect(ik.GetOutputPort("spool_state"), _add_pid(b, robot, config, theta0, sat).get_input_port(0))
         b.ExportInput(ik.GetInputPort("feedforward_tensions"), "feedforward_tensions")
     else:
         raise ConfigError(f"controller {config.controller!r}: make_cable_controller builds 'pid' or 'computed_torque'")
