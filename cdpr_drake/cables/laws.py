@@ -140,7 +140,6 @@ class CableLaw:
 
     Attributes:
         name: its settings name (``cable_model:``).
-        description: one line for the docs and the choices.
         extra: extra state per cable (the catenary's (H, V): 2).
         initial_extra: (n,) -> (extra n,) the extra state's initial value (a cold start).
         tensions: (model, x_P (13,), spool (2n,), intact (n,), law_state) -> (tensions (n,), F_P (6,),
@@ -150,7 +149,6 @@ class CableLaw:
     """
 
     name: str
-    description: str
     extra: int
     initial_extra: Callable[[int], np.ndarray]
     tensions: Callable
@@ -169,13 +167,9 @@ class CableLaw:
 PLANT_CABLE_LAWS: dict[str, CableLaw] = {
     law.name: law
     for law in (
-        CableLaw("straight", "the straight elastic cable", 0, lambda n: np.zeros(0), _straight_tensions,
-                 tick_straight),
-        CableLaw(
-            "catenary",
-            "Irvine's elastic catenary (heavy, sagging cables; with cable_weight 0 the straight cable)",
-            2, lambda n: np.full(2 * n, -1.0), _catenary_tensions, tick_catenary, point_anchors_only=True,
-        ),
+        CableLaw("straight", 0, lambda n: np.zeros(0), _straight_tensions, tick_straight),
+        # Irvine's elastic catenary (heavy, sagging cables; with cable_weight 0 the straight cable).
+        CableLaw("catenary", 2, lambda n: np.full(2 * n, -1.0), _catenary_tensions, tick_catenary, True),
     )
 }  # fmt: skip
 """The plant's cable laws by name."""

@@ -94,11 +94,10 @@ def _add_winch_outputs(builder: DiagramBuilder, winches: Winches, L_ref: np.ndar
     A ``Demultiplexer`` (``winch_outputs``) splits the state into its parts; the encoders' cable lengths
     L_ref - rho theta_m are a state-less ``AffineSystem`` (``encoder_lengths``) of measured_spool_state.
     """
-    parts = winches.layout.parts
-    sizes = [parts[name].stop - parts[name].start for name in parts if parts[name].stop > parts[name].start]
-    demux = builder.AddNamedSystem("winch_outputs", Demultiplexer(sizes))
+    parts = {name: part for name, part in winches.layout.parts.items() if part.stop > part.start}  # in order
+    demux = builder.AddNamedSystem("winch_outputs", Demultiplexer([part.stop - part.start for part in parts.values()]))
     builder.Connect(winches.GetOutputPort("winch_state"), demux.get_input_port())
-    ports = {name: demux.get_output_port(i) for i, name in enumerate(parts) if i < len(sizes)}
+    ports = {name: demux.get_output_port(i) for i, name in enumerate(parts)}
     n = rho.size
     D = np.hstack([-np.diag(rho), np.zeros((n, n))])
     lengths = builder.AddNamedSystem(
