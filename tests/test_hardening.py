@@ -90,7 +90,7 @@ def test_robot_fields_are_typed_and_ranged(tmp_path, field, value, match):
 @pytest.mark.parametrize(
     "text, match",
     [
-        ('feedforward: "maybe"\n', "field 'feedforward': expected true or false, got maybe"),
+        ('feedforward: "maybe"\n', "field 'feedforward': expected true or false, got 'maybe'"),
         ("kp: true\n", "field 'kp': expected a number, a list of numbers or \"auto\", got True"),
         ("control_period: 1e400\n", "field 'control_period': expected a finite number"),
         ("control_period: 100.0\n", r"out of range \(0, 1\] s"),

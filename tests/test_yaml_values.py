@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import ast
+import math
 import os
+import re
+import tempfile
 
 import pytest
 
 from cdpr_drake import CableRobot
-from cdpr_drake.common.errors import CdprError
+from cdpr_drake.common.errors import CdprError, ConfigError
+from cdpr_drake.common.input_checks import parse_yaml
 from cdpr_drake.construction import load_plan
 from cdpr_drake.experiments.spec import load_spec
 from cdpr_drake.planning.waypoints import load_waypoints
@@ -23,11 +28,11 @@ LOADERS = {
     "scenario": load_scenario,
 }
 BAD_VALUES = [
-    ("name: 2024-02-30\n", "is not a valid timestamp"),
-    ("kp: 2024-13-01\n", "is not a valid timestamp"),
     ("x: !!timestamp x\n", "is not a valid timestamp"),
     ("x: !!int abc\n", "is not a valid int"),
     ("x: !!int ''\n", "is not a valid int"),
+    ("x: !!int 0x10\n", "is not a valid int"),
+    ("x: !!bool yes\n", "is not a valid bool"),
     ("x: !!float .\n", "is not a valid float"),
     ("x: !!bool maybe\n", "is not a valid bool"),
     ("x: " + "9" * 5000 + "\n", "is not a valid int"),
@@ -51,3 +56,106 @@ def test_a_fifo_is_refused_at_once_not_read(tmp_path, kind):
     os.mkfifo(path)  # opening it for reading would block until a writer came
     with pytest.raises(CdprError, match="is a FIFO, not a regular file"):
         LOADERS[kind](str(path))
+
+
+# ------------------------------------------------- the table of readings (issue 43)
+DOCS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "reliability.md")
+
+
+def _readings() -> list[tuple[str, str]]:
+    """(YAML text, reading) rows of docs/reliability.md's table, between its markers."""
+    with open(DOCS, encoding="utf-8") as f:
+        text = f.read()
+    block = text.split("<!-- yaml-readings")[1].split("<!-- end yaml-readings -->")[0]
+    rows = []
+    for line in block.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[0].startswith("`"):
+            rows.append((cells[0].strip("`"), cells[1].strip("`")))
+    return rows
+
+
+READINGS = _readings()
+
+
+def _expected(reading: str):
+    return {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}.get(reading) or ast.literal_eval(reading)
+
+
+def test_the_table_of_readings_is_there_and_covers_the_issues_forms():
+    forms = {text for text, _ in READINGS}
+    assert len(READINGS) >= 30
+    assert {"010", "1:30", "0x10", "1_0", "1e-3", "2e0", "'false'", "yes", "2024-01-01"} <= forms
+
+
+@pytest.mark.parametrize(("text", "reading"), READINGS, ids=[t for t, _ in READINGS])
+def test_every_loader_reads_a_value_as_the_table_says(text, reading):
+    if reading == "refused":
+        with pytest.raises(ConfigError, match="line 1: .* is not a valid"):
+            parse_yaml(f"x: {text}\n", "t.yaml", ConfigError)
+        return
+    value = parse_yaml(f"x: {text}\n", "t.yaml", ConfigError)["x"]
+    want = _expected(reading)
+    assert type(value) is type(want)
+    assert value == want or (isinstance(want, float) and math.isnan(want) and math.isnan(value))
+
+
+NUMBER_ROWS = [(t, r) for t, r in READINGS if r != "refused" and isinstance(_expected(r), int | float)]
+
+
+@pytest.mark.parametrize(("text", "reading"), NUMBER_ROWS, ids=[t for t, _ in NUMBER_ROWS])
+def test_a_settings_file_reads_a_number_as_the_table_says_through_both_parses(tmp_path, text, reading):
+    want = _expected(reading)
+    path = tmp_path / "settings.yaml"
+    path.write_text(f"tension_margin: {text}\n", encoding="utf-8")
+    if isinstance(want, bool) or not math.isfinite(want) or not 0 <= want <= 1e3:
+        with pytest.raises(ConfigError, match="tension_margin"):
+            load_config(str(path))
+        return
+    assert load_config(str(path)).tension_margin == want
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(f"settings: {{tension_margin: {text}}}\nt_final: {text}\n", encoding="utf-8")
+    if want > 0:
+        loaded = load_scenario(str(scenario))
+        assert loaded.config().tension_margin == want and loaded.t_final == want
+
+
+STRING_ROWS = [(t, r) for t, r in READINGS if r != "refused" and isinstance(_expected(r), str)]
+
+
+@pytest.mark.parametrize(("text", "reading"), STRING_ROWS, ids=[t for t, _ in STRING_ROWS])
+def test_a_form_read_as_a_string_is_refused_where_a_number_belongs(tmp_path, text, reading):
+    robot = tmp_path / "robot.yaml"
+    base = CableRobot.load("seed").to_yaml()
+    robot.write_text(re.sub(r"(?m)^mass: .*$", f"mass: {text}", base), encoding="utf-8")
+    with pytest.raises(CdprError, match="mass"):
+        CableRobot.load(str(robot))
+    settings = tmp_path / "settings.yaml"
+    settings.write_text(f"ea_error: {text}\nfeedforward: {text}\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="ea_error"):
+        load_config(str(settings))
+    waypoints = tmp_path / "waypoints.yaml"
+    waypoints.write_text(f"waypoints:\n  - {{xyz: [0, 0, 0.15], time: 0}}\n  - xyz: [0, 0, 0.2]\n    time: {text}\n")
+    with pytest.raises(CdprError, match="time"):
+        load_waypoints(str(waypoints))
+
+
+def test_a_robot_file_reads_a_leading_zero_as_decimal():
+    text = re.sub(r"(?m)^mass: .*$", "mass: 010", CableRobot.load("seed").to_yaml())
+    assert "mass: 010" in text
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "robot.yaml")
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(text)
+        assert CableRobot.load(path).mass == 10.0
+
+
+@pytest.mark.parametrize("text", ["'false'", '"true"', "'1'", "yes", "on"])
+def test_a_quoted_or_yaml_1_1_boolean_is_no_boolean_in_a_scenario(tmp_path, text):
+    path = tmp_path / "scenario.yaml"
+    path.write_text(f"settings: {{feedforward: {text}}}\n")
+    with pytest.raises(ConfigError, match="field 'feedforward': expected true or false"):
+        load_scenario(str(path))
+    path.write_text(f"hardware: {{enabled: {text}}}\n")
+    with pytest.raises(ConfigError, match="field 'enabled': expected true or false"):
+        load_scenario(str(path))

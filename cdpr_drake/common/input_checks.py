@@ -12,12 +12,15 @@ shortened by :func:`short`.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 import numbers
 import os
 import re
 import stat
+import types
+import typing
 from typing import Any
 
 import numpy as np
@@ -197,12 +200,58 @@ class _StrictLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
-# YAML 1.2's floats besides PyYAML's 1.1 ones: 1e-3 and -.5 are numbers, as a user means them.
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$"),
-    list("-+0123456789."),
+# YAML 1.2's core schema in place of PyYAML's 1.1 resolver, for plain (unquoted) scalars. PyYAML reads
+# 010 as 8, 1:30 as 90, 0x10 as 16, 1_0 as 10, yes and on as true and 2024-01-01 as a date, and 1e-3 as a
+# string. Here 010 is ten, 1e-3 a float, true/false (three spellings each) the only booleans and ~, null or
+# nothing the only null. The core schema's 0o and 0x integers are not taken: a file meaning a length does
+# not write one, so 0x10 stays a string and is refused where a number belongs. docs/reliability.md has the
+# table of every form and its reading, and tests/test_yaml_values.py goes through it.
+YAML12_NULL = re.compile(r"^(?:~|null|Null|NULL|)$")
+YAML12_BOOL = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+YAML12_INT = re.compile(r"^[-+]?[0-9]+$")
+YAML12_FLOAT = re.compile(
+    r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
 )
+_StrictLoader.yaml_implicit_resolvers = {}  # PyYAML's 1.1 resolvers dropped (bool, int, float, null, timestamp, merge)
+for _tag, _pattern, _first in (
+    ("null", YAML12_NULL, ["~", "n", "N", ""]),
+    ("bool", YAML12_BOOL, list("tTfF")),
+    ("int", YAML12_INT, list("-+0123456789")),  # before float: "10" is an int
+    ("float", YAML12_FLOAT, list("-+0123456789.")),
+):
+    _StrictLoader.add_implicit_resolver(f"tag:yaml.org,2002:{_tag}", _pattern, _first)
+
+
+def _construct_int(loader: _StrictLoader, node: Any) -> int:
+    """A whole number in decimal (an explicit ``!!int`` too): ``010`` is ten, not PyYAML's octal eight."""
+    text = loader.construct_scalar(node)
+    if not YAML12_INT.match(text):
+        raise ValueError(f"{text!r} is not a decimal integer")
+    return int(text, 10)
+
+
+def _construct_float(loader: _StrictLoader, node: Any) -> float:
+    """A float as YAML 1.2 spells it (``1:30`` and ``1_0`` are not numbers)."""
+    text = loader.construct_scalar(node)
+    if not YAML12_FLOAT.match(text):
+        raise ValueError(f"{text!r} is not a YAML 1.2 float")
+    lowered = text.lower()
+    if lowered.endswith(".inf"):
+        return -math.inf if lowered.startswith("-") else math.inf
+    return math.nan if lowered == ".nan" else float(text)
+
+
+def _construct_bool(loader: _StrictLoader, node: Any) -> bool:
+    """true or false (an explicit ``!!bool yes`` is refused: yes is YAML 1.1's, not a boolean here)."""
+    text = loader.construct_scalar(node)
+    if not YAML12_BOOL.match(text):
+        raise ValueError(f"{text!r} is not true or false")
+    return text.lower() == "true"
+
+
+_StrictLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)
+_StrictLoader.add_constructor("tag:yaml.org,2002:float", _construct_float)
+_StrictLoader.add_constructor("tag:yaml.org,2002:bool", _construct_bool)
 
 
 class _Refused(Exception):
@@ -284,6 +333,57 @@ def mapping(
         if key not in value:
             raise error(f"{where}: field '{key}': missing")
     return value
+
+
+def of_type(value: Any, kind: Any, where: str, error: type[CdprError]) -> None:
+    """Refuses ``value`` (as the strict loader read it) unless it is of the type hint ``kind``.
+
+    ``kind``: bool, int, float, str, ``typing.Any``, ``list[X]``, a union (``X | None``) or a dataclass
+    (a mapping of its fields, checked in turn). Drake's ``yaml_load_typed`` would take the quoted "false"
+    as false, "2" as a number and 2.0 as the integer 2; the file is checked here before it is loaded.
+    """
+    if not _fits(value, kind, where, error):
+        raise error(f"{where}: expected {_kind_name(kind)}, got {short(value)}")
+
+
+def _fits(value: Any, kind: Any, where: str, error: type[CdprError]) -> bool:
+    origin = typing.get_origin(kind)
+    if kind is Any:
+        return True
+    if origin in (typing.Union, types.UnionType):
+        return any(_fits(value, k, where, error) for k in typing.get_args(kind))
+    if origin is list:
+        (item,) = typing.get_args(kind)
+        if not isinstance(value, list):
+            return False
+        for i, v in enumerate(value):
+            of_type(v, item, f"{where}[{i}]", error)
+        return True
+    if dataclasses.is_dataclass(kind):
+        hints = typing.get_type_hints(kind)
+        for name, v in mapping(value, where, error, set(hints)).items():
+            of_type(v, hints[name], f"{where}: field '{name}'", error)
+        return True
+    if kind is type(None):
+        return value is None
+    if kind is bool:
+        return isinstance(value, bool)
+    if kind is float:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    if kind is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, kind)
+
+
+def _kind_name(kind: Any) -> str:
+    if typing.get_origin(kind) in (typing.Union, types.UnionType):
+        return " or ".join(_kind_name(k) for k in typing.get_args(kind))
+    if typing.get_origin(kind) is list:
+        return "a list"
+    if dataclasses.is_dataclass(kind):
+        return "a mapping"
+    names = {bool: "true or false", int: "a whole number", float: "a number", str: "a name (a string)"}
+    return "nothing (null)" if kind is type(None) else names.get(kind, getattr(kind, "__name__", str(kind)))
 
 
 # -------------------------------------------------------------------- values

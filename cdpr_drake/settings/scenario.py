@@ -22,7 +22,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import ConfigError
-from cdpr_drake.settings.simulation import SimulationConfig, config_from_dict, settings_schema
+from cdpr_drake.settings.simulation import SimulationConfig, config_from_dict, settings_schema, typed_text
 
 _SETTINGS = settings_schema(SimulationConfig)
 
@@ -33,13 +33,15 @@ class FaultSpec:
     index), its time (s) and value (N m for winch_saturation, rad for the encoders; none for a break)."""
 
     kind: str = ""
-    cable: str = ""
+    cable: typing.Union[str, int] = ""  # noqa: UP007 (a name or an index, as --fault takes it)
     time: float = 0.0
     value: typing.Optional[float] = None  # noqa: UP045 (yaml_load_typed reads typing.Optional)
 
     def spec(self) -> str:
         """The ``KIND:CABLE:TIME[:VALUE]`` text of ``--fault``."""
-        return ":".join([self.kind, self.cable, repr(self.time)] + ([] if self.value is None else [repr(self.value)]))
+        return ":".join(
+            [self.kind, str(self.cable), repr(self.time)] + ([] if self.value is None else [repr(self.value)])
+        )
 
 
 @dataclasses.dataclass
@@ -97,10 +99,15 @@ def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationCo
     text = input_checks.read_text(path, ConfigError, max_bytes)
     data = input_checks.parse_yaml(text, path, ConfigError, max_nodes)
     if data is None:  # an empty file (or only comments): every field at its default
-        data, text = {}, "{}"
+        data = {}
     input_checks.mapping(data, path, ConfigError, _FIELDS)
     settings = data.get("settings") or {}
     input_checks.mapping(settings, f"{path}: settings", ConfigError, {f.name for f in dataclasses.fields(_SETTINGS)})
+    config_from_dict(settings, f"{path}: settings")  # types and ranges as read: "false" is text, 010 is ten
+    hints = typing.get_type_hints(Scenario)
+    for name, value in data.items():
+        if name != "settings":
+            input_checks.of_type(value, hints[name], f"{path}: field '{name}'", ConfigError)
     robot = data.get("robot", "seed")
     if not isinstance(robot, str):
         raise ConfigError(
@@ -112,7 +119,7 @@ def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationCo
     schema = _schema()
     defaults = schema(settings=_SETTINGS(**dataclasses.asdict(base)))
     try:
-        loaded = yaml_load_typed(schema=schema, data=text, defaults=defaults)
+        loaded = yaml_load_typed(schema=schema, data=typed_text(data), defaults=defaults)
     except OverflowError:
         raise ConfigError(f"{path}: a number is beyond the range of a float") from None
     except (RuntimeError, ValueError, TypeError) as e:

@@ -10,12 +10,14 @@ have Coulomb friction and its encoders count 4096 per spool turn.
 from __future__ import annotations
 
 import dataclasses
+import numbers
 import os
 import re
 import typing
 from dataclasses import dataclass
 
 import numpy as np
+import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from cdpr_drake.cables.laws import NOMINAL_CABLE_MODELS, PLANT_CABLE_LAWS
@@ -222,6 +224,9 @@ def _auto_or_number(value, name: str, lo: float, hi: float, unit: str):
 def _gain(value, name: str, lo: float, hi: float, unit: str):
     if isinstance(value, str):
         return _auto_or_number(value, name, lo, hi, unit)
+    if isinstance(value, bool) or not isinstance(value, numbers.Real | list | tuple | np.ndarray):
+        got = input_checks.short(value)
+        raise ConfigError(f"field '{name}': expected a number, a list of numbers or \"auto\", got {got}")
     if isinstance(value, list | tuple | np.ndarray):
         array = input_checks.array(value, f"field '{name}'", ConfigError, (None,), lo, hi, unit)
         if array.size == 0:
@@ -238,6 +243,13 @@ _POSITIVE = {
     "visual_fps",
     "feedforward_rate_hz",
 }
+
+
+def typed_text(data: object) -> str:
+    """``data`` (as the strict loader read it) written back as YAML that PyYAML's 1.1 resolver, under Drake's
+    ``yaml_load_typed``, reads to the same values: a string such as '1:30' or '010' is quoted, a float is
+    written with its point. The two parses of a settings file cannot disagree."""
+    return yaml.safe_dump(data, default_flow_style=True, width=2**16)
 
 
 def config_from_dict(data: dict, source: str = "config") -> SimulationConfig:
@@ -314,11 +326,9 @@ def load_config(path: str) -> SimulationConfig:
     if data is None:
         return SimulationConfig()
     input_checks.mapping(data, path, ConfigError, {f.name for f in dataclasses.fields(SimulationConfig)})
-    for name, value in data.items():  # a quoted number is text, as in every other loader ("５" is no number)
-        if name in _RANGES and isinstance(value, str):
-            raise ConfigError(f"{path}: field '{name}': expected a number, got {input_checks.short(value)}")
+    config_from_dict(data, path)  # types and ranges on the values as read: "false" is text, 010 is ten
     try:
-        loaded = yaml_load_typed(schema=_SCHEMA, data=text)
+        loaded = yaml_load_typed(schema=_SCHEMA, data=typed_text(data))
     except OverflowError:  # a huge whole number: the strict check names the field and its range
         config_from_dict(data, path)
         raise ConfigError(f"{path}: a number is beyond the range of a float") from None
