@@ -27,8 +27,9 @@ from cdpr_drake.common import interrupts
 from cdpr_drake.common.errors import CdprError
 from cdpr_drake.common.files import (
     check_output_file,
-    check_output_folder,
+    claim_output_folder,
     finite_or_none,
+    release_folders,
     write_error,
     write_text_atomic,
 )
@@ -97,7 +98,7 @@ def _info(args: argparse.Namespace) -> int:
 
 @_command("simulate")
 def _simulate(args: argparse.Namespace) -> int:
-    check_output_folder(args.out)
+    claim_output_folder(args.out)
     if args.scenario is not None:
         return _simulate_scenario(args)
     robot, traj, space = plan_motion(args.robot, args.waypoints, args.mode, args.space)
@@ -127,7 +128,7 @@ def _run_simulation(args: argparse.Namespace, robot: CableRobot, job) -> int:
     if isinstance(result, LcmResult):
         print(lcm_summary(m, robot, args.out), flush=True)
         return _exit_status(False, bool(m["violations"]), args.allow_violations)
-    print(simulation_summary(m, robot, args.out), flush=True)
+    print(simulation_summary(m, robot, result.folder or args.out), flush=True)
     if args.meshcat and not m["interrupted"]:
         serve_until_interrupted(result.meshcat)
     return _exit_status(m["interrupted"], bool(m["violations"]), args.allow_violations)
@@ -181,7 +182,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, config, out: str) -> dict:
-    check_output_folder(out)
+    claim_output_folder(out)
     if layers is not None and not 1 <= layers <= MAX_LAYERS:
         raise CdprError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
     plan = build_job.load_plan_or_default(plan_file)
@@ -210,7 +211,7 @@ def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, con
         )
     finally:
         bar.close()
-    print(build_job.summary(report, out))
+    print(build_job.summary(report, report.get("results_folder") or out))
     return report
 
 
@@ -229,7 +230,7 @@ def _build(args: argparse.Namespace) -> int:
 
 @_command("demo")
 def _demo(args: argparse.Namespace) -> int:
-    check_output_folder(args.out)
+    claim_output_folder(args.out)
     robot = _robot(args)
     print(robot_summary(robot) + "\n")
     report = _run_build(robot, None, None, None, args.out)
@@ -248,7 +249,7 @@ def _floats(text: str, count: int, what: str) -> np.ndarray:
 
 @_command("workspace")
 def _workspace(args: argparse.Namespace) -> int:
-    check_output_folder(args.out)
+    claim_output_folder(args.out)
     robot = _robot(args)
     orientations = np.deg2rad(np.array([_floats(o, 3, "--orientation") for o in args.orientation or ["0,0,0"]]))
     if np.any(np.abs(orientations) > 2 * np.pi):
@@ -277,7 +278,7 @@ def _workspace(args: argparse.Namespace) -> int:
 
 @_command("trajectory")
 def _trajectory(args: argparse.Namespace) -> int:
-    check_output_folder(args.out)
+    claim_output_folder(args.out)
     for name in ("v_max", "a_max"):
         value = getattr(args, name)
         if value is not None and not 0 < value <= 1e6:
@@ -310,7 +311,7 @@ def _trajectory(args: argparse.Namespace) -> int:
 
 @_command("calibrate")
 def _calibrate(args: argparse.Namespace) -> int:
-    check_output_folder(args.out)
+    claim_output_folder(args.out)
     for name, lo, hi in (("poses", 1, 100_000), ("seed", 0, 2**63 - 1)):
         if not lo <= getattr(args, name) <= hi:
             raise CdprError(f"--{name}: expected {lo} .. {hi}, got {getattr(args, name)}")
@@ -350,7 +351,7 @@ def _sweep(args: argparse.Namespace) -> int:
         row = sweep_job.run_alone(spec, args.run)
         print(json.dumps(finite_or_none(row), indent=2))
         return 0 if not row["error"] else 1
-    check_output_folder(args.out)
+    claim_output_folder(args.out)
     if args.workers is not None:
         if args.scheduler:
             raise CdprError("--workers sizes the local cluster; with --scheduler the workers are the cluster's")
@@ -715,6 +716,7 @@ def main(argv: Sequence[str] | None = None, restore_signals: bool = True) -> int
         print(f"error: interrupted ({name}) before a complete set of results was written", file=sys.stderr)
         return interrupts.exit_code()
     finally:
+        release_folders()  # the --out folders this command locked
         if restore_signals and threading.current_thread() is threading.main_thread():
             for s, handler in previous.items():
                 signal.signal(s, handler)

@@ -1,12 +1,22 @@
-"""Atomic file output: a reader never sees a half-written file."""
+"""File output: atomic (a reader never sees a half-written file), never over what is not ours.
+
+Every output path is checked before anything is written: a regular file or a folder, or nothing there.
+A symbolic link, a FIFO, a device or a socket is refused, and nothing under /dev, /proc or /sys is
+written or renamed over. A result folder is locked while a run writes into it (a second run into it is
+refused, naming the first run's PID), and an interrupted run's set goes beside an earlier complete set,
+into its ``interrupted/`` folder, rather than in its place.
+"""
 
 from __future__ import annotations
 
+import atexit
 import errno
+import fcntl
 import json
 import math
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -22,8 +32,59 @@ def write_text_atomic(path: str, text: str) -> None:
     write_bytes_atomic(path, text.encode("utf-8"))
 
 
+SYSTEM_TREES = ("/dev", "/proc", "/sys")
+"""Folders holding the machine's devices and kernel state: no output is ever written or renamed there."""
+
+MAX_NAME_BYTES = 255
+"""The longest file name (bytes) Linux file systems hold."""
+
+
+def check_replaceable(path: str) -> None:
+    """Refuses (OutputError) to write ``path`` unless nothing is there or it is a regular file.
+
+    A symbolic link (its target would be left alone and the link replaced), a FIFO, a device or a socket
+    is refused, as is any path under /dev, /proc or /sys or a name longer than the file system holds.
+    """
+    _check_name(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    except OSError as e:
+        raise OutputError(f"{path}: cannot be checked ({e.strerror or type(e).__name__})") from None
+    if not stat.S_ISREG(mode):
+        raise OutputError(f"{path}: is {_kind(mode)}, not a regular file; not replaced (give another name)")
+
+
+def _check_name(path: str) -> None:
+    """Refuses a path under the system trees, or with a name the file system cannot hold."""
+    for part in path.split(os.sep):
+        if len(os.fsencode(part)) > MAX_NAME_BYTES:
+            raise OutputError(f"{part[:40]}...: a file name of over {MAX_NAME_BYTES} bytes; give a shorter one")
+    real = os.path.realpath(path)
+    for tree in SYSTEM_TREES:
+        if real == tree or real.startswith(tree + os.sep):
+            raise OutputError(f"{path}: lies under {tree}, the system's; outputs are never written there")
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISLNK(mode):
+        return "a symbolic link"
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a special file"
+
+
 def write_bytes_atomic(path: str, data: bytes) -> None:
-    """Writes ``data`` to ``path`` through a temporary file in the same folder and a rename."""
+    """Writes ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+    ``path`` is checked first and again just before the rename (:func:`check_replaceable`).
+    """
+    check_replaceable(path)
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
@@ -33,6 +94,7 @@ def write_bytes_atomic(path: str, data: bytes) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, file_mode())  # mkstemp makes 0600; give the usual permissions
+        check_replaceable(path)  # a FIFO or a link made meanwhile is not renamed over either
         os.replace(tmp, path)
     except BaseException as e:
         if os.path.exists(tmp):
@@ -48,18 +110,39 @@ def write_error(path: str, e: OSError) -> OutputError:
     return OutputError(f"could not write {path}: {reason}")
 
 
+class StagedSet(str):
+    """The staging folder's path (a str, as os.path.join takes it) and what became of the set.
+
+    ``partial``: the writer sets it True when the set is an interrupted run's. ``folder``: where the set
+    went once the block ended (``out``, or ``out/interrupted`` beside an earlier complete set).
+    """
+
+    partial: bool = False
+    folder: str = ""
+
+
+PARTIAL_FOLDER = "interrupted"
+"""The folder inside a result folder that takes an interrupted run's set when a complete one is there."""
+
+
 @contextmanager
-def staged_results(out: str, marker: str) -> Iterator[str]:
+def staged_results(out: str, marker: str) -> Iterator[StagedSet]:
     """A folder to write a run's result set into; the set replaces ``out``'s only once it is complete.
 
-    Yields a staging folder inside ``out`` (made if need be). When the block ends without an exception,
-    the old ``marker`` (the file whose presence says a set is complete, e.g. metrics.json) is removed, the
-    new files are renamed into ``out`` (renames need no space), and the new marker comes last. When the
-    block raises (a full disk, an error, Ctrl-C), the staging folder is removed and ``out`` keeps the
-    earlier result whole. A write error becomes "could not write FILE: REASON" (:func:`write_error`).
+    Yields a staging folder inside ``out`` (made if need be), while ``out`` is locked
+    (:func:`lock_folder`). When the block ends without an exception, the old ``marker`` (the file whose
+    presence says a set is complete, e.g. metrics.json) is removed, the new files are renamed into
+    ``out`` (renames need no space), and the new marker comes last. A set the writer marks ``partial``
+    (an interrupted run) goes into ``out/interrupted`` instead when ``out`` holds a complete set, so a
+    re-run stopped by Ctrl-C never costs the earlier result. When the block raises (a full disk, an
+    error), the staging folder is removed and ``out`` keeps the earlier result whole. Every file the set
+    would replace is checked first (:func:`check_replaceable`): a link or a FIFO there refuses the set
+    before anything is renamed. A write error becomes "could not write FILE: REASON" (:func:`write_error`).
     """
+    _check_name(out)
     os.makedirs(out, exist_ok=True)
-    staging = tempfile.mkdtemp(dir=out, prefix=".staging-")
+    locked_here = lock_folder(out)
+    staging = StagedSet(tempfile.mkdtemp(dir=out, prefix=".staging-"))
     try:
         try:
             yield staging
@@ -67,14 +150,128 @@ def staged_results(out: str, marker: str) -> Iterator[str]:
             if isinstance(e, OutputError):
                 raise
             raise write_error(e.filename or staging, e) from None
+        target = out
+        if staging.partial and _holds_complete_set(out, marker):
+            target = os.path.join(out, PARTIAL_FOLDER)
+            check_replaceable_folder(target)
+            os.makedirs(target, exist_ok=True)
         names = sorted(os.listdir(staging), key=lambda name: name == marker)  # the marker last
-        old_marker = os.path.join(out, marker)
+        for name in names:
+            if not os.path.isdir(os.path.join(staging, name)):
+                check_replaceable(os.path.join(target, name))
+        old_marker = os.path.join(target, marker)
         if marker in names and os.path.exists(old_marker):
             os.remove(old_marker)
         for name in names:
-            os.replace(os.path.join(staging, name), os.path.join(out, name))
+            os.replace(os.path.join(staging, name), os.path.join(target, name))
+        staging.folder = target
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+        if locked_here:
+            release_folders(out)
+
+
+def _holds_complete_set(out: str, marker: str) -> bool:
+    """True when ``out``'s marker is there and does not say its set was interrupted (an unreadable one
+    counts as complete: it is kept)."""
+    path = os.path.join(out, marker)
+    if not os.path.isfile(path):
+        return False
+    try:
+        with open(path, encoding="utf-8") as f:
+            return json.load(f).get("interrupted") is not True
+    except (OSError, ValueError, AttributeError):
+        return True
+
+
+def check_replaceable_folder(path: str) -> None:
+    """Refuses a folder path that is a link, a file or a special file (nothing there is fine)."""
+    _check_name(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    if not stat.S_ISDIR(mode):
+        raise OutputError(f"{path}: is {_kind(mode)}, not a folder; not written into")
+
+
+# ------------------------------------------------------------------- locks
+LOCK_NAME = ".cdpr-drake.lock"
+"""The file inside a result folder that a writing run holds locked (flock) and that names its PID."""
+
+_held: dict[str, tuple[int, bool]] = {}  # folder (real path) -> (lock fd, whether this process made it)
+
+
+def lock_folder(path: str) -> bool:
+    """Locks the result folder ``path`` for this process until it exits; a second run is refused.
+
+    The lock is an ``flock`` on ``path/.cdpr-drake.lock``, which holds the PID: the kernel drops it when
+    the process ends, however it ends, so a killed run leaves no stale lock. Taking it again in the same
+    process does nothing. Raises OutputError naming the other run's PID when another process holds it.
+    A folder this call had to make is removed at release if nothing was written into it. Returns True
+    when this call took the lock (False: the process held it already).
+    """
+    real = os.path.realpath(path)
+    if real in _held:
+        return False
+    made = not os.path.exists(path)
+    os.makedirs(path, exist_ok=True)
+    lock = os.path.join(path, LOCK_NAME)
+    check_replaceable(lock)
+    for _ in range(10):  # the holder may unlink the file between our open and our flock: open it again
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, file_mode())
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = os.read(fd, 32).decode("ascii", "replace").strip() or "unknown"
+            os.close(fd)
+            raise OutputError(
+                f"{path}: another run (PID {pid}) is writing into this folder; wait for it or give another --out"
+            ) from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    else:
+        raise OutputError(f"{path}: its lock file keeps changing; is another run starting?")
+    os.ftruncate(fd, 0)
+    os.write(fd, f"{os.getpid()}\n".encode())
+    _held[real] = (fd, made)
+    return True
+
+
+def claim_output_folder(path: str) -> str:
+    """:func:`check_output_folder`, then :func:`lock_folder` for the rest of the process: the command
+    line's check before any work, so a second run into the same ``--out`` is refused at once."""
+    check_output_folder(path)
+    lock_folder(path)
+    return path
+
+
+def release_folders(*paths: str) -> None:
+    """Unlocks the folders ``paths`` (default: every folder this process locked; at exit) and removes
+    those the lock made that stayed empty."""
+    wanted = {os.path.realpath(p) for p in paths} if paths else set(_held)
+    for real, (fd, made) in list(_held.items()):
+        if real not in wanted:
+            continue
+        try:
+            os.unlink(os.path.join(real, LOCK_NAME))
+        except OSError:
+            pass
+        os.close(fd)
+        if made:
+            try:
+                os.rmdir(real)
+            except OSError:
+                pass  # not empty: results were written
+        del _held[real]
+
+
+atexit.register(release_folders)
 
 
 def write_json_atomic(path: str, data: Any) -> None:
@@ -113,11 +310,13 @@ def check_output_folder(path: str) -> str:
     """
     if not path:
         raise OutputError("--out: an empty folder name")
+    _check_name(path)
     existing = os.path.abspath(path)
     while not os.path.exists(existing):
         existing = os.path.dirname(existing)
     if not os.path.isdir(existing):
-        where = "is a file" if existing == os.path.abspath(path) else f"lies under {existing}, a file"
+        kind = _kind(os.stat(existing).st_mode) if not os.path.isfile(existing) else "a file"
+        where = f"is {kind}" if existing == os.path.abspath(path) else f"lies under {existing}, {kind}"
         raise OutputError(f"{path}: {where}, not a folder; give --out a folder")
     if existing == os.path.abspath(path):
         try:
@@ -137,6 +336,7 @@ def check_output_file(path: str) -> str:
         raise OutputError("--out: an empty file name; give a file name such as robot.sdf")
     if path.endswith(os.sep) or os.path.isdir(path):
         raise OutputError(f"{path or '--out'}: is a folder; give --out a file name such as robot.sdf")
+    check_replaceable(path)
     check_output_folder(os.path.dirname(os.path.abspath(path)))
     if os.path.exists(path) and not os.access(path, os.W_OK):
         raise OutputError(f"{path}: exists and is read-only")

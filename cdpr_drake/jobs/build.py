@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from cdpr_drake.common import interrupts
-from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.common.files import PARTIAL_FOLDER, StagedSet, staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.construction.checks import BuildCheck, plan_and_check
 from cdpr_drake.construction.plan import BuildingPlan, default_plan_path, load_plan
 from cdpr_drake.construction.sequence import BuildSequence
@@ -80,10 +80,14 @@ def run_build(
     result = simulate_build(robot, sequence, config, meshcat=meshcat, record=True, progress=progress)
     # A signal now waits until the set is written (the report last); it replaces an earlier set only whole.
     with interrupts.deferred(), staged_results(out, "build_report.json") as staging:
-        return _write_results(robot, sequence, check, result, staging, meshcat, t_plan, wall0, config)
+        report = _write_results(robot, sequence, check, result, staging, meshcat, t_plan, wall0, config)
+    report["results_folder"] = staging.folder  # not in the file: out, or out/interrupted beside a complete set
+    return report
 
 
-def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, wall0: float, config) -> dict:
+def _write_results(
+    robot, sequence, check, result, out: StagedSet, meshcat, t_plan: float, wall0: float, config
+) -> dict:
     report_path = os.path.join(out, "build_report.json")
     report = build_report(result)
     report["planning_seconds"] = t_plan
@@ -119,8 +123,16 @@ def _write_results(robot, sequence, check, result, out, meshcat, t_plan: float, 
     edges = np.r_[sequence.trajectory.start_time(), picks[picks < t_end], np.nextafter(t_end, np.inf)]
     plots.simulation_figures(result.log, robot, out, segments=edges, part_name="brick")
     report["interrupted"] = bool(report["interrupted"] or interrupts.received() is not None)
+    out.partial = report["interrupted"]  # beside an earlier complete set, not over it
     write_json_atomic(report_path, report)  # last: its presence says the set is complete
     return report
+
+
+def _kept(out: str) -> str:
+    """The note that an interrupted set went beside an earlier complete one (``out`` is its folder)."""
+    if os.path.basename(os.path.normpath(out)) != PARTIAL_FOLDER:
+        return ""
+    return f" (the earlier complete set in {os.path.dirname(os.path.normpath(out))} is kept)"
 
 
 def summary(report: dict, out: str) -> str:
@@ -137,7 +149,8 @@ def summary(report: dict, out: str) -> str:
     yaw = "-" if report["yaw_error_max_rad"] is None else f"{np.degrees(report['yaw_error_max_rad']):.3f} deg"
     if report["interrupted"]:
         built = (
-            f"INTERRUPTED after {report['sim_seconds']:.1f} s simulated: the results hold what was laid until then\n"
+            f"INTERRUPTED after {report['sim_seconds']:.1f} s simulated: the results hold what was laid until then"
+            f"{_kept(out)}\n"
             f"laid {report['bricks_placed']} of the {report['bricks_planned']} planned bricks of '{report['plan']}' "
             f"with robot '{report['robot']}' ({report['bricks_placed_per_layer']} per layer), "
             f"{report['mortar_laid_m']:.3f} of {report['mortar_length_m']:.3f} m of mortar bead\n"

@@ -15,7 +15,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common import interrupts
 from cdpr_drake.common.errors import CdprError, TrajectoryError
-from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.common.files import PARTIAL_FOLDER, staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.common.input_checks import parse_integer, parse_number, short
 from cdpr_drake.diagrams.controllers import user_controller
 from cdpr_drake.diagrams.lcm_loop import run_over_lcm
@@ -39,10 +39,12 @@ LONG_RUN_S = 300.0
 
 @dataclass(frozen=True)
 class SimulateResult:
-    """The metrics written to metrics.json, and the Meshcat that drew the run (to serve it on)."""
+    """The metrics written to metrics.json, the Meshcat that drew the run (to serve it on) and the folder
+    the set went to (``out``, or ``out/interrupted`` when an interrupted run left an earlier complete set)."""
 
     metrics: dict
     meshcat: Meshcat
+    folder: str = ""
 
 
 def load_settings(path: str | None, robot_name: str | None = None) -> SimulationConfig:
@@ -163,8 +165,9 @@ def simulate_job(
             m["slack_events"], m["max_tension_n"], robot, m["max_position_error_m"], m["tracking_tolerance_m"]
         )
         m["interrupted"] = bool(log.interrupted or interrupts.received() is not None)
+        staging.partial = m["interrupted"]  # beside an earlier complete set, not over it
         write_json_atomic(os.path.join(staging, "metrics.json"), m)
-    return SimulateResult(m, meshcat)
+    return SimulateResult(m, meshcat, staging.folder)
 
 
 def scenario_job(scenario: Scenario, out: str, **kwargs) -> SimulateResult | LcmResult:
@@ -245,6 +248,8 @@ def exit_rule(m: dict, robot: CableRobot) -> str:
 def simulation_summary(m: dict, robot: CableRobot, out: str) -> str:
     """The lines ``cdpr-drake simulate`` prints about a run's metrics."""
     state = "INTERRUPTED: the files hold the run up to the interruption\n" if m["interrupted"] else ""
+    if os.path.basename(os.path.normpath(out)) == PARTIAL_FOLDER and m["interrupted"]:
+        state += f"  (the earlier complete set in {os.path.dirname(os.path.normpath(out))} is kept)\n"
     verdict = f"  LIMITS VIOLATED: {'; '.join(m['violations'])}\n" if m["violations"] else ""
     if not m["slack_events"] and m["min_tension_n"] < float(robot.f_min.min()):
         verdict += (
