@@ -33,6 +33,7 @@ from cdpr_drake.common.files import (
     write_error,
     write_text_atomic,
 )
+from cdpr_drake.common.hosts import listen_host
 from cdpr_drake.common.input_checks import parse_integer, parse_number, short
 from cdpr_drake.common.progress import ProgressBar
 from cdpr_drake.construction.plan import MAX_LAYERS
@@ -99,6 +100,7 @@ def _info(args: argparse.Namespace) -> int:
 @_command("simulate")
 def _simulate(args: argparse.Namespace) -> int:
     claim_output_folder(args.out)
+    listen_host(args.host)  # Meshcat listens there, drawing live or only recording
     if args.scenario is not None:
         return _simulate_scenario(args)
     robot, traj, space = plan_motion(args.robot, args.waypoints, args.mode, args.space)
@@ -131,6 +133,7 @@ def _run_simulation(args: argparse.Namespace, robot: CableRobot, job) -> int:
     print(simulation_summary(m, robot, result.folder or args.out), flush=True)
     if args.meshcat and not m["interrupted"]:
         serve_until_interrupted(result.meshcat)
+        return interrupts.exit_code()  # serving ends only by a signal: 128 + N, as any command it stops
     return _exit_status(m["interrupted"], bool(m["violations"]), args.allow_violations)
 
 
@@ -159,6 +162,7 @@ def _tune(args: argparse.Namespace) -> int:
 
 @_command("teleop")
 def _teleop(args: argparse.Namespace) -> int:
+    listen_host(args.host)
     robot = _robot(args)
     _in_range("duration", args.duration, 0.0, 1e6, " s")
     outcome = teleop_job(robot, args.host, args.duration, announce=lambda text: print(text, flush=True))
@@ -361,6 +365,8 @@ def _sweep(args: argparse.Namespace) -> int:
         raise CdprError(f"--dashboard-port: expected 0 .. 65535, got {args.dashboard_port}")
     if args.scheduler is not None and not args.scheduler.strip():
         raise CdprError("--scheduler: an empty address (expected tcp://host:8786)")
+    if not args.scheduler:
+        listen_host(args.host)  # the local cluster's scheduler, workers and dashboard listen there
     where = (
         f"the Dask scheduler at {args.scheduler}"
         if args.scheduler

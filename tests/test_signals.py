@@ -54,11 +54,14 @@ def test_an_interrupted_simulation_keeps_its_logs_and_says_so(tmp_path, sig, cod
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == code, stderr
     assert "INTERRUPTED" in stdout and "Meshcat is serving" not in stdout
-    metrics = json.loads((out / "metrics.json").read_text())
+    assert f"the earlier complete set in {out} is kept" in stdout
+    assert json.loads((out / "metrics.json").read_text()) == {"interrupted": False, "stale": True}  # kept
+    partial = out / "interrupted"
+    metrics = json.loads((partial / "metrics.json").read_text())
     assert metrics["interrupted"] is True and "stale" not in metrics
     assert 0 < metrics["sim_seconds"] < 120
     for name in ("recording.html", "tensions.png", "diagram.dot"):
-        assert (out / name).exists()
+        assert (partial / name).exists() and not (out / name).exists()
 
 
 def test_an_interrupted_build_reports_what_was_laid(tmp_path):
@@ -97,7 +100,7 @@ def test_meshcat_keeps_serving_until_ctrl_c_and_only_then_prints_its_url(tmp_pat
     assert urlparse(url).port in {port for _, port in sockets} and urlparse(url).hostname in (bound, "localhost")
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 0
+    assert proc.returncode == 130  # stopped by Ctrl-C, as every command a signal stops
     assert "listening for connections" not in stderr
 
 

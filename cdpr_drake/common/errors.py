@@ -60,3 +60,7 @@ class OutputError(CdprError, OSError):
 
 class ExperimentError(CdprError, ValueError):
     """A sweep specification is invalid, or its output folder holds another sweep."""
+
+
+class HostError(CdprError, ValueError):
+    """A server address that is malformed, unknown or not this machine's."""

@@ -15,6 +15,8 @@ from pydrake.geometry import Box, Meshcat, MeshcatParams, Rgba
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.perception import BaseField, Fields, PointCloud
 
+from cdpr_drake.common.errors import HostError
+from cdpr_drake.common.hosts import listen_host
 from cdpr_drake.model.robot import CableRobot
 
 SLACK_RGBA = (0.55, 0.55, 0.55, 0.6)
@@ -37,8 +39,11 @@ def make_meshcat(host: str = "localhost") -> Meshcat:
     """
     logging.getLogger("drake").setLevel(logging.WARNING)
     params = MeshcatParams()
-    params.host = host
-    return Meshcat(params)
+    params.host = listen_host(host, "Meshcat's host")  # a malformed or foreign address is one error first
+    try:
+        return Meshcat(params)
+    except RuntimeError as e:  # "Meshcat failed to open a websocket port": every port in its range taken
+        raise HostError(f"Meshcat could not listen on {host!r}: {str(e).splitlines()[0][:120]}") from None
 
 
 def serve_until_interrupted(meshcat: Meshcat) -> None:
