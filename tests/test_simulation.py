@@ -358,7 +358,10 @@ def test_a_plan_window_keeps_whole_segments_through_the_pad():
     k = trajectory.get_segment_index(0.7)
     assert window.get_number_of_segments() == k + 1
     t = np.linspace(0.0, window.end_time(), 50)
-    assert_allclose(window.vector_values(t), trajectory.vector_values(t), atol=0, rtol=0)
+    # Bit for bit inside the window; at its very end the whole plan evaluates the next segment's start (a
+    # straight line is an exact quintic there, whose end is rounded in the last bit).
+    assert_allclose(window.vector_values(t[:-1]), trajectory.vector_values(t[:-1]), atol=0, rtol=0)
+    assert_allclose(window.vector_values(t[-1:]), trajectory.vector_values(t[-1:]), atol=1e-15, rtol=0)
     with pytest.raises(TrajectoryError, match="before the plan starts"):
         plan_window(trajectory, -3.0)
 

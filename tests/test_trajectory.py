@@ -202,3 +202,47 @@ def test_cli_trajectory_writes_the_winch_csv(tmp_path):
     assert_allclose(data[0, 1:9], inverse_kinematics(SEED, P0), atol=1e-8)
     assert_allclose(data[-1, 1:9], inverse_kinematics(SEED, P1), atol=1e-8)
     assert (out / "cable_lengths.png").stat().st_size > 1000
+
+
+# ------------------------------------------- lines built at once (issue 43, item 4)
+def _geodesic_pose(pose0, pose1, s):
+    """The exact pose a fraction s along the line and SO(3)'s geodesic, by Drake, one sample at a time."""
+    from pydrake.common.eigen_geometry import AngleAxis
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    R0, R1 = RotationMatrix(RollPitchYaw(pose0[3:])), RotationMatrix(RollPitchYaw(pose1[3:]))
+    aa = (R0.inverse() @ R1).ToAngleAxis()
+    R = R0 @ RotationMatrix(AngleAxis(s * aa.angle(), aa.axis()))
+    return np.r_[pose0[:3] + s * (pose1[:3] - pose0[:3]), RollPitchYaw(R).vector()]
+
+
+@pytest.mark.parametrize("kind", ["cubic", "quintic"])
+def test_a_turning_line_stays_within_its_tolerance_of_the_geodesic_between_samples(kind, monkeypatch):
+    from cdpr_drake.planning import trajectories
+
+    monkeypatch.setattr(trajectories, "check_waypoints_reachable", lambda robot, waypoints: None)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        pose0 = np.r_[rng.uniform(-0.05, 0.05, 3), rng.uniform(-0.6, 0.6, 3)]
+        pose1 = np.r_[rng.uniform(-0.05, 0.05, 3), rng.uniform(-0.6, 0.6, 3)]
+        path = task_space_path(SEED, [Waypoint(pose0, 0.0), Waypoint(pose1, 2.0)], kind)
+        assert path.get_number_of_segments() < 400  # as few samples as the tolerance needs, not a fixed 200
+        t = np.linspace(0.0, 2.0, 1001)
+        tau = t / 2.0
+        s = 3 * tau**2 - 2 * tau**3 if kind == "cubic" else 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        exact = np.array([_geodesic_pose(pose0, pose1, si) for si in s]).T
+        assert np.abs(path.vector_values(t) - exact).max() < 2e-9
+
+
+def test_a_line_that_does_not_turn_is_one_exact_polynomial_and_a_yaw_past_pi_keeps_its_branch(monkeypatch):
+    from cdpr_drake.planning import trajectories
+
+    monkeypatch.setattr(trajectories, "check_waypoints_reachable", lambda robot, waypoints: None)
+    a, b, c = np.r_[0, 0, 0.15, 0, 0, 3.3], np.r_[0.05, 0, 0.15, 0, 0, 3.3], np.r_[0.05, 0.02, 0.16, 0, 0, 3.0]
+    path = task_space_path(SEED, [Waypoint(a, 0.0), Waypoint(b, 1.0), Waypoint(c, 2.0)])
+    assert path.getSegmentPolynomialDegree(0) == 5 and path.get_segment_index(0.99) == 0
+    assert_allclose(path.value(0.5).ravel(), a + 0.5 * (b - a), atol=1e-15)  # s(1/2) = 1/2 exactly
+    t = np.linspace(0.0, 2.0, 4001)
+    yaw = path.vector_values(t)[5]
+    assert_allclose(yaw[[0, 2000, -1]], [3.3, 3.3, 3.0], atol=1e-9)  # the waypoints' yaw, not 3.3 - 2 pi
+    assert np.abs(np.diff(yaw)).max() < 1e-3  # continuous: no 2 pi jump where the turning line starts

@@ -96,6 +96,28 @@ def angular_velocity_from_rpy_rate(rpy: np.ndarray, rpy_dot: np.ndarray) -> np.n
     return np.stack([cy * cp * dr - sy * dp, sy * cp * dr + cy * dp, dy - sp * dr], axis=1)
 
 
+def rpy_rate_from_angular_velocity(rpy: np.ndarray, w_W: np.ndarray) -> np.ndarray:
+    """RollPitchYaw rates (N, 3) from rows of rpy (N, 3) and w_WP in W (N, 3): the inverse of
+    :func:`angular_velocity_from_rpy_rate`, as Drake's ``CalcRpyDtFromAngularVelocityInParent`` (one sample),
+    for all rows at once: r' = (cy wx + sy wy) / cp, p' = cy wy - sy wx, y' = wz + sp r'. Pitch at +-pi/2
+    (gimbal lock) has no rates; those rows are not finite."""
+    rpy, w_W = np.atleast_2d(np.asarray(rpy, float)), np.atleast_2d(np.asarray(w_W, float))
+    p, y = rpy[:, 1], rpy[:, 2]
+    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dr = (cy * w_W[:, 0] + sy * w_W[:, 1]) / cp
+    return np.stack([dr, cy * w_W[:, 1] - sy * w_W[:, 0], w_W[:, 2] + sp * dr], axis=1)
+
+
+def rpy_from_rotation_matrices(R: np.ndarray) -> np.ndarray:
+    """RollPitchYaw angles (N, 3) of rotation matrices (N, 3, 3), R = Rz(y) Ry(p) Rx(r), with pitch in
+    [-pi/2, pi/2] and roll and yaw in (-pi, pi], as Drake's ``RollPitchYaw(RotationMatrix)`` away from
+    gimbal lock."""
+    R = np.asarray(R, float)
+    pitch = np.arctan2(-R[:, 2, 0], np.hypot(R[:, 0, 0], R[:, 1, 0]))
+    return np.stack([np.arctan2(R[:, 2, 1], R[:, 2, 2]), pitch, np.arctan2(R[:, 1, 0], R[:, 0, 0])], axis=1)
+
+
 def rotation_error(rpy_a: np.ndarray, rpy_b: np.ndarray) -> Any:
     """Angle (rad) of R_a^T R_b for rows of rpy (N, 3) (or (3,)): the geodesic distance."""
     Ra, Rb = rotation_matrices(np.atleast_2d(rpy_a)), rotation_matrices(np.atleast_2d(rpy_b))

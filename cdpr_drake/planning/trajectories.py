@@ -17,14 +17,21 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis
-from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.math import RotationMatrix
+from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common.errors import TrajectoryError
 from cdpr_drake.control.design import linearize, locked_stiffness_eigenvalues
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics, jacobian
-from cdpr_drake.kinematics.pose import PoseLike, angular_velocity_from_rpy_rate, as_pose_array
+from cdpr_drake.kinematics.pose import (
+    PoseLike,
+    angular_velocity_from_rpy_rate,
+    as_pose_array,
+    rotation_matrices,
+    rpy_from_rotation_matrices,
+    rpy_rate_from_angular_velocity,
+)
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.statics.workspace import capacity_margin, pose_inside_frame
 
@@ -171,63 +178,157 @@ def time_scaling(tau: np.ndarray, kind: str = "quintic") -> tuple[np.ndarray, np
     raise TrajectoryError(f"time_scaling: expected cubic or quintic, got {kind!r}")
 
 
-def _line_segment(pose0, pose1, t0, tf, kind, samples):
-    """Dense Hermite samples of the straight line p0 -> p1 with orientation on SO(3)'s geodesic."""
-    tau = np.linspace(0.0, 1.0, samples)
+LINE_TOLERANCE = 1e-9
+"""How closely (m, rad) a line's cubic Hermite samples follow the line and its geodesic between samples."""
+MIN_LINE_SAMPLES, MAX_LINE_SAMPLES = 9, 1025
+
+
+def _line_segment(pose0, pose1, t0, tf, kind, samples=None):
+    """Cubic Hermite samples of the straight line p0 -> p1 with orientation on SO(3)'s geodesic.
+
+    ``samples``: how many; None: as few as keep the samples within :data:`LINE_TOLERANCE` of the line at
+    every midpoint (a grid doubled until they do; a short move needs tens, a 10 m one a few hundred).
+    """
+    tau, values, rates = _line_samples(pose0, pose1, tf - t0, kind, samples)
+    return PiecewisePolynomial.CubicHermite(t0 + tau * (tf - t0), values, rates)
+
+
+def _line_samples(pose0, pose1, T, kind, samples=None):
+    """tau (n,) in [0, 1], values (6, n) and rates (6, n) (per second) of the line of :func:`_line_segment`."""
+    if samples is not None:
+        tau = np.linspace(0.0, 1.0, samples)
+        return (tau, *_line_values(pose0, pose1, T, kind, tau))
+    # A first grid from the quintic's bound, |f| h^4 / 384 with f up to 360 times the move (m, or rad
+    # for the turn; a cubic time scaling's is smaller); the midpoint check below has the last word.
+    R0, R1 = rotation_matrices(np.stack([pose0[3:], pose1[3:]]))
+    move = max(float(np.linalg.norm(pose1[:3] - pose0[:3])), RotationMatrix(R0.T @ R1).ToAngleAxis().angle())
+    n = int(np.clip(1 + np.ceil((move * 360 / 384 / LINE_TOLERANCE) ** 0.25), MIN_LINE_SAMPLES, MAX_LINE_SAMPLES))
+    tau = np.linspace(0.0, 1.0, n)
+    values, rates = _line_values(pose0, pose1, T, kind, tau)
+    while n < MAX_LINE_SAMPLES:
+        mid = (tau[:-1] + tau[1:]) / 2
+        mid_values, mid_rates = _line_values(pose0, pose1, T, kind, mid)
+        h = T / (n - 1)
+        # The cubic Hermite at each midpoint: the mean of its ends plus h (r0 - r1) / 8.
+        hermite = (values[:, :-1] + values[:, 1:]) / 2 + h * (rates[:, :-1] - rates[:, 1:]) / 8
+        mid_values[3:] += 2 * np.pi * np.round((hermite[3:] - mid_values[3:]) / (2 * np.pi))  # the grid's branch
+        if np.max(np.abs(hermite - mid_values)) <= LINE_TOLERANCE:
+            break
+        n = 2 * n - 1
+        tau = np.linspace(0.0, 1.0, n)
+        values, rates = _interleave(values, mid_values), _interleave(rates, mid_rates)
+    return tau, values, rates
+
+
+def _interleave(grid: np.ndarray, mid: np.ndarray) -> np.ndarray:
+    """Columns of ``grid`` (r, n) with those of ``mid`` (r, n - 1) between them: (r, 2 n - 1)."""
+    out = np.empty((grid.shape[0], 2 * grid.shape[1] - 1))
+    out[:, 0::2], out[:, 1::2] = grid, mid
+    return out
+
+
+def _line_values(pose0, pose1, T, kind, tau):
+    """Values (6, n) and rates (6, n) of the line at tau (n,), all samples at once."""
     s, ds = time_scaling(tau, kind)
-    T = tf - t0
-    R0 = RotationMatrix(RollPitchYaw(pose0[3:]))
-    R1 = RotationMatrix(RollPitchYaw(pose1[3:]))
-    axis_angle = (R0.inverse() @ R1).ToAngleAxis()
+    dp = pose1[:3] - pose0[:3]
+    values, rates = np.empty((6, tau.size)), np.empty((6, tau.size))
+    values[:3] = pose0[:3, None] + np.outer(dp, s)
+    rates[:3] = np.outer(dp, ds / T)
+    R0, R1 = rotation_matrices(np.stack([pose0[3:], pose1[3:]]))
+    axis_angle = RotationMatrix(R0.T @ R1).ToAngleAxis()
     theta, k = axis_angle.angle(), axis_angle.axis()
-    w_W = R0.matrix() @ k * theta  # angular velocity per unit ds, in W
-    values = np.empty((6, samples))
-    rates = np.empty((6, samples))
-    for j in range(samples):
-        values[:3, j] = pose0[:3] + s[j] * (pose1[:3] - pose0[:3])
-        rates[:3, j] = ds[j] / T * (pose1[:3] - pose0[:3])
-        R = R0 @ RotationMatrix(_angle_axis(s[j] * theta, k))
-        rpy = RollPitchYaw(R)
-        values[3:, j] = rpy.vector()
-        rates[3:, j] = rpy.CalcRpyDtFromAngularVelocityInParent(w_W * ds[j] / T)
-    values[3:] = np.unwrap(values[3:], axis=1)
-    return PiecewisePolynomial.CubicHermite(t0 + tau * T, values, rates)
-
-
-def _angle_axis(angle: float, axis: np.ndarray):
-
-    return AngleAxis(angle, axis)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    a = s * theta  # Rodrigues: R0 exp(K a) at every sample
+    R = R0 @ (np.eye(3) + np.sin(a)[:, None, None] * K + (1.0 - np.cos(a))[:, None, None] * (K @ K))
+    rpy = rpy_from_rotation_matrices(R)
+    w_W = (R0 @ k) * theta  # the angular velocity per unit ds, in W
+    rates[3:] = rpy_rate_from_angular_velocity(rpy, np.outer(ds / T, w_W)).T
+    values[3:] = np.unwrap(rpy.T, axis=1)
+    # Start on the waypoint's own branch (yaw 190 deg stays 190, not -170) when it is a multiple of 2 pi away.
+    turns = 2 * np.pi * np.round((pose0[3:] - values[3:, 0]) / (2 * np.pi))
+    if np.allclose(values[3:, 0] + turns, pose0[3:], rtol=0.0, atol=1e-9):
+        values[3:] += turns[:, None]
+    return values, rates
 
 
 def task_space_path(
     robot: CableRobot,
     waypoints: Sequence[Waypoint],
     time_scaling_kind: str = "quintic",
-    samples_per_segment: int = 200,
+    samples_per_segment: int | None = None,
 ) -> PiecewisePolynomial:
     """A pose trajectory [p; rpy] (6 rows) through the waypoints.
 
     Runs between stops: with two waypoints, a straight line in task space with
     cubic or quintic time scaling and the orientation on SO(3)'s geodesic
     (exactly on the line; the rpy rows are dense cubic Hermite samples of the
-    geodesic, within 1e-9 rad of it). A run through "through" waypoints is a
+    geodesic; as many samples as keep them within :data:`LINE_TOLERANCE` of the line at every
+    midpoint, or ``samples_per_segment``). A run through "through" waypoints is a
     C2 cubic spline in position and roll-pitch-yaw (smooth, not straight).
     """
     if time_scaling_kind not in TIME_SCALINGS:
         raise TrajectoryError(f"time_scaling: expected cubic or quintic, got {time_scaling_kind!r}")
     _check_times(waypoints)
     check_waypoints_reachable(robot, waypoints)
-    pieces = []
+    pieces: list[PiecewisePolynomial] = []
+    turning: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # consecutive lines that turn: one Hermite
+    straight: list[tuple[np.ndarray, float, float]] = []  # consecutive lines that do not: exact polynomials
+
+    def flush() -> None:
+        if turning:
+            pieces.append(_hermite_of(turning))
+            turning.clear()
+        if straight:
+            pieces.append(
+                PiecewisePolynomial([m for m, _, _ in straight], [straight[0][1]] + [t for *_, t in straight])
+            )
+            straight.clear()
+
     for idx in stop_runs(waypoints):
-        if len(idx) == 2:
-            a, b = waypoints[idx[0]], waypoints[idx[1]]
-            pieces.append(_line_segment(a.pose, b.pose, a.time, b.time, time_scaling_kind, samples_per_segment))
+        a, b = waypoints[idx[0]], waypoints[idx[-1]]
+        if len(idx) == 2 and samples_per_segment is None and np.array_equal(a.pose[3:], b.pose[3:]):
+            if turning:
+                flush()
+            straight.append((_straight_line(a.pose, b.pose, b.time - a.time, time_scaling_kind), a.time, b.time))
+        elif len(idx) == 2:
+            if straight:
+                flush()
+            tau, values, rates = _line_samples(a.pose, b.pose, b.time - a.time, time_scaling_kind, samples_per_segment)
+            first = 1 if turning else 0  # the previous line ended here, at rest, at the same pose
+            turning.append((a.time + tau[first:] * (b.time - a.time), values[:, first:], rates[:, first:]))
         else:
+            flush()
             times = np.array([waypoints[i].time for i in idx])
             poses = np.array([waypoints[i].pose for i in idx]).T
             poses[3:] = np.unwrap(poses[3:], axis=1)
             pieces.append(_spline_through(times, poses))
+    flush()
     return with_space(_concatenate(pieces), "task")
+
+
+_SCALING_COEFFICIENTS = {"cubic": [0.0, 0.0, 3.0, -2.0], "quintic": [0.0, 0.0, 0.0, 10.0, -15.0, 6.0]}
+"""s(tau) of :func:`time_scaling` as polynomial coefficients, lowest power first."""
+
+
+def _straight_line(pose0: np.ndarray, pose1: np.ndarray, T: float, kind: str) -> np.ndarray:
+    """The (6, 1) polynomials, in time from the line's start, of a line that does not turn: exact (the
+    position is p0 + (p1 - p0) s(t / T); the angles are pose0's)."""
+    scale = np.array(_SCALING_COEFFICIENTS[kind]) / T ** np.arange(len(_SCALING_COEFFICIENTS[kind]))
+    rows = [
+        Polynomial(np.r_[p0 + dp * scale[0], dp * scale[1:]])
+        for p0, dp in zip(pose0[:3], pose1[:3] - pose0[:3], strict=True)
+    ]
+    rows += [Polynomial([float(angle)]) for angle in pose0[3:]]
+    return np.array(rows, dtype=object).reshape(6, 1)
+
+
+def _hermite_of(lines: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> PiecewisePolynomial:
+    """One cubic Hermite through the (times, values, rates) samples of consecutive lines."""
+    values = np.hstack([v for _, v, _ in lines])
+    values[3:] = np.unwrap(values[3:], axis=1)  # one branch of the angles along the whole run of lines
+    return PiecewisePolynomial.CubicHermite(
+        np.concatenate([t for t, _, _ in lines]), values, np.hstack([r for _, _, r in lines])
+    )
 
 
 def stop_and_go_path(
@@ -262,10 +363,8 @@ def stop_and_go_path(
             rates = np.outer(p1 - p0, ds / T)
             t = times[k] + tau * T
         else:
-            piece = _line_segment(p0, p1, times[k], times[k + 1], time_scaling_kind, samples)
-            t = np.array(piece.get_segment_times())
-            values = np.hstack([piece.value(ti) for ti in t])
-            rates = np.hstack([piece.derivative(1).value(ti) for ti in t])
+            tau, values, rates = _line_samples(p0, p1, T, time_scaling_kind, samples)
+            t = times[k] + tau * T
         first = 0 if k == 0 else 1  # the previous line ended here, at rest
         t_all.append(t[first:])
         v_all.append(values[:, first:])
