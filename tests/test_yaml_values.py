@@ -159,3 +159,23 @@ def test_a_quoted_or_yaml_1_1_boolean_is_no_boolean_in_a_scenario(tmp_path, text
     path.write_text(f"hardware: {{enabled: {text}}}\n")
     with pytest.raises(ConfigError, match="field 'enabled': expected true or false"):
         load_scenario(str(path))
+
+
+def test_a_count_over_its_cap_is_refused_while_the_file_is_parsed_not_after(tmp_path):
+    """20,000 waypoints: refused at the 10,001st by the event count, before any value is built (issue 43)."""
+    path = tmp_path / "waypoints.yaml"
+    path.write_text("waypoints:\n" + "".join(f"  - {{xyz: [0, 0, 0.15], time: {k}}}\n" for k in range(20_000)))
+    with pytest.raises(CdprError, match=r"a list at line 10002 holds more than 10000 items.*waypoints"):
+        load_waypoints(str(path))
+    robot = tmp_path / "robot.yaml"
+    robot.write_text("name: big\nnotes: [" + ", ".join("1" for _ in range(30_000)) + "]\n")
+    with pytest.raises(CdprError, match=r"holds more than 20000 values \(at line 2\)"):
+        CableRobot.load(str(robot))
+
+
+@pytest.mark.parametrize("text", ["x: [" * 40 + "]" * 40, "x: " + "{a: " * 40 + "1" + "}" * 40])
+def test_deep_nesting_is_refused_by_the_event_count(tmp_path, text):
+    path = tmp_path / "robot.yaml"
+    path.write_text(text + "\n")
+    with pytest.raises(CdprError, match="nested deeper than 32 levels"):
+        CableRobot.load(str(path))

@@ -258,22 +258,36 @@ class _Refused(Exception):
     """A YAML document this program will not read (the message says why)."""
 
 
-def load_yaml(path: str, error: type[CdprError], limits: tuple[int, int] = (MAX_FILE_BYTES, MAX_NODES)) -> Any:
-    """Reads a YAML file with :func:`read_text` and :func:`parse_yaml`; ``limits``: (bytes, values) caps."""
+def load_yaml(
+    path: str,
+    error: type[CdprError],
+    limits: tuple[int, int] = (MAX_FILE_BYTES, MAX_NODES),
+    max_items: tuple[int, str] | None = None,
+) -> Any:
+    """Reads a YAML file with :func:`read_text` and :func:`parse_yaml`; ``limits``: (bytes, values) caps;
+    ``max_items``: (count, what) the most items any list may hold, and what they are (for the message)."""
     max_bytes, max_nodes = limits
-    return parse_yaml(read_text(path, error, max_bytes), path, error, max_nodes)
+    return parse_yaml(read_text(path, error, max_bytes), path, error, max_nodes, max_items)
 
 
-def parse_yaml(text: str, source: str, error: type[CdprError], max_nodes: int = MAX_NODES) -> Any:
+def parse_yaml(
+    text: str,
+    source: str,
+    error: type[CdprError],
+    max_nodes: int = MAX_NODES,
+    max_items: tuple[int, str] | None = None,
+) -> Any:
     """The document in ``text``: safe tags only, unique keys, bounded depth and size.
 
-    At most ``max_nodes`` values, counted while parsing and again once the
-    aliases are expanded. Raises ``error`` whose message starts with
-    ``source`` for any YAML the loader refuses or cannot parse.
+    At most ``max_nodes`` values and, with ``max_items`` (count, what), at most count items in any list,
+    counted first by libyaml's event parser (compiled: a file of 20,000 waypoints is refused in a fraction
+    of a second, where reading it took 10 s) and again once the aliases are expanded. Raises ``error``
+    whose message starts with ``source`` for any YAML the loader refuses or cannot parse.
     """
+    _prescan(text, source, error, max_nodes, max_items)
     loader = None
     try:
-        loader = _StrictLoader(text, max_nodes)  # its reader refuses control characters at once
+        loader = _loader(text, max_nodes)
         data = loader.get_single_data()
     except _Refused as e:
         raise error(f"{source}: {e}") from None
@@ -284,11 +298,81 @@ def parse_yaml(text: str, source: str, error: type[CdprError], max_nodes: int = 
         raise error(f"{source}: not valid YAML{where} ({short(str(problem), 80)})") from None
     except (RecursionError, MemoryError):
         raise error(f"{source}: too deeply nested or too large to read") from None
+    except UnicodeError:  # a lone surrogate in a string not read from a file
+        raise error(f"{source}: not valid Unicode text") from None
     finally:
         if loader is not None:
             loader.dispose()
     _check_size(data, source, error, max_nodes)
     return data
+
+
+def _loader(text: str, max_nodes: int) -> _StrictLoader:
+    """The strict loader on libyaml's compiled parser when PyYAML has it (three times faster: 10,000
+    waypoints in 2 s, not 6), else on PyYAML's own. The compiled parser composes the document without
+    :meth:`_StrictLoader.compose_node`; :func:`_prescan` has counted its values and depth already."""
+    if getattr(yaml, "__with_libyaml__", False):
+        return _CompiledStrictLoader(text, max_nodes)
+    return _StrictLoader(text, max_nodes)  # its reader refuses control characters at once
+
+
+if getattr(yaml, "__with_libyaml__", False):
+
+    class _CompiledStrictLoader(yaml.cyaml.CParser, _StrictLoader):  # type: ignore[misc]
+        """:class:`_StrictLoader`'s constructors and YAML 1.2 resolvers on libyaml's parser."""
+
+        def __init__(self, stream: str, max_nodes: int = MAX_NODES) -> None:
+            yaml.cyaml.CParser.__init__(self, stream)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+            self._depth, self._nodes, self._max_nodes = 0, 0, max_nodes
+
+
+def _prescan(text: str, source: str, error: type[CdprError], max_nodes: int, max_items: tuple[int, str] | None) -> None:
+    """Counts the document's values and each list's items from its events, before anything is built.
+
+    Uses libyaml's compiled parser when PyYAML has it (the wheels do); a syntax error is left to the
+    strict loader, which names its line.
+    """
+    if not getattr(yaml, "__with_libyaml__", False):
+        return
+    try:
+        text.encode("utf-8")
+    except UnicodeError:
+        raise error(f"{source}: not valid Unicode text") from None
+    nodes, depth, items = 0, 0, [0]  # items: the item count of each open list (0 stands for a mapping)
+    lists = [False]
+    try:
+        for event in yaml.parse(text, Loader=yaml.CSafeLoader):
+            if isinstance(event, yaml.NodeEvent):
+                nodes += 1
+                if lists[-1]:
+                    items[-1] += 1
+                    if max_items is not None and items[-1] > max_items[0]:
+                        count, what = max_items
+                        raise _Refused(
+                            f"a list at line {event.start_mark.line + 1} holds more than {count} items, more than "
+                            f"the {count} {what} such a file may hold; not read"
+                        )
+                if nodes > max_nodes:
+                    raise _Refused(
+                        f"holds more than {max_nodes} values (at line {event.start_mark.line + 1}); "
+                        "far more than such a file needs, not read"
+                    )
+            if isinstance(event, yaml.SequenceStartEvent | yaml.MappingStartEvent):
+                depth += 1
+                if depth > MAX_DEPTH:
+                    raise _Refused(f"nested deeper than {MAX_DEPTH} levels at line {event.start_mark.line + 1}")
+                lists.append(isinstance(event, yaml.SequenceStartEvent))
+                items.append(0)
+            elif isinstance(event, yaml.SequenceEndEvent | yaml.MappingEndEvent):
+                depth -= 1
+                lists.pop()
+                items.pop()
+    except _Refused as e:
+        raise error(f"{source}: {e}") from None
+    except yaml.YAMLError:
+        return  # the strict loader reads it again and says where it is wrong
 
 
 def _check_size(data: Any, source: str, error: type[CdprError], max_nodes: int) -> None:

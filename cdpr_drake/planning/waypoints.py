@@ -124,7 +124,8 @@ def plan_from_dict(data, source: str = "waypoints") -> WaypointPlan:
 
 def load_waypoints(path: str) -> WaypointPlan:
     """Reads a waypoint YAML file (the strict safe loader of :mod:`cdpr_drake.common.input_checks`)."""
-    return plan_from_dict(input_checks.load_yaml(path, TrajectoryError), source=path)
+    data = input_checks.load_yaml(path, TrajectoryError, max_items=(MAX_WAYPOINTS, "waypoints"))
+    return plan_from_dict(data, source=path)
 
 
 def timing_limits(plan: WaypointPlan, **overrides) -> TimingLimits:
