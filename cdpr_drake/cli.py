@@ -123,6 +123,7 @@ def _run_simulation(args: argparse.Namespace, robot: CableRobot, job) -> int:
             announce=lambda text: print(text, flush=True),
             allow_violations=args.allow_violations,
             meshcat_host=args.host,
+            long=args.long,
         )
     finally:
         bar.close()
@@ -534,6 +535,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument(
         "--meshcat", action="store_true", help="print the Meshcat URL and keep serving after the run until Ctrl-C"
+    )
+    sim.add_argument(
+        "--long", action="store_true", help="run even when the run is expected to take over an hour (default: refuse)"
     )
     sim.add_argument(
         "--host",

@@ -93,7 +93,7 @@ def test_robot_fields_are_typed_and_ranged(tmp_path, field, value, match):
         ('feedforward: "maybe"\n', "field 'feedforward': expected true or false, got 'maybe'"),
         ("kp: true\n", "field 'kp': expected a number, a list of numbers or \"auto\", got True"),
         ("control_period: 1e400\n", "field 'control_period': expected a finite number"),
-        ("control_period: 100.0\n", r"out of range \(0, 1\] s"),
+        ("control_period: 100.0\n", r"out of range \[1e-05, 1\] s"),
         ("encoder_counts: 4096.5\n", "expected a whole number"),
     ],
 )
@@ -600,3 +600,31 @@ def test_a_file_that_is_no_mapping_is_not_echoed(tmp_path, capsys):
 def test_an_orientation_in_other_than_ascii_digits_is_refused(tmp_path, capsys, text):
     assert main(["workspace", "--orientation", text, "--out", str(tmp_path / "out")]) == 2
     assert "--orientation" in _one_error_line(capsys)
+
+
+def test_a_run_expected_past_an_hour_is_refused_before_any_work_unless_asked_for(tmp_path, capsys):
+    """A scenario t_final of 1e5 s is 1e8 control ticks, about 4 h here: one line, at once (issue 43)."""
+    import time
+
+    from cdpr_drake import cli
+
+    scenario = tmp_path / "long.yaml"
+    scenario.write_text("t_final: 1.0e+5\n")
+    t0 = time.perf_counter()
+    assert cli.main(["simulate", "--scenario", str(scenario), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "runs over an hour are refused unless asked for: --long" in err and err.count("\n") == 1
+    assert time.perf_counter() - t0 < 10.0
+    scenario.write_text("t_final: 1.0e+9\n")
+    assert cli.main(["simulate", "--scenario", str(scenario), "--out", str(tmp_path / "o")]) == 2
+    assert "field 't_final': 1e+09 s is out of range (0, 1e+06] s" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("text", "field"), [("control_period: 1e-9\n", "control_period"), ("time_step: 1e-9\n", "time_step")]
+)
+def test_a_period_no_run_could_finish_is_out_of_range(tmp_path, text, field):
+    path = tmp_path / "config.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=f"field '{field}': 1e-09 s is out of range"):
+        load_config(str(path))

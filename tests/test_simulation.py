@@ -392,3 +392,22 @@ def test_the_precomputed_ik_is_refused_with_faults():
     faults = FaultSchedule((Fault("cable_break", 1, 0.5),))
     with pytest.raises(ConfigError, match="supervisor"):
         build_diagram(SEED, default_trajectory(SEED, duration=0.5), SimulationConfig(ik="precomputed"), faults=faults)
+
+
+# ------------------------------------- events between cable steps (issue 43, item 4)
+@pytest.mark.parametrize(
+    ("name", "value"), [("log_period", 1e-4), ("log_period", 2.5e-3), ("estimator_period", 1.5e-3)]
+)
+def test_an_event_period_between_cable_steps_is_refused_before_the_run(name, value):
+    """A log every 0.1 ms against the 1 ms step split every plant step: 0.18 m of error, NaN with drawing."""
+    with pytest.raises(ConfigError, match=f"field '{name}': .* is not a whole multiple of the cable step 0.001 s"):
+        build_diagram(SEED, default_trajectory(SEED, duration=0.5, hold=0.1), SimulationConfig(**{name: value}))
+
+
+def test_the_drawing_period_is_a_whole_number_of_cable_steps():
+    config = SimulationConfig(time_step=1e-3, visual_fps=30.0)
+    assert config.drawing_period() == pytest.approx(0.033, abs=1e-15)
+    assert SimulationConfig(time_step=1e-2, control_period=1e-2, visual_fps=1000.0).drawing_period() == 1e-2
+    assert SimulationConfig(time_step=2.5e-4, control_period=1e-3, visual_fps=10.0).drawing_period() == pytest.approx(
+        0.1
+    )

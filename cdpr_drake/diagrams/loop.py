@@ -349,7 +349,7 @@ def _assemble(
             "carried_brick_visualizer",
             CarriedBrickVisualizer(
                 meshcat,
-                config.visual_fps,
+                1.0 / config.drawing_period(),
                 record,
                 tool_length,
                 np.array([0.0, 0.0, robot.platform_box[0][2]]),

@@ -202,10 +202,10 @@ def make_station(
         outputs["estimator_cold_restarts"] = fk.GetOutputPort("cold_restarts")
     if meshcat is not None:
         MeshcatVisualizer.AddToBuilder(
-            builder, parts.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1.0 / config.visual_fps)
+            builder, parts.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=config.drawing_period())
         ).set_name("meshcat_visualizer")
         cables = builder.AddNamedSystem(
-            "cable_visualizer", CableVisualizer(meshcat, robot, config.visual_fps, record=record)
+            "cable_visualizer", CableVisualizer(meshcat, robot, 1.0 / config.drawing_period(), record=record)
         )
         builder.Connect(plant.get_state_output_port(), cables.GetInputPort("plant_state"))
         builder.Connect(winch_outputs["cable_tensions"], cables.GetInputPort("tensions"))

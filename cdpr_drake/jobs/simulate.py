@@ -14,7 +14,7 @@ from pydrake.geometry import Meshcat
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common import interrupts
-from cdpr_drake.common.errors import CdprError, TrajectoryError
+from cdpr_drake.common.errors import CdprError, ConfigError, TrajectoryError
 from cdpr_drake.common.files import PARTIAL_FOLDER, staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.common.input_checks import parse_integer, parse_number, short
 from cdpr_drake.diagrams.controllers import user_controller
@@ -35,6 +35,23 @@ WALL_SECONDS_PER_CABLE_STEP = 150e-6
 """About what one cable step of an 8-cable station costs on a 2-core machine with drawing (s), for the note."""
 LONG_RUN_S = 300.0
 """A run expected to take longer than this (s) is announced before it starts."""
+MAX_RUN_S = 3600.0
+"""A run expected to take longer than this (s) is refused unless asked for (``long``, ``--long``)."""
+
+
+def expected_wall_seconds(steps: float, n_cables: int) -> float:
+    """About what ``steps`` cable steps of an ``n_cables`` station take here, with drawing (s): generous, so a
+    refusal is never a surprise."""
+    return steps * WALL_SECONDS_PER_CABLE_STEP * n_cables / 8
+
+
+def check_run_length(seconds: float, steps: float, long: bool, what: str) -> None:
+    """Refuses (ConfigError) a run ``seconds`` would take past :data:`MAX_RUN_S` unless ``long``."""
+    if seconds > MAX_RUN_S and not long:
+        raise ConfigError(
+            f"this run would take about {seconds / 3600:.3g} h ({steps:.3g} {what}); runs over an hour are refused "
+            "unless asked for: --long (long=True) runs it, or shorten the plan, or lengthen the cable step"
+        )
 
 
 @dataclass(frozen=True)
@@ -108,6 +125,7 @@ def simulate_job(
     progress=None,
     announce=print,
     allow_violations: bool = False,
+    long: bool = False,
     controller: str = "",
     t_final: float | None = None,
     meshcat_host: str = "localhost",
@@ -128,6 +146,9 @@ def simulate_job(
     ``module:function`` (:func:`cdpr_drake.diagrams.controllers.controller_factory`).
     ``meshcat_host``: the address Meshcat listens on (this machine only by default).
     """
+    t_end = trajectory.end_time() + 0.5 if t_final is None else t_final
+    ticks = (t_end - trajectory.start_time()) / config.control_period  # before the design: at least one step a tick
+    check_run_length(expected_wall_seconds(ticks, robot.n_cables), ticks, long, "control ticks")
     if faults is not None:
         faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
     report = check_trajectory(robot, trajectory, space, loop_bandwidth_hz=None, cable_model=config.nominal_cable_model)
@@ -144,9 +165,9 @@ def simulate_job(
         robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults,
         controller=system, t_final=t_final,
     )  # fmt: skip
-    t_end = trajectory.end_time() + 0.5 if t_final is None else t_final
     steps = (t_end - trajectory.start_time()) / station.config.number("time_step")
-    expected = steps * WALL_SECONDS_PER_CABLE_STEP * robot.n_cables / 8
+    expected = expected_wall_seconds(steps, robot.n_cables)
+    check_run_length(expected, steps, long, "cable steps")
     if expected > LONG_RUN_S and station.loop is not None:
         announce(
             f"note: the cable step this robot's modes allow is {station.config.number('time_step'):.3g} s "
@@ -186,6 +207,9 @@ def scenario_job(scenario: Scenario, out: str, **kwargs) -> SimulateResult | Lcm
             )
         if faults is not None or scenario.controller:
             raise CdprError("scenario hardware: faults and a user's controller run in the direct loop only")
+        t_end = traj.end_time() + 0.5 if scenario.t_final is None else scenario.t_final
+        ticks = (t_end - traj.start_time()) / config.control_period
+        check_run_length(expected_wall_seconds(ticks, robot.n_cables), ticks, kwargs.get("long", False), "ticks")
         return lcm_job(robot, traj, space, config, out, scenario.hardware.lcm_url, scenario.t_final)
     return simulate_job(robot, traj, space, config, out, faults=faults, controller=scenario.controller,
                         t_final=scenario.t_final, **kwargs)  # fmt: skip

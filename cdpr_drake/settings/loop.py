@@ -197,6 +197,7 @@ def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
             f"time_step {config.time_step:g} s: the cables and spools of '{robot.name}' are unstable at this step "
             f"(the largest stable step is {stable:.3g} s; time_step: auto takes {auto:.3g} s)"
         )
+    config.check_event_periods()
     if config.encoder_counts == "auto":
         config = config.replace(encoder_counts=auto_encoder_counts(robot, poses, tensions))
     if config.tracking_tolerance == "auto":

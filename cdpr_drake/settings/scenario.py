@@ -15,6 +15,7 @@ file leaves out are the robot's shipped settings (or the defaults), as for
 
 # No "from __future__ import annotations": yaml_load_typed reads the dataclasses' annotations as types.
 import dataclasses
+import math
 import os
 import typing
 
@@ -76,6 +77,8 @@ class Scenario:
 
 
 _FIELDS = {f.name for f in dataclasses.fields(Scenario)}
+MAX_T_FINAL = 1e6
+"""The latest a scenario may run to (s), as a waypoint's time: beyond it a value is a typo."""
 
 
 def _schema() -> type:
@@ -129,6 +132,9 @@ def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationCo
     if values["waypoints"]:
         values["waypoints"] = _relative(values["waypoints"], folder)
     scenario = Scenario(**values)
+    if scenario.t_final is not None and not 0 < scenario.t_final <= MAX_T_FINAL:
+        what = "is out of range" if math.isfinite(scenario.t_final) else "is not a finite time; expected one in"
+        raise ConfigError(f"{path}: field 't_final': {scenario.t_final:.6g} s {what} (0, {MAX_T_FINAL:g}] s")
     scenario.config()  # the settings' ranges, now, naming the file
     for name, allowed in (("mode", ("", "stop", "through")), ("space", ("", "task", "cable"))):
         if values[name] not in allowed:

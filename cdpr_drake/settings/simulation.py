@@ -163,6 +163,32 @@ class SimulationConfig:
             raise ConfigError(f"field '{name}': {input_checks.short(value)} is not resolved to one number")
         return float(value)
 
+    def drawing_period(self) -> float:
+        """The drawing's period (s): 1 / visual_fps rounded to a whole number of cable steps (at least one),
+        so that a frame never falls between two steps (:meth:`check_event_periods`). Needs the step resolved."""
+        h = self.number("time_step")
+        return h * max(1, round(1.0 / (self.visual_fps * h)))
+
+    def check_event_periods(self) -> None:
+        """Refuses a log or estimator period that is not a whole multiple of the resolved cable step.
+
+        An event between two cable steps splits the plant's integration step while the cables' force stays
+        held from the step's start, which feeds energy into the stiff cable modes (docs/simulation.md): on
+        the seed's default move a log period of 0.1 ms against the 1 ms step gave 0.18 m of error, and a
+        NaN force with drawing. The drawing's period is rounded instead (:meth:`drawing_period`).
+        """
+        h = self.number("time_step")
+        for name in ("log_period", "estimator_period"):
+            period = float(getattr(self, name))
+            ratio = period / h
+            if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0):
+                k = max(1, round(ratio))
+                raise ConfigError(
+                    f"field '{name}': {period:g} s is not a whole multiple of the cable step {h:.6g} s (an event "
+                    f"between cable steps splits the plant's step and feeds energy into the cables); use "
+                    f"{k * h:.6g} s or another multiple"
+                )
+
     def per_cable(self, name: str) -> list[float]:
         """The gains ``name`` as a list, resolved (one per cable after :func:`cdpr_drake.settings.loop.setup_loop`)."""
         value = getattr(self, name)
@@ -185,7 +211,7 @@ class SimulationConfig:
 
 
 _RANGES: dict[str, tuple[float, float, str]] = {
-    "control_period": (0.0, 1.0, "s"),
+    "control_period": (1e-5, 1.0, "s"),  # 100 kHz at most: a servo drive's loop, not a typo's 1e-9
     "ct_damping": (0.05, 10.0, ""),
     "ct_regularization": (0.0, 10.0, ""),
     "ea_error": (-0.9, 10.0, ""),
@@ -199,7 +225,7 @@ _RANGES: dict[str, tuple[float, float, str]] = {
 }
 """The range [lo, hi] and unit of each numeric setting (beyond it a value is a typo)."""
 _AUTO_RANGES: dict[str, tuple[float, float, str]] = {
-    "time_step": (0.0, 1.0, "s"),
+    "time_step": (1e-6, 1.0, "s"),
     "ct_frequency_hz": (0.0, 1e4, "Hz"),
     "tracking_tolerance": (0.0, 1e6, "m"),
     "tension_margin": (0.0, 1e6, "N"),
@@ -236,7 +262,6 @@ def _gain(value, name: str, lo: float, hi: float, unit: str):
 
 
 _POSITIVE = {
-    "control_period",
     "velocity_filter_hz",
     "log_period",
     "estimator_period",
