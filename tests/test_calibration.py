@@ -330,3 +330,19 @@ def test_random_data_is_no_fit_and_no_numpy_error():
         robot, L, d, cal.random_laser_rig(robot, rng), allow_unidentifiable=True
     ).fit_ok
     assert not cal.calibrate_self(robot, L, allow_unidentifiable=True).fit_ok
+
+
+@pytest.mark.parametrize("lasers", ["three", "none"])
+def test_random_rows_give_up_at_once_with_fit_ok_false(lasers):
+    """Rows that are no poses of the robot: no start is run, fit_ok is False (20,000 rows ran past 240 s)."""
+    rng = np.random.default_rng(11)
+    rows = 400
+    L = rng.uniform(0.1, 0.8, (rows, SEED.n_cables))
+    if lasers == "none":
+        result = cal.calibrate_self(SEED, L)
+    else:
+        rig = cal.laser_rig(lasers, SEED)
+        result = cal.calibrate_laser_plane(SEED, L, rng.uniform(0.0, 0.3, (rows, len(rig))), rig)
+    assert not result.fit_ok and result.starts_tried == 0 and result.iterations == 0
+    assert "far from the model" in result.start
+    assert result.lengths_rms > 0.05 * float(np.linalg.norm(SEED.frame_box[1] - SEED.frame_box[0]))

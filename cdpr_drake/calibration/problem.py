@@ -722,6 +722,9 @@ def solve_from_starts(
     """
     best: tuple[Solution, str, np.ndarray] | None = None
     solver = _solver_of(problem)
+    hopeless = _far_from_the_model(problem)
+    if hopeless is not None:  # not this robot's data: no start is run (random rows took minutes to fail)
+        return hopeless
     tried = 0
     for i, start in enumerate(starts):
         share = (lambda f, i=i: progress((i + f) / len(starts))) if progress else None
@@ -749,6 +752,25 @@ def solve_from_starts(
             solution = again
     best = (solution, best[1], best[2])
     return (*best, tried)
+
+
+GIVE_UP_FRACTION = 0.05
+"""The data are not this robot's when the nominal model's FK poses leave length residuals with an RMS above
+this fraction of the frame's diagonal: anchor errors are millimetres, not a twentieth of the frame (the
+seed's 44 mm). Random rows leave a tenth of a metre and more."""
+
+
+def _far_from_the_model(problem: JointProblem):
+    """(the start, its name, z0, 0 starts tried) when the rows are far from any pose of the nominal model
+    (:data:`GIVE_UP_FRACTION`), else None: the fit gives up at once, with ``fit_ok`` False."""
+    z0 = problem.z0
+    _, lengths = problem.rms(z0)  # the readings' start depends on the rig's own start, not on the data
+    lo, hi = problem.robot.frame_box
+    limit = GIVE_UP_FRACTION * float(np.linalg.norm(hi - lo))
+    if np.isfinite(lengths) and lengths <= limit:
+        return None
+    cost = float(0.5 * np.sum(problem.residual(z0) ** 2))
+    return Solution(z0, 0, cost, False), f"the data are far from the model (RMS above {limit:.3g} m)", z0, 0
 
 
 def solve_and_report(

@@ -96,8 +96,9 @@ def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=N
         lines.append(
             f"ERROR: no robot fits these data (readings RMS {result.readings_rms * 1e3:.4f} mm, lengths RMS "
             f"{result.lengths_rms * 1e3:.4f} mm, above 3 x the stated noise of {job.reading_noise * 1e3:g} and "
-            f"{job.length_noise * 1e3:g} mm, from {result.starts_tried} starts): do not use this fit; no "
-            "calibrated robot was written"
+            f"{job.length_noise * 1e3:g} mm, "
+            + (f"from {result.starts_tried} starts" if result.starts_tried else f"{result.start}, so no fit was run")
+            + "): do not use this fit; no calibrated robot was written"
         )
     lines.append(f"residual RMS {result.residual_rms_before * 1e3:.4f} mm -> {result.residual_rms_after * 1e3:.4f} mm")
     if true_robot is not None:
