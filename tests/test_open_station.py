@@ -296,3 +296,79 @@ def test_a_users_controller_factory_runs_from_a_scenario_and_bad_ones_are_refuse
         capsys.readouterr()
         assert main(["simulate", "--scenario", str(tmp_path / "bad.yaml"), "--out", str(tmp_path / "o3")]) == 2
         assert message in capsys.readouterr().err
+
+
+class _Commander(LeafSystem):
+    """Commands ``torques`` with a new utime every tick until ``t_stop``, then repeats its last message (a
+    controller that hangs: the drivers hear no new command)."""
+
+    def __init__(self, torques: np.ndarray, t_stop: float) -> None:
+        super().__init__()
+        from pydrake.common.value import AbstractValue
+
+        from cdpr_drake.lcmtypes import cdpr_command_t
+
+        self._torques, self._t_stop, self._type = np.asarray(torques, float), t_stop, cdpr_command_t
+        self.DeclareAbstractOutputPort("command", lambda: AbstractValue.Make(cdpr_command_t()), self._calc)
+
+    def _calc(self, context, output) -> None:
+        msg = self._type()
+        msg.utime = int(round(min(context.get_time(), self._t_stop) * 1e6))
+        msg.num_cables = len(self._torques)
+        msg.spool_torque = [float(v) for v in self._torques]
+        output.set_value(msg)
+
+
+def _hung_controller_run(timeout_periods: int, t_end: float = 0.6):
+    """The driver simulator under a controller that pulls one cable harder and hangs at 0.1 s."""
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem
+
+    from cdpr_drake.diagrams.hardware import make_driver_simulator, resolved
+    from cdpr_drake.lcmtypes import cdpr_command_t
+
+    config = resolved(SEED, SimulationConfig(command_timeout_periods=timeout_periods), SEED.home_pose)
+    lcm = DrakeLcm("memq://")
+    f0 = static_tensions(SEED, SEED.home_pose[None], float(config.tension_margin))[0]
+    torques = SEED.spool_radius * f0 * np.r_[1.3, np.ones(SEED.n_cables - 1)]
+    builder = DiagramBuilder()
+    bus = builder.AddSystem(LcmInterfaceSystem(lcm))
+    driver = builder.AddSystem(make_driver_simulator(SEED, config, lcm))
+    interface = builder.AddSystem(make_station_interface(SEED, config, lcm=lcm, estimator=False))
+    commander = builder.AddSystem(_Commander(torques, 0.1))
+    period = config.control_period
+    publisher = builder.AddSystem(
+        LcmPublisherSystem.Make(
+            "CDPR_COMMAND", cdpr_command_t, bus, publish_period=period, publish_offset=0.95 * period
+        )
+    )
+    builder.Connect(commander.get_output_port(), publisher.get_input_port())
+    flag = LogVectorOutput(driver.GetOutputPort("command_timed_out"), builder, period)
+    status_flag = LogVectorOutput(interface.GetOutputPort("command_timed_out"), builder, period)
+    pose = LogVectorOutput(driver.GetOutputPort("platform_pose"), builder, period)
+    builder.ExportInput(interface.GetInputPort("spool_torque"), "unused")
+    diagram = builder.Build()
+    simulator = simulator_for(diagram, config)
+    diagram.GetInputPort("unused").FixValue(simulator.get_mutable_context(), np.zeros(SEED.n_cables))
+    simulator.Initialize()
+    simulator.AdvanceTo(t_end)
+    context = simulator.get_context()
+    return flag.FindLog(context), status_flag.FindLog(context), pose.FindLog(context)
+
+
+def test_a_driver_that_hears_no_command_holds_the_static_tensions_and_says_so():
+    """Issue 43: no heartbeat or timeout, a real driver kept the last torque; now after 20 control periods
+    of silence it holds the static tensions at its measured pose, and the status says so."""
+    flag, status_flag, pose = _hung_controller_run(20)
+    t, timed_out = flag.sample_times(), flag.data()[0]
+    assert not timed_out[t < 0.1 + 0.019].any()  # commands flowed, then 20 periods of grace
+    assert timed_out[t > 0.1 + 0.022].all()
+    assert status_flag.data()[0][-1] == 1.0  # the controller hears it in the status
+    # Held: the platform settles where it was; under the last (pulling) torque it kept moving.
+    p = pose.data()[:3].T
+    held_drift = np.linalg.norm(p[-1] - p[np.searchsorted(pose.sample_times(), 0.3)])
+    flag_never, _, pose_never = _hung_controller_run(10**6)
+    assert not flag_never.data()[0].any()
+    q = pose_never.data()[:3].T
+    pulled_drift = np.linalg.norm(q[-1] - q[np.searchsorted(pose_never.sample_times(), 0.3)])
+    assert held_drift < 0.1 * pulled_drift, (held_drift, pulled_drift)

@@ -18,11 +18,19 @@ simulated station: the loop runs against it over ``memq://`` in one process
 (:func:`cdpr_drake.diagrams.lcm_loop.run_over_lcm`), exactly as it would against the drives over UDP multicast.
 
 Ports of the interface: input ``spool_torque`` (n), and ``feedforward_tensions`` (n) with the
-estimator; outputs ``measured_spool_state`` (2n), ``cable_lengths`` (n), ``spool_torques`` (n) and,
-with the estimator, ``estimated_pose`` (6). A real robot has no ``plant_state`` or ``cable_tensions``.
+estimator; outputs ``measured_spool_state`` (2n), ``cable_lengths`` (n), ``spool_torques`` (n),
+``command_timed_out`` (1: the drivers' status says they stopped hearing commands) and, with the
+estimator, ``estimated_pose`` (6). A real robot has no ``plant_state`` or ``cable_tensions``.
+
+Command timeout: when no new command arrives for ``command_timeout_periods`` control periods (a
+setting, default 20), the drivers stop using the last torque, command the holding torques of the static
+tensions at the pose their encoders measure then (the model has no brake), and say so in every status
+(``command_timed_out``) until commands come again. The driver simulator does this; a real driver must.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -30,8 +38,9 @@ from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 
+from cdpr_drake.common.errors import CdprError
 from cdpr_drake.diagrams.station import make_station, resolved, rest_state
-from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinematics
 from cdpr_drake.lcmtypes import cdpr_command_t, cdpr_status_t
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
@@ -66,22 +75,80 @@ class CommandSender(LeafSystem):
 
 
 class CommandReceiver(LeafSystem):
-    """Input command (abstract ``cdpr_command_t``) -> output spool_torque (n); ``default`` until the first."""
+    """Inputs command (abstract ``cdpr_command_t``), measured_spool_state (2n) -> outputs spool_torque (n),
+    command_timed_out (1).
 
-    def __init__(self, n: int, default: np.ndarray) -> None:
+    The torque is the latest command's (``default`` until the first). At each driver tick (every
+    ``period`` s) the receiver notes whether a new command (a new ``utime``) came; when none has come for
+    ``timeout`` s, it stops using the last one and commands ``hold(theta)``, the holding torques of the
+    static tensions at the pose the encoders measure then (the model has no brake), until commands come
+    again. ``command_timed_out`` is 1 while it holds.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        default: np.ndarray,
+        period: float,
+        timeout: float,
+        hold: Callable[[np.ndarray], np.ndarray],
+    ) -> None:
         super().__init__()
         self._n, self._default = n, np.asarray(default, float)
+        self._timeout, self._hold = float(timeout), hold
         self._msg = self.DeclareAbstractInputPort("command", AbstractValue.Make(cdpr_command_t()))
-        self.DeclareVectorOutputPort("spool_torque", n, self._calc)
+        self._spools = self.DeclareVectorInputPort("measured_spool_state", 2 * n)
+        # [last utime seen, the time it was seen (s), timed out (0/1), the holding torques (n)]
+        self._state = self.DeclareDiscreteState(np.r_[-1.0, 0.0, 0.0, self._default])
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareVectorOutputPort(
+            "spool_torque", n, self._calc, prerequisites_of_calc={self.xd_ticket(), self.all_input_ports_ticket()}
+        )
+        self.DeclareVectorOutputPort("command_timed_out", 1, self._calc_timed_out, {self.xd_ticket()})
+
+    def _command(self, context):
+        msg = self._msg.Eval(context)
+        if msg.num_cables not in (0, self._n):
+            raise ValueError(f"{COMMAND_CHANNEL}: a command for {msg.num_cables} cables, the robot has {self._n}")
+        return msg
+
+    def _update(self, context, discrete_state) -> None:
+        x = context.get_discrete_state(self._state).get_value().copy()
+        msg, t = self._command(context), context.get_time()
+        if msg.num_cables and msg.utime != x[0]:  # a new command: commands flow (again)
+            x[0], x[1], x[2] = msg.utime, t, 0.0
+        elif not x[2] and t - x[1] > self._timeout + 1e-9:
+            theta = self._spools.Eval(context)[: self._n]
+            x[2], x[3:] = 1.0, self._hold(theta)
+        discrete_state.set_value(self._state, x)
 
     def _calc(self, context, output: BasicVector) -> None:
-        msg = self._msg.Eval(context)
-        if msg.num_cables == 0:  # nothing received yet
-            output.SetFromVector(self._default)
+        x = context.get_discrete_state(self._state).get_value()
+        if x[2]:
+            output.SetFromVector(x[3:])
             return
-        if msg.num_cables != self._n:
-            raise ValueError(f"{COMMAND_CHANNEL}: a command for {msg.num_cables} cables, the robot has {self._n}")
-        output.SetFromVector(msg.spool_torque)
+        msg = self._command(context)
+        output.SetFromVector(self._default if msg.num_cables == 0 else msg.spool_torque)
+
+    def _calc_timed_out(self, context, output: BasicVector) -> None:
+        output.SetFromVector([context.get_discrete_state(self._state).get_value()[2]])
+
+
+def holding_torques_at_measured_pose(
+    robot: CableRobot, config: SimulationConfig, L_ref: np.ndarray, fallback: np.ndarray
+) -> Callable[[np.ndarray], np.ndarray]:
+    """theta (n,) -> the holding torques (n,) of the static tensions at the pose FK finds from the encoders'
+    lengths L_ref - rho theta; ``fallback`` when FK finds none or no tensions hold it."""
+
+    def hold(theta: np.ndarray) -> np.ndarray:
+        try:
+            fk = forward_kinematics(robot, L_ref - robot.spool_radius * np.asarray(theta, float))
+            f = static_tensions(robot, np.asarray(fk.pose, float)[None], float(config.tension_margin))[0]
+        except CdprError:
+            return np.asarray(fallback, float)
+        return robot.spool_radius * f if np.all(np.isfinite(f)) else np.asarray(fallback, float)
+
+    return hold
 
 
 class StatusSender(LeafSystem):
@@ -92,6 +159,7 @@ class StatusSender(LeafSystem):
         self._n = n
         self._spools = self.DeclareVectorInputPort("measured_spool_state", 2 * n)
         self._torques = self.DeclareVectorInputPort("spool_torques", n)
+        self._timed_out = self.DeclareVectorInputPort("command_timed_out", 1)
         self.DeclareAbstractOutputPort("status", lambda: AbstractValue.Make(cdpr_status_t()), self._calc)
 
     def _calc(self, context, output) -> None:
@@ -103,6 +171,7 @@ class StatusSender(LeafSystem):
         msg.spool_angle = [float(v) for v in x[:n]]
         msg.spool_velocity = [float(v) for v in x[n:]]
         msg.spool_torque = [float(v) for v in self._torques.Eval(context)]
+        msg.command_timed_out = bool(self._timed_out.Eval(context)[0])
         output.set_value(msg)
 
 
@@ -120,6 +189,7 @@ class StatusReceiver(LeafSystem):
         self.DeclareVectorOutputPort("measured_spool_state", 2 * n, self._calc_spools)
         self.DeclareVectorOutputPort("spool_torques", n, self._calc_torques)
         self.DeclareVectorOutputPort("cable_lengths", n, self._calc_lengths)
+        self.DeclareVectorOutputPort("command_timed_out", 1, self._calc_timed_out)
 
     def _status(self, context):
         msg = self._msg.Eval(context)
@@ -144,6 +214,10 @@ class StatusReceiver(LeafSystem):
         msg = self._status(context)
         theta = self._theta0 if msg is None else np.asarray(msg.spool_angle, float)
         output.SetFromVector(self._L_ref - self._rho * theta)
+
+    def _calc_timed_out(self, context, output: BasicVector) -> None:
+        msg = self._status(context)
+        output.SetFromVector([0.0 if msg is None else float(msg.command_timed_out)])
 
 
 def _holding(robot: CableRobot, config: SimulationConfig, pose0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -203,7 +277,7 @@ def make_station_interface(
         ),
     )
     b.Connect(subscriber.get_output_port(), receiver.get_input_port())
-    for name in ("measured_spool_state", "cable_lengths", "spool_torques"):
+    for name in ("measured_spool_state", "cable_lengths", "spool_torques", "command_timed_out"):
         b.ExportOutput(receiver.GetOutputPort(name), name)
     if estimator:
         fk = b.AddNamedSystem("estimator", ForwardKinematicsEstimator(robot, config.estimator_period, pose0, f0))
@@ -230,17 +304,23 @@ def make_driver_simulator(
     every control period. Exports the station's outputs but the measured ones (``plant_state``, ...)."""
     pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
     n = robot.n_cables
+    config = resolved(robot, config, pose0)
     _, tau0 = _holding(robot, config, pose0)
     b = DiagramBuilder()
     bus = b.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
     station = b.AddSystem(make_station(robot, config, pose0=pose0, theta0=theta0, estimator=False))
     subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem.Make(command_channel, cdpr_command_t, bus))
-    receiver = b.AddNamedSystem("command_receiver", CommandReceiver(n, tau0))
-    b.Connect(subscriber.get_output_port(), receiver.get_input_port())
-    b.Connect(receiver.get_output_port(), station.GetInputPort("spool_torque"))
+    hold = holding_torques_at_measured_pose(robot, config, inverse_kinematics(robot, robot.home_pose), tau0)
+    timeout = config.command_timeout_periods * config.control_period
+    receiver = b.AddNamedSystem("command_receiver", CommandReceiver(n, tau0, config.control_period, timeout, hold))
+    b.Connect(subscriber.get_output_port(), receiver.GetInputPort("command"))
+    b.Connect(station.GetOutputPort("measured_spool_state"), receiver.GetInputPort("measured_spool_state"))
+    b.Connect(receiver.GetOutputPort("spool_torque"), station.GetInputPort("spool_torque"))
     sender = b.AddNamedSystem("status_sender", StatusSender(n))
     b.Connect(station.GetOutputPort("measured_spool_state"), sender.GetInputPort("measured_spool_state"))
     b.Connect(station.GetOutputPort("spool_torques"), sender.GetInputPort("spool_torques"))
+    b.Connect(receiver.GetOutputPort("command_timed_out"), sender.GetInputPort("command_timed_out"))
+    b.ExportOutput(receiver.GetOutputPort("command_timed_out"), "command_timed_out")
     _publish(b, bus, sender, "status_publisher", status_channel, cdpr_status_t, config.control_period, STATUS_OFFSET)
     for name in ("plant_state", "platform_pose", "cable_tensions", "spool_state"):
         b.ExportOutput(station.GetOutputPort(name), name)

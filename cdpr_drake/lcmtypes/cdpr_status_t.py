@@ -10,11 +10,11 @@ import struct
 
 class cdpr_status_t(object):
 
-    __slots__ = ["utime", "num_cables", "spool_angle", "spool_velocity", "spool_torque"]
+    __slots__ = ["utime", "num_cables", "spool_angle", "spool_velocity", "spool_torque", "command_timed_out"]
 
-    __typenames__ = ["int64_t", "int32_t", "double", "double", "double"]
+    __typenames__ = ["int64_t", "int32_t", "double", "double", "double", "boolean"]
 
-    __dimensions__ = [None, None, ["num_cables"], ["num_cables"], ["num_cables"]]
+    __dimensions__ = [None, None, ["num_cables"], ["num_cables"], ["num_cables"], None]
 
     def __init__(self):
         self.utime = 0
@@ -39,6 +39,12 @@ class cdpr_status_t(object):
         LCM Type: double[num_cables]
         """
 
+        self.command_timed_out = False
+        """
+        N m, the torque the drivers apply (latched, limited)
+        LCM Type: boolean
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -51,6 +57,7 @@ class cdpr_status_t(object):
         buf.write(struct.pack('>%dd' % self.num_cables, *self.spool_angle[:self.num_cables]))
         buf.write(struct.pack('>%dd' % self.num_cables, *self.spool_velocity[:self.num_cables]))
         buf.write(struct.pack('>%dd' % self.num_cables, *self.spool_torque[:self.num_cables]))
+        buf.write(struct.pack(">b", self.command_timed_out))
 
     @staticmethod
     def decode(data: bytes):
@@ -69,12 +76,13 @@ class cdpr_status_t(object):
         self.spool_angle = struct.unpack('>%dd' % self.num_cables, buf.read(self.num_cables * 8))
         self.spool_velocity = struct.unpack('>%dd' % self.num_cables, buf.read(self.num_cables * 8))
         self.spool_torque = struct.unpack('>%dd' % self.num_cables, buf.read(self.num_cables * 8))
+        self.command_timed_out = bool(struct.unpack('b', buf.read(1))[0])
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if cdpr_status_t in parents: return 0
-        tmphash = (0x59972087d7fe596e) & 0xffffffffffffffff
+        tmphash = (0x48b059613f145303) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

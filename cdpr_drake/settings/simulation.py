@@ -100,6 +100,9 @@ class SimulationConfig:
             (:mod:`cdpr_drake.cables.sag`), "straight" the straight stretched lengths.
         feedforward_rate_hz: how often the feed-forward samples the plan (Hz).
         ik: "online" (the default) or "precomputed", see :data:`IK_MODES` (the PID only).
+        command_timeout_periods: the LCM drivers' command timeout, in control periods (default 20): with
+            no new command for that long, the driver simulator (and, as documented, a real driver) stops
+            using the last torque and holds the static tensions at the last measured pose.
     """
 
     control_period: float = 1e-3
@@ -128,6 +131,7 @@ class SimulationConfig:
     nominal_cable_model: str = "straight"
     feedforward_rate_hz: float = 200.0
     ik: str = "online"
+    command_timeout_periods: int = 20
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit) in _RANGES.items():
@@ -141,6 +145,7 @@ class SimulationConfig:
         input_checks.choice(self.ik, "field 'ik'", ConfigError, IK_MODES)
         for name in ("feedforward", "coulomb_friction"):
             input_checks.boolean(getattr(self, name), f"field '{name}'", ConfigError)
+        input_checks.integer(self.command_timeout_periods, "field 'command_timeout_periods'", ConfigError, 1, 10**6)
         if self.encoder_counts != AUTO:
             input_checks.integer(self.encoder_counts, "field 'encoder_counts'", ConfigError, 0, 2**32)
         input_checks.choice(self.controller, "field 'controller'", ConfigError, CONTROLLERS)
