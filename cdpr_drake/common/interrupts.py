@@ -63,6 +63,17 @@ def received() -> int | None:
     return _received[0] if _received else None
 
 
+def raise_if_received() -> None:
+    """Raises KeyboardInterrupt when a signal has come since :func:`install`.
+
+    The handler raises it where the signal lands, but compiled code can swallow it (numba's ctypes callbacks
+    do), so the loops that run long work check here between their pieces (a simulation's chunks, a sweep's
+    runs): a signal is never lost, only acted on at the next boundary.
+    """
+    if _received:
+        raise KeyboardInterrupt
+
+
 def caused(error: BaseException) -> bool:
     """True when ``error`` is a signal's doing: a KeyboardInterrupt, or any error raised after a signal came.
 

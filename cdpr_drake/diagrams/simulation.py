@@ -217,6 +217,7 @@ def run(
     try:
         for t_stop, callback in stops:
             simulator.AdvanceTo(t_stop)
+            interrupts.raise_if_received()  # a signal compiled code swallowed stops the run here
             if callback is not None:
                 callback(context)
             elif progress:

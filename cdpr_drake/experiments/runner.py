@@ -211,6 +211,7 @@ def run_sweep(
         writer.add(row)
         if progress:
             progress((len(done) + writer.count) / total, f"{len(done) + writer.count}/{total} runs")
+        interrupts.raise_if_received()  # between runs: a signal compiled code swallowed is acted on here
 
     interrupted, lost, dashboard = False, None, None
     try:
