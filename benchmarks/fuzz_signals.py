@@ -5,9 +5,10 @@ Run: .venv/bin/python benchmarks/fuzz_signals.py [runs] [seed]   (default 100 ru
 Each run starts one command as its own process, waits a random time (0.2 s to 7 s, so the signal lands
 in the start-up, the imports, the design, the simulation, the Dask cluster's start or the writing), and
 sends SIGINT, SIGTERM or SIGHUP if the process is still running (checked with ``waitid(WNOWAIT)``, so a
-process that has just exited is never signalled). A signal is **lost** when the process then exits with
-anything but 128 + N (or dies by the signal itself: returncode -N, which a shell reports as 128 + N too). The table gives, per command and signal, the runs, the signals sent, the exits
-by signal, the lost ones and the slowest exit after the signal.
+process that has just exited is never signalled). A signal is **lost** when the process then exits
+with anything but 128 + N (or dies by the signal itself: returncode -N, which a shell reports as 128 + N
+too). The table gives, per command and signal, the runs, the signals sent, the exits by signal, the lost
+ones and the slowest exit after the signal.
 """
 
 from __future__ import annotations
