@@ -87,6 +87,7 @@ def calibrate_laser_plane(
         CalibrationError: bad data, or (unless ``allow_unidentifiable``) a setup
             that cannot identify the parameters; the message says what to add.
     """
+    input_checks.instance(nominal_robot, CableRobot, "calibrate_laser_plane: nominal_robot")
     L = check_lengths(nominal_robot, lengths)
     if initial_poses is not None:
         initial_poses = input_checks.array(initial_poses, "initial_poses", CalibrationError, (L.shape[0], 6),

@@ -61,6 +61,7 @@ def calibrate_self(
         initial_poses: (M, 6) where the robot was sent (the commanded poses).
         progress: called with the fraction of the work done.
     """
+    input_checks.instance(nominal_robot, CableRobot, "calibrate_self: nominal_robot")
     L = check_lengths(nominal_robot, lengths)
     if nominal_robot.n_cables <= 6:
         raise CalibrationError("self-calibration needs redundant cables (n > 6)")

@@ -64,3 +64,7 @@ class ExperimentError(CdprError, ValueError):
 
 class HostError(CdprError, ValueError):
     """A server address that is malformed, unknown or not this machine's."""
+
+
+class ArgumentError(CdprError, TypeError):
+    """A public function was given the wrong kind of object (None or a name where a robot belongs)."""

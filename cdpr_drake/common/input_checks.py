@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from cdpr_drake.common.errors import CdprError
+from cdpr_drake.common.errors import ArgumentError, CdprError
 
 MAX_FILE_BYTES = 16 * 2**20
 """The largest input file read (bytes): a robot, plan or data file is far smaller."""
@@ -468,6 +468,19 @@ def _kind_name(kind: Any) -> str:
         return "a mapping"
     names = {bool: "true or false", int: "a whole number", float: "a number", str: "a name (a string)"}
     return "nothing (null)" if kind is type(None) else names.get(kind, getattr(kind, "__name__", str(kind)))
+
+
+def instance(value: Any, kinds: type | tuple[type, ...], where: str) -> Any:
+    """``value`` if it is one of ``kinds``; else :class:`~cdpr_drake.common.errors.ArgumentError` naming the
+    argument, what it expects and what it got (a bare AttributeError deep inside said neither)."""
+    if isinstance(value, kinds):
+        return value
+    wanted = " or ".join(k.__name__ for k in (kinds if isinstance(kinds, tuple) else (kinds,)))
+    got = "None" if value is None else f"a {type(value).__name__} ({short(value, 40)})"
+    hint = (
+        " (load one first: CableRobot.load(name or file))" if wanted == "CableRobot" and isinstance(value, str) else ""
+    )
+    raise ArgumentError(f"{where}: expected a {wanted}, got {got}{hint}")
 
 
 # -------------------------------------------------------------------- values

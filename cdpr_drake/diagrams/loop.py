@@ -421,6 +421,10 @@ def build_diagram(
             (:func:`cdpr_drake.planning.trajectories.plan_window`): the same plan up to ``t_final``, at the
             cost of those seconds; :func:`cdpr_drake.diagrams.simulation.run` refuses to go past it.
     """
+    input_checks.instance(robot, CableRobot, "build_diagram: robot")
+    input_checks.instance(trajectory, PiecewisePolynomial, "build_diagram: trajectory")
+    if config is not None:
+        input_checks.instance(config, SimulationConfig, "build_diagram: config")
     config = config or SimulationConfig()
     space = trajectory_space(robot, trajectory, space)
     # The loop is designed at the whole plan's poses, so that a loop built for a window has the same gains.

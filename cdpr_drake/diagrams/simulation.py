@@ -12,7 +12,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.common import interrupts
+from cdpr_drake.common import input_checks, interrupts
 from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.loop import KNOWN_CONTROLLERS, CdprStation, build_diagram, make_simulator, poses_at
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
@@ -118,6 +118,7 @@ def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> di
         "wall_seconds": wall,
         "realtime_factor": sim / wall if wall > 0 else None,
         "integrator": cfg.integrator,
+        "cable_model": cfg.cable_model,
         "time_step_s": cfg.time_step,
         "control_period_s": cfg.control_period,
         "feedforward": cfg.feedforward,
@@ -180,6 +181,7 @@ def run(
     is True. ``simulator``: one from :func:`make_simulator` (default: a new one,
     every state at its default).
     """
+    input_checks.instance(station, CdprStation, "run: station (build_diagram's result)")
     loggers = station.loggers
     if station.estimator is None or None in (loggers.plant_state, loggers.spool_state, loggers.cable_tensions):
         raise ConfigError(

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import KinematicsError
 from cdpr_drake.kinematics import _kernels as K
 from cdpr_drake.kinematics.pose import POSE_LIMIT, PoseLike, as_pose_array
@@ -37,7 +38,13 @@ MAX_LENGTH = 1e5
 
 
 def _arrays(robot: CableRobot):
+    _check_robot(robot)
     return robot.geometry.arrays
+
+
+def _check_robot(robot: object) -> None:
+    if not isinstance(robot, CableRobot):
+        input_checks.instance(robot, CableRobot, "robot")
 
 
 def inverse_kinematics(robot: CableRobot, poses: PoseLike, *, return_units: bool = False):
@@ -52,6 +59,7 @@ def inverse_kinematics(robot: CableRobot, poses: PoseLike, *, return_units: bool
         l (n,) or (N, n) in m; with ``return_units``, (l, n) with n (n, 3) or (N, n, 3).
         With pulleys, l is the free length plus the arc wrapped on the pulley.
     """
+    _check_robot(robot)
     x = as_pose_array(poses)
     batch = np.ascontiguousarray(np.atleast_2d(x))
     N, m = batch.shape[0], robot.n_cables
@@ -71,6 +79,7 @@ def jacobian(robot: CableRobot, poses: PoseLike) -> np.ndarray:
     [n_i^T, (R_WP S_i x n_i)^T], n_i the unit vector from the frame to the
     platform anchor, so a positive l_dot_i pays out cable i.
     """
+    _check_robot(robot)
     x = as_pose_array(poses)
     batch = np.ascontiguousarray(np.atleast_2d(x))
     J = np.empty((batch.shape[0], robot.n_cables, 6))
@@ -84,6 +93,7 @@ def structure_matrix(robot: CableRobot, poses: PoseLike) -> np.ndarray:
     A @ f is the wrench [force; torque about Po] in W that tensions f (n,), N,
     exert on the platform.
     """
+    _check_robot(robot)
     J = jacobian(robot, poses)
     return -np.swapaxes(J, -1, -2)
 
@@ -94,6 +104,7 @@ def pose_velocity(robot: CableRobot, pose: PoseLike, l_dot: np.ndarray) -> np.nd
     Uses the pseudo-inverse of J (the paper's), the least-squares twist when
     the n > 6 rates are not consistent.
     """
+    _check_robot(robot)
     l_dot = np.asarray(l_dot, dtype=float)
     if l_dot.shape != (robot.n_cables,) or not np.all(np.isfinite(l_dot)):
         raise KinematicsError(f"l_dot: expected {robot.n_cables} finite cable rates, got shape {l_dot.shape}")
@@ -179,6 +190,7 @@ _CONSTANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 def _fk_constants(robot: CableRobot) -> _FKConstants:
     """What every FK solve of ``robot`` passes the kernel (robots are immutable: computed once)."""
+    _check_robot(robot)
     c = _CONSTANTS.get(robot)
     if c is None:
         c = _FKConstants(
@@ -278,6 +290,7 @@ def forward_kinematics(
         True only when the pose has the lengths (RMS residual <= :func:`fk_tolerance`);
         otherwise the pose is the best least-squares pose found.
     """
+    _check_robot(robot)
     if max_iterations < 1 or max_starts < 1:
         raise KinematicsError("max_iterations and max_starts must be at least 1")
     c = _fk_constants(robot)

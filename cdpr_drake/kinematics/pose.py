@@ -53,9 +53,13 @@ def as_pose_array(pose: PoseLike, name: str = "pose") -> np.ndarray:
     if isinstance(pose, (list, tuple)) and pose and isinstance(pose[0], RigidTransform):
         return np.array([pose_from_rigid_transform(X) for X in pose])
     try:
-        x = np.asarray(pose, dtype=float)
+        x = np.asarray(pose)
+        complex_ = x.dtype.kind == "c"
+        x = x if complex_ else np.asarray(x, dtype=float)
     except (TypeError, ValueError):
         raise KinematicsError(f"{name}: expected numbers, got {type(pose).__name__}") from None
+    if complex_:
+        raise KinematicsError(f"{name}: expected real numbers, got complex ones (the imaginary parts would be lost)")
     if x.shape[-1:] != (6,) or x.ndim > 2:
         raise KinematicsError(f"{name}: expected shape (6,) or (N, 6) [x, y, z, roll, pitch, yaw], got {x.shape}")
     if not (np.abs(x) <= POSE_LIMIT).all():

@@ -21,7 +21,8 @@ from pydrake.math import RotationMatrix
 from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
-from cdpr_drake.common.errors import TrajectoryError
+from cdpr_drake.common import input_checks
+from cdpr_drake.common.errors import ArgumentError, TrajectoryError
 from cdpr_drake.control.design import linearize, locked_stiffness_eigenvalues
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics, jacobian
 from cdpr_drake.kinematics.pose import (
@@ -266,6 +267,9 @@ def task_space_path(
     midpoint, or ``samples_per_segment``). A run through "through" waypoints is a
     C2 cubic spline in position and roll-pitch-yaw (smooth, not straight).
     """
+    input_checks.instance(robot, CableRobot, "task_space_path: robot")
+    if not isinstance(waypoints, list | tuple) or not all(isinstance(w, Waypoint) for w in waypoints):
+        raise ArgumentError("task_space_path: waypoints: expected a list of Waypoint")
     if time_scaling_kind not in TIME_SCALINGS:
         raise TrajectoryError(f"time_scaling: expected cubic or quintic, got {time_scaling_kind!r}")
     _check_times(waypoints)
@@ -540,6 +544,7 @@ def default_trajectory(robot: CableRobot, duration: float = 3.0, hold: float = 0
     P1); for another robot, :func:`workspace_move` of :data:`DEFAULT_MOVE_FRACTION`
     of its frame from its own home pose (or the nearest pose its cables hold).
     """
+    input_checks.instance(robot, CableRobot, "default_trajectory: robot")
     if robot.name not in ("seed", "seed_crossed"):
         return workspace_move(robot, DEFAULT_MOVE_FRACTION, duration, hold)
     return _held_move(robot, *DEFAULT_MOVE, duration, hold, ("P0", "P1"))

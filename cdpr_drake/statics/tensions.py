@@ -404,6 +404,7 @@ def tension_distribution(
     Returns:
         TensionResult; for a batch its arrays have a leading N axis.
     """
+    input_checks.instance(robot, CableRobot, "tension_distribution: robot")
     if method not in METHODS:
         raise StaticsError(f"method: unknown '{method}'; choose one of {', '.join(METHODS)}")
     if solver not in ("clarabel", "osqp"):
