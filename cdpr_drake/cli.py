@@ -57,6 +57,7 @@ from cdpr_drake.jobs.workspace import empty_workspace_reason, workspace_job, wor
 from cdpr_drake.model.presets import PRESETS
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.model.sdformat import robot_to_sdformat
+from cdpr_drake.planning.trajectories import sample_times
 from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints, timing_limits
 from cdpr_drake.settings.scenario import load_scenario
 from cdpr_drake.views.meshcat_scene import serve_until_interrupted
@@ -307,8 +308,9 @@ def _trajectory(args: argparse.Namespace) -> int:
               f"{limits.tension_margin:g} N tension margin: {traj.end_time() - traj.start_time():.3f} s")  # fmt: skip
     report = trajectory_job(robot, traj, space, args.out, args.rate, v_max, a_max)
     print(report.summary())
+    rows = sample_times(traj, args.rate).size  # the check ran at the rate or CHECK_RATE_HZ, the CSV at the rate
     print(
-        f"wrote {args.out}/cable_trajectory.csv ({report.times.size} rows at {args.rate:g} Hz), "
+        f"wrote {args.out}/cable_trajectory.csv ({rows} rows at {args.rate:g} Hz), "
         "trajectory_check.json, cable_lengths.png, platform_xyz.png"
     )
     return _exit_status(False, not report.ok, args.allow_violations)

@@ -628,3 +628,74 @@ def test_a_period_no_run_could_finish_is_out_of_range(tmp_path, text, field):
     path.write_text(text)
     with pytest.raises(ConfigError, match=f"field '{field}': 1e-09 s is out of range"):
         load_config(str(path))
+
+
+def _library_calls():
+    import cdpr_drake as c
+    from cdpr_drake.calibration import calibrate_self
+    from cdpr_drake.diagrams import build_diagram, run
+    from cdpr_drake.planning.trajectories import default_trajectory, task_space_path
+    from cdpr_drake.statics import tension_distribution
+
+    seed = CableRobot.preset("seed")
+    pose, plan = seed.home_pose, default_trajectory(seed, duration=0.5, hold=0.1)
+    return {
+        "inverse_kinematics": lambda bad: c.inverse_kinematics(bad, pose),
+        "forward_kinematics": lambda bad: c.forward_kinematics(bad, np.full(8, 0.3)),
+        "jacobian": lambda bad: c.jacobian(bad, pose),
+        "structure_matrix": lambda bad: c.structure_matrix(bad, pose),
+        "tension_distribution": lambda bad: tension_distribution(bad, pose),
+        "default_trajectory": lambda bad: default_trajectory(bad),
+        "task_space_path": lambda bad: task_space_path(seed, bad),
+        "build_diagram robot": lambda bad: build_diagram(bad, plan),
+        "build_diagram trajectory": lambda bad: build_diagram(seed, bad),
+        "build_diagram config": lambda bad: build_diagram(seed, plan, bad or "pid"),
+        "run": lambda bad: run(bad),
+        "calibrate_self": lambda bad: calibrate_self(bad, np.full((30, 8), 0.3)),
+    }
+
+
+@pytest.mark.parametrize("bad", [None, "seed"], ids=["None", "a name"])
+def test_a_wrong_argument_type_in_the_public_api_is_one_typed_error_naming_it(bad):
+    """It was a bare AttributeError or TypeError from deep inside (issue 43)."""
+    from cdpr_drake.common.errors import ArgumentError
+
+    for name, call in _library_calls().items():
+        with pytest.raises(ArgumentError, match="expected a") as caught:
+            call(bad)
+        assert isinstance(caught.value, CdprError) and isinstance(caught.value, TypeError), name
+
+
+def test_a_complex_pose_is_refused_not_cast():
+    from cdpr_drake import inverse_kinematics
+
+    seed = CableRobot.preset("seed")
+    for pose in (seed.home_pose + 1e-3j, [0.0, 0.0, 0.15, 0.0, 0.0, 1j]):
+        with pytest.raises(CdprError, match="complex"):
+            inverse_kinematics(seed, pose)
+
+
+def test_a_plan_is_checked_at_least_at_100_hz_whatever_rate_its_csv_has(tmp_path):
+    """At --rate 1e-9 the check saw 2 samples and said OK (issue 43); now it checks at 100 Hz."""
+    import json
+
+    from cdpr_drake.jobs.trajectory import trajectory_job
+    from cdpr_drake.planning.trajectories import default_trajectory
+
+    seed = CableRobot.preset("seed")
+    out = tmp_path / "t"
+    report = trajectory_job(seed, default_trajectory(seed, duration=1.0, hold=0.1), "task", str(out), rate_hz=1e-9)
+    assert report.times.size == 121  # 1.2 s at 100 Hz
+    summary = json.loads((out / "trajectory_check.json").read_text())
+    assert summary["rate_hz"] == 1e-9 and summary["checked_at_hz"] == 100.0
+    assert len((out / "cable_trajectory.csv").read_text().splitlines()) == 1 + 2  # the header, then 2 rows
+
+
+def test_the_workspace_says_what_its_model_leaves_out():
+    from cdpr_drake.jobs.workspace import model_notes
+
+    seed = CableRobot.preset("seed")  # 0.4 N m on 10 mm spools: 40 N, below f_max 60 N
+    assert any("pull at most 40 N" in note for note in model_notes(seed))
+    heavy = seed.replace(cable_weight=np.full(seed.n_cables, 1e4), torque_max=np.full(seed.n_cables, 10.0))
+    notes = model_notes(heavy)
+    assert len(notes) == 1 and "their weight (10000 N/m) is not taken" in notes[0]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
+import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -296,6 +297,11 @@ def simulation_summary(m: dict, robot: CableRobot, out: str) -> str:
         f"  wrote {out}/metrics.json, recording.html, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png, "
         "tensions.png, tracking_error.png, diagram.dot"
     ]
+    if np.any(robot.cable_weight > 0) and m.get("cable_model", "straight") == "straight":
+        lines.append(
+            f"  note: the cables are straight (cable_model: straight); their weight ({robot.cable_weight.max():g} "
+            "N/m) is not simulated: cable_model: catenary simulates it"
+        )
     for fault in m.get("faults_injected", []):
         delay = fault["detection_delay_s"]
         seen = f"detected after {delay * 1e3:.0f} ms" if fault["detected"] else "NOT detected"

@@ -26,6 +26,10 @@ def write_cable_csv(path: str, robot: CableRobot, t: np.ndarray, lengths: np.nda
     write_text_atomic(path, ",".join(header) + "\n" + body + "\n")
 
 
+CHECK_RATE_HZ = 100.0
+"""The least rate (Hz) a plan is checked at, whatever rate its CSV is written at."""
+
+
 def trajectory_job(
     robot: CableRobot,
     traj: PiecewisePolynomial,
@@ -37,19 +41,21 @@ def trajectory_job(
 ) -> TrajectoryReport:
     """Checks ``traj`` against the robot's limits and writes the job's files into ``out``; the report.
 
+    The plan is checked at ``rate_hz`` or :data:`CHECK_RATE_HZ`, whichever is higher (at 1e-9 Hz a check
+    saw 2 samples and said OK of a plan that fails at 100 Hz); the CSV has ``rate_hz``'s rows.
     The files replace an earlier set in ``out`` only once all are written (``trajectory_check.json`` last;
     :func:`cdpr_drake.common.files.staged_results`): a full disk leaves the earlier set whole."""
-    report = check_trajectory(robot, traj, space, rate_hz=rate_hz, v_max=v_max, a_max=a_max)
+    report = check_trajectory(robot, traj, space, rate_hz=max(rate_hz, CHECK_RATE_HZ), v_max=v_max, a_max=a_max)
+    rows = report if rate_hz >= CHECK_RATE_HZ else check_trajectory(robot, traj, space, rate_hz=rate_hz)
     with staged_results(out, "trajectory_check.json") as staging:  # an earlier set stays whole until this one is
-        write_cable_csv(
-            os.path.join(staging, "cable_trajectory.csv"), robot, report.times, report.lengths, report.rates
-        )
+        write_cable_csv(os.path.join(staging, "cable_trajectory.csv"), robot, rows.times, rows.lengths, rows.rates)
         finite = np.isfinite(report.tensions).any()
         summary = {
             "robot": robot.name,
             "space": space,
             "duration_s": float(traj.end_time() - traj.start_time()),
             "rate_hz": rate_hz,
+            "checked_at_hz": max(rate_hz, CHECK_RATE_HZ),
             "ok": report.ok,
             "violations": [dataclasses.asdict(v) for v in report.violations],
             "max_rate_mps": float(np.abs(report.rates).max()),

@@ -48,15 +48,35 @@ def workspace_job(
     return summary, result
 
 
+def model_notes(robot: CableRobot) -> list[str]:
+    """What the workspace's model leaves out of this robot: winches weaker than f_max, heavy cables."""
+    notes = []
+    deliverable = robot.torque_max / robot.spool_radius
+    if np.any(deliverable < robot.f_max):
+        notes.append(
+            f"  note: tensions up to f_max ({robot.f_max.max():g} N) are taken; the winches pull at most "
+            f"{deliverable.min():.4g} N (torque_max / spool_radius), so poses near the edge may need more "
+            "torque than they have (the trajectory check applies the torque)"
+        )
+    if np.any(robot.cable_weight > 0):
+        notes.append(
+            f"  note: the cables are straight here; their weight ({robot.cable_weight.max():g} N/m) is not "
+            "taken (the sag functions and cable_model: catenary take it)"
+        )
+    return notes
+
+
 def workspace_summary(summary: dict, result: WorkspaceResult, robot: CableRobot, resolution: int, out: str) -> str:
     fractions = ", ".join(f"{k} {100 * v:.0f}%" for k, v in summary["fraction_per_criterion"].items())
-    return (
+    text = (
         f"workspace of '{robot.name}': {result.volume * 1e3:.3f} litres on a {resolution}^3 grid "
         f"({result.seconds:.2f} s)\n  grid points passing: {fractions}\n"
         f"  median capacity margin {_number(summary['capacity_margin_median'], 'N')}, "
         f"median condition number {_number(summary['condition_number_median'])}\n  wrote {out}/workspace.json, "
         "workspace_slices.png, workspace_3d.png, workspace.html (Meshcat point cloud)"
     )
+    head, rest = text.split("\n", 1)
+    return "\n".join([head, *model_notes(robot), rest])
 
 
 def _number(value: float | None, unit: str = "") -> str:
