@@ -350,6 +350,18 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 @_command("sweep")
 def _sweep(args: argparse.Namespace) -> int:
+    if args.run is None:  # the arguments first: a bad one is refused before Dask is imported (1.1 s)
+        if args.workers is not None:
+            if args.scheduler:
+                raise CdprError("--workers sizes the local cluster; with --scheduler the workers are the cluster's")
+            if not 1 <= args.workers <= 1024:
+                raise CdprError(f"--workers: expected 1 .. 1024, got {args.workers}")
+        if not 0 <= args.dashboard_port <= 65535:
+            raise CdprError(f"--dashboard-port: expected 0 .. 65535, got {args.dashboard_port}")
+        if args.scheduler is not None and not args.scheduler.strip():
+            raise CdprError("--scheduler: an empty address (expected tcp://host:8786)")
+        if not args.scheduler:
+            listen_host(args.host)  # the local cluster's scheduler, workers and dashboard listen there
     # Dask and pyarrow are loaded when a sweep runs: importing them here costs every other command 1.1 s
     # (cdpr-drake info: 2.9 s -> 4.0 s, measured).
     sweep_job = importlib.import_module("cdpr_drake.jobs.sweep")
@@ -359,17 +371,6 @@ def _sweep(args: argparse.Namespace) -> int:
         print(json.dumps(finite_or_none(row), indent=2))
         return 0 if not row["error"] else 1
     claim_output_folder(args.out)
-    if args.workers is not None:
-        if args.scheduler:
-            raise CdprError("--workers sizes the local cluster; with --scheduler the workers are the cluster's")
-        if not 1 <= args.workers <= 1024:
-            raise CdprError(f"--workers: expected 1 .. 1024, got {args.workers}")
-    if not 0 <= args.dashboard_port <= 65535:
-        raise CdprError(f"--dashboard-port: expected 0 .. 65535, got {args.dashboard_port}")
-    if args.scheduler is not None and not args.scheduler.strip():
-        raise CdprError("--scheduler: an empty address (expected tcp://host:8786)")
-    if not args.scheduler:
-        listen_host(args.host)  # the local cluster's scheduler, workers and dashboard listen there
     where = (
         f"the Dask scheduler at {args.scheduler}"
         if args.scheduler
@@ -704,6 +705,11 @@ def main(argv: Sequence[str] | None = None, restore_signals: bool = True) -> int
     ``restore_signals``: put back the signal handlers found on entry when done
     (the console script keeps its own until the process ends).
     """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    for arg in argv:  # argparse gives "--x=--" as an empty list, past the option's own type check
+        if arg.startswith("--") and arg.endswith("=--"):
+            print(f"error: {arg[:-3]}: expected a value, got '--'", file=sys.stderr)
+            return 2
     args = _parser().parse_args(argv)
     verbose = getattr(args, "verbose", False)
     previous = {s: signal.getsignal(s) for s in interrupts.SIGNALS}

@@ -699,3 +699,13 @@ def test_the_workspace_says_what_its_model_leaves_out():
     heavy = seed.replace(cable_weight=np.full(seed.n_cables, 1e4), torque_max=np.full(seed.n_cables, 10.0))
     notes = model_notes(heavy)
     assert len(notes) == 1 and "their weight (10000 N/m) is not taken" in notes[0]
+
+
+def test_an_option_given_a_double_dash_is_one_error_and_minus_zero_is_zero(capsys, tmp_path):
+    """argparse gave "--resolution=--" as an empty list, past the type check (an internal error), and -0
+    reached numpy's random draws as a scale of -0.0 ("scale < 0")."""
+    from cdpr_drake.common.input_checks import parse_number
+
+    assert main(["workspace", "--resolution=--", "--out", str(tmp_path / "w")]) == 2
+    assert "--resolution: expected a value, got '--'" in capsys.readouterr().err
+    assert str(parse_number("-0")) == "0.0" and str(parse_number("-0.0e0")) == "0.0"

@@ -149,3 +149,11 @@ def test_a_lock_is_taken_once_per_process_and_a_folder_it_made_is_removed_when_l
     assert (out / LOCK_NAME).read_text().strip() == str(os.getpid())
     release_folders(str(out))
     assert not out.exists()
+
+
+def test_a_dangling_link_as_the_output_folder_is_one_error(tmp_path, capsys):
+    link = tmp_path / "results"
+    link.symlink_to(tmp_path / "nowhere")
+    assert cli.main(["workspace", "--resolution", "4", "--out", str(link)]) == 2
+    assert "is a symbolic link to nothing" in capsys.readouterr().err
+    assert os.path.islink(link) and not (tmp_path / "nowhere").exists()

@@ -140,6 +140,8 @@ def staged_results(out: str, marker: str) -> Iterator[StagedSet]:
     before anything is renamed. A write error becomes "could not write FILE: REASON" (:func:`write_error`).
     """
     _check_name(out)
+    if os.path.islink(out) and not os.path.exists(out):
+        raise OutputError(f"{out}: is a symbolic link to nothing; not a folder to write into")
     os.makedirs(out, exist_ok=True)
     locked_here = lock_folder(out)
     staging = StagedSet(tempfile.mkdtemp(dir=out, prefix=".staging-"))
@@ -311,6 +313,8 @@ def check_output_folder(path: str) -> str:
     if not path:
         raise OutputError("--out: an empty folder name")
     _check_name(path)
+    if os.path.islink(path) and not os.path.exists(path):
+        raise OutputError(f"{path}: is a symbolic link to nothing; not a folder to write into")
     existing = os.path.abspath(path)
     while not os.path.exists(existing):
         existing = os.path.dirname(existing)

@@ -126,7 +126,7 @@ def parse_number(text: str) -> float | None:
     text = text.strip()
     if not ASCII_NUMBER.fullmatch(text):
         return None
-    value = float(text)
+    value = float(text) + 0.0  # -0 is 0: numpy's random draws refuse a scale of -0.0 ("scale < 0")
     return value if math.isfinite(value) else None
 
 

@@ -112,11 +112,12 @@ def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=N
             anchor_error_rms_m=anchor_rms,
             pose_error_mean_before_m=float(before),
             pose_error_mean_after_m=float(after),
-            pose_error_reduction=float(1 - after / before),
+            pose_error_reduction=float(1 - after / before) if before > 0 else None,  # no error: nothing to cut
         )
+        cut = f"{100 * (1 - after / before):.1f}% less" if before > 0 else "the nominal model had none"
         lines.append(
             f"simulated truth: anchor error {anchor_rms * 1e3:.3f} mm RMS after removing the gauge motion; "
-            f"pose error {before * 1e3:.3f} -> {after * 1e3:.3f} mm ({100 * (1 - after / before):.1f}% less)"
+            f"pose error {before * 1e3:.3f} -> {after * 1e3:.3f} mm ({cut})"
         )
     # The set replaces an earlier one only once it is whole (the report last): a full disk loses nothing.
     with staged_results(out, "calibration_report.json") as staging:
