@@ -515,3 +515,36 @@ def test_a_users_job_file_that_fails_is_the_users_error_in_one_line(tmp_path, so
     spec.write_text(f"name: t\njob: '{job}'\nrobot: seed\nruns: 1\nmetrics: [a]\n")
     with pytest.raises(ExperimentError, match=message):
         load_spec(str(spec))
+
+
+def test_a_cluster_that_fails_to_start_is_retried_once_then_one_clear_error(tmp_path, user_spec, monkeypatch):
+    """A worker killed while the cluster started was an internal error ("Nanny failed to start", issue 43)."""
+    from cdpr_drake.experiments import runner
+
+    class _Cluster:
+        def close(self):
+            pass
+
+    starts = []
+
+    def flaky(workers, host, dashboard_port):
+        starts.append(1)
+        time.sleep(0.2)
+        raise RuntimeError("Nanny failed to start")
+
+    monkeypatch.setattr(runner, "local_cluster", flaky)
+    with pytest.raises(ExperimentError, match=r"the local Dask cluster did not start \(2 tries; last: .*Nanny"):
+        run_sweep(user_spec(), str(tmp_path / "out"), workers=2)
+    assert len(starts) == 2
+    kept = ResultStore.open(str(tmp_path / "out"), user_spec()).finished()
+    assert kept  # the runs this process did while the cluster tried to start are kept
+
+    def once(workers, host, dashboard_port):
+        starts.append(1)
+        if len(starts) == 3:
+            raise RuntimeError("Nanny failed to start")
+        return _Cluster()
+
+    monkeypatch.setattr(runner, "local_cluster", once)
+    cluster, left = runner._start_cluster_running(user_spec(), [], 2, lambda row: None, "127.0.0.1", 0)
+    assert isinstance(cluster, _Cluster) and len(starts) == 4 and left == []  # the second try started it

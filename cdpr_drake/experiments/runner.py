@@ -30,7 +30,7 @@ import pyarrow as pa
 from distributed import Client, KilledWorker, LocalCluster, as_completed, get_worker
 
 from cdpr_drake.common import interrupts
-from cdpr_drake.common.errors import ExperimentError
+from cdpr_drake.common.errors import CdprError, ExperimentError
 from cdpr_drake.common.input_checks import short
 from cdpr_drake.experiments.kinds import coerce
 from cdpr_drake.experiments.spec import SweepSpec
@@ -269,6 +269,10 @@ def connect(scheduler: str, timeout: float = CONNECT_SECONDS) -> Client:
         ) from None
 
 
+CLUSTER_STARTS = 2
+"""How many times the local cluster is started before its failure is reported."""
+
+
 def _start_cluster_running(
     spec: SweepSpec,
     pending: list[int],
@@ -284,10 +288,25 @@ def _start_cluster_running(
     box: dict = {}
 
     def start() -> None:
-        try:
-            box["cluster"] = local_cluster(workers, host, dashboard_port)
-        except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
-            box["error"] = e
+        # A worker that dies while the cluster starts ("Nanny failed to start") gets one more try; a
+        # second failure is the user's error line, with the runs done meanwhile kept.
+        for attempt in range(CLUSTER_STARTS):
+            try:
+                box["cluster"] = local_cluster(workers, host, dashboard_port)
+                return
+            except CdprError as e:
+                box["error"] = e
+                return
+            except Exception as e:  # noqa: BLE001 - handed to the caller's thread
+                if attempt + 1 == CLUSTER_STARTS:
+                    box["error"] = ExperimentError(
+                        f"the local Dask cluster did not start ({CLUSTER_STARTS} tries; last: {_error_text(e, 160)}); "
+                        "the runs that finished are kept: run the same command again, or --workers 1 runs them "
+                        "in this process"
+                    )
+            except BaseException as e:  # noqa: BLE001 - a signal: handed to the caller's thread
+                box["error"] = e
+                return
 
     thread = threading.Thread(target=start, name="cdpr-start-cluster", daemon=True)
     thread.start()
