@@ -15,10 +15,12 @@ and the library's loaders:
   numeric settings field, a robot's mass, a waypoint's time and a scenario's t_final, each checked against
   the table's reading (a number is read as that number, or refused only by its range; a string is refused).
 
-A variant is **refused** (exit 2 with one ``error:`` line), **ran** (exit 0 or 1: the input was valid),
-an **internal error** (exit 3 or any exception), a **hang** (past 60 s) or a **slow refusal** (refused
-after more than 1 s: the work started before the input was checked). The table gives the counts per
-family; the lines after it, every variant that is not a clean outcome.
+A variant is **refused** (exit 2 with one ``error:`` line), **refused by the model** (valid input that
+the plan's or the loop's check refused after its work), **ran** (exit 0 or 1: the input was valid), an
+**internal error** (exit 3 or any exception), a **hang** (past 60 s with nothing printed) or a **slow
+refusal** (refused after more than 1 s: the work started before the input was checked). The table gives
+the counts per family and the slowest clean refusal (s); the lines after it, every variant that is not a
+clean outcome.
 """
 
 from __future__ import annotations
@@ -43,13 +45,20 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 HANG_S, SLOW_S = 60.0, 1.0
 
 BAD_NUMBERS = ["nan", "inf", "-inf", "1e400", "-1e400", "１２", "٣", "1_0", "0x10", "1:30", "", " ", "abc", "1,5",
-               "--", "-1", "0", "1e-320", "9" * 400, "+", ".", "1e", "²", "0b1", "1j"]  # fmt: skip
-BAD_COUNTS = [*BAD_NUMBERS, "2.5", "1e3", "-5", "10000000000000000000", "0"]
+               "--", "-1", "0", "1e-320", "9" * 400, "+", ".", "1e", "²", "0b1", "1j", "NaN", "+inf", "Infinity",
+               "1e308", "-0", "1e9", "1e15", "\t5", "5 ", "٥", "𝟓", "e5", "0x1p3", "1__0", "1.2.3", "\u22121",
+               "1/2", "5%", "1e-9", "\x00", "5\n6", "0o7", "1e+", "0.0.0"]  # fmt: skip
+BAD_COUNTS = [*BAD_NUMBERS, "2.5", "1e3", "-5", "10000000000000000000", "0", "1.0", "2e0", "0x2", "+-1", "1 2",
+              "١", "3.", "-0", "99999999999999999", "1e1"]  # fmt: skip
 BAD_HOSTS = ["evil host", "8.8.8.8", "localhost:80", "256.1.1.1", "no-such-host.invalid", "", "[::1]", "a" * 300,
              "1.2.3", "::ffff:8.8.8.8", "localhost\n"]  # fmt: skip
 BAD_FAULTS = ["cable_break", "cable_break:0", "cable_break:0:nan", "cable_break:99:1.0", "nothing:0:1.0",
               "cable_break:0:1e400", "winch_saturation:0:1.0:inf", "cable_break:0:-1", "cable_break:0:１",
               "cable_break::1.0", "::::", "encoder_slip:0:1.0:1e9"]  # fmt: skip
+
+
+MODEL_REFUSAL = re.compile(r"is not feasible for robot|is unstable|breaks the robot's limits|gain margin")
+"""Refusals that need the work: a plan checked against the robot, a loop designed (not malformed input)."""
 
 
 class _Hang(BaseException):
@@ -73,8 +82,9 @@ def _run_cli(argv: list[str]) -> tuple[str, float, str]:
                 status = cli.main(argv)
             except SystemExit as e:  # argparse's own refusal (a missing or unknown argument): exit 2
                 status = e.code if isinstance(e.code, int) else 2
-    except _Hang:
-        return "hang", time.perf_counter() - t0, " ".join(argv)[:160]
+    except _Hang:  # past 60 s: a hang only if it said nothing (a valid teleop or sweep runs on, talking)
+        quiet = not (out.getvalue().strip() or err.getvalue().strip())
+        return ("hang" if quiet else "ran"), time.perf_counter() - t0, " ".join(argv)[:160]
     except BaseException as e:  # noqa: BLE001 - anything that escapes the CLI is an internal error
         return "internal", time.perf_counter() - t0, f"{type(e).__name__}: {e}"[:160]
     finally:
@@ -85,6 +95,8 @@ def _run_cli(argv: list[str]) -> tuple[str, float, str]:
         lines = [line for line in text.splitlines() if line.startswith("error:") or ": error:" in line]
         if not lines:
             return "internal", seconds, f"exit 2 without an error line: {text[-160:]}"
+        if seconds > SLOW_S and MODEL_REFUSAL.search(lines[-1]):
+            return "refused by the model", seconds, lines[-1][:160]  # valid input the plan or loop check refused
         return ("slow refusal" if seconds > SLOW_S else "refused"), seconds, lines[-1][:160]
     if status in (0, 1):
         return "ran", seconds, ""
@@ -92,9 +104,26 @@ def _run_cli(argv: list[str]) -> tuple[str, float, str]:
 
 
 # ---------------------------------------------------------------- arguments
+SWEEP = """name: fuzz
+job: simulate
+robot: seed
+runs: 2
+vary:
+  ea_error: {uniform: [-0.1, 0.1]}
+metrics: [rms_position_error_m]
+"""
+
+
+def _sweep_spec(folder: str) -> str:
+    path = os.path.join(folder, "sweep.yaml")
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(SWEEP)
+    return path
+
+
 def _argument_variants(folder: str) -> list[tuple[str, list[str]]]:
     waypoints = os.path.join(ROOT, "examples", "waypoints_paper.yaml")
-    sweep = os.path.join(ROOT, "examples", "sweep_tracking.yaml")
+    sweep = _sweep_spec(folder)
     out = os.path.join(folder, "out")
     numeric = {
         ("workspace", "--resolution"): ["workspace", "--out", out],
@@ -183,6 +212,34 @@ def _fingerprint(paths: dict[str, str]) -> dict[str, tuple]:
     return prints
 
 
+def _loader_variants(paths: dict[str, str]):
+    """(description, call) of every library loader on every special path: a CdprError or a load."""
+    from cdpr_drake import CableRobot
+    from cdpr_drake.calibration.data import read_calibration_csv
+    from cdpr_drake.construction import load_plan
+    from cdpr_drake.experiments.spec import load_spec
+    from cdpr_drake.planning.waypoints import load_waypoints
+    from cdpr_drake.settings.scenario import load_scenario
+    from cdpr_drake.settings.simulation import load_config
+
+    seed = CableRobot.load("seed")
+    loaders = {
+        "CableRobot.load": CableRobot.load,
+        "load_config": load_config,
+        "load_scenario": load_scenario,
+        "load_waypoints": load_waypoints,
+        "load_plan": load_plan,
+        "load_spec": load_spec,
+        "read_calibration_csv": lambda p: read_calibration_csv(p, seed, 3),
+    }
+    return [
+        (f"{loader} {name}", lambda load=load, path=path: load(path))
+        for loader, load in loaders.items()
+        for name, path in paths.items()
+        if not name.startswith("_")
+    ]
+
+
 def _path_variants(folder: str, paths: dict[str, str]) -> list[tuple[str, list[str]]]:
     out = os.path.join(folder, "out")
     options = {
@@ -200,7 +257,13 @@ def _path_variants(folder: str, paths: dict[str, str]) -> list[tuple[str, list[s
         "calibrate --out": lambda p: ["calibrate", "--simulate", "--poses", "12", "--out", p],
         "build --plan": lambda p: ["build", "--plan", p, "--out", out],
         "sweep spec": lambda p: ["sweep", p, "--out", out],
-        "sweep --out": lambda p: ["sweep", os.path.join(ROOT, "examples", "sweep_tracking.yaml"), "--out", p],
+        "sweep --out": lambda p: ["sweep", _sweep_spec(folder), "--out", p],
+        "simulate --robot": lambda p: ["simulate", "--robot", p, "--out", out],
+        "tune --config": lambda p: ["tune", "--config", p, "--out", os.path.join(folder, "t.yaml")],
+        "tune --waypoints": lambda p: ["tune", "--waypoints", p, "--out", os.path.join(folder, "t.yaml")],
+        "build --config": lambda p: ["build", "--config", p, "--out", out],
+        "calibrate --robot": lambda p: ["calibrate", "--robot", p, "--simulate", "--poses", "12", "--out", out],
+        "export --robot": lambda p: ["export", "--robot", p, "--out", os.path.join(folder, "r.sdf")],
     }  # fmt: skip
     return [
         (f"{option} {name}", make(path))
@@ -231,6 +294,7 @@ def _reading_variants(folder: str):
     """(description, check) pairs; check() returns (outcome, detail): "agrees" or "differs"."""
     from cdpr_drake import CableRobot
     from cdpr_drake.common.errors import CdprError
+    from cdpr_drake.construction import load_plan
     from cdpr_drake.planning.waypoints import load_waypoints
     from cdpr_drake.settings.scenario import load_scenario
     from cdpr_drake.settings.simulation import _AUTO_RANGES, _POSITIVE, _RANGES, load_config
@@ -271,7 +335,9 @@ def _reading_variants(folder: str):
 
             open_lo = field in _POSITIVE or (field in _AUTO_RANGES and field != "tension_margin")
 
-            def in_range(v, lo=lo, hi=hi, open_lo=open_lo):
+            def in_range(v, lo=lo, hi=hi, open_lo=open_lo, field=field):
+                if field == "time_step":  # also a whole fraction of the default 1 ms control period
+                    hi = 1e-3 if not math.isfinite(v) or v <= 0 or abs(1e-3 / v - round(1e-3 / v)) < 1e-9 else -1.0
                 return math.isfinite(v) and (lo < v if open_lo else lo <= v) and v <= hi
 
             variants.append((f"settings {field}: {form}", lambda load=load, field=field, want=want, r=in_range: check(
@@ -303,6 +369,16 @@ def _reading_variants(folder: str):
 
         variants.append((f"scenario t_final: {form}", lambda load=load_sc, want=want: check(
             load, lambda s: s.t_final, want, lambda v: math.isfinite(v) and 0 < v <= 1e6)))  # fmt: skip
+        plan_path = os.path.join(folder, f"plan_{len(variants)}.yaml")
+
+        def load_pl(path=plan_path, form=form):
+            with open(path, "w", encoding="utf-8") as f:
+                f.write(f"name: p\nbrick: {{length: {form}, width: 0.0005, height: 0.012}}\nmortar_joint: 0.002\n"
+                        "supply: [0.19, 0.0]\nwalls:\n  - {points: [[-50.0, 0.0], [50.0, 0.0]]}\n")  # fmt: skip
+            return load_plan(path)
+
+        variants.append((f"plan brick length: {form}", lambda load=load_pl, want=want: check(
+            load, lambda p: p.brick.length, want, lambda v: math.isfinite(v) and 0.01 <= v <= 10.0)))  # fmt: skip
     return variants
 
 
@@ -321,16 +397,40 @@ def main(seed: int = 0) -> int:
             for description, argv in variants:
                 outcome, seconds, detail = _run_cli(argv)
                 after = _fingerprint(paths)
-                replaced = [name for name in before if after[name] != before[name]]
+                replaced = [name for name in before if before[name] is not None and after[name] != before[name]]
                 if replaced or not stat.S_ISCHR(os.stat("/dev/null").st_mode) or (
                         os.stat("/dev/null").st_ino != dev_null.st_ino):  # fmt: skip
                     outcome, detail = "replaced a special file", f"{replaced}"
                     before = after
                 counts[family][outcome] += 1
-                if outcome != "ran":
+                if outcome == "refused":  # the slowest refusal of malformed input (the model's are apart)
                     slowest[family] = max(slowest[family], seconds)
                 if outcome not in ("refused", "ran"):
                     bad_lines.append(f"  {family}: {description}: {outcome} ({seconds:.2f} s): {detail}")
+        from cdpr_drake.common.errors import CdprError
+
+        for description, call in _loader_variants(paths):
+            t0 = time.perf_counter()
+            try:
+                call()
+                outcome, detail = "ran", ""
+            except CdprError as e:
+                outcome, detail = "refused", str(e)
+            except Exception as e:  # noqa: BLE001
+                outcome, detail = "internal", f"{type(e).__name__}: {e}"[:160]
+            seconds = time.perf_counter() - t0
+            if outcome == "refused" and seconds > SLOW_S:
+                outcome = "slow refusal"
+            if outcome == "refused" and "\n" in detail:
+                outcome = "internal"  # a refusal is one line
+            after = _fingerprint(paths)
+            if any(before[name] is not None and after[name] != before[name] for name in before):
+                outcome = "replaced a special file"
+            counts["loaders"][outcome] += 1
+            if outcome == "refused":
+                slowest["loaders"] = max(slowest["loaders"], seconds)
+            if outcome not in ("refused", "ran"):
+                bad_lines.append(f"  loaders: {description}: {outcome} ({seconds:.2f} s): {detail[:160]}")
         for description, check in _reading_variants(folder):
             t0 = time.perf_counter()
             try:
@@ -344,7 +444,8 @@ def main(seed: int = 0) -> int:
         paths["_socket"].close()  # type: ignore[attr-defined]
         os.chmod(os.path.join(folder, "read_only"), 0o755)
         os.chdir(ROOT)
-    kinds = ["refused", "ran", "agrees", "differs", "internal", "hang", "slow refusal", "replaced a special file"]
+    kinds = ["refused", "refused by the model", "ran", "agrees", "differs", "internal", "hang", "slow refusal",
+             "replaced a special file"]  # fmt: skip
     print(
         f"{'family':<11}{'variants':>9}" + "".join(f"{k:>{max(9, len(k) + 2)}}" for k in kinds) + f"{'slowest s':>11}"
     )
@@ -356,7 +457,7 @@ def main(seed: int = 0) -> int:
     print(f"{'all':<11}{sum(total.values()):>9}" + "".join(f"{total[k]:>{max(9, len(k) + 2)}}" for k in kinds))
     for line in bad_lines:
         print(line)
-    return 1 if any(total[k] for k in kinds[3:]) else 0
+    return 1 if any(total[k] for k in kinds[4:]) else 0
 
 
 if __name__ == "__main__":

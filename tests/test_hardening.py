@@ -709,3 +709,16 @@ def test_an_option_given_a_double_dash_is_one_error_and_minus_zero_is_zero(capsy
     assert main(["workspace", "--resolution=--", "--out", str(tmp_path / "w")]) == 2
     assert "--resolution: expected a value, got '--'" in capsys.readouterr().err
     assert str(parse_number("-0")) == "0.0" and str(parse_number("-0.0e0")) == "0.0"
+
+
+def test_a_scenario_fault_names_its_cable_by_index_as_fault_does(tmp_path):
+    """``cable: 0`` got Drake's type message, although --fault takes indices (issue 43)."""
+    from cdpr_drake.settings.scenario import load_scenario
+
+    path = tmp_path / "s.yaml"
+    path.write_text("faults: [{kind: cable_break, cable: 0, time: 1.0}, {kind: cable_break, cable: top_pp, time: 2}]\n")
+    faults = load_scenario(str(path)).faults
+    assert [f.spec() for f in faults] == ["cable_break:0:1.0", "cable_break:top_pp:2.0"]
+    path.write_text("faults: [{kind: cable_break, cable: 0.5, time: 1.0}]\n")
+    with pytest.raises(ConfigError, match=r"field 'cable': expected a name \(a string\) or a whole number, got 0.5"):
+        load_scenario(str(path))
