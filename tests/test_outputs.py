@@ -157,3 +157,10 @@ def test_a_dangling_link_as_the_output_folder_is_one_error(tmp_path, capsys):
     assert cli.main(["workspace", "--resolution", "4", "--out", str(link)]) == 2
     assert "is a symbolic link to nothing" in capsys.readouterr().err
     assert os.path.islink(link) and not (tmp_path / "nowhere").exists()
+
+
+def test_the_folders_a_lock_made_are_removed_when_nothing_was_written(tmp_path):
+    out = tmp_path / "results" / "run"
+    assert lock_folder(str(out))
+    release_folders(str(out))
+    assert not (tmp_path / "results").exists() and tmp_path.exists()

@@ -201,7 +201,7 @@ def check_replaceable_folder(path: str) -> None:
 LOCK_NAME = ".cdpr-drake.lock"
 """The file inside a result folder that a writing run holds locked (flock) and that names its PID."""
 
-_held: dict[str, tuple[int, bool]] = {}  # folder (real path) -> (lock fd, whether this process made it)
+_held: dict[str, tuple[int, str | None]] = {}  # folder (real path) -> (lock fd, the topmost folder the lock made)
 
 
 def lock_folder(path: str) -> bool:
@@ -216,7 +216,10 @@ def lock_folder(path: str) -> bool:
     real = os.path.realpath(path)
     if real in _held:
         return False
-    made = not os.path.exists(path)
+    made = None  # the topmost of the folders made here (results/ of results/simulate), or None
+    top = os.path.abspath(path)
+    while not os.path.exists(top):
+        made, top = top, os.path.dirname(top)
     os.makedirs(path, exist_ok=True)
     lock = os.path.join(path, LOCK_NAME)
     check_replaceable(lock)
@@ -265,11 +268,15 @@ def release_folders(*paths: str) -> None:
         except OSError:
             pass
         os.close(fd)
-        if made:
+        folder = real
+        while made is not None:  # the folders the lock made, innermost first, while they are empty
             try:
-                os.rmdir(real)
+                os.rmdir(folder)
             except OSError:
-                pass  # not empty: results were written
+                break  # not empty: results were written
+            if os.path.realpath(folder) == os.path.realpath(made):
+                break
+            folder = os.path.dirname(folder)
         del _held[real]
 
 
