@@ -42,6 +42,8 @@ from cdpr_drake.jobs.calibrate import CalibrationJob, calibrate_job
 from cdpr_drake.jobs.info import robot_summary
 from cdpr_drake.jobs.simulate import (
     LcmResult,
+    check_run_length,
+    expected_wall_seconds,
     lcm_summary,
     load_settings,
     parse_faults,
@@ -187,7 +189,9 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, config, out: str) -> dict:
+def _run_build(
+    robot: CableRobot, plan_file: str | None, layers: int | None, config, out: str, long: bool = False
+) -> dict:
     claim_output_folder(out)
     if layers is not None and not 1 <= layers <= MAX_LAYERS:
         raise CdprError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
@@ -198,6 +202,8 @@ def _run_build(robot: CableRobot, plan_file: str | None, layers: int | None, con
     planned = build_job.plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
     planning_seconds = time.perf_counter() - t0
     sequence = planned[0]
+    ticks = sequence.duration / config.control_period  # the simulation's cost, before it starts
+    check_run_length(expected_wall_seconds(ticks, robot.n_cables), ticks, long, "control ticks")
     bar = ProgressBar(f"build {plan.name}")
     started: list[bool] = []
 
@@ -226,7 +232,7 @@ def _build(args: argparse.Namespace) -> int:
     if args.plan is not None and not args.plan.strip():
         raise CdprError("--plan: an empty path (leave --plan out to build the default house)")
     report = _run_build(
-        _robot(args), args.plan, args.layers, load_settings(args.config) if args.config else None, args.out
+        _robot(args), args.plan, args.layers, load_settings(args.config) if args.config else None, args.out, args.long
     )
     missed = [name for name, ok in report["targets"].items() if not ok]
     if missed and not report["interrupted"]:
@@ -626,6 +632,9 @@ def _parser() -> argparse.ArgumentParser:
         "--allow-violations",
         action="store_true",
         help="exit 0 even when a target (1 mm, 1 deg, no slack, tensions within limits) is missed (default: 1)",
+    )
+    bld.add_argument(
+        "--long", action="store_true", help="run even when the simulation is expected to take over an hour"
     )
     bld.add_argument("--out", default="results/build", help="output folder")
     swp = sub.add_parser(

@@ -722,3 +722,13 @@ def test_a_scenario_fault_names_its_cable_by_index_as_fault_does(tmp_path):
     path.write_text("faults: [{kind: cable_break, cable: 0.5, time: 1.0}]\n")
     with pytest.raises(ConfigError, match=r"field 'cable': expected a name \(a string\) or a whole number, got 0.5"):
         load_scenario(str(path))
+
+
+def test_a_build_expected_past_an_hour_is_refused_before_it_simulates(tmp_path, capsys, monkeypatch):
+    from cdpr_drake import cli
+
+    monkeypatch.setattr(cli, "expected_wall_seconds", lambda ticks, n: 7200.0)  # a plan of hours, without the hours
+    assert cli.main(["build", "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert "this run would take about 2 h" in err and "--long" in err
+    assert not (tmp_path / "b").exists()
