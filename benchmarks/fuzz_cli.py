@@ -297,10 +297,11 @@ def _reading_variants(folder: str):
     from cdpr_drake.construction import load_plan
     from cdpr_drake.planning.waypoints import load_waypoints
     from cdpr_drake.settings.scenario import load_scenario
-    from cdpr_drake.settings.simulation import _AUTO_RANGES, _POSITIVE, _RANGES, load_config
+    from cdpr_drake.settings.simulation import load_config, numeric_ranges
 
     seed_yaml = CableRobot.load("seed").to_yaml()
-    fields = sorted(set(_RANGES) | set(_AUTO_RANGES))
+    ranges = numeric_ranges()
+    fields = sorted(ranges)
     variants = []
 
     def check(load, got_of, want, in_range):
@@ -325,15 +326,13 @@ def _reading_variants(folder: str):
 
     for form, want in _table():
         for field in fields:
-            lo, hi, _ = _RANGES.get(field) or _AUTO_RANGES[field]
+            lo, hi, open_lo = ranges[field]
             path = os.path.join(folder, f"settings_{len(variants)}.yaml")
 
             def load(path=path, field=field, form=form):
                 with open(path, "w", encoding="utf-8") as f:
                     f.write(f"{field}: {form}\n")
                 return load_config(path)
-
-            open_lo = field in _POSITIVE or (field in _AUTO_RANGES and field != "tension_margin")
 
             def in_range(v, lo=lo, hi=hi, open_lo=open_lo, field=field):
                 if field == "time_step":  # also a whole fraction of the default 1 ms control period

@@ -244,6 +244,14 @@ _GAIN_RANGES: dict[str, tuple[float, float, str]] = {
 """The PID gains: "auto", one number, or one per cable, each in [lo, hi]."""
 
 
+def numeric_ranges() -> dict[str, tuple[float, float, bool]]:
+    """Every numeric setting's (lo, hi, lo_open): a value v is in range when lo <= v <= hi (lo < v when
+    lo_open). "auto" settings and the gains are numbers in their ranges too, when given as numbers."""
+    ranges = {name: (lo, hi, name in _POSITIVE) for name, (lo, hi, _) in _RANGES.items()}
+    ranges.update({name: (lo, hi, name != "tension_margin") for name, (lo, hi, _) in _AUTO_RANGES.items()})
+    return ranges
+
+
 def _auto_or_number(value, name: str, lo: float, hi: float, unit: str):
     if isinstance(value, str):
         if value != AUTO:
