@@ -164,3 +164,12 @@ def test_the_folders_a_lock_made_are_removed_when_nothing_was_written(tmp_path):
     assert lock_folder(str(out))
     release_folders(str(out))
     assert not (tmp_path / "results").exists() and tmp_path.exists()
+
+
+def test_a_file_where_a_result_folder_goes_is_one_error_in_the_library_too(tmp_path):
+    path = tmp_path / "results"
+    path.write_text("a file")
+    with pytest.raises(OutputError, match="is a file, not a folder"):
+        with staged_results(str(path), "metrics.json"):
+            pass
+    assert path.read_text() == "a file"

@@ -76,6 +76,8 @@ def _kind(mode: int) -> str:
         return "a FIFO"
     if stat.S_ISSOCK(mode):
         return "a socket"
+    if stat.S_ISREG(mode):
+        return "a file"
     return "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a special file"
 
 
@@ -142,6 +144,8 @@ def staged_results(out: str, marker: str) -> Iterator[StagedSet]:
     _check_name(out)
     if os.path.islink(out) and not os.path.exists(out):
         raise OutputError(f"{out}: is a symbolic link to nothing; not a folder to write into")
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise OutputError(f"{out}: is {_kind(os.stat(out).st_mode)}, not a folder; give a folder for the results")
     os.makedirs(out, exist_ok=True)
     locked_here = lock_folder(out)
     staging = StagedSet(tempfile.mkdtemp(dir=out, prefix=".staging-"))
@@ -326,7 +330,7 @@ def check_output_folder(path: str) -> str:
     while not os.path.exists(existing):
         existing = os.path.dirname(existing)
     if not os.path.isdir(existing):
-        kind = _kind(os.stat(existing).st_mode) if not os.path.isfile(existing) else "a file"
+        kind = _kind(os.stat(existing).st_mode)
         where = f"is {kind}" if existing == os.path.abspath(path) else f"lies under {existing}, {kind}"
         raise OutputError(f"{path}: {where}, not a folder; give --out a folder")
     if existing == os.path.abspath(path):
