@@ -366,7 +366,7 @@ def test_a_plan_window_keeps_whole_segments_through_the_pad():
         plan_window(trajectory, -3.0)
 
 
-@pytest.mark.parametrize("t_final", [0.0, -1.0, float("nan"), float("inf")])
+@pytest.mark.parametrize("t_final", [0.0, -1.0, float("nan"), float("inf"), 1e308, 2e6])
 def test_a_run_to_no_reachable_time_is_refused(t_final):
     station = build_diagram(SEED, default_trajectory(SEED, duration=0.2))
     with pytest.raises(ConfigError, match="t_final"):

@@ -19,6 +19,7 @@ from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.kinematics.pose import quaternion_wxyz_to_rpy, rotation_error
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.fault_schedule import KINDS, FaultSchedule
+from cdpr_drake.settings.scenario import MAX_T_FINAL
 from cdpr_drake.settings.simulation import SimulationConfig
 from cdpr_drake.statics.workspace import cable_failure_margins
 
@@ -197,6 +198,9 @@ def run(
         t_end = float(t_final)
     if not math.isfinite(t_end) or t_end <= traj.start_time():
         raise ConfigError(f"run(): t_final {t_end:.6g} s: expected a finite time after the plan's start")
+    latest = max(MAX_T_FINAL, traj.end_time() + 0.5)  # 1e308 ran on for ever
+    if t_end > latest:
+        raise ConfigError(f"run(): t_final {t_end:.6g} s is past {latest:.6g} s (the plan's end and 1e6 s)")
     if station.t_final is not None and t_end > station.t_final:
         raise ConfigError(
             f"run(): t_final {t_end:.6g} s is past the {station.t_final:.6g} s this loop was built to run to "
