@@ -709,8 +709,10 @@ def main(argv: Sequence[str] | None = None, restore_signals: bool = True) -> int
     Exit status: 0 done; 1 the result breaks the robot's limits or misses its
     targets (see ``--allow-violations``), or a calibration found no fit; 2 bad
     input (one ``error:`` line); 3 an internal error (a bug: ``--verbose``
-    shows its traceback); 128 + N stopped by signal N (130 Ctrl-C, 143 SIGTERM,
-    129 SIGHUP), with what was computed so far written and marked interrupted.
+    shows its traceback); 128 + N after signal N (130 Ctrl-C, 143 SIGTERM,
+    129 SIGHUP): a signal that stops the work leaves what was computed so far written and marked
+    interrupted; one that comes once the work is done (while the set is written) leaves the set whole
+    and marked as it is, and the status still says the signal came.
     ``restore_signals``: put back the signal handlers found on entry when done
     (the console script keeps its own until the process ends).
     """

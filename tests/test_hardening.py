@@ -20,7 +20,7 @@ from cdpr_drake.construction import load_plan, plan_from_dict
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.waypoints import load_waypoints
 from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
-from cdpr_drake.settings.simulation import ConfigError, load_config
+from cdpr_drake.settings.simulation import ConfigError, SimulationConfig, load_config
 from cdpr_drake.statics import tension_distribution
 
 SEED = CableRobot.preset("seed")
@@ -732,3 +732,26 @@ def test_a_build_expected_past_an_hour_is_refused_before_it_simulates(tmp_path, 
     err = capsys.readouterr().err
     assert "this run would take about 2 h" in err and "--long" in err
     assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("settings:\n#  kp: 100\n", None),  # every line under it commented out: the defaults
+        ("settings: null\n", None),
+        ("settings: []\n", "settings: expected a mapping, got []"),
+        ("settings: false\n", "settings: expected a mapping, got False"),
+        ("faults: [{kind: cable_break, cable: '3', time: 1.5}]\n", "'3' is quoted; write 3 for the cable's index"),
+    ],
+)
+def test_an_empty_or_odd_scenario_section_is_the_defaults_or_one_error(tmp_path, text, message):
+    """An empty settings: reached Drake's loader as null and its AssertionError (an internal error)."""
+    from cdpr_drake.settings.scenario import load_scenario
+
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    if message is None:
+        assert load_scenario(str(path)).config() == SimulationConfig()
+    else:
+        with pytest.raises(ConfigError, match=re.escape(message)):
+            load_scenario(str(path))

@@ -104,13 +104,22 @@ def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationCo
     if data is None:  # an empty file (or only comments): every field at its default
         data = {}
     input_checks.mapping(data, path, ConfigError, _FIELDS)
-    settings = data.get("settings") or {}
+    if "settings" in data and data["settings"] is None:  # "settings:" with every line under it commented out
+        data = {name: value for name, value in data.items() if name != "settings"}
+    settings = data.get("settings", {})
     input_checks.mapping(settings, f"{path}: settings", ConfigError, {f.name for f in dataclasses.fields(_SETTINGS)})
     config_from_dict(settings, f"{path}: settings")  # types and ranges as read: "false" is text, 010 is ten
     hints = typing.get_type_hints(Scenario)
     for name, value in data.items():
         if name != "settings":
             input_checks.of_type(value, hints[name], f"{path}: field '{name}'", ConfigError)
+    for i, fault in enumerate(data.get("faults") or []):
+        cable = fault.get("cable")
+        if isinstance(cable, str) and cable.strip().isdigit():  # quoted: text, yet --fault would read an index
+            raise ConfigError(
+                f"{path}: field 'faults'[{i}]: field 'cable': {cable!r} is quoted; write {cable.strip()} for the "
+                "cable's index, or its name"
+            )
     robot = data.get("robot", "seed")
     if not isinstance(robot, str):
         raise ConfigError(
