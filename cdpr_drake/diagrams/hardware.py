@@ -102,7 +102,7 @@ class CommandReceiver(LeafSystem):
         self._state = self.DeclareDiscreteState(np.r_[-1.0, 0.0, 0.0, self._default])
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort(
-            "spool_torque", n, self._calc, prerequisites_of_calc={self.xd_ticket(), self.all_input_ports_ticket()}
+            "spool_torque", n, self._calc, prerequisites_of_calc={self.xd_ticket(), self._msg.ticket()}
         )
         self.DeclareVectorOutputPort("command_timed_out", 1, self._calc_timed_out, {self.xd_ticket()})
 
