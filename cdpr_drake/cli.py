@@ -61,10 +61,15 @@ from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.model.sdformat import robot_to_sdformat
 from cdpr_drake.planning.trajectories import sample_times
 from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints, timing_limits
+from cdpr_drake.settings.controllers import controller_names
 from cdpr_drake.settings.scenario import load_scenario
 from cdpr_drake.views.meshcat_scene import serve_until_interrupted
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
+CONTROLLER_HELP = (
+    f"the cable controller: {', '.join(controller_names())}, or package.module:NAME naming a ControllerVariant "
+    "of your own (default: the settings')"
+)
 
 
 def _command(name: str):
@@ -107,7 +112,7 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.scenario is not None:
         return _simulate_scenario(args)
     robot, traj, space = plan_motion(args.robot, args.waypoints, args.mode, args.space)
-    config = load_settings(args.config, robot.name)
+    config = load_settings(args.config, robot.name, args.controller)
     if args.no_feedforward:
         config = config.replace(feedforward=False)
     faults = parse_faults(args.fault, robot) if args.fault else None
@@ -144,7 +149,8 @@ def _run_simulation(args: argparse.Namespace, robot: CableRobot, job) -> int:
 def _simulate_scenario(args: argparse.Namespace) -> int:
     """``simulate --scenario FILE``: the file names the robot, plan, settings, faults, controller, hardware."""
     flags = {"--waypoints": args.waypoints, "--mode": args.mode, "--space": args.space, "--config": args.config,
-             "--fault": args.fault, "--no-feedforward": args.no_feedforward}  # fmt: skip
+             "--fault": args.fault, "--no-feedforward": args.no_feedforward,
+             "--controller": args.controller}  # fmt: skip
     given = [flag for flag, value in flags.items() if value]
     if given:
         raise CdprError(f"--scenario names the plan and settings itself; drop {', '.join(given)}")
@@ -156,9 +162,7 @@ def _simulate_scenario(args: argparse.Namespace) -> int:
 def _tune(args: argparse.Namespace) -> int:
     check_output_file(args.out)
     robot, traj, space = plan_motion(args.robot, args.waypoints, None, None)
-    config = load_settings(args.config, robot.name)
-    if args.controller is not None:
-        config = config.replace(controller=args.controller)
+    config = load_settings(args.config, robot.name, args.controller)
     result = tune_job(robot, traj, space, config, args.out)
     print(tune_summary(result, robot, args.out), flush=True)
     return 0
@@ -525,6 +529,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--mode", choices=["stop", "through"], help="override every waypoint's mode")
     sim.add_argument("--space", choices=["cable", "task"], help="override the file's space")
     sim.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")
+    sim.add_argument("--controller", help=CONTROLLER_HELP)
     sim.add_argument("--no-feedforward", action="store_true", help="PID only, no tension feed-forward")
     sim.add_argument(
         "--fault",
@@ -562,9 +567,7 @@ def _parser() -> argparse.ArgumentParser:
     tune.add_argument(
         "--waypoints", help="waypoint YAML file whose poses the loop is checked at (default: the default move)"
     )
-    tune.add_argument(
-        "--controller", choices=["pid", "computed_torque"], help="the controller (default: the settings')"
-    )
+    tune.add_argument("--controller", help=CONTROLLER_HELP)
     tune.add_argument("--config", help="simulation settings YAML whose other fields are kept")
     tune.add_argument("--out", default="settings.yaml", help="the settings file to write (default settings.yaml)")
     cal = add(

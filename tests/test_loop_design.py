@@ -206,7 +206,7 @@ def test_the_computed_torque_controller_adds_the_wrench_of_its_pose_error():
     system.GetInputPort("measured_spool_state").FixValue(context, np.r_[theta_d + dtheta, np.zeros(n)])
     system.GetInputPort("feedforward_torque").FixValue(context, tau_ff)
     system.GetInputPort("feedforward_tensions").FixValue(context, f_ff)
-    system.GetInputPort("desired_pose").FixValue(context, pose)
+    system.GetInputPort("planned_pose").FixValue(context, pose)
     torque = system.GetOutputPort("spool_torque").Eval(context)
     P, G = error_map(robot, pose, 0.02)
     expected = tau_ff + G @ (-gains.kp * (P @ dtheta)) - gains.inner_kp * dtheta

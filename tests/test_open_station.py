@@ -27,7 +27,7 @@ from cdpr_drake.diagrams import (
     make_station,
     run,
 )
-from cdpr_drake.diagrams.hardware import make_station_interface
+from cdpr_drake.diagrams.hardware import INTERFACE_OUTPUTS, make_station_interface
 from cdpr_drake.diagrams.lcm_loop import run_over_lcm
 from cdpr_drake.diagrams.loop import simulator_for
 from cdpr_drake.diagrams.simulation import poses_from_states
@@ -113,7 +113,7 @@ def test_a_users_controller_wired_by_hand_and_by_build_diagram_gives_the_same_lo
     assert_allclose(log.actual_pose, poses_from_states(by_hand), rtol=0, atol=1e-9)
     assert log.metrics["loop"] == {
         "checked": False,
-        "reason": "a user's controller: the loop check knows pid and computed_torque",
+        "reason": "a user's System: the loop check knows the registered controllers (ControllerVariant)",
     }
     assert log.metrics["max_position_error_m"] < 5e-3  # a PD that holds the move, if loosely
     assert log.metrics["slack_events"] == 0
@@ -144,13 +144,14 @@ def test_the_hardware_interface_has_the_command_port_and_the_measured_outputs():
 
     interface = make_station_interface(SEED, None, lcm=DrakeLcm("memq://"))
     assert interface.HasInputPort("spool_torque")
-    for name in ("measured_spool_state", "cable_lengths", "spool_torques", "estimated_pose"):
-        assert interface.HasOutputPort(name), name
+    exported = {interface.get_output_port(i).get_name() for i in range(interface.num_output_ports())}
+    assert exported == set(INTERFACE_OUTPUTS)  # the table lists every port, and no other
     assert not interface.HasOutputPort("plant_state")  # a real robot does not report its true state
     context = interface.CreateDefaultContext()  # before any status: at rest at home
     assert_allclose(interface.GetOutputPort("estimated_pose").Eval(context), SEED.home_pose)
 
 
+@pytest.mark.subprocess
 def test_the_checked_in_lcm_types_are_what_lcm_gen_makes(tmp_path):
     gen = shutil.which("lcm-gen") or (Path(sys.executable).parent / "lcm-gen")
     if not Path(gen).exists():

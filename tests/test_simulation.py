@@ -15,7 +15,9 @@ from cdpr_drake.cables.winch_law import (
     unstretched_length,
 )
 from cdpr_drake.diagrams import OUTPUT_PORTS, STATION_SUBSYSTEMS, SUBSYSTEMS, build_diagram, make_simulator, run
+from cdpr_drake.diagrams.hardware import INTERFACE_OUTPUTS
 from cdpr_drake.diagrams.stability import loop_stability
+from cdpr_drake.diagrams.station import STATION_OUTPUTS
 from cdpr_drake.planning.trajectories import Waypoint, cable_space_cubic, default_trajectory, task_space_path
 from cdpr_drake.settings.simulation import ConfigError, SimulationConfig
 from cdpr_drake.statics import tension_distribution
@@ -69,8 +71,9 @@ def test_station_has_the_papers_named_parts_and_exported_ports():
     assert station.controller.GetSubsystemByName("ik").get_name() == "ik"
     for instance in ("ground", "platform"):
         assert station.plant.HasModelInstanceNamed(instance), instance
-    for name in OUTPUT_PORTS:
-        assert station.diagram.HasOutputPort(name), name
+    exported = {station.diagram.get_output_port(i).get_name() for i in range(station.diagram.num_output_ports())}
+    assert exported == set(STATION_OUTPUTS) | {"fault_detections"}  # the table lists every port, and no other
+    assert set(OUTPUT_PORTS) == set(STATION_OUTPUTS) | set(INTERFACE_OUTPUTS) | {"fault_detections"}
     context = station.diagram.CreateDefaultContext()
     pose = station.output_port("platform_pose").Eval(context)
     assert_allclose(pose, station.pose0, atol=1e-12)  # the default state is the plan's start

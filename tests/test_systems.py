@@ -124,13 +124,13 @@ def test_ik_system_pays_out_the_nominal_unstretched_length():
     context = ik.CreateDefaultContext()
     pose = np.array([0.03, -0.02, 0.16, 0.02, -0.01, 0.05])
     f = np.linspace(2.0, 6.0, N)
-    ik.GetInputPort("pose_trajectory").FixValue(context, np.r_[pose, np.zeros(6)])
+    ik.GetInputPort("desired_pose").FixValue(context, np.r_[pose, np.zeros(6)])
     ik.GetInputPort("feedforward_tensions").FixValue(context, f)
     spool = ik.GetOutputPort("spool_state").Eval(context)
     l = inverse_kinematics(SEED, pose)
     assert_allclose(spool[:N], (L_REF - nominal_unstretched_length(l, f, SEED.cable_EA)) / SEED.spool_radius)
     assert_allclose(spool[N:], 0.0)
-    assert_allclose(ik.GetOutputPort("desired_pose").Eval(context), pose)
+    assert_allclose(ik.GetOutputPort("planned_pose").Eval(context), pose)
 
 
 def test_cable_space_reference_passes_the_lengths_to_the_spools():
@@ -138,7 +138,7 @@ def test_cable_space_reference_passes_the_lengths_to_the_spools():
     system = CableSpaceReference(model)
     context = system.CreateDefaultContext()
     l, l_dot = L_REF + 0.001, np.full(N, 0.02)
-    system.GetInputPort("cable_trajectory").FixValue(context, np.r_[l, l_dot])
+    system.GetInputPort("desired_cable_lengths").FixValue(context, np.r_[l, l_dot])
     system.GetInputPort("feedforward_tensions").FixValue(context, np.zeros(N))
     spool = system.GetOutputPort("spool_state").Eval(context)
     assert_allclose(spool, np.r_[-0.001 / SEED.spool_radius, -l_dot / SEED.spool_radius])
@@ -182,7 +182,7 @@ def test_supervisor_holds_the_plan_from_the_first_fault():
     plan = np.r_[HOME, np.full(6, 0.1)]
     supervisor.GetInputPort("plan").FixValue(context, plan)
     supervisor.GetInputPort("feedforward_tensions").FixValue(context, np.full(N, 3.0))
-    supervisor.GetInputPort("feedforward_torques").FixValue(context, np.full(N, 0.03))
+    supervisor.GetInputPort("feedforward_torque").FixValue(context, np.full(N, 0.03))
     supervisor.GetInputPort("detection_times").FixValue(context, np.full(4 * N, np.inf))
     supervisor.GetInputPort("fault").FixValue(context, [0.0])
     assert_allclose(supervisor.GetOutputPort("plan").Eval(context), plan)  # passes through
@@ -198,13 +198,13 @@ def test_supervisor_holds_the_plan_from_the_first_fault():
 def test_teleop_command_moves_towards_a_feasible_target_and_reports_a_refused_one():
     command = TeleopCommand(SEED, 1e-3)
     context = command.CreateDefaultContext()
-    assert_allclose(command.GetOutputPort("pose_trajectory").Eval(context), np.r_[HOME, np.zeros(6)])
+    assert_allclose(command.GetOutputPort("desired_pose").Eval(context), np.r_[HOME, np.zeros(6)])
     f0 = tension_distribution(SEED, HOME, method="qp").tensions
     assert_allclose(command.GetOutputPort("feedforward_tensions").Eval(context), f0)
     target = HOME + np.r_[0.02, 0.0, 0.0, 0.0, 0.0, 0.0]
     command.GetInputPort("target_pose").FixValue(context, RigidTransform(target[:3]))
     context.SetDiscreteState(command.EvalUniquePeriodicDiscreteUpdate(context))
-    plan = command.GetOutputPort("pose_trajectory").Eval(context)
+    plan = command.GetOutputPort("desired_pose").Eval(context)
     w = 2 * np.pi * 1.5
     assert plan[6] == pytest.approx(1e-3 * w * w * 0.02)  # one filter step towards the target
     assert command.GetOutputPort("refusals").Eval(context)[0] == 0
@@ -305,7 +305,7 @@ def test_ik_system_adds_the_sag_correction():
     out = []
     for system in (plain, corrected):
         context = system.CreateDefaultContext()
-        system.GetInputPort("pose_trajectory").FixValue(context, np.r_[HOME, np.zeros(6)])
+        system.GetInputPort("desired_pose").FixValue(context, np.r_[HOME, np.zeros(6)])
         system.GetInputPort("feedforward_tensions").FixValue(context, np.full(N, 10.0))
         if system is corrected:
             system.GetInputPort("length_correction").FixValue(context, np.full(N, 1e-3))

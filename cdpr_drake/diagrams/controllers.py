@@ -39,6 +39,7 @@ from cdpr_drake.control.computed_torque import TaskGains
 from cdpr_drake.diagrams.station import resolved, rest_state
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.controllers import ControllerVariant, controller_variant
 from cdpr_drake.settings.simulation import SimulationConfig
 from cdpr_drake.systems import CableSpaceReference, InverseKinematicsSystem
 from cdpr_drake.systems.computed_torque import ComputedTorqueController
@@ -142,17 +143,99 @@ def _add_pid(b: DiagramBuilder, robot: CableRobot, config: SimulationConfig, the
     return mux
 
 
-def make_cable_controller(
+def _add_ik(b: DiagramBuilder, robot: CableRobot, space: str, corrected: bool) -> System:
+    """The IK (the paper's MATLAB Code block) with its plan, tension and correction inputs exported."""
+    nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)
+    ik = b.AddNamedSystem(
+        "ik",
+        InverseKinematicsSystem(nominal, corrected) if space == "task" else CableSpaceReference(nominal, corrected),
+    )
+    plan = "desired_pose" if space == "task" else "desired_cable_lengths"
+    b.ExportInput(ik.GetInputPort(plan), plan)
+    b.ExportInput(ik.GetInputPort("feedforward_tensions"), "feedforward_tensions")
+    if corrected:
+        b.ExportInput(ik.GetInputPort("length_correction"), "length_correction")
+    return ik
+
+
+def _finish(b: DiagramBuilder, sat: System) -> Diagram:
+    b.ExportOutput(sat.get_output_port(), CONTROLLER_OUTPUT)
+    diagram = b.Build()
+    diagram.set_name("cable_controller")
+    return diagram
+
+
+def make_pid_controller(
     robot: CableRobot,
     config: SimulationConfig,
     space: str = "task",
     corrected: bool = False,
     theta0: np.ndarray | None = None,
 ) -> Diagram:
-    """The controller of ``config.controller`` as the Diagram ``cable_controller`` (see the module docstring).
+    """The paper's IK + cable-space PID + feed-forward as the Diagram ``cable_controller`` (the module docstring).
 
-    ``"pid"``: the paper's IK + cable-space PID + feed-forward. ``"computed_torque"``: the task-space
-    computed-torque controller (:mod:`cdpr_drake.control.computed_torque`) on the same IK; task space only.
+    With ``ik: precomputed`` the reference brings the sampled IK (``desired_spool_state``): the PID alone.
+    Arguments as :func:`make_cable_controller`.
+    """
+    b = DiagramBuilder()
+    sat = b.AddNamedSystem("torque_limit", Saturation(-robot.torque_max, robot.torque_max))
+    mux = _add_pid(b, robot, config, theta0, sat)
+    if config.ik == "precomputed":
+        b.ExportInput(mux.get_input_port(0), "desired_spool_state")
+    else:
+        b.Connect(_add_ik(b, robot, space, corrected).GetOutputPort("spool_state"), mux.get_input_port(0))
+    return _finish(b, sat)
+
+
+def make_computed_torque_controller(
+    robot: CableRobot,
+    config: SimulationConfig,
+    space: str = "task",
+    corrected: bool = False,
+    theta0: np.ndarray | None = None,
+) -> Diagram:
+    """The task-space computed-torque controller (:mod:`cdpr_drake.control.computed_torque`) on the paper's IK,
+    as the Diagram ``cable_controller``; task space only. Arguments as :func:`make_cable_controller`."""
+    if space != "task":
+        raise ConfigError("controller 'computed_torque': needs a task-space plan (the cable-space plan has no pose)")
+    b = DiagramBuilder()
+    sat = b.AddNamedSystem("torque_limit", Saturation(-robot.torque_max, robot.torque_max))
+    ik = _add_ik(b, robot, space, corrected)
+    ct = b.AddNamedSystem(
+        "computed_torque", ComputedTorqueController(robot, TaskGains.from_config(config), config.control_period)
+    )
+    b.Connect(ik.GetOutputPort("spool_state"), ct.GetInputPort("desired_spool_state"))
+    b.Connect(ik.GetOutputPort("planned_pose"), ct.GetInputPort("planned_pose"))
+    b.Connect(ct.GetOutputPort("spool_torque"), sat.get_input_port())
+    b.ExportInput(ct.GetInputPort("measured_spool_state"), "measured_spool_state")
+    b.ExportInput(ct.GetInputPort("feedforward_torque"), "feedforward_torque")
+    b.ConnectInput("feedforward_tensions", ct.GetInputPort("feedforward_tensions"))
+    return _finish(b, sat)
+
+
+def controller_builder(variant: ControllerVariant) -> Callable:
+    """The Diagram builder of ``variant``: its function, or the ``module:function`` it names, imported."""
+    if callable(variant.builder):
+        return variant.builder
+    module_name, _, name = str(variant.builder).partition(":")
+    try:
+        builder = getattr(importlib.import_module(module_name), name)
+    except (ImportError, AttributeError) as e:
+        raise ConfigError(f"controller {variant.name!r}: its builder {short(variant.builder)}: {e}") from None
+    if not callable(builder):
+        raise ConfigError(f"controller {variant.name!r}: its builder {short(variant.builder)} is not a function")
+    return builder
+
+
+def make_cable_controller(
+    robot: CableRobot,
+    config: SimulationConfig,
+    space: str = "task",
+    corrected: bool = False,
+    theta0: np.ndarray | None = None,
+) -> System:
+    """The controller of ``config.controller`` (its :class:`cdpr_drake.settings.controllers.ControllerVariant`'s
+    builder) as the System ``cable_controller``.
 
     Args:
         robot: the nominal robot (the controller's model; its EA, no friction).
@@ -166,57 +249,31 @@ def make_cable_controller(
     ``feedforward_tensions``, ``feedforward_torque``, ``measured_spool_state``, and ``length_correction``
     when corrected). Output port: ``spool_torque`` (n; N m), saturated at the winches' limits.
     """
+    variant = controller_variant(config.controller)
     if space not in ("task", "cable"):
         raise ConfigError(f"space {space!r}: must be 'task' or 'cable'")
-    if config.ik == "precomputed" and config.controller != "pid":
-        raise ConfigError(f"ik 'precomputed': the {config.controller!r} controller needs the IK online (the PID only)")
-    if config.controller == "computed_torque" and space != "task":
-        raise ConfigError("controller 'computed_torque': needs a task-space plan (the cable-space plan has no pose)")
-    b = DiagramBuilder()
-    sat = b.AddNamedSystem("torque_limit", Saturation(-robot.torque_max, robot.torque_max))
-    if config.ik == "precomputed":  # the reference brings the sampled IK: the PID alone
-        b.ExportInput(_add_pid(b, robot, config, theta0, sat).get_input_port(0), "desired_spool_state")
-        b.ExportOutput(sat.get_output_port(), CONTROLLER_OUTPUT)
-        diagram = b.Build()
-        diagram.set_name("cable_controller")
-        return diagram
-    nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)
-    ik = b.AddNamedSystem(
-        "ik",
-        InverseKinematicsSystem(nominal, corrected) if space == "task" else CableSpaceReference(nominal, corrected),
-    )
-    b.ExportInput(ik.GetInputPort("pose_trajectory" if space == "task" else "cable_trajectory"),
-                  "desired_pose" if space == "task" else "desired_cable_lengths")  # fmt: skip
-    if config.controller == "computed_torque":
-        ct = b.AddNamedSystem(
-            "computed_torque",
-            ComputedTorqueController(robot, TaskGains.from_config(config), config.control_period),
+    if space not in variant.spaces:
+        raise ConfigError(
+            f"controller {variant.name!r}: needs a {' or '.join(variant.spaces)}-space plan, not a {space}-space one"
         )
-        b.Connect(ik.GetOutputPort("spool_state"), ct.GetInputPort("desired_spool_state"))
-        b.Connect(ik.GetOutputPort("desired_pose"), ct.GetInputPort("desired_pose"))
-        b.Connect(ct.GetOutputPort("spool_torque"), sat.get_input_port())
-        b.ExportInput(ct.GetInputPort("measured_spool_state"), "measured_spool_state")
-        b.ExportInput(ct.GetInputPort("feedforward_torque"), "feedforward_torque")
-        b.ExportInput(ik.GetInputPort("feedforward_tensions"), "feedforward_tensions")
-        b.ConnectInput("feedforward_tensions", ct.GetInputPort("feedforward_tensions"))
-    elif config.controller == "pid":
-        b.Connect(ik.GetOutputPort("spool_state"), _add_pid(b, robot, config, theta0, sat).get_input_port(0))
-        b.ExportInput(ik.GetInputPort("feedforward_tensions"), "feedforward_tensions")
-    else:
-        raise ConfigError(f"controller {config.controller!r}: make_cable_controller builds 'pid' or 'computed_torque'")
-    if corrected:
-        b.ExportInput(ik.GetInputPort("length_correction"), "length_correction")
-    b.ExportOutput(sat.get_output_port(), CONTROLLER_OUTPUT)
-    diagram = b.Build()
-    diagram.set_name("cable_controller")
-    return diagram
+    if config.ik == "precomputed" and not variant.precomputed_ik:
+        raise ConfigError(f"ik 'precomputed': the {variant.name!r} controller needs the IK online (the PID only)")
+    system = controller_builder(variant)(robot, config, space, corrected, theta0)
+    if not isinstance(system, System):
+        raise ConfigError(f"controller {variant.name!r}: its builder returned {type(system).__name__}, not a System")
+    if system.get_name() != "cable_controller":
+        system.set_name("cable_controller")
+    return system
 
 
 __all__ = [
     "CONTROLLER_INPUTS",
     "CONTROLLER_OUTPUT",
     "add_discrete_pid",
+    "controller_builder",
     "controller_factory",
     "make_cable_controller",
+    "make_computed_torque_controller",
+    "make_pid_controller",
     "user_controller",
 ]

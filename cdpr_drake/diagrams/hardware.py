@@ -39,7 +39,7 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 
 from cdpr_drake.common.errors import CdprError
-from cdpr_drake.diagrams.station import make_station, resolved, rest_state
+from cdpr_drake.diagrams.station import STATION_OUTPUTS, make_station, resolved, rest_state
 from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinematics
 from cdpr_drake.lcmtypes import cdpr_command_t, cdpr_status_t
 from cdpr_drake.model.robot import CableRobot
@@ -226,6 +226,15 @@ def _holding(robot: CableRobot, config: SimulationConfig, pose0: np.ndarray) -> 
     return f, robot.spool_radius * f
 
 
+INTERFACE_OUTPUTS = {
+    **{name: STATION_OUTPUTS[name] for name in ("measured_spool_state", "cable_lengths", "spool_torques")},
+    "command_timed_out": "1 while the drivers hold the static tensions for want of a new command, else 0 (1)",
+    **{name: STATION_OUTPUTS[name] for name in ("estimated_pose", "estimator_cold_restarts")},
+}
+"""The hardware interface's output ports: the measured signals of :data:`STATION_OUTPUTS`, and the drivers'
+command timeout (the estimator's two with ``estimator``)."""
+
+
 def _publish(builder, bus, sender, name: str, channel: str, lcm_type, period: float, offset: float) -> None:
     """Adds an LcmPublisherSystem ``name`` of ``sender``'s message on ``channel`` every ``period`` s, at
     ``offset`` periods after each tick."""
@@ -278,7 +287,7 @@ def make_station_interface(
     )
     b.Connect(subscriber.get_output_port(), receiver.get_input_port())
     for name in ("measured_spool_state", "cable_lengths", "spool_torques", "command_timed_out"):
-        b.ExportOutput(receiver.GetOutputPort(name), name)
+        b.ExportOutput(receiver.GetOutputPort(name), name)  # the first four of INTERFACE_OUTPUTS
     if estimator:
         fk = b.AddNamedSystem("estimator", ForwardKinematicsEstimator(robot, config.estimator_period, pose0, f0))
         b.Connect(receiver.GetOutputPort("cable_lengths"), fk.GetInputPort("cable_lengths"))
@@ -330,6 +339,7 @@ def make_driver_simulator(
 
 
 __all__ = [
+    "INTERFACE_OUTPUTS",
     "COMMAND_CHANNEL",
     "STATUS_CHANNEL",
     "make_driver_simulator",

@@ -42,7 +42,7 @@ from cdpr_drake.cables.winch_law import WinchModel, nominal_unstretched_length
 from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.controllers import CONTROLLER_OUTPUT, make_cable_controller
-from cdpr_drake.diagrams.hardware import make_station_interface
+from cdpr_drake.diagrams.hardware import INTERFACE_OUTPUTS, make_station_interface
 from cdpr_drake.diagrams.station import STATION_OUTPUTS, make_station
 from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinematics
 from cdpr_drake.model.robot import CableRobot
@@ -71,9 +71,11 @@ SUBSYSTEMS = ("reference", "cable_controller", "cdpr_station")
 
 OUTPUT_PORTS = {
     **STATION_OUTPUTS,
+    **INTERFACE_OUTPUTS,
     "fault_detections": "first detection time per fault kind (rows: faults.KINDS) and cable (4n; s), inf if none",
 }
-"""The assembled loop's exported output ports: the station's and the fault monitor's."""
+"""The assembled loop's exported output ports: the station's (or the hardware interface's) and the fault
+monitor's; the loop exports those its station has."""
 
 REFERENCE_OUTPUTS = {
     "desired_pose": "[pose; pose_dot] (12), task-space plans",
@@ -85,8 +87,13 @@ REFERENCE_OUTPUTS = {
 }
 """What a reference offers a controller (a controller input of one of these names is connected to it)."""
 
-KNOWN_CONTROLLERS = ("pid", "computed_torque")
-"""The controllers the loop check (:mod:`cdpr_drake.control.design`) analyses."""
+RENAMED_SIGNALS = {
+    "pose_trajectory": "desired_pose",
+    "cable_trajectory": "desired_cable_lengths",
+    "feedforward_torques": "feedforward_torque",
+}
+"""Signal names of earlier releases and the one name each signal has now (a controller's input of an old
+name is refused with the new one)."""
 
 
 @dataclass(frozen=True)
@@ -113,7 +120,8 @@ class CdprStation:
         diagram: the Drake Diagram ``cdpr_simulation`` (see :data:`OUTPUT_PORTS`, :data:`SUBSYSTEMS`).
         station: its subsystem ``cdpr_station``, the robot (:func:`cdpr_drake.diagrams.station.make_station`).
         controller: its subsystem ``cable_controller`` (the project's or a user's).
-        controller_kind: "pid", "computed_torque" or "custom" (a user's System: no loop check).
+        controller_kind: the registered controller's name (``config.controller``), or "custom" (a user's
+            System: no loop check).
         robot: the nominal robot (the controller's model).
         config: the simulation settings.
         trajectory, space: the plan ("task": [p; rpy] rows, "cable": n lengths).
@@ -220,6 +228,11 @@ def _connect_controller(builder: DiagramBuilder, controller: System, sources: di
     for i in range(controller.num_input_ports()):
         port = controller.get_input_port(i)
         name = port.get_name()
+        if name in RENAMED_SIGNALS and name not in sources:
+            raise ConfigError(
+                f"controller {controller.get_name()!r}: input {name!r} is now named {RENAMED_SIGNALS[name]!r} "
+                "(one name per signal across the reference, the controllers, the station and teleop)"
+            )
         if name not in sources:
             raise ConfigError(
                 f"controller {controller.get_name()!r}: input {name!r} names no output of the reference or the "
@@ -267,11 +280,7 @@ def _assemble(
         supervisor = builder.AddNamedSystem(
             "supervisor", Supervisor(12 if space == "task" else 2 * n, n, config.control_period, robot)
         )
-        for name, port in (
-            ("plan", plan_name),
-            ("feedforward_tensions",) * 2,
-            ("feedforward_torques", "feedforward_torque"),
-        ):
+        for name, port in (("plan", plan_name), ("feedforward_tensions",) * 2, ("feedforward_torque",) * 2):
             builder.Connect(reference[port], supervisor.GetInputPort(name))
             reference[port] = supervisor.GetOutputPort(name)
     if controller is None:
@@ -283,7 +292,7 @@ def _assemble(
         controller.set_name("cable_controller")
     sources = {
         **reference,
-        **{name: station.GetOutputPort(name) for name in STATION_OUTPUTS if station.HasOutputPort(name)},
+        **{name: station.GetOutputPort(name) for name in OUTPUT_PORTS if station.HasOutputPort(name)},
     }
     _connect_controller(builder, controller, sources)
     command = controller.GetOutputPort(CONTROLLER_OUTPUT)
@@ -298,9 +307,7 @@ def _assemble(
             "fault_ik",
             InverseKinematicsSystem(nominal, corrected) if space == "task" else CableSpaceReference(nominal, corrected),
         )
-        builder.Connect(
-            reference[plan_name], ik.GetInputPort("pose_trajectory" if space == "task" else "cable_trajectory")
-        )
+        builder.Connect(reference[plan_name], ik.GetInputPort(plan_name))
         builder.Connect(reference["feedforward_tensions"], ik.GetInputPort("feedforward_tensions"))
         if corrected:
             builder.Connect(reference["length_correction"], ik.GetInputPort("length_correction"))
@@ -317,7 +324,7 @@ def _assemble(
         detections = builder.AddNamedSystem(
             "no_fault_monitor", ConstantVectorSource(np.full(len(KINDS) * n, np.inf))
         ).get_output_port()
-    for name in STATION_OUTPUTS:
+    for name in OUTPUT_PORTS:
         if station.HasOutputPort(name):
             builder.ExportOutput(station.GetOutputPort(name), name)
     builder.ExportOutput(detections, "fault_detections")
@@ -362,7 +369,8 @@ def _assemble(
 
 
 def controller_kind(config: SimulationConfig, controller: System | None) -> str:
-    """ "pid" or "computed_torque" (the project's, by ``config.controller``), or "custom" (a user's System)."""
+    """The registered controller ``config.controller`` (:mod:`cdpr_drake.settings.controllers`), or "custom"
+    (a user's System)."""
     return config.controller if controller is None else "custom"
 
 
@@ -593,9 +601,7 @@ def build_teleop_diagram(
     pose0, theta0 = start_state(robot, hold, "task", ff, L_ref)
     station = make_station(robot, config, pose0=pose0, theta0=theta0, meshcat=meshcat)
     ports = {
-        "desired_pose": command.GetOutputPort("pose_trajectory"),
-        "feedforward_tensions": command.GetOutputPort("feedforward_tensions"),
-        "feedforward_torque": command.GetOutputPort("feedforward_torques"),
+        name: command.GetOutputPort(name) for name in ("desired_pose", "feedforward_tensions", "feedforward_torque")
     }
     parts = _assemble(
         builder, robot, config, "task", ports, controller, station, theta0,
@@ -636,9 +642,9 @@ def make_simulator(station: CdprStation, generator: RandomGenerator | None = Non
 
 
 __all__ = [
-    "KNOWN_CONTROLLERS",
     "OUTPUT_PORTS",
     "REFERENCE_OUTPUTS",
+    "RENAMED_SIGNALS",
     "SUBSYSTEMS",
     "CdprStation",
     "StationLoggers",

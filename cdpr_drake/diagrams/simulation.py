@@ -14,10 +14,11 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common import input_checks, interrupts
 from cdpr_drake.common.errors import ConfigError
-from cdpr_drake.diagrams.loop import KNOWN_CONTROLLERS, CdprStation, build_diagram, make_simulator, poses_at
+from cdpr_drake.diagrams.loop import CdprStation, build_diagram, make_simulator, poses_at
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.kinematics.pose import quaternion_wxyz_to_rpy, rotation_error
 from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.controllers import controller_variant
 from cdpr_drake.settings.fault_schedule import KINDS, FaultSchedule
 from cdpr_drake.settings.scenario import MAX_T_FINAL
 from cdpr_drake.settings.simulation import SimulationConfig
@@ -128,12 +129,8 @@ def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> di
         "coulomb_friction": cfg.coulomb_friction,
         "encoder_counts": cfg.encoder_counts,
         "encoder_noise_rad": cfg.encoder_noise,
-        "controller": cfg.controller if station.controller_kind != "custom" else "custom",
-        "gains": None
-        if station.controller_kind == "custom"
-        else {"kp": cfg.per_cable("kp"), "ki": cfg.per_cable("ki"), "kd": cfg.per_cable("kd")}
-        if cfg.controller == "pid"
-        else {"ct_frequency_hz": cfg.ct_frequency_hz, "ct_damping": cfg.ct_damping},
+        "controller": station.controller_kind,
+        "gains": None if station.controller_kind == "custom" else controller_variant(cfg.controller).gains_of(cfg),
         "tracking_tolerance_m": cfg.tracking_tolerance,
         "loop": _loop_metrics(station),
         "interrupted": log.interrupted,
@@ -142,10 +139,10 @@ def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> di
 
 def _loop_metrics(station: CdprStation) -> dict | None:
     """The checked loop's figures at its worst pose (metrics.json's ``loop``)."""
-    if station.controller_kind not in KNOWN_CONTROLLERS:
+    if station.controller_kind == "custom":
         return {
             "checked": False,
-            "reason": f"a user's controller: the loop check knows {' and '.join(KNOWN_CONTROLLERS)}",
+            "reason": "a user's System: the loop check knows the registered controllers (ControllerVariant)",
         }
     if station.loop is None:
         return None

@@ -66,6 +66,7 @@ STATION_OUTPUTS = {
     "spool_state": "the spools' true [theta; theta_dot] (2n; rad, rad/s)",
     "measured_spool_state": "the encoders' [theta; theta_dot] (2n; rad, rad/s): what a controller reads",
     "spool_torques": "the latched, limited motor torques (n; N m)",
+    "estimator_cold_restarts": "the FK estimator's warm solves redone by its global search so far (1)",
 }
 """The station's output ports (the simulation's; the hardware interface has the measured ones)."""
 
@@ -214,8 +215,6 @@ def make_station(
     for name in STATION_OUTPUTS:
         if name in outputs:
             builder.ExportOutput(outputs[name], name)
-    if "estimator_cold_restarts" in outputs:
-        builder.ExportOutput(outputs["estimator_cold_restarts"], "estimator_cold_restarts")
     diagram = builder.Build()
     diagram.set_name("cdpr_station")
     return diagram

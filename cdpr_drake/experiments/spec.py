@@ -26,6 +26,7 @@ spec file's folder.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import json
 import math
@@ -37,9 +38,10 @@ from typing import Any
 import numpy as np
 
 from cdpr_drake.common import input_checks
-from cdpr_drake.common.errors import ExperimentError
+from cdpr_drake.common.errors import ConfigError, ExperimentError
 from cdpr_drake.experiments.kinds import BUILT_IN, JobKind, job_kind
 from cdpr_drake.model.presets import PRESETS
+from cdpr_drake.settings.simulation import SimulationConfig
 
 DISTRIBUTIONS = {
     "uniform": "[low, high]: uniform between the two",
@@ -311,7 +313,20 @@ def _value(pname: str, value: Any, kind: JobKind, folder: str, where: str) -> An
         if not os.path.exists(path):
             raise E(f"{where}: no such file {input_checks.short(path, 120)}")
         return os.path.abspath(path)
-    return input_checks.string(value, where, E, 300)
+    text = input_checks.string(value, where, E, 300)
+    if pname in _CHOICE_SETTINGS:  # a controller, a cable law: refused here with the choices, not in a run
+        try:
+            changes: dict[str, Any] = {pname: text}
+            SimulationConfig(**changes)
+        except ConfigError as e:
+            raise E(f"{where}: {e}") from None
+    return text
+
+
+_CHOICE_SETTINGS = {
+    f.name for f in dataclasses.fields(SimulationConfig) if isinstance(f.default, str) and f.default != "auto"
+}
+"""The settings that name one of a set (controller, cable_model, nominal_cable_model, ik, integrator)."""
 
 
 def _axis(pname: str, values: list, kind: JobKind, folder: str) -> tuple:

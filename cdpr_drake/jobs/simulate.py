@@ -65,13 +65,18 @@ class SimulateResult:
     folder: str = ""
 
 
-def load_settings(path: str | None, robot_name: str | None = None) -> SimulationConfig:
+def load_settings(path: str | None, robot_name: str | None = None, controller: str | None = None) -> SimulationConfig:
     """The settings file at ``path`` (:func:`cdpr_drake.settings.simulation.load_config`); without one, the
     settings shipped for the preset ``robot_name`` (:func:`cdpr_drake.settings.simulation.config_for_robot`),
-    else the defaults."""
-    if path is not None:
-        return load_config(path)
-    return SimulationConfig() if robot_name is None else config_for_robot(robot_name)
+    else the defaults; with ``controller`` (a registered name or ``package.module:NAME``) that controller."""
+    config = (
+        load_config(path)
+        if path is not None
+        else SimulationConfig()
+        if robot_name is None
+        else config_for_robot(robot_name)
+    )
+    return config if controller is None else config.replace(controller=controller)
 
 
 def plan_motion(

@@ -8,17 +8,23 @@ exactly the loop that was checked.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
-import numpy as np
 import yaml
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common.files import write_text_atomic
 from cdpr_drake.diagrams.loop import plan_poses
 from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.settings.controllers import controller_variant
 from cdpr_drake.settings.loop import LoopSetup, check_poses, setup_loop
 from cdpr_drake.settings.simulation import AUTO, SimulationConfig
+
+
+def _designed(name: str) -> bool:
+    """Whether the setting ``name`` is designed by default ("auto")."""
+    return any(f.name == name and f.default == AUTO for f in dataclasses.fields(SimulationConfig))
 
 
 @dataclass(frozen=True)
@@ -34,23 +40,16 @@ def tune_job(
 ) -> TuneResult:
     """Designs the loop of ``config.controller`` for ``robot`` at the plan's poses and writes ``out`` (YAML).
 
-    Any gains, cable step or computed-torque frequency in ``config`` are
-    designed anew ("auto"); the other settings are kept.
+    The cable step and the controller's own settings that take "auto" (its
+    :attr:`~cdpr_drake.settings.controllers.ControllerVariant.fields`: the gains, the computed-torque
+    frequency) are designed anew; the other settings are kept.
     """
-    config = config.replace(kp=AUTO, ki=AUTO, kd=AUTO, time_step=AUTO, ct_frequency_hz=AUTO)
+    variant = controller_variant(config.controller)
+    config = config.replace(time_step=AUTO, **{name: AUTO for name in variant.fields if _designed(name)})
     setup = setup_loop(robot, config, check_poses(robot, plan_poses(robot, trajectory, space)))
     c = setup.config
     settings: dict = {"controller": c.controller, "control_period": c.control_period, "time_step": c.time_step}
-    if c.controller == "pid":
-        settings.update(kp=c.per_cable("kp"), ki=c.per_cable("ki"), kd=c.per_cable("kd"))
-    else:
-        settings.update(
-            kp=c.per_cable("kp"),
-            kd=c.per_cable("kd"),
-            ct_frequency_hz=c.number("ct_frequency_hz"),
-            ct_damping=c.ct_damping,
-            ct_regularization=c.ct_regularization,
-        )
+    settings.update(variant.gains_of(c))
     text = f"# cdpr-drake tune: the {c.controller} loop of '{robot.name}', designed from its model\n" + yaml.safe_dump(
         settings, sort_keys=False, default_flow_style=None
     )
@@ -66,14 +65,8 @@ def tune_summary(result: TuneResult, robot: CableRobot, out: str) -> str:
         f"'{robot.name}': {c.controller} loop, control period {c.control_period * 1e3:g} ms, cable step "
         f"{c.number('time_step') * 1e3:.3g} ms (largest stable {s.stable_step * 1e3:.3g} ms)"
     ]
-    if c.controller == "pid":
-        for name in ("kp", "ki", "kd"):
-            values = np.asarray(getattr(c, name))
-            lines.append(f"  {name}: {values.min():.4g} .. {values.max():.4g} (one per cable)")
-        if s.design is not None:
-            lines.append(f"  servo bandwidth {s.design.bandwidth / (2 * np.pi):.2f} Hz, damping {s.design.damping:g}")
-    else:
-        lines.append(f"  natural frequency {c.number('ct_frequency_hz'):.3g} Hz, damping ratio {c.ct_damping:g}")
+    describe = controller_variant(c.controller).describe
+    lines += describe(c, s.design) if describe is not None else []
     for report in s.reports:
         lines.append("  " + report.describe())
     verdict = "met" if s.met else "NOT met at every pose (see the modes above)"

@@ -15,23 +15,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdpr_drake.common.errors import ConfigError
-from cdpr_drake.control.computed_torque import TaskGains, computed_torque_gains, natural_frequency
 from cdpr_drake.control.design import (
     REFUSE_MARGIN,
     LoopGains,
     LoopReport,
     PidDesign,
-    PidGains,
-    analyse,
     auto_time_step,
-    check_loop,
-    design_pid,
     largest_stable_step,
-    linear_plants,
 )
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.model.robot import GRAVITY_W, CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
+from cdpr_drake.settings.controllers import controller_variant
 from cdpr_drake.settings.simulation import SimulationConfig
 
 
@@ -122,40 +117,6 @@ def auto_encoder_counts(robot: CableRobot, poses: np.ndarray, tensions: np.ndarr
     return int(min(max(2 ** math.ceil(math.log2(max(counts, 1.0))), MIN_ENCODER_COUNTS), MAX_ENCODER_COUNTS))
 
 
-def _per_cable(value, designed: np.ndarray, name: str, n: int) -> np.ndarray:
-    if value == "auto":
-        return designed
-    array = np.broadcast_to(np.asarray(value, float), (n,)) if np.ndim(value) == 0 else np.asarray(value, float)
-    if array.shape != (n,):
-        raise ConfigError(f"field '{name}': {array.size} gains for a robot of {n} cables")
-    return np.array(array, float)
-
-
-def _pid_setup(robot: CableRobot, config, poses: np.ndarray, tensions: np.ndarray) -> LoopSetup:
-    """The PID's gains (designed where "auto") in ``config`` and their loop at ``poses``."""
-    n = robot.n_cables
-    config_gains = (config.kp, config.ki, config.kd)
-    design = design_pid(robot, config, poses, tensions) if config.gains_auto else None
-    kp, ki, kd = (
-        _per_cable(getattr(config, name), getattr(design.gains, name) if design else np.zeros(n), name, n)
-        for name in ("kp", "ki", "kd")
-    )
-    try:
-        config = config.replace(kp=tuple(kp.tolist()), ki=tuple(ki.tolist()), kd=tuple(kd.tolist()))
-    except ConfigError as e:
-        if design is None:
-            raise
-        raise ConfigError(
-            f"the gains designed for robot '{robot.name}' are beyond the settings' ranges ({e}): its winches "
-            f"(rotor_inertia up to {np.max(robot.rotor_inertia):.4g} kg m^2, spool_radius "
-            f"{np.min(robot.spool_radius):.4g} m) need gains no cable controller here takes; check those fields"
-        ) from None
-    gains = PidGains(kp, ki, kd).loop()
-    all_auto = all(g == "auto" for g in config_gains)
-    reports = design.reports if design is not None and all_auto else check_loop(robot, config, gains, poses, tensions)
-    return LoopSetup(config, gains, reports, 0.0, poses, design)
-
-
 def setup_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
     """Resolves ``config``'s "auto" settings for ``robot`` and checks the loop at ``poses`` (K, 6).
 
@@ -179,7 +140,6 @@ def setup_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
 def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
     """:func:`setup_loop` without the refusal of an unstable loop (a refused step still raises)."""
     poses = np.atleast_2d(np.asarray(poses, float))
-    n = robot.n_cables
     ea_scale = 1.0 + config.ea_error
     if config.tension_margin == "auto":
         config = config.replace(tension_margin=auto_tension_margin(robot))
@@ -202,21 +162,8 @@ def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
         config = config.replace(encoder_counts=auto_encoder_counts(robot, poses, tensions))
     if config.tracking_tolerance == "auto":
         config = config.replace(tracking_tolerance=tracking_tolerance(robot, config))
-    if config.controller == "computed_torque":  # the inner PD: the PID's kp and kd, designed or given
-        pid = _pid_setup(robot, config, poses, tensions)
-        config = pid.config.replace(ki=tuple(0.0 for _ in range(n)))
-        design = pid.design
-        if config.ct_frequency_hz == "auto":
-            omega, lam = natural_frequency(robot, config, poses, np.asarray(config.kp), np.asarray(config.kd), tensions)
-            config = config.replace(ct_frequency_hz=omega / (2 * np.pi), ct_regularization=lam)
-        task = TaskGains.from_config(config)
-        gains_at = [computed_torque_gains(robot, pose, task) for pose in poses]
-        plants = linear_plants(robot, poses, ea_scale, tensions)
-        reports = tuple(analyse(p, g, config) for p, g in zip(plants, gains_at, strict=True))
-        gains = gains_at[0]
-    else:
-        pid = _pid_setup(robot, config, poses, tensions)
-        config, gains, reports, design = pid.config, pid.gains, pid.reports, pid.design
+    designed = controller_variant(config.controller).design(robot, config, poses, tensions)
+    config, gains, reports, design = designed.config, designed.gains, designed.reports, designed.design
     return LoopSetup(config, gains, reports, stable, poses, design)
 
 

@@ -23,6 +23,7 @@ from pydrake.common.yaml import yaml_load_typed
 from cdpr_drake.cables.laws import NOMINAL_CABLE_MODELS, PLANT_CABLE_LAWS
 from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import ConfigError
+from cdpr_drake.settings.controllers import controller_variant
 
 CABLE_MODELS = tuple(PLANT_CABLE_LAWS)
 """The plant's cable laws (:data:`cdpr_drake.cables.laws.PLANT_CABLE_LAWS`): the straight elastic cable, and
@@ -34,11 +35,6 @@ IK_MODES = ("online", "precomputed")
 planned trajectory's IK sampled once before the run at every tick into a Drake ``TrajectorySource``
 (:func:`cdpr_drake.planning.feedforward.sampled_spool_reference`): the same values at the ticks, no Python
 for the reference during the run."""
-
-CONTROLLERS = ("pid", "computed_torque")
-"""The cable controllers: the paper's cable-space PID on the spool angles with feed-forward, and a task-space
-computed-torque controller (a PD on the pose error through the platform's inertia, tensions by the tension
-distribution)."""
 
 AUTO = "auto"
 """The value of a setting the station derives from the robot's model (gains, cable step, tolerance)."""
@@ -63,7 +59,8 @@ class SimulationConfig:
             this long; control_period must be a whole multiple of it. "auto" (the default):
             half the largest step the robot's fastest cable-spool mode allows
             (:func:`cdpr_drake.control.design.largest_stable_step`), a whole fraction of control_period.
-        controller: the cable controller, one of :data:`CONTROLLERS`.
+        controller: the cable controller: a registered name (:func:`cdpr_drake.settings.controllers.controller_names`:
+            "pid", "computed_torque") or ``package.module:NAME`` naming a user's ControllerVariant.
         kp, ki, kd: spool-angle PID gains (N m/rad, N m/(rad s), N m s/rad): "auto" (the default,
             designed from the robot's linearised loop by :func:`cdpr_drake.control.design.design_pid`),
             one number for every cable, or a list of one per cable.
@@ -148,7 +145,7 @@ class SimulationConfig:
         input_checks.integer(self.command_timeout_periods, "field 'command_timeout_periods'", ConfigError, 1, 10**6)
         if self.encoder_counts != AUTO:
             input_checks.integer(self.encoder_counts, "field 'encoder_counts'", ConfigError, 0, 2**32)
-        input_checks.choice(self.controller, "field 'controller'", ConfigError, CONTROLLERS)
+        controller_variant(self.controller)  # a registered name, or a user's variant imported and registered
         for name, (lo, hi, unit) in _AUTO_RANGES.items():
             object.__setattr__(self, name, _auto_or_number(getattr(self, name), name, lo, hi, unit))
         for name, (lo, hi, unit) in _GAIN_RANGES.items():

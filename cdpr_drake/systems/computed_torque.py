@@ -27,7 +27,7 @@ class ComputedTorqueController(LeafSystem):
         measured_spool_state (2n): the encoders' [theta_m; omega_m].
         feedforward_torque (n): the feed-forward's torques tau_ff (N m).
         feedforward_tensions (n): its tensions f_ff (N).
-        desired_pose (6): the planned pose, where J and M are evaluated.
+        planned_pose (6): the plan's pose, where J and M are evaluated.
     Output port:
         spool_torque (n): the command (N m), before the drivers' limit.
     State: the integral of e_x (6) (m s, rad s). Cache: the error maps (P, G) at the planned pose.
@@ -44,7 +44,7 @@ class ComputedTorqueController(LeafSystem):
         self._measured = self.DeclareVectorInputPort("measured_spool_state", 2 * n)
         self._tau_ff = self.DeclareVectorInputPort("feedforward_torque", n)
         self._f_ff = self.DeclareVectorInputPort("feedforward_tensions", n)
-        self._pose = self.DeclareVectorInputPort("desired_pose", 6)
+        self._pose = self.DeclareVectorInputPort("planned_pose", 6)
         self._integral = self.DeclareDiscreteState(6)
         J = jacobian(robot, robot.home_pose)
         self._scale = float(np.linalg.eigvalsh(J.T @ J)[-1])  # J's largest singular value squared, at home

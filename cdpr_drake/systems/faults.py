@@ -148,7 +148,7 @@ class Supervisor(LeafSystem):
     ``floor_z`` and holds it there.
 
     Input ports: plan (m: [pose; pose_dot] or [l; l_dot]), feedforward_tensions (n),
-    feedforward_torques (n), fault (1), detection_times (4n, the monitor's).
+    feedforward_torque (n), fault (1), detection_times (4n, the monitor's).
     Output ports: the same three, after a fault held (or lowering); stopped_at (1),
     the stop time (inf while running); action (1): 0 running, 1 holding, 2 lowering.
     """
@@ -165,7 +165,7 @@ class Supervisor(LeafSystem):
             self._floor = float(robot.frame_box[0, 2] + half + 0.01)
         self._plan = self.DeclareVectorInputPort("plan", plan_size)
         self._ff_f = self.DeclareVectorInputPort("feedforward_tensions", n)
-        self._ff_t = self.DeclareVectorInputPort("feedforward_torques", n)
+        self._ff_t = self.DeclareVectorInputPort("feedforward_torque", n)
         self._fault = self.DeclareVectorInputPort("fault", 1)
         self._times = self.DeclareVectorInputPort("detection_times", 4 * n)
         # Named state groups: what is held after the stop, when it stopped and what it does.
@@ -177,7 +177,7 @@ class Supervisor(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("plan", plan_size, self._calc_plan)
         self.DeclareVectorOutputPort("feedforward_tensions", n, self._calc_f)
-        self.DeclareVectorOutputPort("feedforward_torques", n, self._calc_t)
+        self.DeclareVectorOutputPort("feedforward_torque", n, self._calc_t)
         self.DeclareStateOutputPort("stopped_at", self._stopped_at)
         self.DeclareStateOutputPort("action", self._action)
 

@@ -18,13 +18,13 @@ class InverseKinematicsSystem(LeafSystem):
         corrected: adds the ``length_correction`` input (the catenary nominal model's).
 
     Input ports:
-        pose_trajectory (12): [pose; pose_dot], pose = [p_WPo; rpy], from a TrajectorySource.
+        desired_pose (12): [pose; pose_dot], pose = [p_WPo; rpy], from a TrajectorySource.
         feedforward_tensions (n): planned tensions (N), for the stretch compensation.
         length_correction (n): added to the unstretched lengths paid out (m): the sag's
             (:class:`cdpr_drake.planning.feedforward.FeedforwardPlan`); only with ``corrected``.
     Output ports:
         spool_state (2n): desired [theta; theta_dot] of the spools (rad, rad/s).
-        desired_pose (6): the planned pose.
+        planned_pose (6): the plan's pose [p_WPo; rpy] at the tick (what a task-space controller linearises at).
     """
 
     def __init__(self, model: WinchModel, corrected: bool = False) -> None:
@@ -32,12 +32,12 @@ class InverseKinematicsSystem(LeafSystem):
         n = model.n
         self._model = model
         self._P = pack(model)
-        self._pose_port = self.DeclareVectorInputPort("pose_trajectory", 12)
+        self._pose_port = self.DeclareVectorInputPort("desired_pose", 12)
         self._ff_port = self.DeclareVectorInputPort("feedforward_tensions", n)
         self._correction_port = self.DeclareVectorInputPort("length_correction", n) if corrected else None
         inputs = {self.all_input_ports_ticket()}  # not the time or the state: one evaluation per plan sample
         self.DeclareVectorOutputPort("spool_state", 2 * n, self._calc_spool, prerequisites_of_calc=inputs)
-        self.DeclareVectorOutputPort("desired_pose", 6, self._calc_pose, prerequisites_of_calc=inputs)
+        self.DeclareVectorOutputPort("planned_pose", 6, self._calc_pose, prerequisites_of_calc=inputs)
 
     def _calc_spool(self, context, output: BasicVector) -> None:
         # Once a control tick: each input read once, one compiled call on plain arrays, the output in place.
@@ -54,7 +54,7 @@ class CableSpaceReference(LeafSystem):
     """A cable-length plan (the paper's cable-space cubics) passed to the spools, stretch-compensated.
 
     Input ports:
-        cable_trajectory (2n): [l; l_dot] from a TrajectorySource.
+        desired_cable_lengths (2n): [l; l_dot] from a TrajectorySource.
         feedforward_tensions (n).
         length_correction (n): only with ``corrected``, as :class:`InverseKinematicsSystem`.
     Output port: spool_state (2n), as :class:`InverseKinematicsSystem`.
@@ -65,7 +65,7 @@ class CableSpaceReference(LeafSystem):
         n = model.n
         self._model, self._n = model, n
         self._P = pack(model)
-        self._traj_port = self.DeclareVectorInputPort("cable_trajectory", 2 * n)
+        self._traj_port = self.DeclareVectorInputPort("desired_cable_lengths", 2 * n)
         self._ff_port = self.DeclareVectorInputPort("feedforward_tensions", n)
         self._correction_port = self.DeclareVectorInputPort("length_correction", n) if corrected else None
         inputs = {self.all_input_ports_ticket()}

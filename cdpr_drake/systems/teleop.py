@@ -27,8 +27,8 @@ class TeleopCommand(LeafSystem):
     Input port:
         target_pose (abstract RigidTransform): X_WP wanted, e.g. MeshcatPoseSliders' output.
     Output ports:
-        pose_trajectory (12): the filtered [pose; pose_dot] for the IK system.
-        feedforward_tensions (n), feedforward_torques (n): the QP tensions at the
+        desired_pose (12): the filtered [pose; pose_dot] for the IK system.
+        feedforward_tensions (n), feedforward_torque (n): the QP tensions at the
             reference (updated every ``statics_period``) and rho f.
         target_feasible (1): 1 while the latest target is accepted.
         refusals (8): [count, time of the last refusal (s), its target (6)], count 0: none.
@@ -57,18 +57,18 @@ class TeleopCommand(LeafSystem):
         self._g = {
             name: self.DeclareDiscreteState(np.asarray(value, float))
             for name, value in (
-                ("pose_trajectory", np.r_[pose0, np.zeros(6)]),
+                ("desired_pose", np.r_[pose0, np.zeros(6)]),
                 ("target", pose0),
                 ("latest", np.full(6, np.nan)),
                 ("target_feasible", [1.0]),
                 ("steps", [0.0]),
                 ("feedforward_tensions", f0),
-                ("feedforward_torques", robot.spool_radius * f0),
+                ("feedforward_torque", robot.spool_radius * f0),
                 ("refusals", np.r_[0.0, np.nan, np.full(6, np.nan)]),
             )
         }
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        for name in ("pose_trajectory", "feedforward_tensions", "feedforward_torques", "target_feasible", "refusals"):
+        for name in ("desired_pose", "feedforward_tensions", "feedforward_torque", "target_feasible", "refusals"):
             self.DeclareStateOutputPort(name, self._g[name])
         if meshcat is not None:
             meshcat.SetObject("/teleop/target", Sphere(0.006), Rgba(0.1, 0.8, 0.2, 0.8))
@@ -97,19 +97,19 @@ class TeleopCommand(LeafSystem):
                 count = self._get(context, "refusals")[0] + 1
                 discrete_state.set_value(g["refusals"], np.r_[count, context.get_time(), target])
                 discrete_state.set_value(g["target_feasible"], [0.0])
-        s = self._get(context, "pose_trajectory")
+        s = self._get(context, "desired_pose")
         w, h = self._omega, self._period
         acc = w * w * (accepted - s[:6]) - 2 * w * s[6:]
         rate = s[6:] + h * acc
         pose = s[:6] + h * rate
-        discrete_state.set_value(g["pose_trajectory"], np.r_[pose, rate])
+        discrete_state.set_value(g["desired_pose"], np.r_[pose, rate])
         steps = self._get(context, "steps")[0] + 1
         discrete_state.set_value(g["steps"], [steps])
         if int(steps) % self._every == 0:
             result = tension_distribution(self._robot, pose, method="qp", compute_violation=False)
             if result.feasible:
                 discrete_state.set_value(g["feedforward_tensions"], result.tensions)
-                discrete_state.set_value(g["feedforward_torques"], self._robot.spool_radius * result.tensions)
+                discrete_state.set_value(g["feedforward_torque"], self._robot.spool_radius * result.tensions)
 
     def _draw_target(self, context) -> None:
         latest = self._get(context, "latest")

@@ -1,0 +1,132 @@
+"""The cable controllers as typed variants: one registry, every list of names from it, a user's controller
+through every entry point with no edit of the package, and an unknown name refused with the choices."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from cdpr_drake.cli import CONTROLLER_HELP, main
+from cdpr_drake.common.errors import ConfigError, ExperimentError
+from cdpr_drake.diagrams import build_diagram
+from cdpr_drake.experiments.runner import run_sweep
+from cdpr_drake.experiments.spec import spec_from_dict
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.trajectories import default_trajectory
+from cdpr_drake.settings.controllers import COMPUTED_TORQUE, PID, controller_names, controller_variant
+from cdpr_drake.settings.simulation import SimulationConfig, load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).resolve().parent
+PLUGIN = "controller_plugin:SPOOL_PD"  # tests/controller_plugin.py, on the path as a user's module is
+SEED = CableRobot.preset("seed")
+
+
+@pytest.fixture
+def plugin_path(monkeypatch):
+    """tests/ on this process's path and on its subprocesses' (PYTHONPATH), as a user's package would be."""
+    monkeypatch.syspath_prepend(str(TESTS))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+
+
+def _docs_table_names() -> list[str]:
+    """The controller names in docs/simulation.md's table under "## Controllers"."""
+    section = (ROOT / "docs" / "simulation.md").read_text().split("\n## Controllers\n", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"^\| `([a-z_]+)` \|", section, flags=re.M)
+
+
+def test_every_list_of_controller_names_is_the_registry():
+    builtin = ("pid", "computed_torque")
+    assert controller_names()[:2] == builtin
+    assert controller_variant("pid") is PID and controller_variant("computed_torque") is COMPUTED_TORQUE
+    assert _docs_table_names() == list(builtin)
+    for name in builtin:
+        assert name in CONTROLLER_HELP
+    with pytest.raises(ConfigError) as e:
+        SimulationConfig(controller="lqr")
+    assert f"is none of {', '.join(controller_names())}" in str(e.value)
+
+
+@pytest.mark.parametrize(
+    "name, message",
+    [
+        ("lqr", "is none of pid, computed_torque"),
+        ("PID", "is none of pid, computed_torque"),
+        (7, "7 is none of"),
+        ("no_such_module:X", "no module 'no_such_module' on the Python path"),
+        ("cdpr_drake.settings.controllers:AUTO", "str is not a ControllerVariant"),
+        ("cdpr_drake.settings.controllers:NOTHING", "has no 'NOTHING'"),
+    ],
+)
+def test_an_unknown_controller_is_one_error_naming_the_choices(name, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        SimulationConfig(controller=name)
+
+
+def test_an_unknown_controller_or_cable_law_is_refused_at_every_entry_point(tmp_path, capsys):
+    settings = tmp_path / "settings.yaml"
+    settings.write_text("controller: lqr\n")
+    with pytest.raises(ConfigError, match="'lqr' is none of pid, computed_torque"):
+        load_config(str(settings))
+    for command in (["simulate", "--controller", "lqr"], ["tune", "--controller", "lqr"]):
+        assert main([*command, "--out", str(tmp_path / command[0])]) == 2
+        assert "'lqr' is none of pid, computed_torque" in capsys.readouterr().err
+    for field, choices in (("controller", "pid, computed_torque"), ("cable_model", "straight, catenary")):
+        spec = {"name": "s", "job": "simulate", "robot": "seed", "runs": 1, "fixed": {field: "rope"}}
+        with pytest.raises(ExperimentError, match=f"fixed: '{field}': .*{choices}"):
+            spec_from_dict(spec)
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text("robot: seed\nsettings: {cable_model: rope}\n")
+    assert main(["simulate", "--scenario", str(scenario), "--out", str(tmp_path / "sc")]) == 2
+    assert "expected one of straight, catenary, got 'rope'" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="is none of pid"):
+        build_diagram(SEED, default_trajectory(SEED, duration=0.2), SimulationConfig().replace(controller="x y"))
+
+
+@pytest.mark.subprocess
+def test_a_users_controller_runs_through_simulate_tune_and_a_sweep_with_no_edit_of_the_package(tmp_path, plugin_path):
+    # simulate, in a new process: the name alone brings the user's module in
+    out = tmp_path / "simulate"
+    done = subprocess.run(
+        [sys.executable, "-m", "cdpr_drake", "simulate", "--controller", PLUGIN, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["controller"] == PLUGIN
+    assert set(metrics["gains"]) == {"kp", "kd"} and len(metrics["gains"]["kp"]) == SEED.n_cables
+    assert metrics["loop"]["gain_margin"] >= 2.0
+    assert metrics["rms_position_error_m"] < 1e-3 and metrics["slack_events"] == 0
+    # tune, here: the design is the plugin's, the file names the plugin, and simulate --config reads it back
+    settings = tmp_path / "settings.yaml"
+    assert main(["tune", "--controller", PLUGIN, "--out", str(settings)]) == 0
+    written = yaml.safe_load(settings.read_text())
+    assert written["controller"] == PLUGIN and set(written) == {"controller", "control_period", "time_step", "kp", "kd"}
+    loaded = load_config(str(settings))
+    assert loaded.controller == PLUGIN and np.allclose(loaded.kp, metrics["gains"]["kp"])
+    # a sweep over the plugin's gain
+    spec = spec_from_dict(
+        {
+            "name": "plugin",
+            "job": "simulate",
+            "robot": "seed",
+            "runs": 1,
+            "vary": {"kp": [0.6 * metrics["gains"]["kp"][0], metrics["gains"]["kp"][0]]},
+            "fixed": {"controller": PLUGIN, "estimator_period": 0.05},
+            "metrics": ["rms_position_error_m", "slack_events"],
+        }
+    )
+    outcome = run_sweep(spec, str(tmp_path / "sweep"), workers=1)
+    assert outcome.complete and outcome.errors == 0
+    rms = outcome.table.column("rms_position_error_m").to_pylist()
+    assert all(0 < r < 1e-3 for r in rms) and rms[0] != rms[1]
