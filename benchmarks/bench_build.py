@@ -35,11 +35,12 @@ from cdpr_drake.construction import lay_bricks, load_plan
 from cdpr_drake.construction.checks import check_build, plan_and_check
 from cdpr_drake.construction.plan import default_plan_path
 from cdpr_drake.construction.sequence import plan_build
-from cdpr_drake.diagrams.construction import build_config, build_report, simulate_build
+from cdpr_drake.diagrams.construction import build_report, simulate_build
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import run
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.planning.trajectories import stop_and_go_path
+from cdpr_drake.settings.simulation import default_settings
 from cdpr_drake.statics import gravity_wrench, tension_distribution
 
 
@@ -87,7 +88,7 @@ def _station_rtf(robot: CableRobot, config, runs: int = 3) -> dict[str, float]:
 def building(compare_bricks: int) -> None:
     robot = CableRobot.preset("building")
     plan = load_plan(os.path.join(os.path.dirname(default_plan_path()), "plan_house_full.yaml"))
-    config = build_config(robot)
+    config = default_settings(robot, build=True)
     wall0 = time.perf_counter()
     sequence, check = plan_and_check(robot, plan, cable_model="catenary")
     t_plan = time.perf_counter() - wall0

@@ -152,14 +152,16 @@ if mode == "building":
     import os
     from cdpr_drake.construction import load_plan
     from cdpr_drake.construction.sequence import plan_build
-    from cdpr_drake.diagrams.construction import build_config, simulate_build
+    from cdpr_drake.diagrams.construction import simulate_build
+    from cdpr_drake.settings.simulation import default_settings
     from cdpr_drake.views.meshcat_scene import make_meshcat
     robot = CableRobot.preset("building")
     sequence = plan_build(robot, load_plan(os.path.join("examples", "plan_house_full.yaml")))
     t_end = float(sequence.release_times[19]) + 1.0
-    simulate_build(robot, sequence, build_config(robot), t_final=2.0)  # compile and warm up
+    simulate_build(robot, sequence, default_settings(robot, build=True), t_final=2.0)  # compile and warm up
     c0 = time.process_time()
-    result = simulate_build(robot, sequence, build_config(robot), meshcat=make_meshcat(), record=True, t_final=t_end)
+    config = default_settings(robot, build=True)
+    result = simulate_build(robot, sequence, config, meshcat=make_meshcat(), record=True, t_final=t_end)
     cpu = time.process_time() - c0
     print(json.dumps({"sim_per_cpu": t_end / cpu, "wall": result.wall_seconds}))
     raise SystemExit
@@ -231,12 +233,12 @@ def building_costs(seconds: float = 60.0) -> None:
     drawing): the plan's window built (its feed-forward, the reference), then CPU per cable step."""
     from cdpr_drake.construction import load_plan
     from cdpr_drake.construction.sequence import plan_build
-    from cdpr_drake.diagrams.construction import build_config
+    from cdpr_drake.settings.simulation import default_settings
 
     robot = CableRobot.preset("building")
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     sequence = plan_build(robot, load_plan(os.path.join(here, "examples", "plan_house_full.yaml")))
-    config = build_config(robot)
+    config = default_settings(robot, build=True)
     rows = []
     warm = dict(space="task", payload_mass=sequence.payload, tool_length=sequence.settings.tool_length, t_final=1.0)
     make_simulator(build_diagram(robot, sequence.trajectory, config, **warm)).AdvanceTo(0.1)  # compile, load caches

@@ -38,13 +38,13 @@ from scipy.optimize import linprog
 from cdpr_drake import CableRobot
 from cdpr_drake.common.errors import ConfigError, TrajectoryError
 from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, BuildSettings, hand_duration
-from cdpr_drake.diagrams.construction import build_config
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import run
 from cdpr_drake.kinematics.loop_closure import structure_matrix
 from cdpr_drake.planning.checks import check_trajectory, sample_motion
 from cdpr_drake.planning.timing import TimingLimits, time_optimal
 from cdpr_drake.planning.trajectories import stop_and_go_path
+from cdpr_drake.settings.simulation import default_settings
 from cdpr_drake.statics.payload import PayloadSchedule, motion_wrench
 from cdpr_drake.statics.workspace import capacity_margin, sample_poses
 from cdpr_drake.views import plots
@@ -106,7 +106,9 @@ def study(name: str, count: int, simulate: int, rng: np.random.Generator) -> dic
     settings, mass = ROBOTS[name]
     offset = robot.p_PoPcm_P  # the brick lumped at the platform's centre of mass, as the station carries one
     limits = TimingLimits(settings.winch_speed, settings.winch_acceleration, settings.tension_margin)
-    config = build_config(robot).replace(tension_margin=settings.tension_margin)  # the feed-forward's = the timing's
+    config = default_settings(robot, build=True).replace(
+        tension_margin=settings.tension_margin
+    )  # the feed-forward's = the timing's
     moves, refused = random_moves(robot, count, rng, mass, limits)
     ratios, lp_bad, check_bad, hand_bad, sim_bad, seconds, sim_lo, sim_hi = [], 0, 0, 0, 0, [], np.inf, 0.0
     simulated = unstable = retuned = hand_sim_bad = 0

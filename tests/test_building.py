@@ -17,11 +17,11 @@ from cdpr_drake.construction.layout import lay_bricks
 from cdpr_drake.construction.plan import BRICK_FORMATS, PlanError, load_plan, plan_from_dict
 from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, plan_build, settings_for
 from cdpr_drake.diagrams import build_diagram, run
-from cdpr_drake.diagrams.construction import build_config, build_report, simulate_build
+from cdpr_drake.diagrams.construction import build_report, simulate_build
 from cdpr_drake.jobs.simulate import load_settings
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.planning.trajectories import stop_and_go_path
-from cdpr_drake.settings.simulation import ConfigError, SimulationConfig, config_for_robot
+from cdpr_drake.settings.simulation import ConfigError, SimulationConfig, default_settings
 from cdpr_drake.statics import tension_distribution
 
 BUILDING = CableRobot.preset("building")
@@ -37,7 +37,7 @@ def _hold(config: SimulationConfig, seconds: float = 6.0):
 
 
 def test_catenary_plan_on_a_catenary_plant_holds_the_pose():
-    config = config_for_robot("building").replace(ea_error=0.0, coulomb_friction=False, encoder_counts=0)
+    config = default_settings("building").replace(ea_error=0.0, coulomb_friction=False, encoder_counts=0)
     log = _hold(config)
     assert log.metrics["slack_events"] == 0
     assert log.metrics["max_position_error_m"] < 1e-4
@@ -46,7 +46,7 @@ def test_catenary_plan_on_a_catenary_plant_holds_the_pose():
 def test_straight_plan_on_a_catenary_plant_settles_where_the_sagging_statics_say():
     """The spools hold the straight plan's lengths; the sagging cables put the platform where
     sag_forward_kinematics puts cables of those lengths: the simulation and the statics agree."""
-    config = config_for_robot("building").replace(
+    config = default_settings("building").replace(
         ea_error=0.0, coulomb_friction=False, encoder_counts=0, nominal_cable_model="straight"
     )
     log = _hold(config, 10.0)
@@ -61,14 +61,14 @@ def test_straight_plan_on_a_catenary_plant_settles_where_the_sagging_statics_say
 
 
 def test_building_settings_are_shipped_and_checked():
-    config = config_for_robot("building")
+    config = default_settings("building")
     assert config.cable_model == "catenary" and config.nominal_cable_model == "catenary"
-    assert config_for_robot("seed") == SimulationConfig()
+    assert default_settings("seed") == SimulationConfig()
     with pytest.raises(ConfigError, match="cable_model"):
         SimulationConfig(cable_model="rope")
     assert load_settings(None, "building") == config
-    assert config_for_robot("../data/settings/building") == SimulationConfig()  # a file's name is not a path
-    assert build_config(CableRobot.preset("seed")).tension_margin == 1.0
+    assert default_settings("../data/settings/building") == SimulationConfig()  # a file's name is not a path
+    assert default_settings(CableRobot.preset("seed"), build=True).tension_margin == 1.0
 
 
 def test_catenary_refuses_a_robot_with_pulleys():
@@ -127,6 +127,7 @@ def test_a_full_size_wall_is_planned_and_checked_with_sagging_cables():
     assert check.min_tension >= BUILDING.f_min.min() - 1e-6
 
 
+@pytest.mark.slow
 def test_a_full_size_wall_timed_optimally_lays_its_first_bricks_within_targets():
     """Issue 30: the building robot's optimal timing in the catenary station (the first three bricks)."""
     plan = plan_from_dict(
@@ -135,7 +136,9 @@ def test_a_full_size_wall_timed_optimally_lays_its_first_bricks_within_targets()
     )  # fmt: skip
     sequence = plan_build(BUILDING, plan)
     assert sequence.duration < 0.75 * plan_build(BUILDING, plan, timing="hand").duration
-    result = simulate_build(BUILDING, sequence, build_config(BUILDING), t_final=float(sequence.release_times[2]) + 0.5)
+    result = simulate_build(
+        BUILDING, sequence, default_settings(BUILDING, build=True), t_final=float(sequence.release_times[2]) + 0.5
+    )
     report = build_report(result)
     assert report["bricks_placed"] == 3 and report["placement_error_max_m"] <= 1e-3
     assert report["slack_events"] == 0

@@ -17,6 +17,7 @@ import yaml
 from cdpr_drake.cli import CONTROLLER_HELP, main
 from cdpr_drake.common.errors import ConfigError, ExperimentError
 from cdpr_drake.diagrams import build_diagram
+from cdpr_drake.diagrams.controllers import make_pid_controller
 from cdpr_drake.experiments.runner import run_sweep
 from cdpr_drake.experiments.spec import spec_from_dict
 from cdpr_drake.model.robot import CableRobot
@@ -130,3 +131,17 @@ def test_a_users_controller_runs_through_simulate_tune_and_a_sweep_with_no_edit_
     assert outcome.complete and outcome.errors == 0
     rms = outcome.table.column("rms_position_error_m").to_pylist()
     assert all(0 < r < 1e-3 for r in rms) and rms[0] != rms[1]
+
+
+def test_a_users_controller_factory_is_given_the_settings_the_run_resolved():
+    seen = []
+
+    def factory(robot, config):
+        seen.append(config)
+        return make_pid_controller(robot, config)
+
+    station = build_diagram(SEED, default_trajectory(SEED, duration=0.2), controller=factory)
+    assert seen == [station.config] and station.controller_kind == "custom"
+    assert "auto" not in (seen[0].time_step, seen[0].encoder_counts, seen[0].tension_margin, seen[0].kp)
+    with pytest.raises(ConfigError, match="the factory returned int, not a Drake System"):
+        build_diagram(SEED, default_trajectory(SEED, duration=0.2), controller=lambda robot, config: 3)

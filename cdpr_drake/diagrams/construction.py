@@ -26,14 +26,13 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import System
 
 from cdpr_drake.construction.sequence import BuildSequence
-from cdpr_drake.diagrams.loop import build_diagram, make_simulator
+from cdpr_drake.diagrams.loop import ControllerFactory, build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import SimulationLog, run
 from cdpr_drake.model.robot import CableRobot
-from cdpr_drake.settings.simulation import SimulationConfig, config_for_robot
+from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 from cdpr_drake.systems.bricks import brick_path
 from cdpr_drake.views.meshcat_scene import BRICK_RGBA, FEEDER_RGBA, MORTAR_RGBA, add_box, box_pose
 
-BUILD_TENSION_MARGIN = 1.0  # N: the default feed-forward plans tensions >= f_min + 1 N (see docs/construction.md)
 BUILD_VISUAL_FPS = 10.0  # a build lasts minutes: 10 frames a second keeps the recording to tens of MB
 
 
@@ -74,15 +73,15 @@ def simulate_build(
     progress=None,
     t_final: float | None = None,
     generator: RandomGenerator | None = None,
-    controller: System | None = None,
+    controller: System | ControllerFactory | None = None,
 ) -> BuildResult:
     """Runs the build in the Drake station and returns where each brick was laid (see the module docstring).
 
     ``t_final``: stop there (s; default: the sequence's end); bricks not yet released stay NaN.
     ``generator``: draws the station's random parts (encoder noise, stiffness spread) as in
     :func:`~cdpr_drake.diagrams.loop.make_simulator`; without one they keep their defaults.
-    ``controller``: a user's controller System (:func:`~cdpr_drake.diagrams.loop.build_diagram`)."""
-    config = config or SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)
+    ``controller``: a user's controller System, or its factory (:func:`~cdpr_drake.diagrams.loop.build_diagram`)."""
+    config = config or default_settings(robot, build=True)
     if meshcat is not None and config.visual_fps > BUILD_VISUAL_FPS:
         config = config.replace(visual_fps=BUILD_VISUAL_FPS)
     wall0 = time.perf_counter()
@@ -214,10 +213,3 @@ def build_report(result: BuildResult) -> dict:
         "sim_seconds_per_wall_second": m["sim_seconds"] / result.wall_seconds if result.wall_seconds > 0 else None,
         "interrupted": log.interrupted,
     }
-
-
-def build_config(robot: CableRobot) -> SimulationConfig:
-    """The station's settings for a build when none are given: the robot's shipped settings
-    (:func:`cdpr_drake.settings.simulation.config_for_robot`), else the defaults with the build's tension margin."""
-    shipped = config_for_robot(robot.name)
-    return shipped if shipped != SimulationConfig() else SimulationConfig(tension_margin=BUILD_TENSION_MARGIN)

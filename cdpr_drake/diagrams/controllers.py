@@ -36,7 +36,7 @@ from cdpr_drake.cables.winch_law import WinchModel
 from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.common.input_checks import short
 from cdpr_drake.control.computed_torque import TaskGains
-from cdpr_drake.diagrams.station import resolved, rest_state
+from cdpr_drake.diagrams.station import rest_state
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.controllers import ControllerVariant, controller_variant
@@ -58,15 +58,6 @@ CONTROLLER_INPUTS = {
 
 CONTROLLER_OUTPUT = "spool_torque"
 """Every controller's output: the torque command (n; N m) for the station's ``spool_torque``."""
-
-
-def user_controller(spec: str, robot: CableRobot, config: SimulationConfig) -> System:
-    """The System the user's factory ``spec`` (:func:`controller_factory`) makes for ``robot``, given the
-    settings with their "auto" values resolved at the home pose (:func:`cdpr_drake.diagrams.station.resolved`)."""
-    system = controller_factory(spec)(robot, resolved(robot, config, robot.home_pose))
-    if not isinstance(system, System):
-        raise ConfigError(f"controller {short(spec)}: returned {type(system).__name__}, not a Drake System")
-    return system
 
 
 def controller_factory(spec: str) -> Callable:
@@ -275,5 +266,4 @@ __all__ = [
     "make_cable_controller",
     "make_computed_torque_controller",
     "make_pid_controller",
-    "user_controller",
 ]

@@ -23,6 +23,7 @@ output (:data:`OUTPUT_PORTS`) and ``fault_detections``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,7 +52,7 @@ from cdpr_drake.planning.feedforward import FeedforwardPlan, plan_feedforward, s
 from cdpr_drake.planning.trajectories import plan_window
 from cdpr_drake.settings.fault_schedule import KINDS, FaultSchedule
 from cdpr_drake.settings.loop import LoopSetup, check_poses, resolve_loop, setup_loop
-from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 from cdpr_drake.statics.payload import PayloadSchedule
 from cdpr_drake.systems import (
     CableSpaceReference,
@@ -368,13 +369,29 @@ def _assemble(
     return _Assembled(station, controller, loggers, gripper)
 
 
+ControllerFactory = Callable[[CableRobot, SimulationConfig], System]
+"""A user's controller made for a run: factory(robot, config) -> System, given the run's resolved settings."""
+
+
+def _made(controller: System | ControllerFactory | None, robot: CableRobot, config: SimulationConfig) -> System | None:
+    """``controller`` itself, or what its factory makes from the resolved ``config`` (checked to be a System)."""
+    if controller is None or isinstance(controller, System):
+        return controller
+    if not callable(controller):
+        raise ConfigError(f"controller: {type(controller).__name__} is neither a Drake System nor a factory of one")
+    system = controller(robot, config)
+    if not isinstance(system, System):
+        raise ConfigError(f"controller: the factory returned {type(system).__name__}, not a Drake System")
+    return system
+
+
 def controller_kind(config: SimulationConfig, controller: System | None) -> str:
     """The registered controller ``config.controller`` (:mod:`cdpr_drake.settings.controllers`), or "custom"
     (a user's System)."""
     return config.controller if controller is None else "custom"
 
 
-def _loop_setup(robot: CableRobot, config: SimulationConfig, poses: np.ndarray, controller: System | None) -> LoopSetup:
+def _loop_setup(robot: CableRobot, config: SimulationConfig, poses: np.ndarray, controller: object) -> LoopSetup:
     """The loop's settings; checked (and refused when unstable) for the project's controllers only."""
     if controller is None:
         return setup_loop(robot, config, check_poses(robot, poses))
@@ -393,7 +410,7 @@ def build_diagram(
     payload_mass: float | PayloadSchedule = 0.0,
     faults: FaultSchedule | None = None,
     tool_length: float | None = None,
-    controller: System | None = None,
+    controller: System | ControllerFactory | None = None,
     hardware: bool = False,
     lcm=None,
     t_final: float | None = None,
@@ -420,7 +437,9 @@ def build_diagram(
             the carried brick drawn, the tool ``tool_length`` m long).
         controller: any System with the output ``spool_torque`` (n; N m); each input it declares is
             connected to the reference's or the station's output of the same name (:data:`REFERENCE_OUTPUTS`,
-            :data:`OUTPUT_PORTS`). None: ``config.controller``'s (:func:`make_cable_controller`).
+            :data:`OUTPUT_PORTS`). Or a factory, ``factory(robot, config) -> System``, called with the
+            settings this run resolved (the same the station uses). None: ``config.controller``'s
+            (:func:`make_cable_controller`).
         hardware, lcm: the station is the LCM interface to the winch drivers on ``lcm`` (a DrakeLcm;
             :mod:`cdpr_drake.diagrams.hardware`): the same loop, driving the real robot (no plant, no
             drawing; run it with a Simulator, or against the driver simulator with ``run_over_lcm``).
@@ -433,7 +452,7 @@ def build_diagram(
     input_checks.instance(trajectory, PiecewisePolynomial, "build_diagram: trajectory")
     if config is not None:
         input_checks.instance(config, SimulationConfig, "build_diagram: config")
-    config = config or SimulationConfig()
+    config = config or default_settings(robot)
     space = trajectory_space(robot, trajectory, space)
     # The loop is designed at the whole plan's poses, so that a loop built for a window has the same gains.
     poses = plan_poses(robot, trajectory, space)
@@ -448,6 +467,7 @@ def build_diagram(
             )
     loop_setup = _loop_setup(robot, config, poses, controller)
     config = loop_setup.config
+    controller = _made(controller, robot, config)
     check_cable_models(robot, config.cable_model, config.nominal_cable_model)
     ff = plan_feedforward(
         robot,
@@ -564,7 +584,10 @@ def _handles(diagram, parts: _Assembled, robot, config, trajectory, space, ff, p
 
 
 def build_teleop_diagram(
-    robot: CableRobot, meshcat: Meshcat, config: SimulationConfig | None = None, controller: System | None = None
+    robot: CableRobot,
+    meshcat: Meshcat,
+    config: SimulationConfig | None = None,
+    controller: System | ControllerFactory | None = None,
 ) -> CdprStation:
     """The loop fed by ``MeshcatPoseSliders`` through a :class:`TeleopCommand` (the reference, named "reference").
 
@@ -572,7 +595,7 @@ def build_teleop_diagram(
     command refuses targets outside the wrench-feasible workspace (its
     ``refusals`` port, exported as ``teleop_refusals``).
     """
-    config = config or SimulationConfig()
+    config = config or default_settings(robot)
     if config.ik == "precomputed":
         raise ConfigError(
             "ik 'precomputed' samples a planned trajectory before the run; teleoperation has none: use 'online'"
@@ -581,6 +604,7 @@ def build_teleop_diagram(
     lo, hi = robot.frame_box
     loop_setup = _loop_setup(robot, config, home[None], controller)
     config = loop_setup.config
+    controller = _made(controller, robot, config)
     builder = DiagramBuilder()
     angle = np.deg2rad(30.0)
     sliders = builder.AddNamedSystem(
@@ -647,6 +671,7 @@ __all__ = [
     "RENAMED_SIGNALS",
     "SUBSYSTEMS",
     "CdprStation",
+    "ControllerFactory",
     "StationLoggers",
     "build_diagram",
     "build_teleop_diagram",

@@ -14,7 +14,7 @@ import numpy as np
 from cdpr_drake.control.design import linearize
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.loop import resolve_loop
-from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ def loop_stability(
     robot: CableRobot, config: SimulationConfig | None = None, pose: np.ndarray | None = None
 ) -> LoopStability:
     """The loop of ``config`` (its "auto" settings resolved) at ``pose`` (default: home), unstable or not."""
-    config = config or SimulationConfig()
+    config = config or default_settings(robot)
     pose = robot.home_pose if pose is None else np.asarray(pose, float)
     setup = resolve_loop(robot, config, pose[None])
     report = setup.reports[0]

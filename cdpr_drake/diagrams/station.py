@@ -41,7 +41,7 @@ from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
 from cdpr_drake.settings.fault_schedule import FaultSchedule
 from cdpr_drake.settings.loop import resolve_loop
-from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 from cdpr_drake.systems import CableVisualizer, ForwardKinematicsEstimator, Winches
 from cdpr_drake.systems.platform_pose import PlatformPose
 from cdpr_drake.views.meshcat_scene import frame_the_robot
@@ -73,7 +73,7 @@ STATION_OUTPUTS = {
 
 def resolved(robot: CableRobot, config: SimulationConfig | None, pose: np.ndarray) -> SimulationConfig:
     """``config`` with the "auto" settings the station needs (cable step, encoders, margin) resolved at ``pose``."""
-    config = config or SimulationConfig()
+    config = config or default_settings(robot)
     if "auto" in (config.time_step, config.encoder_counts, config.tension_margin):
         config = resolve_loop(robot, config, np.asarray(pose, float)[None]).config
     return config

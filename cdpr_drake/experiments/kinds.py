@@ -37,8 +37,8 @@ from cdpr_drake.common.errors import ExperimentError
 from cdpr_drake.construction import load_plan
 from cdpr_drake.construction.checks import plan_and_check
 from cdpr_drake.construction.plan import default_plan_path
-from cdpr_drake.diagrams.construction import build_config, build_report, simulate_build
-from cdpr_drake.diagrams.controllers import user_controller
+from cdpr_drake.diagrams.construction import build_report, simulate_build
+from cdpr_drake.diagrams.controllers import controller_factory
 from cdpr_drake.diagrams.loop import build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import limit_violations, run
 from cdpr_drake.kinematics.loop_closure import jacobian
@@ -47,7 +47,7 @@ from cdpr_drake.planning.trajectories import default_trajectory
 from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints
 from cdpr_drake.settings.fault_schedule import KINDS as FAULT_KINDS
 from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
-from cdpr_drake.settings.simulation import SimulationConfig, config_for_robot
+from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 from cdpr_drake.statics.tensions import stiffness_matrix
 from cdpr_drake.statics.workspace import capacity_margin, compute_workspace, sample_poses, wrench_box
 
@@ -164,7 +164,7 @@ def _robot(robot_name: str, params: dict) -> CableRobot:
 
 def _config(robot: CableRobot, params: dict, base: SimulationConfig | None = None) -> SimulationConfig:
     changes = {k: v for k, v in params.items() if k in _CONFIG_TYPES}
-    return (base or config_for_robot(robot.name)).replace(**changes)
+    return (base or default_settings(robot)).replace(**changes)
 
 
 def _fault(robot: CableRobot, params: dict) -> FaultSchedule | None:
@@ -186,7 +186,7 @@ def _fault(robot: CableRobot, params: dict) -> FaultSchedule | None:
 def _controller(robot: CableRobot, config: SimulationConfig, params: dict):
     """The user's controller of ``controller_factory`` (None: the settings' own)."""
     spec = params.get("controller_factory")
-    return None if not spec else user_controller(str(spec), robot, config)
+    return None if not spec else controller_factory(str(spec))  # build_diagram calls it with the resolved settings
 
 
 def run_simulate(robot_name: str, params: dict, seed: int) -> dict:
@@ -419,7 +419,7 @@ BUILD_METRICS: dict[str, type] = {
 def run_build(robot_name: str, params: dict, seed: int) -> dict:
     """A building plan (``plan``, default the demo's house) planned, checked and simulated without drawing."""
     robot = _robot(robot_name, params)
-    config = _config(robot, params, build_config(robot))
+    config = _config(robot, params, default_settings(robot, build=True))
     plan = load_plan(params.get("plan") or default_plan_path())
     layers = int(params["layers"]) if "layers" in params else None
     sequence, _ = plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)

@@ -335,15 +335,24 @@ PRESET_SETTINGS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspa
 """Settings files shipped for presets whose station differs from the defaults (``building.yaml``)."""
 
 
-def config_for_robot(robot_name: str) -> SimulationConfig:
-    """The shipped settings of preset ``robot_name`` (``data/settings/NAME.yaml``), else the defaults.
+BUILD_TENSION_MARGIN = 1.0
+"""A build's feed-forward plans tensions >= f_min + 1 N when no settings say otherwise (docs/construction.md)."""
 
-    Only a plain name (letters, digits, underscores) is looked up: a robot file's name is the user's.
+
+def default_settings(robot: object, *, build: bool = False) -> SimulationConfig:
+    """The settings a run uses when none are given: the one default path of build_diagram, simulate_build,
+    the jobs, the sweeps and the command line.
+
+    ``robot``: a CableRobot or its name. The settings shipped for a preset of that name
+    (``data/settings/NAME.yaml``: ``building``, ``seed_crossed``), else the defaults; for a build
+    (``build``) without shipped settings, the defaults with :data:`BUILD_TENSION_MARGIN`. Only a plain
+    name (letters, digits, underscores) is looked up: a robot file's name is the user's, not a path.
     """
-    if not re.fullmatch(r"[A-Za-z0-9_]{1,80}", str(robot_name)):
-        return SimulationConfig()
-    path = os.path.join(PRESET_SETTINGS_DIR, f"{robot_name}.yaml")
-    return load_config(path) if os.path.exists(path) else SimulationConfig()
+    name = str(getattr(robot, "name", robot))
+    path = os.path.join(PRESET_SETTINGS_DIR, f"{name}.yaml")
+    if re.fullmatch(r"[A-Za-z0-9_]{1,80}", name) and os.path.exists(path):
+        return load_config(path)
+    return SimulationConfig(tension_margin=BUILD_TENSION_MARGIN) if build else SimulationConfig()
 
 
 def load_config(path: str) -> SimulationConfig:
