@@ -16,7 +16,6 @@ import signal
 import sys
 import textwrap
 import threading
-import time
 import traceback
 import warnings
 from collections.abc import Callable, Sequence
@@ -31,19 +30,17 @@ from cdpr_drake.common.files import (
     finite_or_none,
     release_folders,
     write_error,
-    write_text_atomic,
 )
 from cdpr_drake.common.hosts import listen_host
 from cdpr_drake.common.input_checks import parse_integer, parse_number, short
 from cdpr_drake.common.progress import ProgressBar
-from cdpr_drake.construction.plan import MAX_LAYERS
 from cdpr_drake.jobs import build as build_job
 from cdpr_drake.jobs.calibrate import CalibrationJob, calibrate_job
+from cdpr_drake.jobs.demo import demo_job
+from cdpr_drake.jobs.export import export_job
 from cdpr_drake.jobs.info import robot_summary
 from cdpr_drake.jobs.simulate import (
     LcmResult,
-    check_run_length,
-    expected_wall_seconds,
     lcm_summary,
     load_settings,
     parse_faults,
@@ -53,14 +50,13 @@ from cdpr_drake.jobs.simulate import (
     simulation_summary,
 )
 from cdpr_drake.jobs.teleop import teleop_job
-from cdpr_drake.jobs.trajectory import trajectory_job
+from cdpr_drake.jobs.trajectory import plan_waypoints, trajectory_job
 from cdpr_drake.jobs.tune import tune_job, tune_summary
 from cdpr_drake.jobs.workspace import empty_workspace_reason, workspace_job, workspace_summary
 from cdpr_drake.model.presets import PRESETS
 from cdpr_drake.model.robot import CableRobot
-from cdpr_drake.model.sdformat import robot_to_sdformat
 from cdpr_drake.planning.trajectories import sample_times
-from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints, timing_limits
+from cdpr_drake.planning.waypoints import load_waypoints
 from cdpr_drake.settings.controllers import controller_names
 from cdpr_drake.settings.scenario import load_scenario
 from cdpr_drake.views.meshcat_scene import serve_until_interrupted
@@ -80,8 +76,12 @@ def _command(name: str):
     return register
 
 
+DEFAULT_ROBOT = "seed"
+"""The robot of a command given no --robot (and no robot in its waypoint file)."""
+
+
 def _robot(args: argparse.Namespace) -> CableRobot:
-    return CableRobot.load(args.robot)
+    return CableRobot.load(args.robot or DEFAULT_ROBOT)
 
 
 def _exit_status(interrupted: bool, violated: bool, allowed: bool) -> int:
@@ -111,7 +111,7 @@ def _simulate(args: argparse.Namespace) -> int:
     listen_host(args.host)  # Meshcat listens there, drawing live or only recording
     if args.scenario is not None:
         return _simulate_scenario(args)
-    robot, traj, space = plan_motion(args.robot, args.waypoints, args.mode, args.space)
+    robot, traj, space = plan_motion(args.robot, args.waypoints, args.mode, args.space)  # its robot: given, the file's
     config = load_settings(args.config, robot.name, args.controller)
     if args.no_feedforward:
         config = config.replace(feedforward=False)
@@ -150,7 +150,7 @@ def _simulate_scenario(args: argparse.Namespace) -> int:
     """``simulate --scenario FILE``: the file names the robot, plan, settings, faults, controller, hardware."""
     flags = {"--waypoints": args.waypoints, "--mode": args.mode, "--space": args.space, "--config": args.config,
              "--fault": args.fault, "--no-feedforward": args.no_feedforward,
-             "--controller": args.controller}  # fmt: skip
+             "--controller": args.controller, "--robot": args.robot}  # fmt: skip
     given = [flag for flag, value in flags.items() if value]
     if given:
         raise CdprError(f"--scenario names the plan and settings itself; drop {', '.join(given)}")
@@ -183,52 +183,27 @@ def _teleop(args: argparse.Namespace) -> int:
 
 @_command("export")
 def _export(args: argparse.Namespace) -> int:
-    check_output_file(args.out)
-    robot = _robot(args)
-    write_text_atomic(args.out, robot_to_sdformat(robot))
-    print(
-        f"wrote {args.out}: frame, platform and {robot.n_cables} spools of '{robot.name}' as SDFormat "
-        "(load with pydrake.multibody.parsing.Parser; the cables are cdpr_drake.systems.Winches)"
-    )
+    print(export_job(_robot(args), args.out))
     return 0
 
 
 def _run_build(
     robot: CableRobot, plan_file: str | None, layers: int | None, config, out: str, long: bool = False
 ) -> dict:
-    claim_output_folder(out)
-    if layers is not None and not 1 <= layers <= MAX_LAYERS:
-        raise CdprError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
-    plan = build_job.load_plan_or_default(plan_file)
-    print(f"planning the build of '{plan.name}' ({plan_file or 'the default plan'}) and checking every move ...")
-    config = config or build_job.build_config(robot)
-    t0 = time.perf_counter()
-    planned = build_job.plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
-    planning_seconds = time.perf_counter() - t0
-    sequence = planned[0]
-    ticks = sequence.duration / config.control_period  # the simulation's cost, before it starts
-    check_run_length(expected_wall_seconds(ticks, robot.n_cables), ticks, long, "control ticks")
-    bar = ProgressBar(f"build {plan.name}")
-    started: list[bool] = []
-
-    def progress(fraction: float, note: str = "") -> None:
-        if not started:  # the first report comes once the simulator runs
-            started.append(True)
-            print(
-                f"simulating the build: {len(sequence.bricks)} bricks, {sequence.duration:.1f} s of robot time "
-                "(Ctrl-C stops it and keeps what was laid)",
-                flush=True,
-            )
-        bar(fraction, note)
-
+    """The build job under a progress bar; prints its summary."""
+    bar = ProgressBar(f"build {robot.name}")
     try:
-        report = build_job.run_build(
-            robot, plan, out, layers, config, progress=progress, planned=planned, planning_seconds=planning_seconds
+        report = build_job.build_command(
+            robot, plan_file, layers, config, out, long=long, announce=_announce, progress=bar
         )
     finally:
         bar.close()
     print(build_job.summary(report, report.get("results_folder") or out))
     return report
+
+
+def _announce(text: str) -> None:
+    print(text, flush=True)
 
 
 @_command("build")
@@ -246,10 +221,12 @@ def _build(args: argparse.Namespace) -> int:
 
 @_command("demo")
 def _demo(args: argparse.Namespace) -> int:
-    claim_output_folder(args.out)
-    robot = _robot(args)
-    print(robot_summary(robot) + "\n")
-    report = _run_build(robot, None, None, None, args.out)
+    bar = ProgressBar("demo")
+    try:
+        report = demo_job(_robot(args), args.out, announce=_announce, progress=bar)
+    finally:
+        bar.close()
+    print(build_job.summary(report, report.get("results_folder") or args.out))
     missed = [name for name, ok in report["targets"].items() if not ok]
     return _exit_status(report["interrupted"], bool(missed), False)
 
@@ -295,28 +272,17 @@ def _workspace(args: argparse.Namespace) -> int:
 @_command("trajectory")
 def _trajectory(args: argparse.Namespace) -> int:
     claim_output_folder(args.out)
-    for name in ("v_max", "a_max"):
-        value = getattr(args, name)
-        if value is not None and not 0 < value <= 1e6:
-            raise CdprError(f"--{name.replace('_', '-')}: expected a limit in (0, 1e6], got {value:g}")
     plan = load_waypoints(args.waypoints)
-    robot = CableRobot.load(args.robot if args.robot != "seed" or plan.robot is None else plan.robot)
-    timing = "optimal" if args.time_optimal else None
-    if args.tension_margin is not None and not (args.time_optimal or plan.timing == "optimal"):
-        raise CdprError("--tension-margin: only an optimal timing keeps a margin; add --time-optimal")
-    limits, space, v_max, a_max = None, args.space, args.v_max, args.a_max
-    if args.time_optimal or plan.timing == "optimal":
-        limits = timing_limits(
-            plan, winch_speed=args.v_max, winch_acceleration=args.a_max, tension_margin=args.tension_margin
-        )
-        if space == "cable":
-            raise CdprError("--time-optimal times a task-space path; drop --space cable")
-        space, v_max, a_max = "task", limits.winch_speed, limits.winch_acceleration  # checked to what it was timed to
-    traj, space = build_trajectory(robot, plan, mode=args.mode, space=space, timing=timing, limits=limits)
+    robot = CableRobot.load(args.robot or plan.robot or DEFAULT_ROBOT)
+    motion = plan_waypoints(
+        robot, plan, mode=args.mode, space=args.space, time_optimal=args.time_optimal,
+        v_max=args.v_max, a_max=args.a_max, tension_margin=args.tension_margin,
+    )  # fmt: skip
+    traj, limits = motion.trajectory, motion.limits
     if limits is not None:
         print(f"timed optimally within {limits.winch_speed:g} m/s, {limits.winch_acceleration:g} m/s^2 and a "
               f"{limits.tension_margin:g} N tension margin: {traj.end_time() - traj.start_time():.3f} s")  # fmt: skip
-    report = trajectory_job(robot, traj, space, args.out, args.rate, v_max, a_max)
+    report = trajectory_job(robot, traj, motion.space, args.out, args.rate, motion.v_max, motion.a_max)
     print(report.summary())
     rows = sample_times(traj, args.rate).size  # the check ran at the rate or CHECK_RATE_HZ, the CSV at the rate
     print(
@@ -464,8 +430,8 @@ def _parser() -> argparse.ArgumentParser:
         )
         p.add_argument(
             "--robot",
-            default="seed",
-            help=f"a preset ({', '.join(PRESETS)}) or a robot YAML file (default: seed)",
+            help=f"a preset ({', '.join(PRESETS)}) or a robot YAML file (default: a waypoint file's robot, else "
+            f"{DEFAULT_ROBOT})",
         )
         # SUPPRESS: without it the subcommand's default would undo "cdpr-drake --verbose CMD".
         p.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors")

@@ -279,6 +279,7 @@ def test_bad_fault_specs_are_one_error_line(tmp_path, capsys, spec, match):
     assert re.search(match, line) and len(line) < 300
 
 
+@pytest.mark.slow
 def test_the_paper_s_cable_space_example_exits_non_zero_unless_allowed(tmp_path, capsys):
     example = "examples/waypoints_paper_cable_space.yaml"
     assert main(["trajectory", "--waypoints", example, "--rate", "50", "--out", str(tmp_path / "t")]) == 1
@@ -726,8 +727,9 @@ def test_a_scenario_fault_names_its_cable_by_index_as_fault_does(tmp_path):
 
 def test_a_build_expected_past_an_hour_is_refused_before_it_simulates(tmp_path, capsys, monkeypatch):
     from cdpr_drake import cli
+    from cdpr_drake.jobs import build as build_job
 
-    monkeypatch.setattr(cli, "expected_wall_seconds", lambda ticks, n: 7200.0)  # a plan of hours, without the hours
+    monkeypatch.setattr(build_job, "expected_wall_seconds", lambda ticks, n: 7200.0)  # hours of plan, without the hours
     assert cli.main(["build", "--out", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err
     assert "this run would take about 2 h" in err and "--long" in err

@@ -16,20 +16,77 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from cdpr_drake.common import interrupts
-from cdpr_drake.common.files import PARTIAL_FOLDER, StagedSet, staged_results, write_json_atomic, write_text_atomic
+from cdpr_drake.common.errors import ConfigError
+from cdpr_drake.common.files import (
+    PARTIAL_FOLDER,
+    StagedSet,
+    claim_output_folder,
+    staged_results,
+    write_json_atomic,
+    write_text_atomic,
+)
 from cdpr_drake.construction.checks import BuildCheck, plan_and_check
-from cdpr_drake.construction.plan import BuildingPlan, default_plan_path, load_plan
+from cdpr_drake.construction.plan import MAX_LAYERS, BuildingPlan, default_plan_path, load_plan
 from cdpr_drake.construction.sequence import BuildSequence
-from cdpr_drake.diagrams.construction import BuildResult, build_config, build_report, simulate_build
+from cdpr_drake.diagrams.construction import BuildResult, build_report, simulate_build
 from cdpr_drake.diagrams.simulation import limit_violations
+from cdpr_drake.jobs.simulate import check_run_length, expected_wall_seconds
 from cdpr_drake.model.robot import CableRobot
-from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 from cdpr_drake.views import plots
 from cdpr_drake.views.meshcat_scene import make_meshcat
+
+
+def build_command(
+    robot: CableRobot,
+    plan_file: str | None,
+    layers: int | None,
+    config: SimulationConfig | None,
+    out: str,
+    *,
+    long: bool = False,
+    announce: Callable[[str], None],
+    progress: Callable[..., None] | None = None,
+) -> dict:
+    """``cdpr-drake build``: claims ``out``, plans and checks the build of ``plan_file`` (None: the default
+    house), refuses a simulation expected to take over an hour unless ``long``, then :func:`run_build`.
+
+    ``announce`` is told what happens (the plan, the start of the simulation); ``progress(fraction, note)``
+    follows the simulation. ``config`` None: :func:`cdpr_drake.settings.simulation.default_settings` for a
+    build. Returns the build report.
+    """
+    claim_output_folder(out)
+    if layers is not None and not 1 <= layers <= MAX_LAYERS:
+        raise ConfigError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
+    plan = load_plan_or_default(plan_file)
+    announce(f"planning the build of '{plan.name}' ({plan_file or 'the default plan'}) and checking every move ...")
+    config = config or default_settings(robot, build=True)
+    t0 = time.perf_counter()
+    planned = plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
+    planning_seconds = time.perf_counter() - t0
+    sequence = planned[0]
+    ticks = sequence.duration / config.control_period  # the simulation's cost, before it starts
+    check_run_length(expected_wall_seconds(ticks, robot.n_cables), ticks, long, "control ticks")
+    started: list[bool] = []
+
+    def report(fraction: float, note: str = "") -> None:
+        if not started:  # the first report comes once the simulator runs
+            started.append(True)
+            announce(
+                f"simulating the build: {len(sequence.bricks)} bricks, {sequence.duration:.1f} s of robot time "
+                "(Ctrl-C stops it and keeps what was laid)"
+            )
+        if progress is not None:
+            progress(fraction, note)
+
+    return run_build(
+        robot, plan, out, layers, config, progress=report, planned=planned, planning_seconds=planning_seconds
+    )
 
 
 def load_plan_or_default(path: str | None) -> BuildingPlan:
@@ -70,7 +127,7 @@ def run_build(
     the time it took (counted in the report's times).
     """
     wall0 = time.perf_counter() - planning_seconds
-    config = config or build_config(robot)
+    config = config or default_settings(robot, build=True)
     if planned is None:
         planned = plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
     sequence, check = planned

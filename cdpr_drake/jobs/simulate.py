@@ -18,7 +18,7 @@ from cdpr_drake.common import interrupts
 from cdpr_drake.common.errors import CdprError, ConfigError, TrajectoryError
 from cdpr_drake.common.files import PARTIAL_FOLDER, staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.common.input_checks import parse_integer, parse_number, short
-from cdpr_drake.diagrams.controllers import user_controller
+from cdpr_drake.diagrams.controllers import controller_factory
 from cdpr_drake.diagrams.lcm_loop import run_over_lcm
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import limit_violations, run, slack_events
@@ -28,7 +28,7 @@ from cdpr_drake.planning.trajectories import default_trajectory
 from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints
 from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
 from cdpr_drake.settings.scenario import Scenario
-from cdpr_drake.settings.simulation import SimulationConfig, config_for_robot, load_config
+from cdpr_drake.settings.simulation import SimulationConfig, default_settings, load_config
 from cdpr_drake.views import plots
 from cdpr_drake.views.meshcat_scene import make_meshcat
 
@@ -67,28 +67,22 @@ class SimulateResult:
 
 def load_settings(path: str | None, robot_name: str | None = None, controller: str | None = None) -> SimulationConfig:
     """The settings file at ``path`` (:func:`cdpr_drake.settings.simulation.load_config`); without one, the
-    settings shipped for the preset ``robot_name`` (:func:`cdpr_drake.settings.simulation.config_for_robot`),
+    settings shipped for the preset ``robot_name`` (:func:`cdpr_drake.settings.simulation.default_settings`),
     else the defaults; with ``controller`` (a registered name or ``package.module:NAME``) that controller."""
-    config = (
-        load_config(path)
-        if path is not None
-        else SimulationConfig()
-        if robot_name is None
-        else config_for_robot(robot_name)
-    )
+    config = load_config(path) if path is not None else default_settings(robot_name or "")
     return config if controller is None else config.replace(controller=controller)
 
 
 def plan_motion(
-    robot_name_or_file: str, waypoints: str | None, mode: str | None = None, space: str | None = None
+    robot_name_or_file: str | None, waypoints: str | None, mode: str | None = None, space: str | None = None
 ) -> tuple[CableRobot, PiecewisePolynomial, str]:
-    """(robot, trajectory, space) of a waypoint file (its own robot unless one is named), or the default move."""
+    """(robot, trajectory, space) of a waypoint file, or the default move. The robot: the one named (a preset
+    or a file), else the waypoint file's own, else the seed."""
     if waypoints is None:
-        robot = CableRobot.load(robot_name_or_file)
+        robot = CableRobot.load(robot_name_or_file or "seed")
         return robot, default_trajectory(robot), "task"
     plan = load_waypoints(waypoints)
-    use_file_robot = robot_name_or_file == "seed" and plan.robot is not None
-    robot = CableRobot.load(plan.robot if use_file_robot and plan.robot else robot_name_or_file)
+    robot = CableRobot.load(robot_name_or_file or plan.robot or "seed")
     traj, space = build_trajectory(robot, plan, mode=mode, space=space)
     return robot, traj, space
 
@@ -166,7 +160,7 @@ def simulate_job(
             "--allow-violations simulates it anyway"
         )
     meshcat = make_meshcat(meshcat_host)
-    system = user_controller(controller, robot, config) if controller else None
+    system = controller_factory(controller) if controller else None  # called with the run's resolved settings
     station = build_diagram(
         robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults,
         controller=system, t_final=t_final,

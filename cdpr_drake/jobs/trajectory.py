@@ -12,9 +12,12 @@ import os
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
+from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.checks import TrajectoryReport, check_trajectory
+from cdpr_drake.planning.timing import TimingLimits
+from cdpr_drake.planning.waypoints import WaypointPlan, build_trajectory, timing_limits
 from cdpr_drake.views import plots
 
 
@@ -24,6 +27,58 @@ def write_cable_csv(path: str, robot: CableRobot, t: np.ndarray, lengths: np.nda
     rows = np.c_[t, lengths, rates]
     body = "\n".join(",".join(f"{v:.9g}" for v in row) for row in rows)
     write_text_atomic(path, ",".join(header) + "\n" + body + "\n")
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannedMotion:
+    """A waypoint file made a trajectory, and the limits it is checked against.
+
+    Attributes:
+        trajectory, space: the plan ("task" or "cable").
+        v_max, a_max: the winch speed and acceleration it is checked against (m/s, m/s^2; None: none).
+        limits: the limits an optimal timing met (None: the file's or the waypoints' own times).
+    """
+
+    trajectory: PiecewisePolynomial
+    space: str
+    v_max: float | None
+    a_max: float | None
+    limits: TimingLimits | None
+
+
+def plan_waypoints(
+    robot: CableRobot,
+    plan: WaypointPlan,
+    *,
+    mode: str | None = None,
+    space: str | None = None,
+    time_optimal: bool = False,
+    v_max: float | None = None,
+    a_max: float | None = None,
+    tension_margin: float | None = None,
+) -> PlannedMotion:
+    """``plan`` made a trajectory for ``robot``: its own times, or (``time_optimal``, or the file's
+    ``timing: optimal``) the fastest within ``v_max``, ``a_max`` and ``tension_margin`` (the file's limits
+    fill in what these leave out); then checked against the limits it was timed to.
+
+    Raises ConfigError for a limit outside (0, 1e6], a tension margin without an optimal timing, and an
+    optimal timing of a cable-space plan.
+    """
+    for name, value in (("v-max", v_max), ("a-max", a_max)):
+        if value is not None and not 0 < value <= 1e6:
+            raise ConfigError(f"--{name}: expected a limit in (0, 1e6], got {value:g}")
+    optimal = time_optimal or plan.timing == "optimal"
+    if tension_margin is not None and not optimal:
+        raise ConfigError("--tension-margin: only an optimal timing keeps a margin; add --time-optimal")
+    limits = None
+    if optimal:
+        limits = timing_limits(plan, winch_speed=v_max, winch_acceleration=a_max, tension_margin=tension_margin)
+        if space == "cable":
+            raise ConfigError("--time-optimal times a task-space path; drop --space cable")
+        space, v_max, a_max = "task", limits.winch_speed, limits.winch_acceleration  # checked to what it was timed to
+    timing = "optimal" if time_optimal else None
+    traj, space = build_trajectory(robot, plan, mode=mode, space=space, timing=timing, limits=limits)
+    return PlannedMotion(traj, space, v_max, a_max, limits)
 
 
 CHECK_RATE_HZ = 100.0
