@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean lcmtypes
+.PHONY: demo test test-fast lint bench clean lcmtypes
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -15,11 +15,17 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/cdpr-drake demo --out results/demo
 
-test: $(STAMP)
+test: lint
+	$(PY) -m pytest -q -n 2 --dist loadfile
+
+# The quick part for a maintainer: no test marked slow, subprocess, browser or notebook (pyproject.toml).
+test-fast: lint
+	$(PY) -m pytest -q -n 2 --dist loadfile -m "not (slow or subprocess or browser or notebook)"
+
+lint: $(STAMP)
 	$(VENV)/bin/ruff check cdpr_drake tests benchmarks
 	$(VENV)/bin/ruff format --check cdpr_drake tests benchmarks
 	$(VENV)/bin/mypy
-	$(PY) -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done

@@ -11,6 +11,16 @@ from cdpr_drake import CableRobot
 from cdpr_drake.model.presets import caspr_reference_dir
 
 CASPR_DIR = caspr_reference_dir()
+SUBPROCESS_TIMEOUT_S = 900
+"""A test marked ``subprocess`` fails after this long (pytest-timeout) rather than hang the suite; the
+slowest (a Dask scheduler with a worker killed mid-sweep) takes about a minute on a loaded 2-core machine."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every ``subprocess`` test gets a timeout (its own ``@pytest.mark.timeout`` wins)."""
+    for item in items:
+        if item.get_closest_marker("subprocess") and not item.get_closest_marker("timeout"):
+            item.add_marker(pytest.mark.timeout(SUBPROCESS_TIMEOUT_S))
 
 
 @pytest.fixture

@@ -90,6 +90,7 @@ def test_laid_bricks_and_beads_are_drawn_in_meshcat(seed):
     assert meshcat.HasPath("/build/mortar") and meshcat.HasPath("/build/carried") and meshcat.HasPath("/build/feeder")
 
 
+@pytest.mark.slow
 def test_build_command_writes_the_results(tmp_path):
     plan_file = tmp_path / "short.yaml"
     plan_file.write_text(json.dumps({**SHORT_PLAN, "walls": [{"points": [[-0.04, 0.0], [0.04, 0.0]]}]}))

@@ -128,6 +128,7 @@ def _random_case(rng: np.random.Generator, case: int):
     return robot, true, commanded, lasers, noise, L, d
 
 
+@pytest.mark.slow
 def test_a_seeded_random_study_has_no_local_minimum():
     # 10 cases the code was not tuned on, started from the commanded poses: every fit reaches the noise.
     rng = np.random.default_rng(2026)
@@ -141,6 +142,7 @@ def test_a_seeded_random_study_has_no_local_minimum():
         assert _anchor_rms(result, true) < 0.5e-3, case
 
 
+@pytest.mark.slow
 def test_without_commanded_poses_the_starts_reach_the_global_minimum_and_say_so():
     # The same kind of cases started from the nominal FK poses only (those starts alone ended in local minima
     # in 2 of 8 such cases): every fit reaches the truth, and fit_ok says it.

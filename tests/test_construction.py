@@ -318,6 +318,7 @@ def test_a_wall_ending_in_a_door_is_refused():
         lay_bricks(plan(walls))
 
 
+@pytest.mark.slow
 def test_the_default_house_timed_optimally_is_at_least_30_percent_faster(seed):
     """Issue 30: the seed's default house, every move timed within the winch limits and the tension margin."""
     house = load_plan(default_plan_path())

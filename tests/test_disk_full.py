@@ -41,6 +41,7 @@ def test_a_complete_set_replaces_the_old_one_marker_last_and_a_failed_one_leaves
     assert _files(out) == {"metrics.json": b"new metrics", "plot.png": b"new plot"}
 
 
+@pytest.mark.slow
 def test_a_full_disk_during_simulate_keeps_the_earlier_result_and_says_so_in_one_line(tmp_path, monkeypatch, capsys):
     from cdpr_drake import cli
     from cdpr_drake.jobs import simulate as job

@@ -302,6 +302,7 @@ def serial_table(tmp_path_factory):
     return outcome.table
 
 
+@pytest.mark.slow
 def test_each_simulate_run_draws_its_own_robot_and_noise(serial_table):
     rows = serial_table.to_pylist()
     errors = [r["rms_position_error_m"] for r in rows]
@@ -310,6 +311,7 @@ def test_each_simulate_run_draws_its_own_robot_and_noise(serial_table):
     assert {k: again[k] for k in again if k not in TIMING} == {k: rows[4][k] for k in rows[4] if k not in TIMING}
 
 
+@pytest.mark.subprocess
 def test_the_local_cluster_gives_the_serial_table(tmp_path, serial_table):
     outcome = run_sweep(spec_from_dict(SIM_SPEC), str(tmp_path), workers=2, announce=lambda s: None)
     assert outcome.dashboard and outcome.complete
@@ -389,6 +391,7 @@ def _first_rows(sweep: subprocess.Popen, out, timeout: float = 180) -> int:
     raise AssertionError(f"{out} could not be read")
 
 
+@pytest.mark.subprocess
 def test_a_real_scheduler_with_a_worker_killed_mid_sweep_gives_the_serial_table(tmp_path, serial_table, dask_processes):
     _, address = dask_processes.scheduler()
     workers = [dask_processes.worker(address, f"w{k}") for k in range(2)]
@@ -406,6 +409,7 @@ def test_a_real_scheduler_with_a_worker_killed_mid_sweep_gives_the_serial_table(
     assert table.drop_columns(list(TIMING)).equals(serial_table.drop_columns(list(TIMING)))
 
 
+@pytest.mark.subprocess
 def test_a_lost_scheduler_keeps_what_finished_and_the_same_command_resumes(tmp_path, serial_table, dask_processes):
     scheduler, address = dask_processes.scheduler()
     dask_processes.worker(address, "w0")
@@ -429,6 +433,7 @@ def test_a_lost_scheduler_keeps_what_finished_and_the_same_command_resumes(tmp_p
     assert table.drop_columns(list(TIMING)).equals(serial_table.drop_columns(list(TIMING)))
 
 
+@pytest.mark.subprocess
 def test_ctrl_c_on_a_local_cluster_sweep_keeps_only_whole_runs(tmp_path, serial_table):
     """Also: while it runs, the scheduler, the workers, their nannies and the dashboard listen on loopback only."""
     spec_path = tmp_path / "sim.yaml"

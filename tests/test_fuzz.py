@@ -81,6 +81,7 @@ def test_every_loader_refuses_a_fifo_a_device_and_a_folder_at_once(kinds, tmp_pa
                 pytest.fail(f"{kind} read {what} ({path})")
 
 
+@pytest.mark.slow
 def test_robot_files_with_physical_fields_at_the_edges_of_their_ranges_simulate_or_are_refused_cleanly(tmp_path):
     """Each field at its range's ends, its least positive value, just beyond and 1e-300, through a 0.05 s
     simulation of the default move (12 of the 70 variants a run; benchmarks/fuzz_loaders.py runs them all)."""

@@ -274,6 +274,7 @@ def _caspr_models(folder: str):
             yield name, CableRobot.from_caspr(bodies[0], bodies[0].replace("_bodies.xml", "_cables.xml"))
 
 
+@pytest.mark.slow
 def test_fk_round_trip_and_flag_on_every_caspr_model(caspr_dir):
     count = 0
     for name, robot in _caspr_models(caspr_dir):

@@ -222,6 +222,7 @@ def user_robots() -> list[CableRobot]:
     return [_bare(CableRobot.preset("ipanema2")), _bare(CableRobot.preset("cogiro")), _bare(_suspended())]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["pid", "computed_torque"])
 def test_bare_robot_files_track_a_move_on_the_defaults(user_robots, controller):
     for robot in user_robots:

@@ -8,11 +8,28 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
+pytestmark = [pytest.mark.notebook, pytest.mark.slow]
+
 NOTEBOOKS = sorted(pathlib.Path(__file__).resolve().parent.parent.joinpath("notebooks").glob("*.ipynb"))
 
 
-def test_there_are_notebooks():
-    assert len(NOTEBOOKS) >= 5
+SHIPPED = [
+    "01_robot_and_kinematics",
+    "02_workspace_and_tensions",
+    "03_trajectories",
+    "04_simulation_meshcat",
+    "05_calibration",
+    "06_brick_laying_build",
+    "07_experiments_sweeps",
+    "08_open_station",
+]
+
+
+def test_the_shipped_notebooks_are_all_there_each_opening_with_its_title():
+    assert [p.stem for p in NOTEBOOKS] == SHIPPED
+    for path in NOTEBOOKS:
+        first = nbformat.read(path, as_version=4).cells[0]
+        assert first.cell_type == "markdown" and first.source.startswith("# "), path.name
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

@@ -130,6 +130,7 @@ def test_a_controller_with_a_wrong_port_is_refused_by_name(move):
         build_diagram(SEED, move, controller=Bad())
 
 
+@pytest.mark.slow
 def test_the_loop_over_lcm_against_the_driver_simulator_tracks_as_the_direct_loop(move):
     direct = run(build_diagram(SEED, move))
     over_lcm = run_over_lcm(SEED, move)  # memq://: in-process only

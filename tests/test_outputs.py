@@ -126,6 +126,7 @@ HOLD = textwrap.dedent(
 )
 
 
+@pytest.mark.subprocess
 def test_a_second_run_into_a_locked_folder_is_refused_naming_the_first_runs_pid(tmp_path, capsys):
     out = tmp_path / "out"
     holder = subprocess.Popen([sys.executable, "-c", HOLD, str(out)], stdout=subprocess.PIPE, text=True)

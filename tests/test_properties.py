@@ -51,6 +51,7 @@ def any_robot_and_poses(draw):
     return robot, poses
 
 
+@pytest.mark.slow
 @settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 @given(any_robot_and_poses())
 def test_cold_fk_returns_the_pose_and_an_honest_flag_on_any_robot(case):

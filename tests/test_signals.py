@@ -14,6 +14,8 @@ from urllib.parse import urlparse
 import pytest
 from conftest import listening_sockets, only_loopback
 
+pytestmark = [pytest.mark.subprocess, pytest.mark.slow]  # each test runs the command line and signals it
+
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 

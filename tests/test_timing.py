@@ -125,6 +125,7 @@ def test_where_the_tensions_limit_the_acceleration_they_are_at_their_bound():
     assert not lp_feasible(heavy, compressed(traj, 1.03), 0.5, rate_hz=2000.0).all()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "kind, size, cables, seed", [("spatial", 0.5, 8, 1), ("suspended", 20.0, 8, 2), ("spatial", 5.0, 12, 3)]
 )

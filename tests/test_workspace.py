@@ -46,6 +46,7 @@ def test_capacity_margin_of_a_wrench_box_matches_the_vertex_test():
     assert not _box_held_by_lp(CROSSED, pose, np.full(6, 1.01 * lo))
 
 
+@pytest.mark.slow
 def test_workspace_volume_converges_as_the_grid_refines():
     volumes = [compute_workspace(SEED, n).volume for n in (12, 24, 48)]
     assert (
