@@ -33,7 +33,7 @@ from cdpr_drake.model.winch_sizing import (
     rope_diameter,
 )
 from cdpr_drake.planning.trajectories import Waypoint, default_trajectory, task_space_path, workspace_move
-from cdpr_drake.settings.loop import check_poses, setup_loop
+from cdpr_drake.settings.resolution import check_poses, checked_loop
 from cdpr_drake.settings.simulation import SimulationConfig, load_config
 from cdpr_drake.systems.computed_torque import ComputedTorqueController
 
@@ -144,7 +144,7 @@ def test_the_numpy_linearisation_is_drakes_multibody_plant(name):
 def test_designed_gains_meet_the_damping_and_margin_targets(name):
     robot = CableRobot.preset(name)
     poses = check_poses(robot, np.array([robot.home_pose, robot.home_pose + np.r_[0.2, 0.1, 0.1, 0, 0, 0]]))
-    setup = setup_loop(robot, SimulationConfig(), poses)
+    setup = checked_loop(robot, SimulationConfig(), poses)
     assert setup.met
     for report in setup.reports:
         assert report.gain_margin >= cd.GAIN_MARGIN
@@ -155,7 +155,7 @@ def test_designed_gains_meet_the_damping_and_margin_targets(name):
 def test_the_seed_robots_yaw_is_a_mode_no_cable_controller_damps():
     # The straight seed's yaw barely changes a cable length: the design cannot reach 0.2 there, says so,
     # and still keeps the gain margin.
-    setup = setup_loop(SEED, SimulationConfig(), SEED.home_pose[None])
+    setup = checked_loop(SEED, SimulationConfig(), SEED.home_pose[None])
     report = setup.reports[0]
     assert not setup.met and report.gain_margin >= cd.GAIN_MARGIN
     least = report.least_damped
@@ -171,15 +171,15 @@ def test_hand_written_unstable_gains_are_refused_with_one_line_and_tune_designs_
     tune_job(SEED, default_trajectory(SEED), "task", naive, str(out))
     tuned = load_config(str(out))
     assert len(tuned.kp) == SEED.n_cables
-    setup = setup_loop(SEED, tuned, SEED.home_pose[None])
+    setup = checked_loop(SEED, tuned, SEED.home_pose[None])
     assert setup.worst.gain_margin >= cd.GAIN_MARGIN
 
 
 def test_a_cable_step_the_modes_make_unstable_is_refused_naming_the_largest_stable_step():
     crossed = CableRobot.preset("seed_crossed")  # its 339 Hz mode: omega h = 2.1 at 1 ms
     with pytest.raises(ConfigError, match=r"time_step 0.001 s: .* largest stable step is 0.000"):
-        setup_loop(crossed, SimulationConfig(time_step=1e-3), crossed.home_pose[None])
-    auto = setup_loop(crossed, SimulationConfig(), crossed.home_pose[None])
+        checked_loop(crossed, SimulationConfig(time_step=1e-3), crossed.home_pose[None])
+    auto = checked_loop(crossed, SimulationConfig(), crossed.home_pose[None])
     assert auto.config.time_step < auto.stable_step and 1e-3 / auto.config.time_step == round(
         1e-3 / auto.config.time_step
     )
@@ -187,7 +187,7 @@ def test_a_cable_step_the_modes_make_unstable_is_refused_naming_the_largest_stab
 
 def test_per_cable_gains_of_the_wrong_count_are_named():
     with pytest.raises(ConfigError, match="field 'kp': 3 gains for a robot of 8 cables"):
-        setup_loop(SEED, SimulationConfig(kp=[0.1, 0.2, 0.3]), SEED.home_pose[None])
+        checked_loop(SEED, SimulationConfig(kp=[0.1, 0.2, 0.3]), SEED.home_pose[None])
 
 
 # ---------------------------------------------------- the computed-torque system
@@ -297,11 +297,11 @@ def test_designed_gains_beyond_the_settings_ranges_are_said_to_come_from_the_rob
     """A rotor inertia at the top of its range (1e6 kg m^2) designs a kp of 5.5e10 N m/rad; the error was
     "field 'kp': ... out of range", naming a field the user never set."""
     from cdpr_drake.common.errors import ConfigError
-    from cdpr_drake.settings.loop import setup_loop
+    from cdpr_drake.settings.resolution import checked_loop
     from cdpr_drake.settings.simulation import SimulationConfig
 
     robot = CableRobot.preset("seed").replace(rotor_inertia=1e6)
     with pytest.raises(
         ConfigError, match=r"the gains designed for robot 'seed' are beyond .*rotor_inertia up to 1e\+06"
     ):
-        setup_loop(robot, SimulationConfig(), robot.home_pose[None])
+        checked_loop(robot, SimulationConfig(), robot.home_pose[None])

@@ -326,10 +326,11 @@ def _hung_controller_run(timeout_periods: int, t_end: float = 0.6):
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem
 
-    from cdpr_drake.diagrams.hardware import make_driver_simulator, resolved
+    from cdpr_drake.diagrams.hardware import make_driver_simulator
+    from cdpr_drake.diagrams.station import station_settings
     from cdpr_drake.lcmtypes import cdpr_command_t
 
-    config = resolved(SEED, SimulationConfig(command_timeout_periods=timeout_periods), SEED.home_pose)
+    config = station_settings(SEED, SimulationConfig(command_timeout_periods=timeout_periods), SEED.home_pose)
     lcm = DrakeLcm("memq://")
     f0 = static_tensions(SEED, SEED.home_pose[None], float(config.tension_margin))[0]
     torques = SEED.spool_radius * f0 * np.r_[1.3, np.ones(SEED.n_cables - 1)]

@@ -36,7 +36,7 @@ from pydrake.math import RotationMatrix
 
 from cdpr_drake.cables.winch_law import WinchModel, evaluate, spool_acceleration, unstretched_length
 from cdpr_drake.common.errors import ConfigError
-from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.kinematics.loop_closure import home_lengths, inverse_kinematics
 from cdpr_drake.kinematics.pose import rotation_matrices
 from cdpr_drake.model.robot import GRAVITY_W, CableRobot
 from cdpr_drake.statics.tensions import tension_distribution
@@ -111,7 +111,7 @@ def linearize(robot: CableRobot, pose: np.ndarray, ea_scale: float = 1.0, tensio
     """
     pose = np.asarray(pose, float)
     n = robot.n_cables
-    L_ref = inverse_kinematics(robot, robot.home_pose)
+    L_ref = home_lengths(robot)
     model = WinchModel.from_robot(robot, L_ref, ea_scale=ea_scale, coulomb=False)
     f = tension_distribution(robot, pose, method="qp").tensions if tensions is None else np.asarray(tensions, float)
     l = inverse_kinematics(robot, pose)

@@ -1,11 +1,12 @@
 """Diagram builders: the station (the robot), the controllers, the reference and the assembled loop."""
 
+from cdpr_drake.diagrams import loop
 from cdpr_drake.diagrams.controllers import CONTROLLER_INPUTS, make_cable_controller
 from cdpr_drake.diagrams.loop import (
     OUTPUT_PORTS,
     REFERENCE_OUTPUTS,
     SUBSYSTEMS,
-    CdprStation,
+    CdprLoop,
     build_diagram,
     build_teleop_diagram,
     make_reference,
@@ -22,7 +23,7 @@ __all__ = [
     "STATION_OUTPUTS",
     "STATION_SUBSYSTEMS",
     "SUBSYSTEMS",
-    "CdprStation",
+    "CdprLoop",
     "SimulationLog",
     "build_diagram",
     "build_teleop_diagram",
@@ -33,3 +34,10 @@ __all__ = [
     "run",
     "simulate",
 ]
+
+
+def __getattr__(name: str):
+    """An earlier release's name (``CdprStation``): :data:`cdpr_drake.diagrams.loop.RENAMED`, with a warning."""
+    if name in loop.RENAMED:
+        return getattr(loop, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -37,7 +37,7 @@ from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.common.input_checks import short
 from cdpr_drake.control.computed_torque import TaskGains
 from cdpr_drake.diagrams.station import rest_state
-from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.kinematics.loop_closure import home_lengths
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.controllers import ControllerVariant, controller_variant
 from cdpr_drake.settings.simulation import SimulationConfig
@@ -125,7 +125,7 @@ def _add_pid(b: DiagramBuilder, robot: CableRobot, config: SimulationConfig, the
     multiplexer, whose port 0 (the desired spool state) the caller connects."""
     kp, ki, kd = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
     if theta0 is None:
-        L_ref = inverse_kinematics(robot, robot.home_pose)
+        L_ref = home_lengths(robot)
         theta0 = rest_state(robot, robot.home_pose, float(config.number("tension_margin")), L_ref)
     mux, pid = add_discrete_pid(b, kp, ki, kd, config.control_period, theta0)
     b.Connect(pid.get_output_port(), sat.get_input_port())
@@ -136,7 +136,7 @@ def _add_pid(b: DiagramBuilder, robot: CableRobot, config: SimulationConfig, the
 
 def _add_ik(b: DiagramBuilder, robot: CableRobot, space: str, corrected: bool) -> System:
     """The IK (the paper's MATLAB Code block) with its plan, tension and correction inputs exported."""
-    nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)
+    nominal = WinchModel.from_robot(robot, home_lengths(robot), coulomb=False)
     ik = b.AddNamedSystem(
         "ik",
         InverseKinematicsSystem(nominal, corrected) if space == "task" else CableSpaceReference(nominal, corrected),
@@ -230,7 +230,7 @@ def make_cable_controller(
 
     Args:
         robot: the nominal robot (the controller's model; its EA, no friction).
-        config: resolved settings (:func:`cdpr_drake.settings.loop.setup_loop`): gains one number per cable.
+        config: resolved settings (:func:`cdpr_drake.settings.resolution.checked_loop`): gains one number per cable.
         space: "task" (input ``desired_pose``) or "cable" (``desired_cable_lengths``).
         corrected: add the ``length_correction`` input (the catenary nominal model's sag correction).
         theta0: (n,) the spools' start angles (rad) the PID's default state starts at rest at (default: at

@@ -39,8 +39,8 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 
 from cdpr_drake.common.errors import CdprError
-from cdpr_drake.diagrams.station import STATION_OUTPUTS, make_station, resolved, rest_state
-from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinematics
+from cdpr_drake.diagrams.station import STATION_OUTPUTS, make_station, rest_state, station_settings
+from cdpr_drake.kinematics.loop_closure import forward_kinematics, home_lengths
 from cdpr_drake.lcmtypes import cdpr_command_t, cdpr_status_t
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
@@ -263,10 +263,10 @@ def make_station_interface(
     first status arrives (default: at rest at home).
     """
     pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
-    config = resolved(robot, config, pose0)
+    config = station_settings(robot, config, pose0)
     lcm = lcm or DrakeLcm()
     n = robot.n_cables
-    L_ref = inverse_kinematics(robot, robot.home_pose)
+    L_ref = home_lengths(robot)
     f0, tau0 = _holding(robot, config, pose0)
     b = DiagramBuilder()
     bus = b.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
@@ -313,13 +313,13 @@ def make_driver_simulator(
     every control period. Exports the station's outputs but the measured ones (``plant_state``, ...)."""
     pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
     n = robot.n_cables
-    config = resolved(robot, config, pose0)
+    config = station_settings(robot, config, pose0)
     _, tau0 = _holding(robot, config, pose0)
     b = DiagramBuilder()
     bus = b.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
     station = b.AddSystem(make_station(robot, config, pose0=pose0, theta0=theta0, estimator=False))
     subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem.Make(command_channel, cdpr_command_t, bus))
-    hold = holding_torques_at_measured_pose(robot, config, inverse_kinematics(robot, robot.home_pose), tau0)
+    hold = holding_torques_at_measured_pose(robot, config, home_lengths(robot), tau0)
     timeout = config.command_timeout_periods * config.control_period
     receiver = b.AddNamedSystem("command_receiver", CommandReceiver(n, tau0, config.control_period, timeout, hold))
     b.Connect(subscriber.get_output_port(), receiver.GetInputPort("command"))

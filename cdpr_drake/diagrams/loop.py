@@ -23,6 +23,7 @@ output (:data:`OUTPUT_PORTS`) and ``fault_detections``.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -45,13 +46,13 @@ from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.controllers import CONTROLLER_OUTPUT, make_cable_controller
 from cdpr_drake.diagrams.hardware import INTERFACE_OUTPUTS, make_station_interface
 from cdpr_drake.diagrams.station import STATION_OUTPUTS, make_station
-from cdpr_drake.kinematics.loop_closure import forward_kinematics, inverse_kinematics
+from cdpr_drake.kinematics.loop_closure import forward_kinematics, home_lengths, inverse_kinematics
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.checks import trajectory_space
 from cdpr_drake.planning.feedforward import FeedforwardPlan, plan_feedforward, sampled_spool_reference
 from cdpr_drake.planning.trajectories import plan_window
 from cdpr_drake.settings.fault_schedule import KINDS, FaultSchedule
-from cdpr_drake.settings.loop import LoopSetup, check_poses, resolve_loop, setup_loop
+from cdpr_drake.settings.resolution import ResolvedLoop, check_poses, checked_loop, resolve_loop
 from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 from cdpr_drake.statics.payload import PayloadSchedule
 from cdpr_drake.systems import (
@@ -114,7 +115,7 @@ class StationLoggers:
 
 
 @dataclass(frozen=True)
-class CdprStation:
+class CdprLoop:
     """An assembled loop and the typed handles a simulation needs.
 
     Attributes:
@@ -140,7 +141,7 @@ class CdprStation:
         gripper: the build's gripper (None unless built with a tool).
         teleop: the teleoperation command (None unless teleoperated).
         loop: the loop's resolved settings and its check at the plan's poses
-            (:class:`cdpr_drake.settings.loop.LoopSetup`; for a custom controller only the settings
+            (:class:`cdpr_drake.settings.resolution.ResolvedLoop`; for a custom controller only the settings
             the station uses are meaningful); ``config`` is ``loop.config``.
         t_final: the time the loop was built to run to (None: any); ``trajectory`` is then the plan's window.
     """
@@ -169,12 +170,28 @@ class CdprStation:
     live: bool = False
     gripper: Gripper | None = None
     teleop: TeleopCommand | None = None
-    loop: LoopSetup | None = None
+    loop: ResolvedLoop | None = None
     t_final: float | None = None
 
     def output_port(self, name: str) -> OutputPort:
         """The exported output port ``name`` (one of :data:`OUTPUT_PORTS`)."""
         return self.diagram.GetOutputPort(name)
+
+
+RENAMED = {"CdprStation": "CdprLoop"}
+"""Names of earlier releases: still found for one release, with a DeprecationWarning naming the new one."""
+
+
+def __getattr__(name: str):
+    if name in RENAMED:
+        warnings.warn(
+            f"cdpr_drake.diagrams.{name} is now {RENAMED[name]} (the assembled loop holds the station, it is not "
+            "one); the old name goes in the next release",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return globals()[RENAMED[name]]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def poses_at(
@@ -302,7 +319,7 @@ def _assemble(
         builder.Connect(reference["feedforward_tensions"], station.GetInputPort("feedforward_tensions"))
 
     if supervisor is not None:  # the monitor reads the command, the plan and the station's encoders
-        nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)
+        nominal = WinchModel.from_robot(robot, home_lengths(robot), coulomb=False)
         corrected = "length_correction" in reference
         ik = builder.AddNamedSystem(
             "fault_ik",
@@ -391,10 +408,10 @@ def controller_kind(config: SimulationConfig, controller: System | None) -> str:
     return config.controller if controller is None else "custom"
 
 
-def _loop_setup(robot: CableRobot, config: SimulationConfig, poses: np.ndarray, controller: object) -> LoopSetup:
+def _resolved_loop(robot: CableRobot, config: SimulationConfig, poses: np.ndarray, controller: object) -> ResolvedLoop:
     """The loop's settings; checked (and refused when unstable) for the project's controllers only."""
     if controller is None:
-        return setup_loop(robot, config, check_poses(robot, poses))
+        return checked_loop(robot, config, check_poses(robot, poses))
     return resolve_loop(robot, config, check_poses(robot, poses))
 
 
@@ -414,7 +431,7 @@ def build_diagram(
     hardware: bool = False,
     lcm=None,
     t_final: float | None = None,
-) -> CdprStation:
+) -> CdprLoop:
     """Builds the loop of ``robot`` following ``trajectory``: reference -> controller -> station.
 
     Args:
@@ -465,7 +482,7 @@ def build_diagram(
             raise ConfigError(
                 "ik 'precomputed': the fault supervisor holds or lowers the plan during the run; use 'online'"
             )
-    loop_setup = _loop_setup(robot, config, poses, controller)
+    loop_setup = _resolved_loop(robot, config, poses, controller)
     config = loop_setup.config
     controller = _made(controller, robot, config)
     check_cable_models(robot, config.cable_model, config.nominal_cable_model)
@@ -480,7 +497,7 @@ def build_diagram(
         nominal=config.nominal_cable_model,
         coulomb=config.coulomb_friction,
     )
-    L_ref = inverse_kinematics(robot, robot.home_pose)
+    L_ref = home_lengths(robot)
     pose0, theta0 = start_state(robot, trajectory, space, ff, L_ref)
     spools = None
     if config.ik == "precomputed":
@@ -548,10 +565,10 @@ def make_reference(
 
 
 def _handles(diagram, parts: _Assembled, robot, config, trajectory, space, ff, pose0, theta0, faults, meshcat, record,
-             live, *, kind: str, teleop=None, loop_setup=None, t_final=None) -> CdprStation:  # fmt: skip
+             live, *, kind: str, teleop=None, loop_setup=None, t_final=None) -> CdprLoop:  # fmt: skip
     station = parts.station
     plant = station.GetSubsystemByName("plant") if station.HasSubsystemNamed("plant") else None
-    return CdprStation(
+    return CdprLoop(
         diagram=diagram,
         station=station,
         controller=parts.controller,
@@ -561,7 +578,7 @@ def _handles(diagram, parts: _Assembled, robot, config, trajectory, space, ff, p
         trajectory=trajectory,
         space=space,
         feedforward=ff,
-        L_ref=inverse_kinematics(robot, robot.home_pose),
+        L_ref=home_lengths(robot),
         pose0=pose0,
         theta0=theta0,
         plant=plant,
@@ -588,7 +605,7 @@ def build_teleop_diagram(
     meshcat: Meshcat,
     config: SimulationConfig | None = None,
     controller: System | ControllerFactory | None = None,
-) -> CdprStation:
+) -> CdprLoop:
     """The loop fed by ``MeshcatPoseSliders`` through a :class:`TeleopCommand` (the reference, named "reference").
 
     The sliders span the frame box in position and +-30 deg in angle; the
@@ -602,7 +619,7 @@ def build_teleop_diagram(
         )
     home = robot.home_pose
     lo, hi = robot.frame_box
-    loop_setup = _loop_setup(robot, config, home[None], controller)
+    loop_setup = _resolved_loop(robot, config, home[None], controller)
     config = loop_setup.config
     controller = _made(controller, robot, config)
     builder = DiagramBuilder()
@@ -621,7 +638,7 @@ def build_teleop_diagram(
     builder.Connect(sliders.get_output_port(), command.GetInputPort("target_pose"))
     hold = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.c_[home, home])
     ff = plan_feedforward(robot, hold, "task")
-    L_ref = inverse_kinematics(robot, home)
+    L_ref = home_lengths(robot)
     pose0, theta0 = start_state(robot, hold, "task", ff, L_ref)
     station = make_station(robot, config, pose0=pose0, theta0=theta0, meshcat=meshcat)
     ports = {
@@ -651,7 +668,7 @@ def simulator_for(diagram: Diagram, config: SimulationConfig) -> Simulator:
     return simulator
 
 
-def make_simulator(station: CdprStation, generator: RandomGenerator | None = None) -> Simulator:
+def make_simulator(station: CdprLoop, generator: RandomGenerator | None = None) -> Simulator:
     """A Drake Simulator of the loop, set up by its config (integrator, fixed step), at t = 0.
 
     Every state starts at its system's default (the plan's start); with
@@ -670,7 +687,7 @@ __all__ = [
     "REFERENCE_OUTPUTS",
     "RENAMED_SIGNALS",
     "SUBSYSTEMS",
-    "CdprStation",
+    "CdprLoop",
     "ControllerFactory",
     "StationLoggers",
     "build_diagram",

@@ -14,7 +14,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common import input_checks, interrupts
 from cdpr_drake.common.errors import ConfigError
-from cdpr_drake.diagrams.loop import CdprStation, build_diagram, make_simulator, poses_at
+from cdpr_drake.diagrams.loop import CdprLoop, build_diagram, make_simulator, poses_at
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.kinematics.pose import quaternion_wxyz_to_rpy, rotation_error
 from cdpr_drake.model.robot import CableRobot
@@ -54,7 +54,7 @@ def poses_from_states(states: np.ndarray) -> np.ndarray:
     return _poses_from_states(np.atleast_2d(states))
 
 
-def _planned(station: CdprStation, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _planned(station: CdprLoop, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     poses, values = poses_at(station.robot, station.trajectory, station.space, t)
     return poses, inverse_kinematics(station.robot, poses) if station.space == "task" else values
 
@@ -99,7 +99,7 @@ def _nearest(t: np.ndarray, query: np.ndarray) -> np.ndarray:
     return np.where(np.abs(t[k - 1] - query) <= np.abs(t[k] - query), k - 1, k)
 
 
-def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> dict:
+def compute_metrics(log: SimulationLog, station: CdprLoop, wall: float) -> dict:
     dp = np.linalg.norm(log.actual_pose[:, :3] - log.planned_pose[:, :3], axis=1)
     da = rotation_error(log.actual_pose[:, 3:], log.planned_pose[:, 3:])
     sim = float(log.t[-1] - log.t[0]) if log.t.size else 0.0
@@ -137,7 +137,7 @@ def compute_metrics(log: SimulationLog, station: CdprStation, wall: float) -> di
     }
 
 
-def _loop_metrics(station: CdprStation) -> dict | None:
+def _loop_metrics(station: CdprLoop) -> dict | None:
     """The checked loop's figures at its worst pose (metrics.json's ``loop``)."""
     if station.controller_kind == "custom":
         return {
@@ -162,7 +162,7 @@ def _loop_metrics(station: CdprStation) -> dict | None:
 
 
 def run(
-    station: CdprStation,
+    station: CdprLoop,
     t_final: float | None = None,
     progress=None,
     chunks: int = 50,
@@ -179,7 +179,7 @@ def run(
     is True. ``simulator``: one from :func:`make_simulator` (default: a new one,
     every state at its default).
     """
-    input_checks.instance(station, CdprStation, "run: station (build_diagram's result)")
+    input_checks.instance(station, CdprLoop, "run: station (build_diagram's result)")
     loggers = station.loggers
     if station.estimator is None or None in (loggers.plant_state, loggers.spool_state, loggers.cable_tensions):
         raise ConfigError(
@@ -267,7 +267,7 @@ def run(
     return log
 
 
-def fault_metrics(station: CdprStation, context: Context, log: SimulationLog, faults: FaultSchedule) -> dict:
+def fault_metrics(station: CdprLoop, context: Context, log: SimulationLog, faults: FaultSchedule) -> dict:
     """faults_injected, faults_detected (with delays), the supervisor's stop and the final state."""
     n = station.robot.n_cables
     loggers = station.loggers

@@ -13,7 +13,7 @@ import numpy as np
 
 from cdpr_drake.control.design import linearize
 from cdpr_drake.model.robot import CableRobot
-from cdpr_drake.settings.loop import resolve_loop
+from cdpr_drake.settings.resolution import resolve_loop
 from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 
 

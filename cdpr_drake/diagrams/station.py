@@ -36,11 +36,11 @@ from pydrake.systems.primitives import AffineSystem, Demultiplexer, RandomSource
 from cdpr_drake.cables.laws import plant_cable_law
 from cdpr_drake.cables.winch_law import WinchModel, nominal_unstretched_length
 from cdpr_drake.diagrams.plant import add_cdpr_plant
-from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.kinematics.loop_closure import home_lengths, inverse_kinematics
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
 from cdpr_drake.settings.fault_schedule import FaultSchedule
-from cdpr_drake.settings.loop import resolve_loop
+from cdpr_drake.settings.resolution import resolve_loop
 from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 from cdpr_drake.systems import CableVisualizer, ForwardKinematicsEstimator, Winches
 from cdpr_drake.systems.platform_pose import PlatformPose
@@ -71,7 +71,7 @@ STATION_OUTPUTS = {
 """The station's output ports (the simulation's; the hardware interface has the measured ones)."""
 
 
-def resolved(robot: CableRobot, config: SimulationConfig | None, pose: np.ndarray) -> SimulationConfig:
+def station_settings(robot: CableRobot, config: SimulationConfig | None, pose: np.ndarray) -> SimulationConfig:
     """``config`` with the "auto" settings the station needs (cable step, encoders, margin) resolved at ``pose``."""
     config = config or default_settings(robot)
     if "auto" in (config.time_step, config.encoder_counts, config.tension_margin):
@@ -139,8 +139,8 @@ def make_station(
     The same ports on a real robot: :func:`cdpr_drake.diagrams.hardware.make_station_interface`.
     """
     pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
-    config = resolved(robot, config, pose0)
-    L_ref = inverse_kinematics(robot, robot.home_pose)
+    config = station_settings(robot, config, pose0)
+    L_ref = home_lengths(robot)
     if theta0 is None:
         theta0 = rest_state(robot, pose0, float(config.tension_margin), L_ref)
     plant_cable_law(config.cable_model).check(robot)
@@ -220,4 +220,4 @@ def make_station(
     return diagram
 
 
-__all__ = ["STATION_INPUTS", "STATION_OUTPUTS", "STATION_SUBSYSTEMS", "make_station", "rest_state", "resolved"]
+__all__ = ["STATION_INPUTS", "STATION_OUTPUTS", "STATION_SUBSYSTEMS", "make_station", "rest_state", "station_settings"]

@@ -18,7 +18,7 @@ from cdpr_drake.common.files import write_text_atomic
 from cdpr_drake.diagrams.loop import plan_poses
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.controllers import controller_variant
-from cdpr_drake.settings.loop import LoopSetup, check_poses, setup_loop
+from cdpr_drake.settings.resolution import ResolvedLoop, check_poses, checked_loop
 from cdpr_drake.settings.simulation import AUTO, SimulationConfig
 
 
@@ -31,7 +31,7 @@ def _designed(name: str) -> bool:
 class TuneResult:
     """The designed loop and the settings written."""
 
-    setup: LoopSetup
+    setup: ResolvedLoop
     settings: dict
 
 
@@ -46,7 +46,7 @@ def tune_job(
     """
     variant = controller_variant(config.controller)
     config = config.replace(time_step=AUTO, **{name: AUTO for name in variant.fields if _designed(name)})
-    setup = setup_loop(robot, config, check_poses(robot, plan_poses(robot, trajectory, space)))
+    setup = checked_loop(robot, config, check_poses(robot, plan_poses(robot, trajectory, space)))
     c = setup.config
     settings: dict = {"controller": c.controller, "control_period": c.control_period, "time_step": c.time_step}
     settings.update(variant.gains_of(c))

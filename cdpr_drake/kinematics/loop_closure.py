@@ -72,6 +72,24 @@ def inverse_kinematics(robot: CableRobot, poses: PoseLike, *, return_units: bool
     return (lengths, units) if return_units else lengths
 
 
+_HOME_LENGTHS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def home_lengths(robot: CableRobot) -> np.ndarray:
+    """(n,) the cable lengths at ``robot``'s home pose (m): the spools' reference L_ref, where theta = 0.
+
+    Computed once per robot (the station, its controllers, the estimator and the fault monitor all read
+    it); the array is read-only.
+    """
+    _check_robot(robot)
+    lengths = _HOME_LENGTHS.get(robot)
+    if lengths is None:
+        lengths = np.array(inverse_kinematics(robot, robot.home_pose), float)
+        lengths.setflags(write=False)
+        _HOME_LENGTHS[robot] = lengths
+    return lengths
+
+
 def jacobian(robot: CableRobot, poses: PoseLike) -> np.ndarray:
     """The velocity Jacobian J, l_dot = J [v_WPo; w_WP] (paper eq. 2).
 

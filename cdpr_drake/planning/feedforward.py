@@ -31,7 +31,7 @@ from cdpr_drake.cables.winch_law import (
     pack,
     spool_references,
 )
-from cdpr_drake.kinematics.loop_closure import inverse_kinematics, structure_matrix
+from cdpr_drake.kinematics.loop_closure import home_lengths, structure_matrix
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.checks import sample_motion
 from cdpr_drake.statics.payload import PayloadSchedule, motion_wrench
@@ -181,7 +181,7 @@ def sampled_spool_reference(
     ticks = np.arange(int(np.ceil(t_last / period - 1e-9)) + 2) * period
     values = np.c_[trajectory.vector_values(ticks).T, trajectory.MakeDerivative(1).vector_values(ticks).T]
     f = np.ascontiguousarray(feedforward.tensions.vector_values(ticks).T)
-    nominal = WinchModel.from_robot(robot, inverse_kinematics(robot, robot.home_pose), coulomb=False)
+    nominal = WinchModel.from_robot(robot, home_lengths(robot), coulomb=False)
     out = np.empty((ticks.size, 2 * robot.n_cables))
     kernel = spool_references if space == "task" else length_references
     kernel(pack(nominal), np.ascontiguousarray(values), f, out)

@@ -4,6 +4,6 @@
   and its presets;
 * :mod:`~cdpr_drake.settings.scenario`: scenario files (a robot, settings and a plan together);
 * :mod:`~cdpr_drake.settings.fault_schedule`: the faults to inject into a run;
-* :mod:`~cdpr_drake.settings.loop`: a run's "auto" settings resolved from the robot, the loop
+* :mod:`~cdpr_drake.settings.resolution`: a run's "auto" settings resolved from the robot, the loop
   checked before the run.
 """

@@ -159,7 +159,8 @@ class SimulationConfig:
                 )
 
     def number(self, name: str) -> float:
-        """The numeric setting ``name``, resolved (:func:`cdpr_drake.settings.loop.setup_loop` replaces "auto")."""
+        """The numeric setting ``name``, resolved (:func:`cdpr_drake.settings.resolution.resolve_loop` replaces
+        "auto")."""
         value = getattr(self, name)
         if isinstance(value, str) or np.ndim(value) != 0:
             raise ConfigError(f"field '{name}': {input_checks.short(value)} is not resolved to one number")
@@ -192,7 +193,8 @@ class SimulationConfig:
                 )
 
     def per_cable(self, name: str) -> list[float]:
-        """The gains ``name`` as a list, resolved (one per cable after :func:`cdpr_drake.settings.loop.setup_loop`)."""
+        """The gains ``name`` as a list, resolved (one per cable after
+        :func:`cdpr_drake.settings.resolution.resolve_loop`)."""
         value = getattr(self, name)
         if isinstance(value, str):
             raise ConfigError(f"field '{name}': \"auto\" is not resolved")

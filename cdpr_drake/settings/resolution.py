@@ -1,6 +1,6 @@
 """A run's control loop: its "auto" settings resolved from the robot's model, and checked before the run.
 
-:func:`setup_loop` is what every station calls: the cable step from the
+:func:`checked_loop` is what every station calls: the cable step from the
 robot's fastest modes, the gains of the chosen controller (the PID designed by
 :func:`cdpr_drake.control.design.design_pid`, or the computed-torque
 controller's from its natural frequency), and the sampled loop checked at the
@@ -31,7 +31,7 @@ from cdpr_drake.settings.simulation import SimulationConfig
 
 
 @dataclass(frozen=True)
-class LoopSetup:
+class ResolvedLoop:
     """A run's loop, resolved from its settings and checked at the plan's poses.
 
     Attributes:
@@ -117,7 +117,7 @@ def auto_encoder_counts(robot: CableRobot, poses: np.ndarray, tensions: np.ndarr
     return int(min(max(2 ** math.ceil(math.log2(max(counts, 1.0))), MIN_ENCODER_COUNTS), MAX_ENCODER_COUNTS))
 
 
-def setup_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
+def checked_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
     """Resolves ``config``'s "auto" settings for ``robot`` and checks the loop at ``poses`` (K, 6).
 
     Raises ConfigError, naming the largest stable step, for a ``time_step`` the
@@ -137,8 +137,8 @@ def setup_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
     return setup
 
 
-def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
-    """:func:`setup_loop` without the refusal of an unstable loop (a refused step still raises)."""
+def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
+    """:func:`checked_loop` without the refusal of an unstable loop (a refused step still raises)."""
     poses = np.atleast_2d(np.asarray(poses, float))
     ea_scale = 1.0 + config.ea_error
     if config.tension_margin == "auto":
@@ -164,18 +164,18 @@ def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> LoopSetup:
         config = config.replace(tracking_tolerance=tracking_tolerance(robot, config))
     designed = controller_variant(config.controller).design(robot, config, poses, tensions)
     config, gains, reports, design = designed.config, designed.gains, designed.reports, designed.design
-    return LoopSetup(config, gains, reports, stable, poses, design)
+    return ResolvedLoop(config, gains, reports, stable, poses, design)
 
 
 __all__ = [
     "MAX_ENCODER_COUNTS",
     "MIN_ENCODER_COUNTS",
     "TAUT_FRACTION",
-    "LoopSetup",
+    "ResolvedLoop",
     "auto_encoder_counts",
     "auto_tension_margin",
     "check_poses",
     "resolve_loop",
-    "setup_loop",
+    "checked_loop",
     "tracking_tolerance",
 ]
