@@ -10,7 +10,6 @@ import argparse
 import errno
 import importlib
 import json
-import logging
 import os
 import signal
 import sys
@@ -94,11 +93,6 @@ def _exit_status(interrupted: bool, violated: bool, allowed: bool) -> int:
     return 0
 
 
-def _in_range(name: str, value: float, lo: float, hi: float, unit: str = "") -> None:
-    if not lo <= value <= hi:
-        raise CdprError(f"--{name.replace('_', '-')}: expected {lo:g} .. {hi:g}{unit}, got {value:g}")
-
-
 @_command("info")
 def _info(args: argparse.Namespace) -> int:
     print(robot_summary(_robot(args)))
@@ -172,7 +166,6 @@ def _tune(args: argparse.Namespace) -> int:
 def _teleop(args: argparse.Namespace) -> int:
     listen_host(args.host)
     robot = _robot(args)
-    _in_range("duration", args.duration, 0.0, 1e6, " s")
     outcome = teleop_job(robot, args.host, args.duration, announce=lambda text: print(text, flush=True))
     print(
         f"teleop ended after {outcome.sim_seconds:.1f} s simulated ({outcome.wall_seconds:.1f} s wall); "
@@ -245,16 +238,6 @@ def _workspace(args: argparse.Namespace) -> int:
     claim_output_folder(args.out)
     robot = _robot(args)
     orientations = np.deg2rad(np.array([_floats(o, 3, "--orientation") for o in args.orientation or ["0,0,0"]]))
-    if np.any(np.abs(orientations) > 2 * np.pi):
-        raise CdprError("--orientation: angles beyond +-360 deg")
-    if len(orientations) > 1000:
-        raise CdprError(f"--orientation: {len(orientations)} orientations, more than 1000")
-    if args.resolution < 2 or args.resolution > 400:
-        raise CdprError(f"--resolution: expected 2..400 cells per axis, got {args.resolution}")
-    for name in ("force", "torque"):
-        value = getattr(args, name)
-        if not 0 <= value <= 1e8:
-            raise CdprError(f"--{name}: expected a half-width in 0 .. 1e8, got {value:g}")
     bar = ProgressBar(f"workspace {robot.name}")
     try:
         summary, result = workspace_job(
@@ -295,16 +278,6 @@ def _trajectory(args: argparse.Namespace) -> int:
 @_command("calibrate")
 def _calibrate(args: argparse.Namespace) -> int:
     claim_output_folder(args.out)
-    for name, lo, hi in (("poses", 1, 100_000), ("seed", 0, 2**63 - 1)):
-        if not lo <= getattr(args, name) <= hi:
-            raise CdprError(f"--{name}: expected {lo} .. {hi}, got {getattr(args, name)}")
-    for name in ("anchor_error", "noise"):
-        _in_range(name, getattr(args, name), 0.0, 1.0, " m")
-    for name in ("reading_noise", "length_noise"):
-        _in_range(name, getattr(args, name), 1e-9, 1.0, " m")
-    nominal = _robot(args)
-    if args.data is not None and not args.data.strip():
-        raise CdprError("--data: an empty path (give the CSV, or --simulate for a simulated calibration)")
     job = CalibrationJob(
         args.lasers,
         args.data,
@@ -315,6 +288,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         args.reading_noise,
         args.length_noise,
     )
+    nominal = _robot(args)
     bar = ProgressBar(f"calibrate {nominal.name}")
     try:
         outcome = calibrate_job(nominal, job, args.out, progress=bar)
@@ -360,14 +334,6 @@ def _sweep(args: argparse.Namespace) -> int:
         f"sweep '{spec.name}': {spec.total_runs} {spec.job} runs of {of} on {where} (Ctrl-C keeps what finished)",
         flush=True,
     )
-    # Dask's sockets closed late by its own clean-up, and its tracebacks when it loses the scheduler, are
-    # not the user's business: the sweep's report says what happened and what to do.
-    warnings.filterwarnings("ignore", category=ResourceWarning)
-    dask_logs = [logging.getLogger(name) for name in ["distributed", *logging.root.manager.loggerDict]]
-    dask_logs = [log for log in dask_logs if log.name.split(".")[0] == "distributed"]
-    levels = [log.level for log in dask_logs]
-    for log in dask_logs:
-        log.setLevel(logging.CRITICAL)
     bar = ProgressBar(f"sweep {spec.name}")
     try:
         result = sweep_job.sweep_job(
@@ -379,11 +345,10 @@ def _sweep(args: argparse.Namespace) -> int:
             announce=lambda text: print(text, flush=True),
             host=args.host,
             dashboard_port=args.dashboard_port,
+            quiet=True,
         )
     finally:
         bar.close()
-        for log, level in zip(dask_logs, levels, strict=True):
-            log.setLevel(level)
     print(sweep_job.sweep_report(result), flush=True)
     outcome = result.outcome
     if outcome.interrupted:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdpr_drake import calibration as cal
+from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.statics.workspace import sample_poses
@@ -30,6 +31,17 @@ class CalibrationJob:
     noise: float = 5e-5  # m, std of the simulated laser noise
     reading_noise: float = 1e-4  # m, the lasers' std the fit assumes
     length_noise: float = 1e-5  # m, the encoders' std the fit assumes
+
+    def __post_init__(self) -> None:
+        for name, first, last in (("poses", 1, 100_000), ("seed", 0, 2**63 - 1)):
+            if not first <= getattr(self, name) <= last:
+                raise ConfigError(f"--{name}: expected {first} .. {last}, got {getattr(self, name)}")
+        for name, lo in (("anchor_error", 0.0), ("noise", 0.0), ("reading_noise", 1e-9), ("length_noise", 1e-9)):
+            value = getattr(self, name)
+            if not lo <= value <= 1.0:
+                raise ConfigError(f"--{name.replace('_', '-')}: expected {lo:g} .. 1 m, got {value:g}")
+        if self.data is not None and not self.data.strip():
+            raise ConfigError("--data: an empty path (give the CSV, or --simulate for a simulated calibration)")
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,11 @@ finished so far, and says so when the sweep is not complete.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 from cdpr_drake.common import interrupts
@@ -30,6 +33,28 @@ class SweepJobResult:
     plots: list[str]
 
 
+@contextlib.contextmanager
+def quiet_dask() -> Iterator[None]:
+    """Dask's loggers at CRITICAL while the sweep runs (put back on exit), and ResourceWarnings ignored from
+    then on (Dask's sockets close late, in its own clean-up after the sweep; the command line's
+    ``catch_warnings`` scope ends the filter with the command).
+
+    Those warnings and its tracebacks when it loses the scheduler are not the user's business: the
+    sweep's report says what happened and what to do.
+    """
+    names = ["distributed", *logging.root.manager.loggerDict]
+    dask_logs = [logging.getLogger(name) for name in names if name.split(".")[0] == "distributed"]
+    levels = [log.level for log in dask_logs]
+    warnings.filterwarnings("ignore", category=ResourceWarning)
+    for log in dask_logs:
+        log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for log, level in zip(dask_logs, levels, strict=True):
+            log.setLevel(level)
+
+
 def sweep_job(
     spec: SweepSpec,
     out: str,
@@ -41,13 +66,16 @@ def sweep_job(
     announce: Callable[[str], None] = print,
     host: str = "127.0.0.1",
     dashboard_port: int = 0,
+    quiet: bool = False,
 ) -> SweepJobResult:
     """Runs the sweep into ``out`` (resuming what is there), then writes summary.json and the plots.
-    ``host``, ``dashboard_port``: where a local cluster listens (:func:`cdpr_drake.experiments.runner.run_sweep`)."""
-    outcome = run_sweep(
-        spec, out, workers=workers, scheduler=scheduler, client=client, progress=progress, announce=announce,
-        host=host, dashboard_port=dashboard_port,
-    )  # fmt: skip
+    ``host``, ``dashboard_port``: where a local cluster listens (:func:`cdpr_drake.experiments.runner.run_sweep`).
+    ``quiet``: Dask's own logs and its late ResourceWarnings are silenced while it runs (:func:`quiet_dask`)."""
+    with quiet_dask() if quiet else contextlib.nullcontext():
+        outcome = run_sweep(
+            spec, out, workers=workers, scheduler=scheduler, client=client, progress=progress, announce=announce,
+            host=host, dashboard_port=dashboard_port,
+        )  # fmt: skip
     with interrupts.deferred():
         summary = summarize(spec, outcome.table)
         summary.update(

@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass
 
 from cdpr_drake.common import interrupts
+from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.diagrams.loop import build_teleop_diagram, make_simulator
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.systems.teleop import refusal_message
@@ -23,6 +24,8 @@ class TeleopOutcome:
 
 def teleop_job(robot: CableRobot, host: str = "localhost", duration: float = 0.0, announce=print) -> TeleopOutcome:
     """Runs until the Stop button, Ctrl-C or ``duration`` s (0: no limit); ``announce`` gets the messages."""
+    if not 0.0 <= duration <= 1e6:
+        raise ConfigError(f"--duration: expected 0 .. 1e6 s, got {duration:g}")
     meshcat = make_meshcat(host)
     station = build_teleop_diagram(robot, meshcat)
     simulator = make_simulator(station)

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.kinematics.conditioning import conditioning
 from cdpr_drake.model.robot import CableRobot
@@ -31,7 +32,18 @@ def workspace_job(
 ) -> tuple[dict, WorkspaceResult]:
     """Computes the workspace at ``orientations`` (K, 3) rpy (rad) and writes the files; (summary, result).
 
-    The files replace an earlier set in ``out`` only once all are written (``workspace.json`` last)."""
+    The files replace an earlier set in ``out`` only once all are written (``workspace.json`` last).
+    Raises ConfigError for more than 1000 orientations or an angle beyond +-360 deg, a resolution outside
+    2 .. 400 cells per axis, and a wrench box half-width outside 0 .. 1e8."""
+    if np.any(np.abs(orientations) > 2 * np.pi):
+        raise ConfigError("--orientation: angles beyond +-360 deg")
+    if len(orientations) > 1000:
+        raise ConfigError(f"--orientation: {len(orientations)} orientations, more than 1000")
+    if resolution < 2 or resolution > 400:
+        raise ConfigError(f"--resolution: expected 2..400 cells per axis, got {resolution}")
+    for name, value in (("force", force), ("torque", torque)):
+        if not 0 <= value <= 1e8:
+            raise ConfigError(f"--{name}: expected a half-width in 0 .. 1e8, got {value:g}")
     t0 = time.perf_counter()
     result = compute_workspace(
         robot, resolution, orientations=orientations, wrench_half_widths=wrench_box(force, torque), progress=progress
