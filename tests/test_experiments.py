@@ -553,3 +553,37 @@ def test_a_cluster_that_fails_to_start_is_retried_once_then_one_clear_error(tmp_
     monkeypatch.setattr(runner, "local_cluster", once)
     cluster, left = runner._start_cluster_running(user_spec(), [], 2, lambda row: None, "127.0.0.1", 0)
     assert isinstance(cluster, _Cluster) and len(starts) == 4 and left == []  # the second try started it
+
+
+@pytest.mark.subprocess
+def test_a_local_cluster_left_without_workers_ends_the_sweep_as_lost_not_hung(tmp_path, monkeypatch):
+    """Its workers all gone (a half-installed package at their start, the kernel's out-of-memory killer), a
+    local cluster never gets one back: the sweep waited for ever (found when a suite run hung)."""
+    from cdpr_drake.experiments import runner
+
+    (tmp_path / "slow.py").write_text(
+        "import time\n\ndef study(robot, params, seed):\n    time.sleep(0.3)\n    return {'y': 1.0}\n"
+    )
+    spec = spec_from_dict(
+        {"name": "slow", "job": "slow.py:study", "vary": {"x": list(range(60))}, "metrics": ["y"]},
+        folder=str(tmp_path),
+    )
+    clusters = []
+    start = runner.local_cluster
+
+    def kept(*args, **kwargs):
+        clusters.append(start(*args, **kwargs))
+        return clusters[-1]
+
+    def progress(fraction, note):  # the first row from the cluster's workers: take them all away
+        if clusters and clusters[0].workers:
+            clusters[0].scale(0)
+
+    monkeypatch.setattr(runner, "local_cluster", kept)
+    monkeypatch.setattr(runner, "WORKERLESS_SECONDS", 2.0)
+    t0 = time.monotonic()
+    outcome = run_sweep(spec, str(tmp_path / "out"), workers=2, progress=progress, announce=lambda s: None)
+    assert "lost all its workers" in (outcome.lost or "") and not outcome.complete
+    assert 0 < outcome.table.num_rows < 60 and time.monotonic() - t0 < 120
+    again = run_sweep(spec, str(tmp_path / "out"), workers=1)  # the same command resumes, serially here
+    assert again.complete and again.skipped == outcome.table.num_rows

@@ -229,7 +229,7 @@ def run_sweep(
             try:
                 dashboard = _dashboard(client)
                 announce(f"Dask dashboard: {dashboard or 'none (the scheduler serves no dashboard)'}")
-                lost = _run_on(client, spec, pending, arrived) if pending else None
+                lost = _run_on(client, spec, pending, arrived, own_cluster is not None) if pending else None
             finally:
                 _close_quietly(own_client)
                 _close_quietly(own_cluster)
@@ -334,14 +334,55 @@ def _dashboard(client: Client) -> str | None:
     return client.dashboard_link if "dashboard" in services else None
 
 
-def _run_on(client: Client, spec: SweepSpec, pending: list[int], arrived: Callable[[dict], None]) -> str | None:
-    """Submits the pending runs and hands each row to ``arrived`` as it comes; why the cluster was lost, or None."""
+WORKERLESS_SECONDS = 60.0
+"""How long the sweep's own local cluster may have no worker at all, with runs left, before the sweep stops
+and says so (its nannies restart a dead worker within seconds; a cluster whose worker processes were all
+killed, by the kernel's out-of-memory killer say, never gets one back, and the runs would wait for ever)."""
+
+
+def _watch_workers(client: Client, futures: list, stop: threading.Event, box: dict, patience: float) -> None:
+    """Cancels ``futures`` once the scheduler has had no worker for ``patience`` s; ``box["lost"]`` says why."""
+    since = None
+    while not stop.wait(min(1.0, patience / 4)):
+        try:
+            workers = len(client.scheduler_info().get("workers", {}))
+        except _GONE:
+            return  # the scheduler itself is gone: as_completed says so
+        if workers:
+            since = None
+            continue
+        since = time.monotonic() if since is None else since
+        if time.monotonic() - since >= patience:
+            box["lost"] = (
+                f"the local cluster lost all its workers ({patience:g} s without one; killed, or out of memory)"
+            )
+            try:
+                client.cancel(futures)
+            except _GONE:
+                pass
+            return
+
+
+def _run_on(
+    client: Client, spec: SweepSpec, pending: list[int], arrived: Callable[[dict], None], watch: bool = False
+) -> str | None:
+    """Submits the pending runs and hands each row to ``arrived`` as it comes; why the cluster was lost, or None.
+
+    ``watch``: the cluster is the sweep's own, so a scheduler left with no worker for
+    :data:`WORKERLESS_SECONDS` ends the sweep as lost (a user's cluster may get its workers back later).
+    """
     token = uuid.uuid4().hex[:8]
     # The spec goes in every task (a few kB), not scattered: data scattered to a worker dies with it, and
     # Dask cannot recompute it, while a task's own arguments are rescheduled with it.
     futures = [client.submit(execute, spec, k, key=f"cdpr-run-{k}-{token}", pure=False) for k in pending]
     run_of = {f.key: k for f, k in zip(futures, pending, strict=True)}
     lost = None
+    stop, box = threading.Event(), dict[str, str]()
+    if watch:
+        watcher = threading.Thread(
+            target=_watch_workers, args=(client, futures, stop, box, WORKERLESS_SECONDS), name="cdpr-watch", daemon=True
+        )
+        watcher.start()
     try:
         for future, result in as_completed(futures, loop=client.loop, with_results=True, raise_errors=False):
             if isinstance(result, dict):
@@ -350,13 +391,14 @@ def _run_on(client: Client, spec: SweepSpec, pending: list[int], arrived: Callab
                 k = run_of[future.key]
                 arrived(_failed_row(spec, k, f"KilledWorker: the run killed every worker it was given ({result})"))
             elif isinstance(result, CancelledError) or future.cancelled():
-                lost = lost or "the scheduler cancelled the runs (it was lost or shut down)"
+                lost = lost or box.get("lost") or "the scheduler cancelled the runs (it was lost or shut down)"
             else:
                 k = run_of[future.key]
                 arrived(_failed_row(spec, k, _error_text(result)))
     except (OSError, TimeoutError, asyncio.CancelledError) as e:  # distributed's CommClosedError is an OSError
         lost = f"lost the scheduler ({_error_text(e, 200)})"
     finally:
+        stop.set()
         try:
             client.cancel(futures)
         except _GONE:
