@@ -17,7 +17,7 @@ import yaml
 from cdpr_drake.cli import CONTROLLER_HELP, main
 from cdpr_drake.common.errors import ConfigError, ExperimentError
 from cdpr_drake.diagrams import build_diagram
-from cdpr_drake.diagrams.controllers import make_pid_controller
+from cdpr_drake.diagrams.controllers import make_cable_controller, make_pid_controller
 from cdpr_drake.experiments.runner import run_sweep
 from cdpr_drake.experiments.spec import spec_from_dict
 from cdpr_drake.model.robot import CableRobot
@@ -63,7 +63,7 @@ def test_every_list_of_controller_names_is_the_registry():
         ("PID", "is none of pid, computed_torque"),
         (7, "7 is none of"),
         ("no_such_module:X", "no module 'no_such_module' on the Python path"),
-        ("cdpr_drake.settings.controllers:AUTO", "str is not a ControllerVariant"),
+        ("cdpr_drake.settings.controllers:AUTO", "a str, not a ControllerVariant"),
         ("cdpr_drake.settings.controllers:NOTHING", "has no 'NOTHING'"),
     ],
 )
@@ -145,3 +145,103 @@ def test_a_users_controller_factory_is_given_the_settings_the_run_resolved():
     assert "auto" not in (seen[0].time_step, seen[0].encoder_counts, seen[0].tension_margin, seen[0].kp)
     with pytest.raises(ConfigError, match="the factory returned int, not a Drake System"):
         build_diagram(SEED, default_trajectory(SEED, duration=0.2), controller=lambda robot, config: 3)
+
+
+BAD_VARIANTS = """
+import numpy as np
+from pydrake.systems.primitives import ConstantVectorSource
+from cdpr_drake.diagrams.controllers import make_cable_controller, make_pid_controller
+from cdpr_drake.settings.controllers import PID, ControllerDesign, ControllerVariant, design_pid_loop
+
+
+def good(robot, config, poses, tensions):
+    return design_pid_loop(robot, config, poses, tensions)
+
+
+def raises(robot, config, poses, tensions):
+    return 1 / 0
+
+
+def left_auto(robot, config, poses, tensions):
+    d = good(robot, config, poses, tensions)
+    return ControllerDesign(d.config.replace(kp="auto"), d.gains, d.reports, d.design)
+
+
+def string_gains(robot, config, poses, tensions):
+    d = good(robot, config, poses, tensions)
+    return ControllerDesign(d.config, "gains", d.reports, d.design)
+
+
+def no_reports(robot, config, poses, tensions):
+    d = good(robot, config, poses, tensions)
+    return ControllerDesign(d.config, d.gains, (), d.design)
+
+
+def build_fails(robot, config, space, corrected, theta0):
+    raise ValueError("builder exploded")
+
+
+def nine(robot, config, space, corrected, theta0):
+    source = ConstantVectorSource(np.zeros(9))
+    source.get_output_port().set_name("spool_torque") if hasattr(source.get_output_port(), "set_name") else None
+    return source
+
+
+def variant(design=good, builder=make_pid_controller, fields=("kp", "ki", "kd")):
+    return ControllerVariant(name="bad", summary="", fields=fields, design=design, builder=builder)
+
+
+DESIGN_RAISES = variant(design=raises)
+DESIGN_NONE = variant(design=lambda *a: None)
+DESIGN_AUTO = variant(design=left_auto)
+DESIGN_GAINS = variant(design=string_gains)
+DESIGN_EMPTY = variant(design=no_reports)
+FIELDS = variant(fields=("kp", "no_such_field"))
+BUILDER_RAISES = variant(builder=build_fails)
+BUILDER_NONE = variant(builder=lambda *a: None)
+"""
+
+
+@pytest.fixture
+def bad_variants(tmp_path, monkeypatch):
+    (tmp_path / "bad_variants.py").write_text(BAD_VARIANTS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+
+
+@pytest.mark.parametrize(
+    "name, message",
+    [
+        ("DESIGN_RAISES", "its design failed: ZeroDivisionError: division by zero"),
+        ("DESIGN_NONE", "its design returned NoneType, not a ControllerDesign"),
+        ("DESIGN_AUTO", 'its design left kp unresolved ("auto")'),
+        ("DESIGN_GAINS", "its design's gains are str, not LoopGains"),
+        ("DESIGN_EMPTY", "its design gave no LoopReport"),
+        ("FIELDS", "its fields name no setting: no_such_field"),
+        ("BUILDER_RAISES", "its builder failed: ValueError: builder exploded"),
+        ("BUILDER_NONE", "its builder returned NoneType, not a System"),
+    ],
+)
+def test_a_users_broken_controller_is_one_error_naming_it_not_an_internal_error(
+    bad_variants, name, message, capsys, tmp_path
+):
+    spec = f"bad_variants:{name}"
+    with pytest.raises(ConfigError, match=re.escape(f"controller '{spec}': {message}")):
+        build_diagram(SEED, default_trajectory(SEED, duration=0.2), SimulationConfig(controller=spec))
+    assert main(["tune", "--controller", spec, "--out", str(tmp_path / "settings.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "internal error" not in err and not (tmp_path / "settings.yaml").exists()
+
+
+def test_refusals_and_misuses_say_what_to_do(bad_variants):
+    move = default_trajectory(SEED, duration=0.2)
+    with pytest.raises(ConfigError, match="design them with: cdpr-drake tune --robot seed --controller pid"):
+        build_diagram(SEED, move, SimulationConfig(kp=50.0))  # a gain of the user's that the loop cannot take
+    with pytest.raises(ConfigError, match="is named in the settings"):
+        build_diagram(SEED, move, controller=PID)
+    with pytest.raises(ConfigError, match="the class SimulationConfig; pass an instance of it, or a factory"):
+        build_diagram(SEED, move, controller=SimulationConfig)
+    station = build_diagram(SEED, move)
+    with pytest.raises(ConfigError, match="a System goes in one Diagram only"):
+        build_diagram(SEED, move, controller=station.controller)
+    with pytest.raises(ConfigError, match="follows a task-space plan, not a cable-space one"):
+        make_cable_controller(SEED, station.config.replace(controller="computed_torque"), "cable")

@@ -33,7 +33,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import AffineSystem, Multiplexer, Saturation
 
 from cdpr_drake.cables.winch_law import WinchModel
-from cdpr_drake.common.errors import ConfigError
+from cdpr_drake.common.errors import CdprError, ConfigError
 from cdpr_drake.common.input_checks import short
 from cdpr_drake.control.computed_torque import TaskGains
 from cdpr_drake.diagrams.station import rest_state
@@ -80,6 +80,11 @@ def controller_factory(spec: str) -> Callable:
             f"controller {short(spec)}: importing {module_name} failed: {type(e).__name__}: {e}"
         ) from None
     factory = getattr(module, name, None)
+    if isinstance(factory, ControllerVariant):
+        raise ConfigError(
+            f"controller {short(spec)}: is a ControllerVariant, not a factory of a System; name it in the settings "
+            f"instead (settings: {{controller: {spec}}}, or --controller {spec})"
+        )
     if not callable(factory):
         raise ConfigError(f"controller {short(spec)}: {module_name} has no function {short(name)}")
     return factory
@@ -240,18 +245,34 @@ def make_cable_controller(
     ``feedforward_tensions``, ``feedforward_torque``, ``measured_spool_state``, and ``length_correction``
     when corrected). Output port: ``spool_torque`` (n; N m), saturated at the winches' limits.
     """
+    name = short(config.controller)
     variant = controller_variant(config.controller)
     if space not in ("task", "cable"):
         raise ConfigError(f"space {space!r}: must be 'task' or 'cable'")
     if space not in variant.spaces:
+        wanted = " or ".join(variant.spaces)
         raise ConfigError(
-            f"controller {variant.name!r}: needs a {' or '.join(variant.spaces)}-space plan, not a {space}-space one"
+            f"controller {name}: follows a {wanted}-space plan, not a {space}-space one (plan the move in {wanted} "
+            f"space: a waypoint file's space: {variant.spaces[0]}, or --space {variant.spaces[0]})"
         )
     if config.ik == "precomputed" and not variant.precomputed_ik:
-        raise ConfigError(f"ik 'precomputed': the {variant.name!r} controller needs the IK online (the PID only)")
-    system = controller_builder(variant)(robot, config, space, corrected, theta0)
+        raise ConfigError(
+            f"controller {name}: takes no precomputed IK (ik: precomputed feeds the pid's spool reference); set "
+            "ik: online"
+        )
+    try:
+        system = controller_builder(variant)(robot, config, space, corrected, theta0)
+    except CdprError:
+        raise
+    except Exception as e:  # the variant's own code
+        raise ConfigError(f"controller {name}: its builder failed: {type(e).__name__}: {str(e)[:200]}") from None
     if not isinstance(system, System):
-        raise ConfigError(f"controller {variant.name!r}: its builder returned {type(system).__name__}, not a System")
+        raise ConfigError(f"controller {name}: its builder returned {type(system).__name__}, not a System")
+    if system.HasOutputPort(CONTROLLER_OUTPUT) and system.GetOutputPort(CONTROLLER_OUTPUT).size() != robot.n_cables:
+        size = system.GetOutputPort(CONTROLLER_OUTPUT).size()
+        raise ConfigError(
+            f"controller {name}: its output {CONTROLLER_OUTPUT!r} has size {size}, for {robot.n_cables} cables"
+        )
     if system.get_name() != "cable_controller":
         system.set_name("cable_controller")
     return system

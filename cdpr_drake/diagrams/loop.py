@@ -51,6 +51,7 @@ from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.checks import trajectory_space
 from cdpr_drake.planning.feedforward import FeedforwardPlan, plan_feedforward, sampled_spool_reference
 from cdpr_drake.planning.trajectories import plan_window
+from cdpr_drake.settings.controllers import ControllerVariant
 from cdpr_drake.settings.fault_schedule import KINDS, FaultSchedule
 from cdpr_drake.settings.resolution import ResolvedLoop, check_poses, checked_loop, resolve_loop
 from cdpr_drake.settings.simulation import SimulationConfig, default_settings
@@ -235,13 +236,18 @@ def start_state(
     return np.asarray(pose0, float), theta0
 
 
-def _connect_controller(builder: DiagramBuilder, controller: System, sources: dict[str, OutputPort]) -> None:
+def _connect_controller(builder: DiagramBuilder, controller: System, sources: dict[str, OutputPort], n: int) -> None:
     """Connects every input ``controller`` declares to the source output of the same name."""
     if not controller.HasOutputPort(CONTROLLER_OUTPUT):
         outputs = [controller.get_output_port(i).get_name() for i in range(controller.num_output_ports())]
         raise ConfigError(
             f"controller {controller.get_name()!r}: has no output port {CONTROLLER_OUTPUT!r} "
             f"(its outputs: {', '.join(outputs) or 'none'})"
+        )
+    if controller.GetOutputPort(CONTROLLER_OUTPUT).size() != n:
+        size = controller.GetOutputPort(CONTROLLER_OUTPUT).size()
+        raise ConfigError(
+            f"controller {controller.get_name()!r}: its output {CONTROLLER_OUTPUT!r} has size {size}, for {n} cables"
         )
     for i in range(controller.num_input_ports()):
         port = controller.get_input_port(i)
@@ -312,7 +318,7 @@ def _assemble(
         **reference,
         **{name: station.GetOutputPort(name) for name in OUTPUT_PORTS if station.HasOutputPort(name)},
     }
-    _connect_controller(builder, controller, sources)
+    _connect_controller(builder, controller, sources, n)
     command = controller.GetOutputPort(CONTROLLER_OUTPUT)
     builder.Connect(command, station.GetInputPort("spool_torque"))
     if station.HasInputPort("feedforward_tensions"):
@@ -394,12 +400,35 @@ def _made(controller: System | ControllerFactory | None, robot: CableRobot, conf
     """``controller`` itself, or what its factory makes from the resolved ``config`` (checked to be a System)."""
     if controller is None or isinstance(controller, System):
         return controller
+    if isinstance(controller, ControllerVariant):
+        raise ConfigError(
+            f"controller: a ControllerVariant ({controller.name!r}) is named in the settings, "
+            "SimulationConfig(controller='package.module:NAME'), not passed as controller="
+        )
+    if isinstance(controller, type):
+        raise ConfigError(f"controller: the class {controller.__name__}; pass an instance of it, or a factory")
     if not callable(controller):
         raise ConfigError(f"controller: {type(controller).__name__} is neither a Drake System nor a factory of one")
     system = controller(robot, config)
     if not isinstance(system, System):
         raise ConfigError(f"controller: the factory returned {type(system).__name__}, not a Drake System")
     return system
+
+
+def _build(builder: DiagramBuilder) -> Diagram:
+    """The loop's Diagram ``cdpr_simulation``; a controller System already built into another Diagram is one
+    ConfigError (Drake's own error names no fix)."""
+    try:
+        diagram = builder.Build()
+    except RuntimeError as e:
+        if "already been built into a different Diagram" not in str(e):
+            raise
+        raise ConfigError(
+            "controller: a System goes in one Diagram only, and this one is in another loop already; make a new "
+            "one for each loop, or pass a factory (controller=lambda robot, config: ...)"
+        ) from None
+    diagram.set_name("cdpr_simulation")
+    return diagram
 
 
 def controller_kind(config: SimulationConfig, controller: System | None) -> str:
@@ -527,8 +556,7 @@ def build_diagram(
         builder, robot, config, space, ports, controller, station, theta0,
         faults=faults, meshcat=meshcat, record=record, tool_length=tool_length,
     )  # fmt: skip
-    diagram = builder.Build()
-    diagram.set_name("cdpr_simulation")
+    diagram = _build(builder)
     return _handles(
         diagram, parts, robot, config, trajectory, space, ff, pose0, theta0, faults, meshcat, record, live,
         kind=controller_kind(config, controller), loop_setup=loop_setup, t_final=t_final,
@@ -650,8 +678,7 @@ def build_teleop_diagram(
         target_feasible=command.GetOutputPort("target_feasible"),
     )  # fmt: skip
     builder.ExportOutput(command.GetOutputPort("refusals"), "teleop_refusals")
-    diagram = builder.Build()
-    diagram.set_name("cdpr_simulation")
+    diagram = _build(builder)
     return _handles(
         diagram, parts, robot, config, hold, "task", ff, pose0, theta0, None, meshcat, False, True,
         kind=controller_kind(config, controller), teleop=command, loop_setup=loop_setup,

@@ -138,7 +138,9 @@ def compute_metrics(log: SimulationLog, station: CdprLoop, wall: float) -> dict:
 
 
 def _loop_metrics(station: CdprLoop) -> dict | None:
-    """The checked loop's figures at its worst pose (metrics.json's ``loop``)."""
+    """The checked loop's figures over its checked poses (metrics.json's ``loop``): the smallest gain margin,
+    the largest spectral radius, the least damped mode of any pose and the smallest dampings; each
+    pose's own figures are in ``reports``."""
     if station.controller_kind == "custom":
         return {
             "checked": False,
@@ -146,18 +148,19 @@ def _loop_metrics(station: CdprLoop) -> dict | None:
         }
     if station.loop is None:
         return None
-    worst = station.loop.worst
-    least = worst.least_damped
+    reports = station.loop.reports
+    least = min((r.least_damped for r in reports), key=lambda mode: mode.damping)
     return {
+        "checked": True,
         "targets_met": station.loop.met,
         "stable_time_step_s": station.loop.stable_step,
-        "gain_margin": worst.gain_margin,
-        "spectral_radius": worst.spectral_radius,
-        "platform_damping_min": min(r.platform_damping for r in station.loop.reports),
-        "other_damping_min": min(r.other_damping for r in station.loop.reports),
+        "gain_margin": min(r.gain_margin for r in reports),
+        "spectral_radius": max(r.spectral_radius for r in reports),
+        "platform_damping_min": min(r.platform_damping for r in reports),
+        "other_damping_min": min(r.other_damping for r in reports),
         "least_damped_hz": least.hz,
         "least_damped_damping": least.damping,
-        "checked_poses": len(station.loop.reports),
+        "checked_poses": len(reports),
     }
 
 

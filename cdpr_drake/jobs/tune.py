@@ -15,6 +15,7 @@ import yaml
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common.files import write_text_atomic
+from cdpr_drake.diagrams.controllers import make_cable_controller
 from cdpr_drake.diagrams.loop import plan_poses
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.controllers import controller_variant
@@ -48,6 +49,9 @@ def tune_job(
     config = config.replace(time_step=AUTO, **{name: AUTO for name in variant.fields if _designed(name)})
     setup = checked_loop(robot, config, check_poses(robot, plan_poses(robot, trajectory, space)))
     c = setup.config
+    # Its Diagram built once, as a run builds it: a builder that fails, or a plan of a space it does not
+    # follow, is refused here rather than by the first simulate of the file.
+    make_cable_controller(robot, c, space, corrected=c.nominal_cable_model == "catenary")
     settings: dict = {"controller": c.controller, "control_period": c.control_period, "time_step": c.time_step}
     settings.update(variant.gains_of(c))
     text = f"# cdpr-drake tune: the {c.controller} loop of '{robot.name}', designed from its model\n" + yaml.safe_dump(

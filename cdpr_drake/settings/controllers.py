@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from cdpr_drake.common.errors import ConfigError
+from cdpr_drake.common.errors import CdprError, ConfigError
 from cdpr_drake.common.input_checks import short
 from cdpr_drake.control.computed_torque import TaskGains, computed_torque_gains, natural_frequency
 from cdpr_drake.control.design import (
@@ -68,11 +68,15 @@ class ControllerVariant:
     """One cable controller: everything the settings, the loop, the metrics and ``tune`` need of it.
 
     Attributes:
-        name: the name the settings' ``controller`` field and ``--controller`` take.
+        name: its name in the docs and tables. The settings' ``controller`` field and ``--controller`` take
+            a built-in's name ("pid"), and a controller of your own by its import path
+            (``package.module:NAME``): that path is its key in the registry and in messages.
         summary: one line for the docs' table and the command line's help.
         fields: the settings fields (:class:`cdpr_drake.settings.simulation.SimulationConfig`) it reads
             beyond the loop's common ones; ``tune`` designs them anew and writes them.
-        design: its gains designed (where "auto") and its loop checked (:data:`DesignFunction`).
+        design: its gains designed (where "auto") and its loop checked (:data:`DesignFunction`). Settings
+            the user gave as numbers are kept as given (``tune`` writes the designed ones back as numbers,
+            and ``simulate --config`` hands them to the design again).
         builder: ``module:function`` (or the function) building its Diagram,
             function(robot, config, space, corrected, theta0) -> System with the inputs it reads
             (named as :data:`cdpr_drake.diagrams.controllers.CONTROLLER_INPUTS`) and the output
@@ -189,6 +193,39 @@ COMPUTED_TORQUE = ControllerVariant(
     describe=_describe_computed_torque,
 )
 
+
+def run_design(
+    variant: ControllerVariant, robot: CableRobot, config: Any, poses: np.ndarray, tensions: np.ndarray
+) -> ControllerDesign:
+    """``variant``'s design at ``poses``, checked: a design that fails, returns something else than a
+    :class:`ControllerDesign`, leaves one of its fields "auto", gives no reports or no ``LoopGains`` is one
+    ConfigError naming the controller (a user's design's mistake, not the package's)."""
+    name = config.controller
+    unknown = [field for field in variant.fields if not hasattr(config, field)]
+    if unknown:
+        raise ConfigError(f"controller {short(name)}: its fields name no setting: {', '.join(map(str, unknown))}")
+    try:
+        designed = variant.design(robot, config, poses, tensions)
+    except CdprError:
+        raise
+    except Exception as e:  # the variant's own code
+        raise ConfigError(f"controller {short(name)}: its design failed: {type(e).__name__}: {str(e)[:200]}") from None
+    if not isinstance(designed, ControllerDesign):
+        raise ConfigError(
+            f"controller {short(name)}: its design returned {type(designed).__name__}, not a ControllerDesign"
+        )
+    left = [field for field in variant.fields if isinstance(getattr(designed.config, field, None), str)]
+    if left:
+        raise ConfigError(f'controller {short(name)}: its design left {", ".join(left)} unresolved ("auto")')
+    if not isinstance(designed.gains, LoopGains):
+        raise ConfigError(
+            f"controller {short(name)}: its design's gains are {type(designed.gains).__name__}, not LoopGains"
+        )
+    if not designed.reports or not all(isinstance(r, LoopReport) for r in designed.reports):
+        raise ConfigError(f"controller {short(name)}: its design gave no LoopReport of the loop at the poses")
+    return designed
+
+
 _REGISTRY: dict[str, ControllerVariant] = {v.name: v for v in (PID, COMPUTED_TORQUE)}
 _SPEC = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")
 
@@ -200,9 +237,10 @@ def register(variant: ControllerVariant, name: str | None = None) -> ControllerV
     variant holds.
     """
     if not isinstance(variant, ControllerVariant):
+        kind = f"the class {variant.__name__}" if isinstance(variant, type) else f"a {type(variant).__name__}"
         raise ConfigError(
-            f"controller {short(name or variant)}: {type(variant).__name__} is not a ControllerVariant (a factory "
-            "of a System goes in a scenario's controller: or a sweep's controller_factory)"
+            f"controller {short(name or variant)}: {kind}, not a ControllerVariant (a factory of a System goes "
+            "in a scenario's controller: or a sweep's controller_factory)"
         )
     key = name or variant.name
     held = _REGISTRY.get(key)

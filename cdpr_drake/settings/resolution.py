@@ -26,7 +26,7 @@ from cdpr_drake.control.design import (
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.model.robot import GRAVITY_W, CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
-from cdpr_drake.settings.controllers import controller_variant
+from cdpr_drake.settings.controllers import controller_variant, run_design
 from cdpr_drake.settings.simulation import SimulationConfig
 
 
@@ -128,11 +128,23 @@ def checked_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
     worst = setup.worst
     if not worst.stable or worst.gain_margin < REFUSE_MARGIN:
         c = setup.config
-        state = "unstable" if not worst.stable else f"gain margin {worst.gain_margin:.2f} < {REFUSE_MARGIN:g}"
+        state = (
+            "is unstable" if not worst.stable else f"has a gain margin of {worst.gain_margin:.2f} < {REFUSE_MARGIN:g}"
+        )
+        given = [name for name in controller_variant(c.controller).fields if getattr(config, name, None) != "auto"]
+        if given:  # the user's numbers: the design would choose them
+            advice = (
+                f"design them with: cdpr-drake tune --robot {robot.name} --controller {c.controller} --out "
+                f"settings.yaml (the given {', '.join(given)} are the ones refused)"
+            )
+        else:  # the design's own choice: a faster control rate or another controller
+            advice = (
+                "the design finds no gains that hold it at this control period: try a shorter control_period, or "
+                "another controller"
+            )
         raise ConfigError(
-            f"the {c.controller} loop of '{robot.name}' is {state} at pose "
-            f"[{', '.join(f'{v:.4g}' for v in worst.pose)}] (spectral radius {worst.spectral_radius:.4f}); "
-            f"design gains with: cdpr-drake tune --robot {robot.name} --out settings.yaml"
+            f"the {c.controller} loop of '{robot.name}' {state} at pose "
+            f"[{', '.join(f'{v:.4g}' for v in worst.pose)}] (spectral radius {worst.spectral_radius:.4f}); {advice}"
         )
     return setup
 
@@ -162,7 +174,7 @@ def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
         config = config.replace(encoder_counts=auto_encoder_counts(robot, poses, tensions))
     if config.tracking_tolerance == "auto":
         config = config.replace(tracking_tolerance=tracking_tolerance(robot, config))
-    designed = controller_variant(config.controller).design(robot, config, poses, tensions)
+    designed = run_design(controller_variant(config.controller), robot, config, poses, tensions)
     config, gains, reports, design = designed.config, designed.gains, designed.reports, designed.design
     return ResolvedLoop(config, gains, reports, stable, poses, design)
 
