@@ -757,3 +757,16 @@ def test_an_empty_or_odd_scenario_section_is_the_defaults_or_one_error(tmp_path,
     else:
         with pytest.raises(ConfigError, match=re.escape(message)):
             load_scenario(str(path))
+
+
+def test_a_named_robot_wins_over_the_waypoint_files_and_the_files_over_the_seed(tmp_path):
+    """--robot seed was also the CLI's "not given": with a waypoint file naming another robot, the seed that
+    was asked for was replaced by the file's."""
+    from cdpr_drake.jobs.simulate import plan_motion
+
+    path = tmp_path / "tour.yaml"
+    path.write_text("robot: seed_crossed\nspace: task\nwaypoints:\n  - {xyz: [0, 0, 0.15], time: 0}\n"
+                    "  - {xyz: [0.02, 0, 0.15], duration: 1.0}\n")  # fmt: skip
+    assert plan_motion("seed", str(path))[0].name == "seed"
+    assert plan_motion(None, str(path))[0].name == "seed_crossed"
+    assert plan_motion(None, None)[0].name == "seed"
