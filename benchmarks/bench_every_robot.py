@@ -34,8 +34,11 @@ from cdpr_drake.model.robot_files import robot_to_dict
 from cdpr_drake.model.winch_sizing import WINCH_FIELDS
 from cdpr_drake.planning.checks import check_trajectory
 from cdpr_drake.planning.trajectories import holding_pose, workspace_move
+from cdpr_drake.settings.controllers import controller_names
 from cdpr_drake.settings.simulation import SimulationConfig
 
+SHORT = {"computed_torque": "ct"}
+"""The table's short column names of the controllers (others are shown by their registry names)."""
 RMS_LIMIT = 2e-4
 MAX_LIMIT = 1e-3
 
@@ -121,7 +124,7 @@ def simulate(robot: CableRobot, controller: str) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--random", type=int, default=24)
-    parser.add_argument("--controllers", default="pid,computed_torque")
+    parser.add_argument("--controllers", default=",".join(controller_names()))
     args = parser.parse_args()
     robots = [CableRobot.preset(name) for name in PRESETS]
     if os.path.isdir(caspr_reference_dir()):
@@ -138,7 +141,7 @@ def main() -> int:
         for controller in args.controllers.split(","):
             row = simulate(bare(robot), controller)
             rows.append(row)
-            ctl = "pid" if controller == "pid" else "ct"
+            ctl = SHORT.get(controller, controller)
             if "refused" in row:
                 print(f"{row['robot']:38s} {ctl:4s} {row['diag']:7.2f} REFUSED: {row['refused']}")
             else:

@@ -39,12 +39,14 @@ from cdpr_drake.jobs.demo import demo_job
 from cdpr_drake.jobs.export import export_job
 from cdpr_drake.jobs.info import robot_summary
 from cdpr_drake.jobs.simulate import (
+    DEFAULT_ROBOT,
     LcmResult,
     lcm_summary,
     load_settings,
     parse_faults,
     plan_motion,
     scenario_job,
+    scenario_robot,
     simulate_job,
     simulation_summary,
 )
@@ -73,10 +75,6 @@ def _command(name: str):
         return fn
 
     return register
-
-
-DEFAULT_ROBOT = "seed"
-"""The robot of a command given no --robot (and no robot in its waypoint file)."""
 
 
 def _robot(args: argparse.Namespace) -> CableRobot:
@@ -148,8 +146,8 @@ def _simulate_scenario(args: argparse.Namespace) -> int:
     given = [flag for flag, value in flags.items() if value]
     if given:
         raise CdprError(f"--scenario names the plan and settings itself; drop {', '.join(given)}")
-    scenario = load_scenario(args.scenario, lambda robot: load_settings(None, CableRobot.load(robot).name))
-    return _run_simulation(args, CableRobot.load(scenario.robot), lambda **kw: scenario_job(scenario, args.out, **kw))
+    scenario = load_scenario(args.scenario)
+    return _run_simulation(args, scenario_robot(scenario), lambda **kw: scenario_job(scenario, args.out, **kw))
 
 
 @_command("tune")

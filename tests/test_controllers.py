@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from pydrake.systems.framework import LeafSystem
 
 from cdpr_drake.cli import CONTROLLER_HELP, main
 from cdpr_drake.common.errors import ConfigError, ExperimentError
-from cdpr_drake.diagrams import build_diagram
+from cdpr_drake.diagrams import CdprLoop, build_diagram
 from cdpr_drake.diagrams.controllers import make_cable_controller, make_pid_controller
 from cdpr_drake.experiments.runner import run_sweep
 from cdpr_drake.experiments.spec import spec_from_dict
@@ -149,7 +150,7 @@ def test_a_users_controller_factory_is_given_the_settings_the_run_resolved():
 
 BAD_VARIANTS = """
 import numpy as np
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.framework import LeafSystem
 from cdpr_drake.diagrams.controllers import make_cable_controller, make_pid_controller
 from cdpr_drake.settings.controllers import PID, ControllerDesign, ControllerVariant, design_pid_loop
 
@@ -181,10 +182,14 @@ def build_fails(robot, config, space, corrected, theta0):
     raise ValueError("builder exploded")
 
 
+class Nine(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorOutputPort("spool_torque", 9, lambda context, output: output.SetFromVector(np.zeros(9)))
+
+
 def nine(robot, config, space, corrected, theta0):
-    source = ConstantVectorSource(np.zeros(9))
-    source.get_output_port().set_name("spool_torque") if hasattr(source.get_output_port(), "set_name") else None
-    return source
+    return Nine()
 
 
 def variant(design=good, builder=make_pid_controller, fields=("kp", "ki", "kd")):
@@ -199,6 +204,7 @@ DESIGN_EMPTY = variant(design=no_reports)
 FIELDS = variant(fields=("kp", "no_such_field"))
 BUILDER_RAISES = variant(builder=build_fails)
 BUILDER_NONE = variant(builder=lambda *a: None)
+BUILDER_NINE = variant(builder=nine)
 """
 
 
@@ -219,6 +225,7 @@ def bad_variants(tmp_path, monkeypatch):
         ("FIELDS", "its fields name no setting: no_such_field"),
         ("BUILDER_RAISES", "its builder failed: ValueError: builder exploded"),
         ("BUILDER_NONE", "its builder returned NoneType, not a System"),
+        ("BUILDER_NINE", "its output 'spool_torque' has size 9, for 8 cables"),
     ],
 )
 def test_a_users_broken_controller_is_one_error_naming_it_not_an_internal_error(
@@ -238,10 +245,52 @@ def test_refusals_and_misuses_say_what_to_do(bad_variants):
         build_diagram(SEED, move, SimulationConfig(kp=50.0))  # a gain of the user's that the loop cannot take
     with pytest.raises(ConfigError, match="is named in the settings"):
         build_diagram(SEED, move, controller=PID)
-    with pytest.raises(ConfigError, match="the class SimulationConfig; pass an instance of it, or a factory"):
-        build_diagram(SEED, move, controller=SimulationConfig)
+    with pytest.raises(ConfigError, match="controller OldNames: called as factory.*, it failed: TypeError"):
+        build_diagram(SEED, move, controller=OldNames)  # a class that takes no (robot, config)
     station = build_diagram(SEED, move)
     with pytest.raises(ConfigError, match="a System goes in one Diagram only"):
         build_diagram(SEED, move, controller=station.controller)
     with pytest.raises(ConfigError, match="follows a task-space plan, not a cable-space one"):
         make_cable_controller(SEED, station.config.replace(controller="computed_torque"), "cable")
+
+
+class OldNames(LeafSystem):
+    """A user's controller of an earlier release: its plan input had another name."""
+
+    def __init__(self, n: int) -> None:
+        super().__init__()
+        self.DeclareVectorInputPort("pose_trajectory", 12)
+        self.DeclareVectorOutputPort("spool_torque", n, lambda context, output: output.SetFromVector(np.zeros(n)))
+
+
+class FactoryClass(OldNames):
+    """A System class taking (robot, config): a factory as a scenario's controller: names one."""
+
+    def __init__(self, robot, config) -> None:
+        LeafSystem.__init__(self)
+        n = robot.n_cables
+        self.DeclareVectorInputPort("measured_spool_state", 2 * n)
+        self.DeclareVectorOutputPort("spool_torque", n, lambda context, output: output.SetFromVector(np.zeros(n)))
+
+
+def test_old_signal_names_the_deprecated_loop_name_and_factories_say_what_changed():
+    move = default_trajectory(SEED, duration=0.2)
+    with pytest.raises(ConfigError, match="input 'pose_trajectory' is now named 'desired_pose'"):
+        build_diagram(SEED, move, controller=OldNames(SEED.n_cables))
+    with pytest.deprecated_call(match="CdprStation is now CdprLoop") as caught:
+        from cdpr_drake.diagrams import CdprStation
+    assert CdprStation is CdprLoop and caught.list[0].filename == __file__  # the warning points at the user's line
+    assert build_diagram(SEED, move, controller=FactoryClass).controller_kind == "custom"  # a class is a factory
+
+    def broken(robot, config):
+        raise ValueError("my factory is broken")
+
+    with pytest.raises(ConfigError, match="called as factory\\(robot, config\\), it failed: ValueError: my factory"):
+        build_diagram(SEED, move, controller=broken)
+
+
+def test_a_refusal_names_only_the_settings_the_user_gave():
+    move = default_trajectory(SEED, duration=0.2)
+    with pytest.raises(ConfigError) as e:
+        build_diagram(SEED, move, SimulationConfig(controller="computed_torque", ct_frequency_hz=100.0))
+    assert "--controller computed_torque" in str(e.value) and "the given ct_frequency_hz are" in str(e.value)

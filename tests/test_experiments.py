@@ -565,7 +565,7 @@ def test_a_local_cluster_left_without_workers_ends_the_sweep_as_lost_not_hung(tm
         "import time\n\ndef study(robot, params, seed):\n    time.sleep(0.3)\n    return {'y': 1.0}\n"
     )
     spec = spec_from_dict(
-        {"name": "slow", "job": "slow.py:study", "vary": {"x": list(range(60))}, "metrics": ["y"]},
+        {"name": "slow", "job": "slow.py:study", "vary": {"x": list(range(400))}, "metrics": ["y"]},
         folder=str(tmp_path),
     )
     clusters = []
@@ -584,6 +584,6 @@ def test_a_local_cluster_left_without_workers_ends_the_sweep_as_lost_not_hung(tm
     t0 = time.monotonic()
     outcome = run_sweep(spec, str(tmp_path / "out"), workers=2, progress=progress, announce=lambda s: None)
     assert "lost all its workers" in (outcome.lost or "") and not outcome.complete
-    assert 0 < outcome.table.num_rows < 60 and time.monotonic() - t0 < 120
+    assert 0 < outcome.table.num_rows < 400 and time.monotonic() - t0 < 100  # 400 runs alone take 120 s
     again = run_sweep(spec, str(tmp_path / "out"), workers=1)  # the same command resumes, serially here
     assert again.complete and again.skipped == outcome.table.num_rows

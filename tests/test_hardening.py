@@ -479,6 +479,7 @@ def _listening(port: int) -> set[str]:
     return found
 
 
+@pytest.mark.subprocess
 def test_the_local_sweep_cluster_dashboard_listens_on_loopback_only():
     from urllib.parse import urlparse
 
@@ -579,13 +580,15 @@ def test_a_scenario_whose_t_final_no_run_can_reach_is_one_error(tmp_path, capsys
 
 def test_an_empty_scenario_is_every_default(tmp_path):
     """An empty scenario file (or one of comments) said "expected str, bytes or os.PathLike object"."""
+    from cdpr_drake.jobs.simulate import scenario_robot
     from cdpr_drake.settings.scenario import load_scenario
 
     for text in ("", "# nothing here\n"):
         path = tmp_path / "empty.yaml"
         path.write_text(text)
         scenario = load_scenario(str(path))
-        assert scenario.robot == "seed" and scenario.waypoints == "" and scenario.t_final is None
+        assert scenario.robot == "" and scenario.waypoints == "" and scenario.t_final is None
+        assert scenario_robot(scenario).name == "seed"  # no robot named: the seed
 
 
 def test_a_file_that_is_no_mapping_is_not_echoed(tmp_path, capsys):

@@ -73,7 +73,10 @@ def test_station_has_the_papers_named_parts_and_exported_ports():
         assert station.plant.HasModelInstanceNamed(instance), instance
     exported = {station.diagram.get_output_port(i).get_name() for i in range(station.diagram.num_output_ports())}
     assert exported == set(STATION_OUTPUTS) | {"fault_detections"}  # the table lists every port, and no other
-    assert set(OUTPUT_PORTS) == set(STATION_OUTPUTS) | set(INTERFACE_OUTPUTS) | {"fault_detections"}
+    lcm = pytest.importorskip("pydrake.lcm")
+    hardware = build_diagram(SEED, default_trajectory(SEED, duration=0.5), hardware=True, lcm=lcm.DrakeLcm("memq://"))
+    exported = {hardware.diagram.get_output_port(i).get_name() for i in range(hardware.diagram.num_output_ports())}
+    assert exported == set(INTERFACE_OUTPUTS) | {"fault_detections"} and exported <= set(OUTPUT_PORTS)
     context = station.diagram.CreateDefaultContext()
     pose = station.output_port("platform_pose").Eval(context)
     assert_allclose(pose, station.pose0, atol=1e-12)  # the default state is the plan's start

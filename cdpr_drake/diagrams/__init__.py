@@ -38,6 +38,4 @@ __all__ = [
 
 def __getattr__(name: str):
     """An earlier release's name (``CdprStation``): :data:`cdpr_drake.diagrams.loop.RENAMED`, with a warning."""
-    if name in loop.RENAMED:
-        return getattr(loop, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return loop.renamed(name, __name__)

@@ -83,11 +83,16 @@ def controller_factory(spec: str) -> Callable:
     if isinstance(factory, ControllerVariant):
         raise ConfigError(
             f"controller {short(spec)}: is a ControllerVariant, not a factory of a System; name it in the settings "
-            f"instead (settings: {{controller: {spec}}}, or --controller {spec})"
+            f"instead (a scenario's settings: {{controller: {spec}}}; simulate --controller {spec} without --scenario)"
         )
     if not callable(factory):
         raise ConfigError(f"controller {short(spec)}: {module_name} has no function {short(name)}")
-    return factory
+
+    def made(robot: CableRobot, config: SimulationConfig) -> System:
+        return factory(robot, config)
+
+    made.__qualname__ = spec  # the loop's messages name the spec
+    return made
 
 
 def add_discrete_pid(
@@ -209,17 +214,19 @@ def make_computed_torque_controller(
     return _finish(b, sat)
 
 
-def controller_builder(variant: ControllerVariant) -> Callable:
-    """The Diagram builder of ``variant``: its function, or the ``module:function`` it names, imported."""
+def controller_builder(variant: ControllerVariant, key: str | None = None) -> Callable:
+    """The Diagram builder of ``variant``: its function, or the ``module:function`` it names, imported.
+    ``key``: its name in the registry, for the messages (default: its own name)."""
+    label = short(key or variant.name)
     if callable(variant.builder):
         return variant.builder
     module_name, _, name = str(variant.builder).partition(":")
     try:
         builder = getattr(importlib.import_module(module_name), name)
     except (ImportError, AttributeError) as e:
-        raise ConfigError(f"controller {variant.name!r}: its builder {short(variant.builder)}: {e}") from None
+        raise ConfigError(f"controller {label}: its builder {short(variant.builder)}: {e}") from None
     if not callable(builder):
-        raise ConfigError(f"controller {variant.name!r}: its builder {short(variant.builder)} is not a function")
+        raise ConfigError(f"controller {label}: its builder {short(variant.builder)} is not a function")
     return builder
 
 
@@ -261,7 +268,7 @@ def make_cable_controller(
             "ik: online"
         )
     try:
-        system = controller_builder(variant)(robot, config, space, corrected, theta0)
+        system = controller_builder(variant, config.controller)(robot, config, space, corrected, theta0)
     except CdprError:
         raise
     except Exception as e:  # the variant's own code

@@ -42,7 +42,7 @@ from pydrake.visualization import MeshcatPoseSliders
 from cdpr_drake.cables.laws import check_cable_models
 from cdpr_drake.cables.winch_law import WinchModel, nominal_unstretched_length
 from cdpr_drake.common import input_checks
-from cdpr_drake.common.errors import ConfigError
+from cdpr_drake.common.errors import CdprError, ConfigError
 from cdpr_drake.diagrams.controllers import CONTROLLER_OUTPUT, make_cable_controller
 from cdpr_drake.diagrams.hardware import INTERFACE_OUTPUTS, make_station_interface
 from cdpr_drake.diagrams.station import STATION_OUTPUTS, make_station
@@ -183,16 +183,22 @@ RENAMED = {"CdprStation": "CdprLoop"}
 """Names of earlier releases: still found for one release, with a DeprecationWarning naming the new one."""
 
 
+def renamed(name: str, module: str) -> object:
+    """The object an earlier release's ``name`` (:data:`RENAMED`) stands for, with a DeprecationWarning on the
+    line of the caller's caller (the user's, past the module's ``__getattr__``); AttributeError otherwise."""
+    if name not in RENAMED:
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+    warnings.warn(
+        f"{module}.{name} is now {RENAMED[name]} (the assembled loop holds the station, it is not one); the old "
+        "name goes in the next release",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return globals()[RENAMED[name]]
+
+
 def __getattr__(name: str):
-    if name in RENAMED:
-        warnings.warn(
-            f"cdpr_drake.diagrams.{name} is now {RENAMED[name]} (the assembled loop holds the station, it is not "
-            "one); the old name goes in the next release",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return globals()[RENAMED[name]]
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return renamed(name, __name__)
 
 
 def poses_at(
@@ -405,13 +411,19 @@ def _made(controller: System | ControllerFactory | None, robot: CableRobot, conf
             f"controller: a ControllerVariant ({controller.name!r}) is named in the settings, "
             "SimulationConfig(controller='package.module:NAME'), not passed as controller="
         )
-    if isinstance(controller, type):
-        raise ConfigError(f"controller: the class {controller.__name__}; pass an instance of it, or a factory")
     if not callable(controller):
         raise ConfigError(f"controller: {type(controller).__name__} is neither a Drake System nor a factory of one")
-    system = controller(robot, config)
+    name = getattr(controller, "__qualname__", type(controller).__name__)  # a System class is a factory too
+    try:
+        system = controller(robot, config)
+    except CdprError:
+        raise
+    except Exception as e:  # the user's code
+        raise ConfigError(
+            f"controller {name}: called as factory(robot, config), it failed: {type(e).__name__}: {str(e)[:200]}"
+        ) from None
     if not isinstance(system, System):
-        raise ConfigError(f"controller: the factory returned {type(system).__name__}, not a Drake System")
+        raise ConfigError(f"controller {name}: the factory returned {type(system).__name__}, not a Drake System")
     return system
 
 

@@ -73,18 +73,28 @@ def load_settings(path: str | None, robot_name: str | None = None, controller: s
     return config if controller is None else config.replace(controller=controller)
 
 
+DEFAULT_ROBOT = "seed"
+"""The robot of a command given none (and no waypoint file naming one)."""
+
+
 def plan_motion(
     robot_name_or_file: str | None, waypoints: str | None, mode: str | None = None, space: str | None = None
 ) -> tuple[CableRobot, PiecewisePolynomial, str]:
     """(robot, trajectory, space) of a waypoint file, or the default move. The robot: the one named (a preset
     or a file), else the waypoint file's own, else the seed."""
     if waypoints is None:
-        robot = CableRobot.load(robot_name_or_file or "seed")
+        robot = CableRobot.load(robot_name_or_file or DEFAULT_ROBOT)
         return robot, default_trajectory(robot), "task"
     plan = load_waypoints(waypoints)
-    robot = CableRobot.load(robot_name_or_file or plan.robot or "seed")
+    robot = CableRobot.load(robot_name_or_file or plan.robot or DEFAULT_ROBOT)
     traj, space = build_trajectory(robot, plan, mode=mode, space=space)
     return robot, traj, space
+
+
+def scenario_robot(scenario: Scenario) -> CableRobot:
+    """The robot ``scenario`` runs: the one it names, else its waypoint file's, else the seed."""
+    named = scenario.robot or (load_waypoints(scenario.waypoints).robot if scenario.waypoints else None)
+    return CableRobot.load(named or DEFAULT_ROBOT)
 
 
 def parse_faults(specs: list[str], robot: CableRobot) -> FaultSchedule:

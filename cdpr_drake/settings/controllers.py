@@ -233,8 +233,10 @@ _SPEC = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")
 def register(variant: ControllerVariant, name: str | None = None) -> ControllerVariant:
     """Adds ``variant`` to the registry under ``name`` (default: its own); returns it.
 
-    Raises ConfigError for something that is no :class:`ControllerVariant` and for a name that another
-    variant holds.
+    A name registered here is known in this process only: a subprocess or a Dask worker finds a variant by
+    its import path (``package.module:NAME``, :func:`controller_variant`), which registers it where it is
+    named. Raises ConfigError for something that is no :class:`ControllerVariant`, for "custom" (the
+    name a user's System has in the metrics) and for a name that another variant holds.
     """
     if not isinstance(variant, ControllerVariant):
         kind = f"the class {variant.__name__}" if isinstance(variant, type) else f"a {type(variant).__name__}"
@@ -243,6 +245,8 @@ def register(variant: ControllerVariant, name: str | None = None) -> ControllerV
             "in a scenario's controller: or a sweep's controller_factory)"
         )
     key = name or variant.name
+    if key == "custom":
+        raise ConfigError("controller 'custom': the name metrics.json gives a user's System; register it otherwise")
     held = _REGISTRY.get(key)
     if held is not None and held is not variant:
         raise ConfigError(f"controller {key!r}: another controller is registered under that name")

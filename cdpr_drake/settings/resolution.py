@@ -9,6 +9,7 @@ plan's poses, refused when unstable or short of gain margin.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -131,7 +132,12 @@ def checked_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
         state = (
             "is unstable" if not worst.stable else f"has a gain margin of {worst.gain_margin:.2f} < {REFUSE_MARGIN:g}"
         )
-        given = [name for name in controller_variant(c.controller).fields if getattr(config, name, None) != "auto"]
+        defaults = {f.name: f.default for f in dataclasses.fields(SimulationConfig)}
+        given = [
+            name
+            for name in controller_variant(c.controller).fields
+            if getattr(config, name, None) not in ("auto", defaults.get(name, "auto"))
+        ]
         if given:  # the user's numbers: the design would choose them
             advice = (
                 f"design them with: cdpr-drake tune --robot {robot.name} --controller {c.controller} --out "

@@ -23,7 +23,15 @@ from pydrake.common.yaml import yaml_load_typed
 
 from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import ConfigError
-from cdpr_drake.settings.simulation import SimulationConfig, config_from_dict, settings_schema, typed_text
+from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.planning.waypoints import load_waypoints
+from cdpr_drake.settings.simulation import (
+    SimulationConfig,
+    config_from_dict,
+    default_settings,
+    settings_schema,
+    typed_text,
+)
 
 _SETTINGS = settings_schema(SimulationConfig)
 
@@ -61,7 +69,7 @@ class Scenario:
     """A run: see the module docstring. ``settings`` holds every SimulationConfig key (the file's over the
     robot's shipped ones); ``t_final`` (s) defaults to the plan's end plus 0.5 s."""
 
-    robot: str = "seed"
+    robot: str = ""
     waypoints: str = ""
     mode: str = ""
     space: str = ""
@@ -95,8 +103,10 @@ def _schema() -> type:
 def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationConfig] | None = None) -> Scenario:
     """Reads a scenario file (strict YAML: size cap, UTF-8, unique keys) into a :class:`Scenario`.
 
-    ``robot_settings(robot)``: the settings a robot ships (default: the defaults); the file's ``settings``
-    are laid over them. File names in it are made relative to the file's folder.
+    ``robot_settings(robot)``: the settings a robot ships (default:
+    :func:`cdpr_drake.settings.simulation.default_settings` of the robot); the file's ``settings`` are laid
+    over them. File names in it are made relative to the file's folder. A scenario without ``robot`` runs
+    its waypoint file's robot, else the seed (``robot`` is then "").
     """
     max_bytes, max_nodes = input_checks.SETTINGS_FILE
     text = input_checks.read_text(path, ConfigError, max_bytes)
@@ -120,14 +130,20 @@ def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationCo
                 f"{path}: field 'faults'[{i}]: field 'cable': {cable!r} is quoted; write {cable.strip()} for the "
                 "cable's index, or its name"
             )
-    robot = data.get("robot", "seed")
+    robot = data.get("robot", "")
     if not isinstance(robot, str):
         raise ConfigError(
             f"{path}: field 'robot': expected a preset name or a robot file, got {input_checks.short(robot)}"
         )
     folder = os.path.dirname(os.path.abspath(path))
-    robot = _relative(robot, folder)
-    base = robot_settings(robot) if robot_settings else SimulationConfig()
+    robot = _relative(robot, folder) if robot else ""
+    waypoints = data.get("waypoints")
+    if not robot and isinstance(waypoints, str) and waypoints:  # the waypoint file's robot, else the seed
+        robot_of_plan = load_waypoints(_relative(waypoints, folder)).robot
+    else:
+        robot_of_plan = None
+    named = robot or robot_of_plan or "seed"
+    base = robot_settings(named) if robot_settings else default_settings(CableRobot.load(named))
     schema = _schema()
     defaults = schema(settings=_SETTINGS(**dataclasses.asdict(base)))
     try:

@@ -96,7 +96,8 @@ class SimulationConfig:
             catenaries' end tangents and pays out the sag-aware unstretched lengths
             (:mod:`cdpr_drake.cables.sag`), "straight" the straight stretched lengths.
         feedforward_rate_hz: how often the feed-forward samples the plan (Hz).
-        ik: "online" (the default) or "precomputed", see :data:`IK_MODES` (the PID only).
+        ik: "online" (the default) or "precomputed", see :data:`IK_MODES` (the controllers whose variant has
+            ``precomputed_ik``: the pid).
         command_timeout_periods: the LCM drivers' command timeout, in control periods (default 20): with
             no new command for that long, the driver simulator (and, as documented, a real driver) stops
             using the last torque and holds the static tensions at the last measured pose.
