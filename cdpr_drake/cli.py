@@ -374,6 +374,10 @@ def _integer_argument(text: str) -> int:
     return value
 
 
+WAYPOINT_COMMANDS = ("simulate", "trajectory", "tune")
+"""The commands that read a waypoint file, whose robot is theirs unless --robot names one."""
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cdpr-drake",
@@ -391,11 +395,8 @@ def _parser() -> argparse.ArgumentParser:
             epilog=textwrap.dedent(f"Example:\n  {example}"),
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
-        p.add_argument(
-            "--robot",
-            help=f"a preset ({', '.join(PRESETS)}) or a robot YAML file (default: a waypoint file's robot, else "
-            f"{DEFAULT_ROBOT})",
-        )
+        default = f"a waypoint file's robot, else {DEFAULT_ROBOT}" if name in WAYPOINT_COMMANDS else DEFAULT_ROBOT
+        p.add_argument("--robot", help=f"a preset ({', '.join(PRESETS)}) or a robot YAML file (default: {default})")
         # SUPPRESS: without it the subcommand's default would undo "cdpr-drake --verbose CMD".
         p.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors")
         return p
