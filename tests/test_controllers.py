@@ -294,3 +294,10 @@ def test_a_refusal_names_only_the_settings_the_user_gave():
     with pytest.raises(ConfigError) as e:
         build_diagram(SEED, move, SimulationConfig(controller="computed_torque", ct_frequency_hz=100.0))
     assert "--controller computed_torque" in str(e.value) and "the given ct_frequency_hz are" in str(e.value)
+
+
+def test_a_refusals_hint_names_a_robot_the_command_can_open():
+    from cdpr_drake.settings.resolution import robot_argument
+
+    assert robot_argument(SEED) == "seed"
+    assert robot_argument(SEED.replace(name="hall8")) == "<its robot file>"  # a file's name: is no file

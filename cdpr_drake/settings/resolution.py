@@ -25,6 +25,7 @@ from cdpr_drake.control.design import (
     largest_stable_step,
 )
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
+from cdpr_drake.model.presets import PRESETS
 from cdpr_drake.model.robot import GRAVITY_W, CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
 from cdpr_drake.settings.controllers import controller_variant, run_design
@@ -140,7 +141,7 @@ def checked_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
         ]
         if given:  # the user's numbers: the design would choose them
             advice = (
-                f"design them with: cdpr-drake tune --robot {robot.name} --controller {c.controller} --out "
+                f"design them with: cdpr-drake tune --robot {robot_argument(robot)} --controller {c.controller} --out "
                 f"settings.yaml (the given {', '.join(given)} are the ones refused)"
             )
         else:  # the design's own choice: a faster control rate or another controller
@@ -153,6 +154,12 @@ def checked_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
             f"[{', '.join(f'{v:.4g}' for v in worst.pose)}] (spectral radius {worst.spectral_radius:.4f}); {advice}"
         )
     return setup
+
+
+def robot_argument(robot: CableRobot) -> str:
+    """What ``--robot`` takes for ``robot`` in a hint: a preset's name, else a placeholder for its file (a
+    robot file's ``name:`` is not a file the command could open)."""
+    return robot.name if robot.name in PRESETS else "<its robot file>"
 
 
 def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
@@ -193,7 +200,8 @@ __all__ = [
     "auto_encoder_counts",
     "auto_tension_margin",
     "check_poses",
-    "resolve_loop",
     "checked_loop",
+    "resolve_loop",
+    "robot_argument",
     "tracking_tolerance",
 ]
