@@ -216,6 +216,31 @@ def test_the_computed_torque_controller_adds_the_wrench_of_its_pose_error():
     assert_allclose(system.GetOutputPort("spool_torque").Eval(context), tau_ff)
 
 
+def test_the_computed_torque_integral_compares_the_encoders_with_the_plan_of_their_tick():
+    """The sample read at tick k was taken at tick k - 1: perfect tracking of a moving plan reads the last
+    tick's plan, and the integral must stay at zero (it integrated a sample's travel, the PID's old bias)."""
+    robot = CableRobot.preset("cogiro")
+    n = robot.n_cables
+    gains = TaskGains.from_frequency(2 * np.pi, 1.0, np.full(n, 10.0), np.full(n, 1.0), 0.02)
+    theta0 = np.linspace(0.0, 0.1, n)
+    system = ComputedTorqueController(robot, gains, 1e-3, theta0)
+    context = system.CreateDefaultContext()
+    state = context.get_mutable_discrete_state()
+    for name, value in (("feedforward_torque", np.zeros(n)), ("feedforward_tensions", np.full(n, 500.0))):
+        system.GetInputPort(name).FixValue(context, value)
+    system.GetInputPort("planned_pose").FixValue(context, robot.home_pose)
+    plan = theta0.copy()
+    for _ in range(5):  # the plan moves 1e-3 rad a tick; the encoders read the plan of the tick before
+        measured = plan.copy()
+        plan = plan + 1e-3
+        system.GetInputPort("desired_spool_state").FixValue(context, np.r_[plan, np.full(n, 1.0)])
+        system.GetInputPort("measured_spool_state").FixValue(context, np.r_[measured, np.full(n, 1.0)])
+        updated = system.EvalUniquePeriodicDiscreteUpdate(context)
+        state.SetFrom(updated)
+    assert_allclose(context.get_discrete_state(0).get_value(), np.zeros(6), atol=1e-15)
+    assert_allclose(context.get_discrete_state(1).get_value(), plan)
+
+
 # ------------------------------------------------ robots nobody tuned for
 @pytest.fixture(scope="module")
 def user_robots() -> list[CableRobot]:

@@ -130,13 +130,18 @@ def add_discrete_pid(
     return mux, law
 
 
+def _start_angles(robot: CableRobot, config: SimulationConfig, theta0: np.ndarray | None) -> np.ndarray:
+    """(n,) the spools' start angles a controller's state starts at rest at: ``theta0``, or at rest at home."""
+    if theta0 is not None:
+        return np.asarray(theta0, float)
+    return rest_state(robot, robot.home_pose, float(config.number("tension_margin")), home_lengths(robot))
+
+
 def _add_pid(b: DiagramBuilder, robot: CableRobot, config: SimulationConfig, theta0, sat) -> System:
     """The PID + feed-forward into ``sat``, its measured and feed-forward inputs exported; returns its input
     multiplexer, whose port 0 (the desired spool state) the caller connects."""
     kp, ki, kd = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
-    if theta0 is None:
-        L_ref = home_lengths(robot)
-        theta0 = rest_state(robot, robot.home_pose, float(config.number("tension_margin")), L_ref)
+    theta0 = _start_angles(robot, config, theta0)
     mux, pid = add_discrete_pid(b, kp, ki, kd, config.control_period, theta0)
     b.Connect(pid.get_output_port(), sat.get_input_port())
     b.ExportInput(mux.get_input_port(1), "measured_spool_state")
@@ -203,7 +208,10 @@ def make_computed_torque_controller(
     sat = b.AddNamedSystem("torque_limit", Saturation(-robot.torque_max, robot.torque_max))
     ik = _add_ik(b, robot, space, corrected)
     ct = b.AddNamedSystem(
-        "computed_torque", ComputedTorqueController(robot, TaskGains.from_config(config), config.control_period)
+        "computed_torque",
+        ComputedTorqueController(
+            robot, TaskGains.from_config(config), config.control_period, _start_angles(robot, config, theta0)
+        ),
     )
     b.Connect(ik.GetOutputPort("spool_state"), ct.GetInputPort("desired_spool_state"))
     b.Connect(ik.GetOutputPort("planned_pose"), ct.GetInputPort("planned_pose"))

@@ -30,10 +30,14 @@ class ComputedTorqueController(LeafSystem):
         planned_pose (6): the plan's pose, where J and M are evaluated.
     Output port:
         spool_torque (n): the command (N m), before the drivers' limit.
-    State: the integral of e_x (6) (m s, rad s). Cache: the error maps (P, G) at the planned pose.
+    State: the integral of e_x (6) (m s, rad s), stepped from the encoders' sample and the plan of the
+    tick it was taken at, and that plan's spool angles (n; default ``theta0``, rad). Cache: the error maps
+    (P, G) at the planned pose.
     """
 
-    def __init__(self, robot: CableRobot, gains: TaskGains, control_period: float) -> None:
+    def __init__(
+        self, robot: CableRobot, gains: TaskGains, control_period: float, theta0: np.ndarray | None = None
+    ) -> None:
         super().__init__()
         n = robot.n_cables
         self._robot = robot
@@ -46,6 +50,10 @@ class ComputedTorqueController(LeafSystem):
         self._f_ff = self.DeclareVectorInputPort("feedforward_tensions", n)
         self._pose = self.DeclareVectorInputPort("planned_pose", 6)
         self._integral = self.DeclareDiscreteState(6)
+        # The plan's spool angles at the last tick (default theta0: the loop starts at rest there). The
+        # encoders' sample read at a tick was taken at the tick before, so the integral compares it with the
+        # plan of that tick, as the PID's does: against the current plan it integrated a sample's travel.
+        self._last = self.DeclareDiscreteState(np.zeros(n) if theta0 is None else np.asarray(theta0, float))
         J = jacobian(robot, robot.home_pose)
         self._scale = float(np.linalg.eigvalsh(J.T @ J)[-1])  # J's largest singular value squared, at home
         # (P, G) at the planned pose, shared by the update and the output (one Jacobian a control step)
@@ -68,9 +76,13 @@ class ComputedTorqueController(LeafSystem):
         return P @ (m[:n] - d[:n]), P @ (m[n:] - d[n:]), G
 
     def _update(self, context, discrete_state) -> None:
-        e_x, _, _ = self._errors(context)
+        P, _ = self._maps.Eval(context)
+        n = self._robot.n_cables
+        measured = self._measured.Eval(context)[:n]
+        last = context.get_discrete_state(self._last).get_value()
         value = discrete_state.get_mutable_vector(self._integral).get_mutable_value()
-        value += self._h * e_x
+        value += self._h * (P @ (measured - last))
+        discrete_state.get_mutable_vector(self._last).SetFromVector(self._desired.Eval(context)[:n])
 
     def _calc_torque(self, context, output: BasicVector) -> None:
         e_x, e_v, G = self._errors(context)
