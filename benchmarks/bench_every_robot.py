@@ -11,7 +11,13 @@ cable, RMS position error <= 2e-4 of the diagonal and max <= 1e-3. Random
 robots whose cables hold the platform nowhere in their frame are drawn again
 (as in bench_kinematics.py).
 
-    python benchmarks/bench_every_robot.py [--random 24] [--controllers pid,computed_torque]
+A second generator draws irregular robots (issue 39's): frame anchors scattered in a box, platform anchors
+scattered in an irregular platform, 7 to 12 cables, 0.5 to 4 m frames, 1 to 10 kg, tensions from 5 % to
+25 times the weight (:func:`cdpr_drake.model.random_robots.irregular_robot`), draw k from seed k (drawn
+again from the same generator until its cables hold the platform somewhere with a capacity margin of 5 %
+of its weight). Each group has its own summary line.
+
+    python benchmarks/bench_every_robot.py [--random 24] [--irregular 24] [--controllers pid,computed_torque]
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from cdpr_drake.common.errors import CdprError
 from cdpr_drake.diagrams.loop import build_diagram
 from cdpr_drake.diagrams.simulation import run
 from cdpr_drake.model.presets import PRESETS, caspr_reference_dir
-from cdpr_drake.model.random_robots import random_robot
+from cdpr_drake.model.random_robots import irregular_robot, random_robot
 from cdpr_drake.model.robot_files import robot_to_dict
 from cdpr_drake.model.winch_sizing import WINCH_FIELDS
 from cdpr_drake.planning.checks import check_trajectory
@@ -88,6 +94,24 @@ def random_robots(count: int, seed: int = 2024) -> list[CableRobot]:
     return out
 
 
+def irregular_robots(count: int) -> list[CableRobot]:
+    """Draws 0 .. ``count`` - 1 of the irregular generator, draw k from seed k, each drawn again from its own
+    generator until its cables hold the platform somewhere."""
+    out = []
+    for k in range(count):
+        rng = np.random.default_rng(k)
+        while True:
+            robot = irregular_robot(rng)
+            try:
+                holding_pose(robot)
+                break
+            except CdprError:
+                continue
+        size = float(np.linalg.norm(np.ptp(robot.frame_anchors, axis=0)))
+        out.append(robot.replace(name=f"irregular{k:02d} n={robot.n_cables} {size:.1f}m {robot.mass:.1f}kg"))
+    return out
+
+
 def simulate(robot: CableRobot, controller: str) -> dict:
     diag = float(np.linalg.norm(robot.frame_box[1] - robot.frame_box[0]))
     row = {"robot": robot.name, "controller": controller, "diag": diag}
@@ -124,6 +148,7 @@ def simulate(robot: CableRobot, controller: str) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--random", type=int, default=24)
+    parser.add_argument("--irregular", type=int, default=24)
     parser.add_argument("--controllers", default=",".join(controller_names()))
     args = parser.parse_args()
     robots = [CableRobot.preset(name) for name in PRESETS]
@@ -132,6 +157,7 @@ def main() -> int:
     else:
         print(f"CASPR models not found at {caspr_reference_dir()}: the CASPR rows are left out")
     robots += random_robots(args.random)
+    robots += irregular_robots(args.irregular)
     print(
         f"{'robot':38s} {'ctl':4s} {'diag m':>7s} {'rms/diag':>9s} {'max/diag':>9s} {'slack':>5s} {'step ms':>7s} "
         f"{'margin':>6s} {'zeta_p':>6s} {'zeta_o':>6s} {'least Hz':>8s} {'targets':>7s} {'wall s':>6s}  pass"
@@ -152,15 +178,23 @@ def main() -> int:
                 verdict = f"{'met' if row['met'] else 'missed':>7s} {row['wall']:6.1f}  {'yes' if row['ok'] else 'NO'}"
                 print(f"{row['robot']:38s} {ctl:4s} {row['diag']:7.2f} {errors} {loop} {verdict}")
             sys.stdout.flush()
-    for controller in args.controllers.split(","):
-        mine = [r for r in rows if r["controller"] == controller]
-        ok = sum(bool(r.get("ok")) for r in mine)
-        refused = sum("refused" in r for r in mine)
-        met = sum(bool(r.get("met")) for r in mine)
-        print(
-            f"{controller}: {ok} of {len(mine)} robots pass (RMS <= {RMS_LIMIT:g}, max <= {MAX_LIMIT:g} of the "
-            f"diagonal, no slack); {refused} refused before the run; damping and margin targets met on {met}"
-        )
+    groups = {
+        "presets, CASPR and random": lambda r: not r["robot"].startswith("irregular"),
+        "irregular": lambda r: r["robot"].startswith("irregular"),
+    }
+    for group, member in groups.items():
+        for controller in args.controllers.split(","):
+            mine = [r for r in rows if r["controller"] == controller and member(r)]
+            if not mine:
+                continue
+            ok = sum(bool(r.get("ok")) for r in mine)
+            refused = sum("refused" in r for r in mine)
+            met = sum(bool(r.get("met")) for r in mine)
+            print(
+                f"{group}, {controller}: {ok} of {len(mine)} robots pass (RMS <= {RMS_LIMIT:g}, max <= "
+                f"{MAX_LIMIT:g} of the diagonal, no slack); {refused} refused before the run; damping and margin "
+                f"targets met on {met}"
+            )
     return 0
 
 

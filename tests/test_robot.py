@@ -313,3 +313,22 @@ def test_random_robots_build_over_the_whole_size_range_they_accept(size):
             random_robot(np.random.default_rng(seed), 8, size, kind=kind, pulleys=bool(seed % 2))
     with pytest.raises(ValueError, match=r"size in \[0.01, 400\] m"):
         random_robot(np.random.default_rng(0), 8, MAX_SIZE * 1.5)
+
+
+def test_irregular_robots_are_what_their_generator_says():
+    from cdpr_drake.model.random_robots import irregular_robot
+
+    for seed in range(6):
+        robot = irregular_robot(np.random.default_rng(seed))
+        again = irregular_robot(np.random.default_rng(seed))
+        assert np.array_equal(robot.frame_anchors, again.frame_anchors)  # a seed is a robot
+        weight = robot.mass * 9.81
+        assert 7 <= robot.n_cables <= 12 and 1.0 <= robot.mass <= 10.0
+        assert np.allclose(robot.f_min, 0.05 * weight, rtol=1e-3) and np.allclose(robot.f_max, 25 * weight, rtol=1e-3)
+        lo, hi = robot.frame_box
+        assert 0.5 - 1e-9 <= hi[0] - lo[0] <= 4.0 + 1e-9
+        assert np.all(robot.frame_anchors >= lo - 1e-12) and np.all(robot.frame_anchors <= hi + 1e-12)
+        upper = robot.frame_anchors[:, 2] >= 0.5 * hi[2]
+        assert upper.sum() >= (robot.n_cables + 1) // 2  # half of them can hold the platform up
+        plo, phi = robot.platform_box
+        assert np.all(robot.platform_anchors >= plo - 1e-12) and np.all(robot.platform_anchors <= phi + 1e-12)

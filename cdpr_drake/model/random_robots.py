@@ -74,3 +74,48 @@ def random_robot(
         pulley_radii=0.01 * size if pulleys else 0.0,
         pulley_axes=np.tile([0.0, 0.0, 1.0], (n_cables, 1)),
     )
+
+
+IRREGULAR_SIZES = (0.5, 4.0)
+"""The frame sizes (m) :func:`irregular_robot` draws from (log-uniform)."""
+
+
+def irregular_robot(rng: np.random.Generator, n_cables: int | None = None, size: float | None = None) -> CableRobot:
+    """An irregular robot, as a user's own may be: frame anchors scattered in a box, platform anchors
+    scattered in an irregular platform, 7 to 12 cables (``n_cables``), a 0.5 to 4 m frame (``size``),
+    1 to 10 kg, tensions from 5 % to 25 times the platform's weight.
+
+    Frame: ``size`` x (0.6..1) ``size`` x (0.5..1) ``size``, W at the centre of its floor; every anchor
+    anywhere in it, but half of them (drawn at random) in its upper half, so that some can hold the
+    platform up. Platform: a box of 4 to 12 % of ``size`` with sides in (0.5..1) and (0.3..1) of its
+    length, each anchor anywhere in it. Home at the frame's centre, level. Nothing guarantees that the
+    cables hold it anywhere: a caller that needs a robot that does draws again
+    (:func:`cdpr_drake.planning.trajectories.holding_pose`).
+    """
+    n = int(rng.integers(7, 13)) if n_cables is None else int(n_cables)
+    size = float(np.exp(rng.uniform(*np.log(IRREGULAR_SIZES)))) if size is None else float(size)
+    if not 6 <= n <= 64 or not MIN_SIZE <= size <= MAX_SIZE:
+        raise ValueError(
+            f"irregular_robot: 6 to 64 cables and a size in [{MIN_SIZE:g}, {MAX_SIZE:g}] m, got {n}, {size:g}"
+        )
+    extent = size * np.array([1.0, rng.uniform(0.6, 1.0), rng.uniform(0.5, 1.0)])
+    lo, hi = np.array([-extent[0] / 2, -extent[1] / 2, 0.0]), np.array([extent[0] / 2, extent[1] / 2, extent[2]])
+    U = rng.uniform(lo, hi, (n, 3))
+    upper = rng.choice(n, (n + 1) // 2, replace=False)
+    U[upper, 2] = rng.uniform(0.5 * extent[2], extent[2], upper.size)
+    platform = size * rng.uniform(0.04, 0.12) * np.array([1.0, rng.uniform(0.5, 1.0), rng.uniform(0.3, 1.0)])
+    S = rng.uniform(-platform / 2, platform / 2, (n, 3))
+    mass = float(rng.uniform(1.0, 10.0))
+    weight = mass * float(np.linalg.norm(GRAVITY_W))
+    return CableRobot(
+        U,
+        S,
+        f_min=0.05 * weight,
+        f_max=25.0 * weight,
+        length_max=4.0 * size,
+        mass=mass,
+        frame_box=[lo, hi],
+        platform_box=[-platform / 2, platform / 2],
+        home_pose=[0.0, 0.0, 0.5 * extent[2], 0.0, 0.0, 0.0],
+        name=f"irregular_{n}",
+    )
