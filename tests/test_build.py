@@ -46,6 +46,8 @@ def test_short_build_lays_every_brick_within_targets(seed, built):
     assert report["slack_events"] == 0
     assert seed.f_min.min() <= report["min_tension_n"] and report["max_tension_n"] <= seed.f_max.max()
     assert_allclose(report["mortar_length_m"], 0.12)
+    assert report["targets"] == dict.fromkeys(report["targets"], True) and len(report["targets"]) == 5  # as the job's
+    assert report["violations"] == [] and report["bricks_per_hour"] > 0
     # The laid bricks sit on the floor and on the bed joint (to the simulated errors).
     z = built.placed_pose[:, 2]
     assert_allclose(np.sort(np.unique(np.round(z, 3))), [0.006, 0.020], atol=1e-3)

@@ -105,6 +105,9 @@ def test_a_users_controller_runs_through_simulate_tune_and_a_sweep_with_no_edit_
     )
     assert done.returncode == 0, done.stderr
     metrics = json.loads((out / "metrics.json").read_text())
+    met = "met" if metrics["loop"]["targets_met"] else "NOT met (metrics.json: loop.targets_met false)"
+    assert f"loop ({PLUGIN} at 1000 Hz): gain margin {metrics['loop']['gain_margin']:.2f}" in done.stdout
+    assert f"damping and margin targets {met}" in done.stdout
     assert metrics["controller"] == PLUGIN
     assert set(metrics["gains"]) == {"kp", "kd"} and len(metrics["gains"]["kp"]) == SEED.n_cables
     assert metrics["loop"]["gain_margin"] >= 2.0

@@ -27,7 +27,7 @@ from pydrake.systems.framework import System
 
 from cdpr_drake.construction.sequence import BuildSequence
 from cdpr_drake.diagrams.loop import ControllerFactory, build_diagram, make_simulator
-from cdpr_drake.diagrams.simulation import SimulationLog, run
+from cdpr_drake.diagrams.simulation import SimulationLog, limit_violations, run
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 from cdpr_drake.systems.bricks import brick_path
@@ -45,6 +45,7 @@ class BuildResult:
     placed_pose: np.ndarray  # (K, 4) [x, y, z, yaw] of each laid brick (m, rad); NaN if never released
     planned_pose: np.ndarray  # (K, 4)
     wall_seconds: float
+    robot: CableRobot | None = None  # the robot that laid them (its limits judge the report's targets)
 
     @property
     def position_errors(self) -> np.ndarray:
@@ -178,18 +179,19 @@ def simulate_build(
         events=events,
         simulator=make_simulator(station, generator),
     )
-    return BuildResult(sequence, log, placed, planned, time.perf_counter() - wall0)
+    return BuildResult(sequence, log, placed, planned, time.perf_counter() - wall0, robot)
 
 
 def build_report(result: BuildResult) -> dict:
-    """The numbers of build_report.json (SI units)."""
+    """The numbers of build_report.json (SI units), with its ``targets`` and ``violations`` when the result
+    knows its robot (:func:`simulate_build`'s does)."""
     seq, log = result.sequence, result.log
     done = np.isfinite(result.placed_pose[:, 0])
     err, yaw_err = result.position_errors[done], result.yaw_errors[done]
     m = log.metrics
     per_layer = [sum(1 for b in c.bricks) for c in seq.courses]
     placed_per_layer = [int(np.sum(done & np.array([b.layer == c.layer for b in seq.bricks]))) for c in seq.courses]
-    return {
+    report = {
         "plan": seq.plan.name,
         "robot": m["robot"],
         "layers": len(seq.courses),
@@ -212,4 +214,30 @@ def build_report(result: BuildResult) -> dict:
         "wall_seconds": result.wall_seconds,
         "sim_seconds_per_wall_second": m["sim_seconds"] / result.wall_seconds if result.wall_seconds > 0 else None,
         "interrupted": log.interrupted,
+    }
+    robot = result.robot
+    report["bricks_per_hour"] = (
+        3600.0 * report["bricks_placed"] / report["sim_seconds"] if report["sim_seconds"] > 0 else None
+    )
+    if robot is not None:
+        report["targets"] = build_targets(report, robot)
+        report["violations"] = limit_violations(report["slack_events"], report["max_tension_n"], robot)
+    return report
+
+
+def build_targets(report: dict, robot: CableRobot) -> dict[str, bool]:
+    """The build's targets (build_report.json's ``targets``): every brick laid, within 1 mm and 1 deg of plan,
+    no slack cable, every tension within the robot's [f_min, f_max]."""
+    return {
+        "placement_within_1mm": bool(
+            report["placement_error_max_m"] is not None and report["placement_error_max_m"] <= 1e-3
+        ),
+        "yaw_within_1deg": bool(
+            report["yaw_error_max_rad"] is not None and report["yaw_error_max_rad"] <= np.radians(1.0)
+        ),
+        "no_slack": report["slack_events"] == 0,
+        "tensions_within_limits": bool(
+            report["min_tension_n"] >= float(robot.f_min.min()) and report["max_tension_n"] <= float(robot.f_max.max())
+        ),
+        "all_bricks_placed": report["bricks_placed"] == report["bricks_planned"],
     }

@@ -33,7 +33,7 @@ from cdpr_drake.common.files import (
 from cdpr_drake.construction.checks import BuildCheck, plan_and_check
 from cdpr_drake.construction.plan import MAX_LAYERS, BuildingPlan, default_plan_path, load_plan
 from cdpr_drake.construction.sequence import BuildSequence
-from cdpr_drake.diagrams.construction import BuildResult, build_report, simulate_build
+from cdpr_drake.diagrams.construction import BuildResult, build_report, build_targets, simulate_build
 from cdpr_drake.diagrams.simulation import limit_violations
 from cdpr_drake.jobs.simulate import check_run_length, expected_wall_seconds
 from cdpr_drake.model.robot import CableRobot
@@ -153,23 +153,8 @@ def _write_results(
     report["planned_tension_range_n"] = [check.min_tension, check.max_tension]
     report["planned_with_cable_model"] = config.nominal_cable_model
     report["simulated_with_cable_model"] = config.cable_model
-    report["bricks_per_hour"] = (
-        3600.0 * report["bricks_placed"] / report["sim_seconds"] if report["sim_seconds"] > 0 else None
-    )
     report["carried_brick_min_clearance_m"] = check.min_carried_clearance
-    report["targets"] = {
-        "placement_within_1mm": bool(
-            report["placement_error_max_m"] is not None and report["placement_error_max_m"] <= 1e-3
-        ),
-        "yaw_within_1deg": bool(
-            report["yaw_error_max_rad"] is not None and report["yaw_error_max_rad"] <= np.radians(1.0)
-        ),
-        "no_slack": report["slack_events"] == 0,
-        "tensions_within_limits": bool(
-            report["min_tension_n"] >= float(robot.f_min.min()) and report["max_tension_n"] <= float(robot.f_max.max())
-        ),
-        "all_bricks_placed": report["bricks_placed"] == report["bricks_planned"],
-    }
+    report["targets"] = build_targets(report, robot)
     report["violations"] = limit_violations(report["slack_events"], report["max_tension_n"], robot)
     write_text_atomic(os.path.join(out, "bricks.csv"), bricks_csv(result))
     write_text_atomic(os.path.join(out, "recording.html"), meshcat.StaticHtml())

@@ -306,6 +306,16 @@ def simulation_summary(m: dict, robot: CableRobot, out: str) -> str:
         f"  wrote {out}/metrics.json, recording.html, fig10_cable_lengths.png, fig11_xyz_predicted_actual.png, "
         "tensions.png, tracking_error.png, diagram.dot"
     ]
+    loop = m.get("loop") or {}
+    if loop.get("checked"):
+        met = "met" if loop["targets_met"] else "NOT met (metrics.json: loop.targets_met false)"
+        lines.append(
+            f"  loop ({m['controller']} at {1 / m['control_period_s']:g} Hz): gain margin {loop['gain_margin']:.2f}, "
+            f"least damped mode {loop['least_damped_hz']:.3g} Hz at {loop['least_damped_damping']:.3f}; damping "
+            f"and margin targets {met}"
+        )
+    elif loop:
+        lines.append("  loop: not checked (a controller System of your own)")
     if np.any(robot.cable_weight > 0) and m.get("cable_model", "straight") == "straight":
         lines.append(
             f"  note: the cables are straight (cable_model: straight); their weight ({robot.cable_weight.max():g} "
