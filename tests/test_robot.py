@@ -332,3 +332,17 @@ def test_irregular_robots_are_what_their_generator_says():
         assert upper.sum() >= (robot.n_cables + 1) // 2  # half of them can hold the platform up
         plo, phi = robot.platform_box
         assert np.all(robot.platform_anchors >= plo - 1e-12) and np.all(robot.platform_anchors <= phi + 1e-12)
+
+
+def test_info_warns_of_a_home_above_every_anchor_or_outside_their_footprint():
+    from cdpr_drake.jobs.info import home_warnings, robot_summary
+
+    for name in ("seed", "seed_crossed", "ipanema2", "cogiro", "building"):
+        assert home_warnings(CableRobot.preset(name)) == [], name  # suspended cogiro hangs below its anchors
+    seed = CableRobot.preset("seed")
+    high = seed.replace(home_pose=[0.0, 0.0, 0.35, 0.0, 0.0, 0.0])  # the highest anchor is at 0.29 m
+    (above,) = home_warnings(high)
+    assert "home z 0.35 m is at or above every frame anchor (the highest at 0.29 m)" in above
+    assert "warning: home z 0.35 m" in robot_summary(high)
+    (outside,) = home_warnings(seed.replace(home_pose=[0.5, 0.0, 0.15, 0.0, 0.0, 0.0]))
+    assert "outside the frame anchors' footprint" in outside

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import Delaunay, QhullError
 
 from cdpr_drake.kinematics.conditioning import conditioning
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics, jacobian
@@ -40,10 +41,39 @@ def robot_summary(robot: CableRobot) -> str:
         "  singular values " + " ".join(f"{s:.4g}" for s in sv),
         f"  condition number {sv[0] / sv[-1]:.4g}" if sv[-1] > 0 else "  condition number inf",
         "  " + conditioning(robot, home).verdict(),
+        *("  warning: " + text for text in home_warnings(robot)),
         "",
         winch_summary(robot),
     ]
     return "\n".join(lines)
+
+
+def home_warnings(robot: CableRobot) -> list[str]:
+    """What is wrong with the home pose's place among the frame anchors: at or above every one of them (no
+    cable can hold the platform up there), or outside the anchors' footprint, the convex hull of their
+    (x, y) (then no cable pulls the platform back towards the frame from that side)."""
+    p = robot.home_pose[:3]
+    U = robot.frame_anchors
+    out = []
+    if p[2] >= U[:, 2].max():
+        out.append(
+            f"home z {p[2]:g} m is at or above every frame anchor (the highest at {U[:, 2].max():g} m): no cable "
+            "can hold the platform up there; put home below the upper anchors"
+        )
+    if not _inside_footprint(U[:, :2], p[:2]):
+        out.append(
+            f"home x, y {np.round(p[:2], 4).tolist()} m is outside the frame anchors' footprint (the convex hull of "
+            "their x, y): no cable pulls the platform back from that side; put home within the frame"
+        )
+    return out
+
+
+def _inside_footprint(points: np.ndarray, p: np.ndarray) -> bool:
+    """True if ``p`` (2,) lies in the convex hull of ``points`` (n, 2) (or they span no area)."""
+    try:
+        return bool(Delaunay(points).find_simplex(p[None])[0] >= 0)
+    except QhullError:  # anchors on a line: no area to be outside of
+        return True
 
 
 def winch_summary(robot: CableRobot) -> str:
