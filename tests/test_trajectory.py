@@ -246,3 +246,17 @@ def test_a_line_that_does_not_turn_is_one_exact_polynomial_and_a_yaw_past_pi_kee
     yaw = path.vector_values(t)[5]
     assert_allclose(yaw[[0, 2000, -1]], [3.3, 3.3, 3.0], atol=1e-9)  # the waypoints' yaw, not 3.3 - 2 pi
     assert np.abs(np.diff(yaw)).max() < 1e-3  # continuous: no 2 pi jump where the turning line starts
+
+
+def test_an_unreachable_waypoint_says_its_rpy_the_shortfall_and_whether_the_orientation_is_the_cause():
+    from cdpr_drake.planning.trajectories import check_waypoints_reachable
+    from cdpr_drake.statics.workspace import capacity_margin
+
+    robot = CableRobot.preset("seed")
+    pose = np.array([0.0, 0.0, 0.15, 0.0, 0.0, np.radians(20.0)])  # the straight seed holds no 20 deg of yaw
+    margin = float(capacity_margin(robot, pose[None])[0][0])
+    with pytest.raises(TrajectoryError) as e:
+        check_waypoints_reachable(robot, [Waypoint(pose, 0.0, "stop", "A")])
+    text = str(e.value)
+    assert "rpy [0.0, 0.0, 20.0] deg" in text and f"short by {-margin:.3g} N" in text
+    assert "the rpy is the cause" in text

@@ -435,7 +435,8 @@ def check_waypoints_reachable(robot: CableRobot, waypoints: Sequence[Waypoint]) 
     inside = pose_inside_frame(robot, poses)
     lengths = inverse_kinematics(robot, poses)
     for i, w in enumerate(waypoints):
-        where = f"waypoint {w.label} (xyz {np.round(w.pose[:3], 4).tolist()} m)"
+        rpy = np.round(np.rad2deg(w.pose[3:]), 3).tolist()
+        where = f"waypoint {w.label} (xyz {np.round(w.pose[:3], 4).tolist()} m, rpy {rpy} deg)"
         if not inside[i]:
             raise TrajectoryError(f"{where}: the platform would leave the frame")
         bad = np.flatnonzero((lengths[i] < robot.length_min) | (lengths[i] > robot.length_max))
@@ -444,7 +445,17 @@ def check_waypoints_reachable(robot: CableRobot, waypoints: Sequence[Waypoint]) 
                 f"{where}: cable {robot.cable_names[bad[0]]} length {lengths[i, bad[0]]:.4f} m is outside its limits"
             )
         if margin[i] < 0:
-            raise TrajectoryError(f"{where}: unreachable, no tensions within [f_min, f_max] hold it against gravity")
+            cause = ""
+            if np.any(w.pose[3:] != 0):  # would it hold level? Then the orientation is what it cannot hold
+                level = float(capacity_margin(robot, np.r_[w.pose[:3], 0.0, 0.0, 0.0][None])[0][0])
+                if level >= 0:
+                    cause = f"; level at the same xyz it would hold (margin {level:.3g} N): the rpy is the cause"
+            short = (
+                f"short by {-margin[i]:.3g} N: the capacity margin" if np.isfinite(margin[i]) else "no wrench at all"
+            )
+            raise TrajectoryError(
+                f"{where}: unreachable, no tensions within [f_min, f_max] hold it against gravity ({short}){cause}"
+            )
 
 
 def waypoints_from_poses(poses: Sequence, times: Sequence[float], mode: str = "stop") -> list[Waypoint]:
