@@ -41,6 +41,7 @@ from cdpr_drake.jobs.info import robot_summary
 from cdpr_drake.jobs.simulate import (
     DEFAULT_ROBOT,
     LcmResult,
+    default_move_note,
     lcm_summary,
     load_settings,
     parse_faults,
@@ -104,6 +105,8 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.scenario is not None:
         return _simulate_scenario(args)
     robot, traj, space = plan_motion(args.robot, args.waypoints, args.mode, args.space)  # its robot: given, the file's
+    if args.waypoints is None:
+        print(default_move_note(robot, traj), flush=True)
     config = load_settings(args.config, robot.name, args.controller)
     if args.no_feedforward:
         config = config.replace(feedforward=False)

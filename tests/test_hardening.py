@@ -773,3 +773,18 @@ def test_a_named_robot_wins_over_the_waypoint_files_and_the_files_over_the_seed(
     assert plan_motion("seed", str(path))[0].name == "seed"
     assert plan_motion(None, str(path))[0].name == "seed_crossed"
     assert plan_motion(None, None)[0].name == "seed"
+
+
+def test_simulate_says_where_its_default_move_goes_and_why(capsys, tmp_path):
+    from cdpr_drake import cli
+    from cdpr_drake.jobs.simulate import default_move_note
+    from cdpr_drake.planning.trajectories import default_trajectory, workspace_move
+
+    seed = CableRobot.preset("seed")
+    assert "the paper's P0 to P1" in default_move_note(seed, default_trajectory(seed))
+    cogiro = CableRobot.preset("cogiro")
+    assert "from its home pose" in default_move_note(cogiro, default_trajectory(cogiro))
+    moved = workspace_move(cogiro, start=cogiro.home_pose + np.r_[0.5, 0, 0, 0, 0, 0])
+    assert "from the held pose nearest its home pose" in default_move_note(cogiro, moved)
+    assert cli.main(["simulate", "--out", str(tmp_path / "s")]) == 0
+    assert "the default move: xyz [-0.1, -0.06, 0.12] -> [0.1, 0.06, 0.18] m" in capsys.readouterr().out

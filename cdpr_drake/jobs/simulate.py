@@ -91,6 +91,25 @@ def plan_motion(
     return robot, traj, space
 
 
+def default_move_note(robot: CableRobot, trajectory: PiecewisePolynomial) -> str:
+    """Where the default move goes, and why it starts where it does (a line ``simulate`` prints)."""
+    start = trajectory.value(trajectory.start_time()).ravel()[:6]
+    end = trajectory.value(trajectory.end_time()).ravel()[:6]
+    if robot.name in ("seed", "seed_crossed"):
+        why = "the paper's P0 to P1"
+    elif np.allclose(start, robot.home_pose):
+        why = "from its home pose"
+    else:
+        why = (
+            "from the held pose nearest its home pose (at home its cables do not hold the platform with a "
+            "capacity margin of 5 % of its weight)"
+        )
+    return (
+        f"the default move: xyz {np.round(start[:3], 4).tolist()} -> {np.round(end[:3], 4).tolist()} m in "
+        f"{trajectory.end_time() - trajectory.start_time():.3g} s with its holds, {why}"
+    )
+
+
 def scenario_robot(scenario: Scenario) -> CableRobot:
     """The robot ``scenario`` runs: the one it names, else its waypoint file's, else the seed."""
     named = scenario.robot or (load_waypoints(scenario.waypoints).robot if scenario.waypoints else None)
