@@ -193,7 +193,14 @@ def test_a_system_exit_inside_a_command_is_one_error_line_not_a_silent_exit(monk
     assert err.startswith("error: internal error (SystemExit: 1)") and len(err.splitlines()) == 1
 
 
-@pytest.mark.parametrize("args", [["workspace", "--resolution", "150"], ["calibrate", "--simulate", "--poses", "2000"]])
+LONG_COMMANDS = [["workspace", "--resolution", "150"], ["calibrate", "--simulate", "--poses", "20000"]]
+"""Each runs far past the signal at 6 s (measured on a quiet 2-core machine: the workspace 82 s, the
+calibration 41 s). With 2000 poses the calibration took 6.3 s, so the signal could land in the
+interpreter's exit, after Python had put the default handlers back, and the process died by it (-2):
+a flake seen in a clean clone's make test."""
+
+
+@pytest.mark.parametrize("args", LONG_COMMANDS)
 def test_a_long_command_ends_within_seconds_of_ctrl_c(tmp_path, args):
     proc = _start([*args, "--out", str(tmp_path / "out")])
     time.sleep(6.0)  # past the imports, inside the compiled work
