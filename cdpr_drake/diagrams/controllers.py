@@ -39,7 +39,7 @@ from cdpr_drake.control.computed_torque import TaskGains
 from cdpr_drake.diagrams.station import rest_state
 from cdpr_drake.kinematics.loop_closure import home_lengths
 from cdpr_drake.model.robot import CableRobot
-from cdpr_drake.settings.controllers import ControllerVariant, controller_variant
+from cdpr_drake.settings.controllers import ControllerVariant, controller_variant, import_user_module
 from cdpr_drake.settings.simulation import SimulationConfig
 from cdpr_drake.systems import CableSpaceReference, InverseKinematicsSystem
 from cdpr_drake.systems.computed_torque import ComputedTorqueController
@@ -69,16 +69,7 @@ def controller_factory(spec: str) -> Callable:
     module_name, _, name = spec.partition(":")
     if not module_name or not name or module_name.startswith("."):
         raise ConfigError(f"controller {short(spec)}: expected package.module:function, e.g. my_lab.control:make_pd")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as e:
-        raise ConfigError(
-            f"controller {short(spec)}: no module {short(e.name or module_name)} on the Python path"
-        ) from None
-    except Exception as e:  # the user's module failed at import: their error, shown as theirs
-        raise ConfigError(
-            f"controller {short(spec)}: importing {module_name} failed: {type(e).__name__}: {e}"
-        ) from None
+    module = import_user_module(spec, module_name)
     factory = getattr(module, name, None)
     if isinstance(factory, ControllerVariant):
         raise ConfigError(

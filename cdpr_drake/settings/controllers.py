@@ -19,6 +19,7 @@ import importlib
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -259,6 +260,24 @@ def controller_names() -> tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
+def import_user_module(spec: str, module_name: str) -> ModuleType:
+    """The user's module ``module_name`` (named in ``spec``, ``package.module:NAME``), imported.
+
+    Raises ConfigError naming the spec for a module not on the Python path, and for one that fails at
+    import, its error shown as the user's, not the project's.
+    """
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as e:
+        raise ConfigError(
+            f"controller {short(spec)}: no module {short(e.name or module_name)} on the Python path"
+        ) from None
+    except Exception as e:  # the user's module failed at import: their error, shown as theirs
+        raise ConfigError(
+            f"controller {short(spec)}: importing {module_name} failed: {type(e).__name__}: {e}"
+        ) from None
+
+
 def controller_variant(name: object) -> ControllerVariant:
     """The variant named ``name``: a registered name, or ``package.module:NAME`` (imported and registered).
 
@@ -273,16 +292,7 @@ def controller_variant(name: object) -> ControllerVariant:
             "(a controller of your own: package.module:NAME, NAME a ControllerVariant)"
         )
     module_name, _, attribute = name.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as e:
-        raise ConfigError(
-            f"controller {short(name)}: no module {short(e.name or module_name)} on the Python path"
-        ) from None
-    except Exception as e:  # the user's module failed at import: their error, shown as theirs
-        raise ConfigError(
-            f"controller {short(name)}: importing {module_name} failed: {type(e).__name__}: {e}"
-        ) from None
+    module = import_user_module(name, module_name)
     if not hasattr(module, attribute):
         raise ConfigError(f"controller {short(name)}: {module_name} has no {short(attribute)}")
     return register(getattr(module, attribute), name)
@@ -299,6 +309,7 @@ __all__ = [
     "controller_variant",
     "design_computed_torque_loop",
     "design_pid_loop",
+    "import_user_module",
     "per_cable",
     "register",
 ]
