@@ -274,17 +274,6 @@ def _path_variants(folder: str, paths: dict[str, str]) -> list[tuple[str, list[s
 
 
 # ----------------------------------------------------------------- readings
-def _table() -> list[tuple[str, str]]:
-    with open(os.path.join(ROOT, "docs", "reliability.md"), encoding="utf-8") as f:
-        block = f.read().split("<!-- yaml-readings")[1].split("<!-- end yaml-readings -->")[0]
-    rows = []
-    for line in block.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) == 3 and cells[0].startswith("`"):
-            rows.append((cells[0].strip("`"), cells[1].strip("`")))
-    return rows
-
-
 def _reading(text: str):
     return {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}.get(text) if text in ("inf", "-inf", "nan") else (
         ast.literal_eval(text))  # fmt: skip
@@ -298,6 +287,7 @@ def _reading_variants(folder: str):
     from cdpr_drake.planning.waypoints import load_waypoints
     from cdpr_drake.settings.scenario import load_scenario
     from cdpr_drake.settings.simulation import load_config, numeric_ranges
+    from cdpr_drake.testing.fuzz import yaml_readings
 
     seed_yaml = CableRobot.load("seed").to_yaml()
     ranges = numeric_ranges()
@@ -324,7 +314,7 @@ def _reading_variants(folder: str):
         same = got == value or (isinstance(value, float) and math.isnan(value) and math.isnan(got))
         return ("agrees", "") if same else ("differs", f"read as {got!r}, the table says {want}")
 
-    for form, want in _table():
+    for form, want in yaml_readings():
         for field in fields:
             lo, hi, open_lo = ranges[field]
             path = os.path.join(folder, f"settings_{len(variants)}.yaml")

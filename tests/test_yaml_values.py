@@ -18,6 +18,7 @@ from cdpr_drake.experiments.spec import load_spec
 from cdpr_drake.planning.waypoints import load_waypoints
 from cdpr_drake.settings.scenario import load_scenario
 from cdpr_drake.settings.simulation import load_config
+from cdpr_drake.testing.fuzz import yaml_readings
 
 LOADERS = {
     "robot": CableRobot.load,
@@ -59,23 +60,7 @@ def test_a_fifo_is_refused_at_once_not_read(tmp_path, kind):
 
 
 # ------------------------------------------------- the table of readings (issue 43)
-DOCS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "reliability.md")
-
-
-def _readings() -> list[tuple[str, str]]:
-    """(YAML text, reading) rows of docs/reliability.md's table, between its markers."""
-    with open(DOCS, encoding="utf-8") as f:
-        text = f.read()
-    block = text.split("<!-- yaml-readings")[1].split("<!-- end yaml-readings -->")[0]
-    rows = []
-    for line in block.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) == 3 and cells[0].startswith("`"):
-            rows.append((cells[0].strip("`"), cells[1].strip("`")))
-    return rows
-
-
-READINGS = _readings()
+READINGS = yaml_readings()
 
 
 def _expected(reading: str):

@@ -175,6 +175,24 @@ def _insert(seed: bytes, rng: np.random.Generator) -> tuple[str, bytes]:
     return f"bytes {junk!r} inserted at {at}", seed[:at] + junk + seed[at:]
 
 
+READINGS_DOC = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "docs",
+                            "reliability.md")  # fmt: skip
+"""The checkout's docs/reliability.md, whose table says how each YAML form reads."""
+
+
+def yaml_readings(path: str = READINGS_DOC) -> list[tuple[str, str]]:
+    """The (YAML text, reading) rows of docs/reliability.md's table, between its ``yaml-readings`` markers
+    (read by tests/test_yaml_values.py and benchmarks/fuzz_cli.py)."""
+    with open(path, encoding="utf-8") as f:
+        block = f.read().split("<!-- yaml-readings")[1].split("<!-- end yaml-readings -->")[0]
+    rows = []
+    for line in block.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[0].startswith("`"):
+            rows.append((cells[0].strip("`"), cells[1].strip("`")))
+    return rows
+
+
 def run_loader(load: Callable[[str], object], path: str, data: bytes, timeout: float = 20.0) -> Outcome:
     """Writes ``data`` to ``path``, calls ``load(path)`` and classifies what happened.
 
