@@ -74,7 +74,7 @@ def _station_rtf(robot: CableRobot, config, runs: int = 3) -> dict[str, float]:
     traj = stop_and_go_path(np.vstack([poses, poses[:1]]), np.array([0.0, 6.0, 14.0, 20.0]))
     out = {}
     for model in ("straight", "catenary"):
-        cfg = config.replace(cable_model=model, nominal_cable_model=model)
+        cfg = config.replace(nominal_cable_model=model, plant={"cable_model": model})
         walls = []
         for _ in range(runs):
             station = build_diagram(robot, traj, cfg)

@@ -3,7 +3,7 @@
 Run: .venv/bin/python benchmarks/bench_simulation.py [--runs 5] [--before REV] [--building-runs 2]
 The seed robot on the default point-to-point move (task-space quintic line,
 docs/simulation.md), with the realistic plant (EA +10%, Coulomb friction,
-encoders of encoder_counts: auto, 1 kHz control, torques latched by the winches).
+encoders of encoders.counts: auto, 1 kHz control, torques latched by the winches).
 
 The machines are shared and noisy: every figure is a median of runs alternated
 with the others, so that the load falls on all alike. Printed:
@@ -325,7 +325,7 @@ def main() -> None:
         ("default: semi-explicit Euler 1 ms, PID + ff", None),
         ("PID only (no feed-forward)", SimulationConfig(feedforward=False)),
         ("ideal plant (exact EA, no friction, exact enc.)", SimulationConfig.ideal()),
-        ("encoder noise 1 mrad RMS", SimulationConfig(encoder_noise=1e-3)),
+        ("encoder noise 1 mrad RMS", SimulationConfig(encoders={"noise": 1e-3})),
         ("cable step 0.25 ms", SimulationConfig(time_step=2.5e-4)),
     ]
     for name, config in configs:

@@ -42,7 +42,7 @@ def simulate_spec(runs: int):
             "robot": "seed",
             "seed": 0,
             "runs": runs,
-            "vary": {"ea_error": {"uniform": [-0.2, 0.2]}, "encoder_noise": {"uniform": [0.0, 2e-4]}},
+            "vary": {"plant.ea_error": {"uniform": [-0.2, 0.2]}, "encoders.noise": {"uniform": [0.0, 2e-4]}},
             "metrics": ["rms_position_error_m", "max_position_error_m", "slack_events", "min_tension_n"],
         }
     )

@@ -19,7 +19,7 @@ timing's own zonotope facets:
 * the first ``--simulate`` moves simulated in the Drake station with the build's settings (the
   feed-forward's tension margin the timing's): no slack, tensions within [f_min, f_max]; the hand-timed
   move simulated beside it ("hand sim bad"). Where the shipped gains do not hold the loop at a pose of
-  the move (the station refuses them), the move runs on gains designed for it (``kp: auto``, as
+  the move (the station refuses them), the move runs on gains designed for it (``pid.kp: auto``, as
   ``cdpr-drake tune`` designs them: "retuned"), and is not simulated if those do not hold it either
   ("unstable").
 
@@ -140,7 +140,7 @@ def study(name: str, count: int, simulate: int, rng: np.random.Generator) -> dic
             try:
                 station = build_diagram(robot, traj, config, space="task", payload_mass=mass)
             except ConfigError:  # the shipped gains do not hold the loop at some pose: gains designed for the move
-                move_config = config.replace(kp="auto", ki="auto", kd="auto")
+                move_config = config.replace(pid={"kp": "auto", "ki": "auto", "kd": "auto"})
                 try:
                     station = build_diagram(robot, traj, move_config, space="task", payload_mass=mass)
                     retuned += 1

@@ -109,7 +109,7 @@ job: simulate
 robot: seed
 runs: 2
 vary:
-  ea_error: {uniform: [-0.1, 0.1]}
+  plant.ea_error: {uniform: [-0.1, 0.1]}
 metrics: [rms_position_error_m]
 """
 
@@ -330,7 +330,7 @@ def _reading_variants(folder: str):
                 return math.isfinite(v) and (lo < v if open_lo else lo <= v) and v <= hi
 
             variants.append((f"settings {field}: {form}", lambda load=load, field=field, want=want, r=in_range: check(
-                load, lambda c, field=field: getattr(c, field), want, r)))  # fmt: skip
+                load, lambda c, field=field: c.get(field), want, r)))  # fmt: skip
         robot_path = os.path.join(folder, f"robot_{len(variants)}.yaml")
 
         def load_robot(path=robot_path, form=form):

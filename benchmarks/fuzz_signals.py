@@ -29,7 +29,7 @@ robot: seed
 seed: 0
 runs: 6
 vary:
-  ea_error: {uniform: [-0.1, 0.1]}
+  plant.ea_error: {uniform: [-0.1, 0.1]}
 metrics: [rms_position_error_m]
 """
 PLAN = """name: wall

@@ -4,6 +4,6 @@
 robot: seed
 waypoints: waypoints_paper.yaml
 settings:
-  encoder_noise: 1.0e-4        # rad RMS on every encoder sample
+  encoders: {noise: 1.0e-4}     # rad RMS on every encoder sample
 faults:
   - {kind: encoder_noise, cable: top_pp, time: 3.0, value: 3.0e-3}

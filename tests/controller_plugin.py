@@ -17,8 +17,8 @@ from cdpr_drake.settings.controllers import ControllerDesign, ControllerVariant,
 def design(robot, config, poses, tensions) -> ControllerDesign:
     """The PID's designed kp and kd, no integral; the loop checked with those gains."""
     pid = design_pid_loop(robot, config, poses, tensions)
-    config = pid.config.replace(ki=tuple(0.0 for _ in range(robot.n_cables)))
-    gains = PidGains(np.asarray(config.kp), np.zeros(robot.n_cables), np.asarray(config.kd)).loop()
+    config = pid.config.replace(pid={"ki": tuple(0.0 for _ in range(robot.n_cables))})
+    gains = PidGains(np.asarray(config.pid.kp), np.zeros(robot.n_cables), np.asarray(config.pid.kd)).loop()
     return ControllerDesign(config, gains, tuple(check_loop(robot, config, gains, poses, tensions)), pid.design)
 
 
@@ -30,8 +30,8 @@ def build(robot, config, space, corrected, theta0):
 SPOOL_PD = ControllerVariant(
     name="spool_pd",
     summary="a PD on the spool angles with the feed-forward (a user's controller)",
-    fields=("kp", "kd"),
+    fields=("pid.kp", "pid.kd"),
     design=design,
     builder=build,
-    describe=lambda config, design: [f"  kp {np.min(config.kp):.4g} .. {np.max(config.kp):.4g}, no integral"],
+    describe=lambda config, design: [f"  kp {np.min(config.pid.kp):.4g} .. {np.max(config.pid.kp):.4g}, no integral"],
 )

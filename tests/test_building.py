@@ -37,7 +37,9 @@ def _hold(config: SimulationConfig, seconds: float = 6.0):
 
 
 def test_catenary_plan_on_a_catenary_plant_holds_the_pose():
-    config = default_settings("building").replace(ea_error=0.0, coulomb_friction=False, encoder_counts=0)
+    config = default_settings("building").replace(
+        plant={"ea_error": 0.0, "coulomb_friction": False}, encoders={"counts": 0}
+    )
     log = _hold(config)
     assert log.metrics["slack_events"] == 0
     assert log.metrics["max_position_error_m"] < 1e-4
@@ -47,7 +49,7 @@ def test_straight_plan_on_a_catenary_plant_settles_where_the_sagging_statics_say
     """The spools hold the straight plan's lengths; the sagging cables put the platform where
     sag_forward_kinematics puts cables of those lengths: the simulation and the statics agree."""
     config = default_settings("building").replace(
-        ea_error=0.0, coulomb_friction=False, encoder_counts=0, nominal_cable_model="straight"
+        nominal_cable_model="straight", plant={"ea_error": 0.0, "coulomb_friction": False}, encoders={"counts": 0}
     )
     log = _hold(config, 10.0)
     final = log.actual_pose[-1]
@@ -62,10 +64,10 @@ def test_straight_plan_on_a_catenary_plant_settles_where_the_sagging_statics_say
 
 def test_building_settings_are_shipped_and_checked():
     config = default_settings("building")
-    assert config.cable_model == "catenary" and config.nominal_cable_model == "catenary"
+    assert config.plant.cable_model == "catenary" and config.nominal_cable_model == "catenary"
     assert default_settings("seed") == SimulationConfig()
     with pytest.raises(ConfigError, match="cable_model"):
-        SimulationConfig(cable_model="rope")
+        SimulationConfig(plant={"cable_model": "rope"})
     assert load_settings(None, "building") == config
     assert default_settings("../data/settings/building") == SimulationConfig()  # a file's name is not a path
     assert default_settings(CableRobot.preset("seed"), build=True).tension_margin == 1.0
@@ -75,7 +77,7 @@ def test_catenary_refuses_a_robot_with_pulleys():
     robot = CableRobot.preset("seed").replace(pulley_radii=0.01)
     traj = stop_and_go_path(np.array([robot.home_pose, robot.home_pose]), np.array([0.0, 1.0]))
     with pytest.raises(ConfigError, match="pulleys"):
-        build_diagram(robot, traj, SimulationConfig(cable_model="catenary"))
+        build_diagram(robot, traj, SimulationConfig(plant={"cable_model": "catenary"}))
 
 
 def test_presets_from_caspr_and_the_building_robot_load():

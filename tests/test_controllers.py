@@ -81,12 +81,12 @@ def test_an_unknown_controller_or_cable_law_is_refused_at_every_entry_point(tmp_
     for command in (["simulate", "--controller", "lqr"], ["tune", "--controller", "lqr"]):
         assert main([*command, "--out", str(tmp_path / command[0])]) == 2
         assert "'lqr' is none of pid, computed_torque" in capsys.readouterr().err
-    for field, choices in (("controller", "pid, computed_torque"), ("cable_model", "straight, catenary")):
+    for field, choices in (("controller", "pid, computed_torque"), ("plant.cable_model", "straight, catenary")):
         spec = {"name": "s", "job": "simulate", "robot": "seed", "runs": 1, "fixed": {field: "rope"}}
         with pytest.raises(ExperimentError, match=f"fixed: '{field}': .*{choices}"):
             spec_from_dict(spec)
     scenario = tmp_path / "scenario.yaml"
-    scenario.write_text("robot: seed\nsettings: {cable_model: rope}\n")
+    scenario.write_text("robot: seed\nsettings: {plant: {cable_model: rope}}\n")
     assert main(["simulate", "--scenario", str(scenario), "--out", str(tmp_path / "sc")]) == 2
     assert "expected one of straight, catenary, got 'rope'" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="is none of pid"):
@@ -109,16 +109,18 @@ def test_a_users_controller_runs_through_simulate_tune_and_a_sweep_with_no_edit_
     assert f"loop ({PLUGIN} at 1000 Hz): gain margin {metrics['loop']['gain_margin']:.2f}" in done.stdout
     assert f"damping and margin targets {met}" in done.stdout
     assert metrics["controller"] == PLUGIN
-    assert set(metrics["gains"]) == {"kp", "kd"} and len(metrics["gains"]["kp"]) == SEED.n_cables
+    assert set(metrics["gains"]) == {"pid"} and set(metrics["gains"]["pid"]) == {"kp", "kd"}
+    assert len(metrics["gains"]["pid"]["kp"]) == SEED.n_cables
     assert metrics["loop"]["gain_margin"] >= 2.0
     assert metrics["rms_position_error_m"] < 1e-3 and metrics["slack_events"] == 0
     # tune, here: the design is the plugin's, the file names the plugin, and simulate --config reads it back
     settings = tmp_path / "settings.yaml"
     assert main(["tune", "--controller", PLUGIN, "--out", str(settings)]) == 0
     written = yaml.safe_load(settings.read_text())
-    assert written["controller"] == PLUGIN and set(written) == {"controller", "control_period", "time_step", "kp", "kd"}
+    assert written["controller"] == PLUGIN and set(written) == {"controller", "control_period", "time_step", "pid"}
+    assert set(written["pid"]) == {"kp", "kd"}
     loaded = load_config(str(settings))
-    assert loaded.controller == PLUGIN and np.allclose(loaded.kp, metrics["gains"]["kp"])
+    assert loaded.controller == PLUGIN and np.allclose(loaded.pid.kp, metrics["gains"]["pid"]["kp"])
     # a sweep over the plugin's gain
     spec = spec_from_dict(
         {
@@ -126,7 +128,7 @@ def test_a_users_controller_runs_through_simulate_tune_and_a_sweep_with_no_edit_
             "job": "simulate",
             "robot": "seed",
             "runs": 1,
-            "vary": {"kp": [0.6 * metrics["gains"]["kp"][0], metrics["gains"]["kp"][0]]},
+            "vary": {"pid.kp": [0.6 * metrics["gains"]["pid"]["kp"][0], metrics["gains"]["pid"]["kp"][0]]},
             "fixed": {"controller": PLUGIN, "estimator_period": 0.05},
             "metrics": ["rms_position_error_m", "slack_events"],
         }
@@ -146,7 +148,7 @@ def test_a_users_controller_factory_is_given_the_settings_the_run_resolved():
 
     station = build_diagram(SEED, default_trajectory(SEED, duration=0.2), controller=factory)
     assert seen == [station.config] and station.controller_kind == "custom"
-    assert "auto" not in (seen[0].time_step, seen[0].encoder_counts, seen[0].tension_margin, seen[0].kp)
+    assert "auto" not in (seen[0].time_step, seen[0].encoders.counts, seen[0].tension_margin, seen[0].pid.kp)
     with pytest.raises(ConfigError, match="the factory returned int, not a Drake System"):
         build_diagram(SEED, default_trajectory(SEED, duration=0.2), controller=lambda robot, config: 3)
 
@@ -168,7 +170,7 @@ def raises(robot, config, poses, tensions):
 
 def left_auto(robot, config, poses, tensions):
     d = good(robot, config, poses, tensions)
-    return ControllerDesign(d.config.replace(kp="auto"), d.gains, d.reports, d.design)
+    return ControllerDesign(d.config.replace(pid={"kp": "auto"}), d.gains, d.reports, d.design)
 
 
 def string_gains(robot, config, poses, tensions):
@@ -195,7 +197,7 @@ def nine(robot, config, space, corrected, theta0):
     return Nine()
 
 
-def variant(design=good, builder=make_pid_controller, fields=("kp", "ki", "kd")):
+def variant(design=good, builder=make_pid_controller, fields=("pid.kp", "pid.ki", "pid.kd")):
     return ControllerVariant(name="bad", summary="", fields=fields, design=design, builder=builder)
 
 
@@ -204,7 +206,7 @@ DESIGN_NONE = variant(design=lambda *a: None)
 DESIGN_AUTO = variant(design=left_auto)
 DESIGN_GAINS = variant(design=string_gains)
 DESIGN_EMPTY = variant(design=no_reports)
-FIELDS = variant(fields=("kp", "no_such_field"))
+FIELDS = variant(fields=("pid.kp", "no_such_field"))
 BUILDER_RAISES = variant(builder=build_fails)
 BUILDER_NONE = variant(builder=lambda *a: None)
 BUILDER_NINE = variant(builder=nine)
@@ -222,7 +224,7 @@ def bad_variants(tmp_path, monkeypatch):
     [
         ("DESIGN_RAISES", "its design failed: ZeroDivisionError: division by zero"),
         ("DESIGN_NONE", "its design returned NoneType, not a ControllerDesign"),
-        ("DESIGN_AUTO", 'its design left kp unresolved ("auto")'),
+        ("DESIGN_AUTO", 'its design left pid.kp unresolved ("auto")'),
         ("DESIGN_GAINS", "its design's gains are str, not LoopGains"),
         ("DESIGN_EMPTY", "its design gave no LoopReport"),
         ("FIELDS", "its fields name no setting: no_such_field"),
@@ -245,7 +247,7 @@ def test_a_users_broken_controller_is_one_error_naming_it_not_an_internal_error(
 def test_refusals_and_misuses_say_what_to_do(bad_variants):
     move = default_trajectory(SEED, duration=0.2)
     with pytest.raises(ConfigError, match="design them with: cdpr-drake tune --robot seed --controller pid"):
-        build_diagram(SEED, move, SimulationConfig(kp=50.0))  # a gain of the user's that the loop cannot take
+        build_diagram(SEED, move, SimulationConfig(pid={"kp": 50.0}))  # a gain of the user's that the loop cannot take
     with pytest.raises(ConfigError, match="is named in the settings"):
         build_diagram(SEED, move, controller=PID)
     with pytest.raises(ConfigError, match="controller OldNames: called as factory.*, it failed: TypeError"):
@@ -254,7 +256,9 @@ def test_refusals_and_misuses_say_what_to_do(bad_variants):
     with pytest.raises(ConfigError, match="a System goes in one Diagram only"):
         build_diagram(SEED, move, controller=station.controller)
     with pytest.raises(ConfigError, match="follows a task-space plan, not a cable-space one"):
-        make_cable_controller(SEED, station.config.replace(controller="computed_torque"), "cable")
+        make_cable_controller(
+            SEED, build_diagram(SEED, move, SimulationConfig(controller="computed_torque")).config, "cable"
+        )
 
 
 class OldNames(LeafSystem):
@@ -295,8 +299,12 @@ def test_old_signal_names_the_deprecated_loop_name_and_factories_say_what_change
 def test_a_refusal_names_only_the_settings_the_user_gave():
     move = default_trajectory(SEED, duration=0.2)
     with pytest.raises(ConfigError) as e:
-        build_diagram(SEED, move, SimulationConfig(controller="computed_torque", ct_frequency_hz=100.0))
-    assert "--controller computed_torque" in str(e.value) and "the given ct_frequency_hz are" in str(e.value)
+        build_diagram(
+            SEED, move, SimulationConfig(controller="computed_torque", computed_torque={"frequency_hz": 100.0})
+        )
+    assert "--controller computed_torque" in str(e.value) and "the given computed_torque.frequency_hz are" in str(
+        e.value
+    )
 
 
 def test_a_refusals_hint_names_a_robot_the_command_can_open():

@@ -84,22 +84,26 @@ def test_a_grid_times_draws_numbers_the_runs_and_seeds_each_from_the_base_seed_a
             "job": "simulate",
             "seed": 3,
             "runs": 4,
-            "vary": {"kp": [0.3, 0.5, 0.8], "ea_error": {"uniform": [-0.2, 0.2]}, "encoder_counts": [0, 4096]},
+            "vary": {
+                "pid.kp": [0.3, 0.5, 0.8],
+                "plant.ea_error": {"uniform": [-0.2, 0.2]},
+                "encoders.counts": [0, 4096],
+            },
         }
     )
     assert spec.total_runs == 3 * 2 * 4
     runs = [spec.run(k) for k in range(spec.total_runs)]
     # Grid point k // runs in the file's order (the last axis fastest), draw k % runs.
-    assert [r.params["kp"] for r in runs[::8]] == [0.3, 0.5, 0.8]
-    assert [r.params["encoder_counts"] for r in runs[:16:4]] == [0, 4096, 0, 4096]
+    assert [r.params["pid.kp"] for r in runs[::8]] == [0.3, 0.5, 0.8]
+    assert [r.params["encoders.counts"] for r in runs[:16:4]] == [0, 4096, 0, 4096]
     assert len({r.seed for r in runs}) == len(runs)
     assert runs[5].seed == run_seed(3, 5) != run_seed(4, 5)
-    draws = [r.params["ea_error"] for r in runs]
+    draws = [r.params["plant.ea_error"] for r in runs]
     assert all(-0.2 <= d <= 0.2 for d in draws) and len(set(draws)) == len(draws)
     assert spec.run(13) == runs[13]  # a run repeated alone
     # Each drawn parameter has its own stream: adding one does not move the others.
-    more = spec.replace(vary={**spec.to_dict()["vary"], "encoder_noise": {"uniform": [0.0, 1e-4]}})
-    assert [more.run(k).params["ea_error"] for k in range(spec.total_runs)] == draws
+    more = spec.replace(vary={**spec.to_dict()["vary"], "encoders.noise": {"uniform": [0.0, 1e-4]}})
+    assert [more.run(k).params["plant.ea_error"] for k in range(spec.total_runs)] == draws
 
 
 def test_distributions_draw_what_they_say():
@@ -138,16 +142,19 @@ def _dir_with(name: str, text: str) -> str:
 @pytest.mark.parametrize(
     "data, message",
     [
-        ({"job": "simulate", "vary": {"kpp": [1.0]}}, "did you mean 'kp'"),
-        ({"job": "simulate", "vary": {"kp": {"gauss": [0, 1]}}}, "unknown distribution"),
-        ({"job": "simulate", "runs": 3, "vary": {"kp": {"normal": [0.5, -1]}}}, "standard deviation -1 is negative"),
-        ({"job": "simulate", "runs": 3, "vary": {"kp": {"uniform": [2, 1]}}}, "low 2 is above high 1"),
-        ({"job": "simulate", "vary": {"kp": 0.5}}, "goes under 'fixed'"),
-        ({"job": "simulate", "vary": {"kp": []}}, "an empty grid axis"),
-        ({"job": "simulate", "vary": {"kp": [0.5, "high"]}}, "expected a number"),
+        ({"job": "simulate", "vary": {"pid.kpp": [1.0]}}, "did you mean 'pid.kp'"),
+        ({"job": "simulate", "vary": {"pid.kp": {"gauss": [0, 1]}}}, "unknown distribution"),
+        (
+            {"job": "simulate", "runs": 3, "vary": {"pid.kp": {"normal": [0.5, -1]}}},
+            "standard deviation -1 is negative",
+        ),
+        ({"job": "simulate", "runs": 3, "vary": {"pid.kp": {"uniform": [2, 1]}}}, "low 2 is above high 1"),
+        ({"job": "simulate", "vary": {"pid.kp": 0.5}}, "goes under 'fixed'"),
+        ({"job": "simulate", "vary": {"pid.kp": []}}, "an empty grid axis"),
+        ({"job": "simulate", "vary": {"pid.kp": [0.5, "high"]}}, "expected a number"),
         ({"job": "simulate", "vary": {"feedforward": [True, True]}}, "a value is repeated"),
-        ({"job": "simulate", "vary": {"kp": [1.0]}, "fixed": {"kp": 2.0}}, "both varied and fixed"),
-        ({"job": "simulate", "vary": {"ea_error": {"uniform": [0, 0.1]}}}, "need 'runs'"),
+        ({"job": "simulate", "vary": {"pid.kp": [1.0]}, "fixed": {"pid.kp": 2.0}}, "both varied and fixed"),
+        ({"job": "simulate", "vary": {"plant.ea_error": {"uniform": [0, 0.1]}}}, "need 'runs'"),
         ({"job": "simulate", "metrics": ["rms_error"]}, "not a metric of the simulate job"),
         ({"job": "simulate", "robot": "no_such_robot"}, "neither a preset"),
         ({"job": "simulate", "vary": {"robot": {"choice": ["seed"]}}, "runs": 2}, "the robots are a grid axis"),
@@ -288,7 +295,11 @@ SIM_SPEC = {
     "robot": "seed",
     "seed": 5,
     "runs": 3,
-    "vary": {"kp": [0.4, 0.6], "ea_uncertainty": {"uniform": [0.0, 0.1]}, "encoder_noise": {"uniform": [0, 2e-4]}},
+    "vary": {
+        "pid.kp": [0.4, 0.6],
+        "plant.ea_uncertainty": {"uniform": [0.0, 0.1]},
+        "encoders.noise": {"uniform": [0, 2e-4]},
+    },
     "fixed": {"estimator_period": 0.05},
     "metrics": ["rms_position_error_m", "max_position_error_m", "min_tension_n", "max_tension_n", "slack_events"],
 }

@@ -57,7 +57,7 @@ def test_yaml_1_2_floats_are_numbers_and_quoted_numbers_are_not():
     with pytest.raises(ConfigError, match="expected a number, got '0.1'"):
         from cdpr_drake.settings.simulation import config_from_dict
 
-        config_from_dict(input_checks.parse_yaml('ea_error: "0.1"\n', "f", ConfigError))
+        config_from_dict(input_checks.parse_yaml('plant: {ea_error: "0.1"}\n', "f", ConfigError))
 
 
 def test_non_utf8_bytes_name_their_offset(tmp_path):
@@ -91,10 +91,10 @@ def test_robot_fields_are_typed_and_ranged(tmp_path, field, value, match):
     "text, match",
     [
         ('feedforward: "maybe"\n', "field 'feedforward': expected true or false, got 'maybe'"),
-        ("kp: true\n", "field 'kp': expected a number, a list of numbers or \"auto\", got True"),
+        ("pid: {kp: true}\n", "field 'pid.kp': expected a number, a list of numbers or \"auto\", got True"),
         ("control_period: 1e400\n", "field 'control_period': expected a finite number"),
         ("control_period: 100.0\n", r"out of range \[1e-05, 1\] s"),
-        ("encoder_counts: 4096.5\n", "expected a whole number"),
+        ("encoders: {counts: 4096.5}\n", "expected a whole number"),
     ],
 )
 def test_settings_are_typed_and_ranged(tmp_path, text, match):
@@ -496,7 +496,9 @@ def test_the_local_sweep_cluster_dashboard_listens_on_loopback_only():
         cluster.close()
 
 
-@pytest.mark.parametrize("text", ['control_period: "０.００１"\n', 'control_period: "0.001"\n', 'kp: "５５５５５"\n'])
+@pytest.mark.parametrize(
+    "text", ['control_period: "０.００１"\n', 'control_period: "0.001"\n', 'pid: {kp: "５５５５５"}\n']
+)
 def test_a_quoted_or_full_width_number_in_settings_is_refused_as_in_robot_files(tmp_path, text):
     path = tmp_path / "settings.yaml"
     path.write_text(text, encoding="utf-8")

@@ -149,7 +149,7 @@ def test_designed_gains_meet_the_damping_and_margin_targets(name):
     for report in setup.reports:
         assert report.gain_margin >= cd.GAIN_MARGIN
         assert report.platform_damping >= cd.PLATFORM_DAMPING and report.other_damping >= cd.OTHER_DAMPING
-    assert len(set(setup.config.kp)) == 1 and len(setup.config.kp) == robot.n_cables  # one gain per cable
+    assert len(set(setup.config.pid.kp)) == 1 and len(setup.config.pid.kp) == robot.n_cables  # one gain per cable
 
 
 def test_the_seed_robots_yaw_is_a_mode_no_cable_controller_damps():
@@ -163,14 +163,14 @@ def test_the_seed_robots_yaw_is_a_mode_no_cable_controller_damps():
 
 
 def test_hand_written_unstable_gains_are_refused_with_one_line_and_tune_designs_ones_that_pass(tmp_path):
-    naive = SimulationConfig(kp=1.5, ki=30.0, kd=0.004)
+    naive = SimulationConfig(pid={"kp": 1.5, "ki": 30.0, "kd": 0.004})
     with pytest.raises(ConfigError, match=r"unstable at pose .* cdpr-drake tune --robot seed") as error:
         build_diagram(SEED, default_trajectory(SEED), naive)
     assert "\n" not in str(error.value)
     out = tmp_path / "tuned.yaml"
     tune_job(SEED, default_trajectory(SEED), "task", naive, str(out))
     tuned = load_config(str(out))
-    assert len(tuned.kp) == SEED.n_cables
+    assert len(tuned.pid.kp) == SEED.n_cables
     setup = checked_loop(SEED, tuned, SEED.home_pose[None])
     assert setup.worst.gain_margin >= cd.GAIN_MARGIN
 
@@ -186,8 +186,8 @@ def test_a_cable_step_the_modes_make_unstable_is_refused_naming_the_largest_stab
 
 
 def test_per_cable_gains_of_the_wrong_count_are_named():
-    with pytest.raises(ConfigError, match="field 'kp': 3 gains for a robot of 8 cables"):
-        checked_loop(SEED, SimulationConfig(kp=[0.1, 0.2, 0.3]), SEED.home_pose[None])
+    with pytest.raises(ConfigError, match="field 'pid.kp': 3 gains for a robot of 8 cables"):
+        checked_loop(SEED, SimulationConfig(pid={"kp": [0.1, 0.2, 0.3]}), SEED.home_pose[None])
 
 
 # ---------------------------------------------------- the computed-torque system

@@ -89,7 +89,7 @@ def test_the_station_alone_lists_its_ports_and_holds_on_fixed_torques():
 
 def test_a_users_controller_wired_by_hand_and_by_build_diagram_gives_the_same_log(move):
     default = build_diagram(SEED, move)
-    kp, kd = (np.asarray(default.config.per_cable(k)) for k in ("kp", "kd"))  # the designed PID's, no integral
+    kp, kd = (np.asarray(default.config.per_cable(k)) for k in ("pid.kp", "pid.kd"))  # the designed PID's, no integral
     # by hand: reference -> the user's PD -> station
     builder = DiagramBuilder()
     reference = builder.AddSystem(make_reference(move, "task", default.feedforward))
@@ -100,7 +100,7 @@ def test_a_users_controller_wired_by_hand_and_by_build_diagram_gives_the_same_lo
     builder.Connect(station.GetOutputPort("measured_spool_state"), pd.GetInputPort("measured_spool_state"))
     builder.Connect(pd.get_output_port(), station.GetInputPort("spool_torque"))
     builder.Connect(reference.GetOutputPort("feedforward_tensions"), station.GetInputPort("feedforward_tensions"))
-    logger = LogVectorOutput(station.GetOutputPort("plant_state"), builder, default.config.log_period)
+    logger = LogVectorOutput(station.GetOutputPort("plant_state"), builder, default.config.logging.log_period)
     simulator = simulator_for(builder.Build(), default.config)
     for k in range(1, 51):  # the stops run() makes (its 50 progress chunks)
         simulator.AdvanceTo(1.5 * k / 50)
@@ -182,7 +182,7 @@ def test_a_scenario_file_loads_typed_and_refuses_what_is_wrong(tmp_path):
     scenario = load_scenario(str(EXAMPLES / "scenario_paper.yaml"))
     assert scenario.robot == "seed"
     assert scenario.waypoints == str(EXAMPLES / "waypoints_paper.yaml")  # relative to the scenario's folder
-    assert scenario.config().encoder_noise == 1.0e-4
+    assert scenario.config().encoders.noise == 1.0e-4
     assert [f.spec() for f in scenario.faults] == ["encoder_noise:top_pp:3.0:0.003"]
     assert scenario.hardware.enabled is False
     for text, match in (
@@ -260,7 +260,7 @@ def make(robot, config):
     from cdpr_drake.kinematics import inverse_kinematics
 
     theta0 = rest_state(robot, robot.home_pose, config.tension_margin, inverse_kinematics(robot, robot.home_pose))
-    return Hold(robot, theta0, np.asarray(config.per_cable("kp")), np.asarray(config.per_cable("kd")))
+    return Hold(robot, theta0, np.asarray(config.per_cable("pid.kp")), np.asarray(config.per_cable("pid.kd")))
 
 
 def broken(robot, config):

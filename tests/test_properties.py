@@ -186,7 +186,7 @@ def test_malformed_caspr_files_give_a_clean_error(tmp_path, caspr_dir, which):
 def test_malformed_simulation_configs_give_a_clean_error(tmp_path):
     from cdpr_drake.jobs.simulate import load_settings
 
-    text = "kp: 0.5\nki: 5.0\nkd: 0.002\nintegrator: semi_explicit_euler\nencoder_counts: 4096\n"
+    text = "pid: {kp: 0.5, ki: 5.0, kd: 0.002}\nintegrator: semi_explicit_euler\nencoders:\n  counts: 4096\n"
     path = tmp_path / "config.yaml"
     for mutated in _mutations(text, np.random.default_rng(9), 150):
         path.write_text(mutated)

@@ -19,7 +19,7 @@ from cdpr_drake.diagrams.hardware import INTERFACE_OUTPUTS
 from cdpr_drake.diagrams.stability import loop_stability
 from cdpr_drake.diagrams.station import STATION_OUTPUTS
 from cdpr_drake.planning.trajectories import Waypoint, cable_space_cubic, default_trajectory, task_space_path
-from cdpr_drake.settings.simulation import ConfigError, SimulationConfig
+from cdpr_drake.settings.simulation import ConfigError, SimulationConfig, with_settings
 from cdpr_drake.statics import tension_distribution
 
 SEED = CableRobot.preset("seed")
@@ -98,7 +98,7 @@ def test_static_hang_matches_the_tension_distribution():
 
 
 def test_free_platform_conserves_momentum_while_cables_are_slack():
-    config = SimulationConfig(kp=0.0, ki=0.0, kd=0.0, feedforward=False)
+    config = SimulationConfig(feedforward=False, pid={"kp": 0.0, "ki": 0.0, "kd": 0.0})
     station = build_diagram(SEED, default_trajectory(SEED, duration=0.5), config)
     station.plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     simulator = make_simulator(station)
@@ -157,7 +157,7 @@ def test_the_papers_cable_space_cubic_goes_slack_and_the_task_space_line_does_no
 def test_default_gains_have_a_gain_margin_and_the_naive_ones_are_unstable():
     stable = loop_stability(SEED)
     assert stable.spectral_radius < 1 and stable.gain_margin > 2
-    naive = loop_stability(SEED, SimulationConfig(kp=1.5, ki=30.0, kd=0.004))
+    naive = loop_stability(SEED, SimulationConfig(pid={"kp": 1.5, "ki": 30.0, "kd": 0.004}))
     assert naive.spectral_radius > 1
 
 
@@ -185,7 +185,7 @@ def test_bad_config_is_rejected():
     with pytest.raises(ConfigError, match="integrator"):
         SimulationConfig(integrator="leapfrog")
     with pytest.raises(ConfigError, match="kp"):
-        SimulationConfig(kp=-1.0)
+        SimulationConfig(pid={"kp": -1.0})
 
 
 def test_cli_simulate_writes_metrics_plots_and_recording(tmp_path):
@@ -241,7 +241,7 @@ def test_random_simulation_repeats_bit_for_bit_for_a_seed_and_differs_across_see
     from pydrake.common import RandomGenerator
     from pydrake.systems.analysis import RandomSimulation
 
-    config = SimulationConfig(encoder_noise=2e-3)
+    config = SimulationConfig(encoders={"noise": 2e-3})
     station = build_diagram(SEED, default_trajectory(SEED, duration=0.2, hold=0.05), config)
     port = station.output_port("platform_pose")
 
@@ -281,7 +281,7 @@ def test_only_the_symplectic_fixed_step_integrator_is_offered():
 def test_an_uncertain_cable_stiffness_is_drawn_once_per_run_by_the_seed():
     from pydrake.common import RandomGenerator
 
-    config = SimulationConfig(ea_uncertainty=0.2)
+    config = SimulationConfig(plant={"ea_uncertainty": 0.2})
     # 0.4 s for the 0.25 m move: at 0.2 s (3.7 g) the designed loop lets a cable dip to 0 even without the draw
     station = build_diagram(SEED, default_trajectory(SEED, duration=0.4, hold=0.05), config)
 
@@ -295,7 +295,7 @@ def test_an_uncertain_cable_stiffness_is_drawn_once_per_run_by_the_seed():
 
     a, b, c = drawn(3), drawn(3), drawn(4)
     assert np.array_equal(a, b) and not np.allclose(a, c)
-    nominal = SEED.cable_EA * (1 + config.ea_error)
+    nominal = SEED.cable_EA * (1 + config.plant.ea_error)
     assert np.all(a != nominal) and np.all(np.abs(a / nominal - 1) < 1.0)  # a 20% spread about the plant's EA
     log = run(station)  # the run's own draw (the default seed's); the log's tensions are the drawn cables'
     exact = run(build_diagram(SEED, default_trajectory(SEED, duration=0.4, hold=0.05)))
@@ -387,7 +387,7 @@ def test_a_windowed_loop_is_designed_at_the_whole_plans_poses():
     trajectory = default_trajectory(robot, duration=3.0, hold=0.5)
     windowed = build_diagram(robot, trajectory, t_final=0.5)
     whole = build_diagram(robot, trajectory)
-    assert windowed.config.kp == whole.config.kp and windowed.config.kd == whole.config.kd
+    assert windowed.config.pid.kp == whole.config.pid.kp and windowed.config.pid.kd == whole.config.pid.kd
     a, b = run(windowed), run(whole, t_final=0.5)
     assert np.array_equal(a.actual_pose, b.actual_pose) and np.array_equal(a.torques, b.torques)
 
@@ -402,18 +402,21 @@ def test_the_precomputed_ik_is_refused_with_faults():
 
 # ------------------------------------- events between cable steps (issue 43, item 4)
 @pytest.mark.parametrize(
-    ("name", "value"), [("log_period", 1e-4), ("log_period", 2.5e-3), ("estimator_period", 1.5e-3)]
+    ("name", "value"), [("logging.log_period", 1e-4), ("logging.log_period", 2.5e-3), ("estimator_period", 1.5e-3)]
 )
 def test_an_event_period_between_cable_steps_is_refused_before_the_run(name, value):
     """A log every 0.1 ms against the 1 ms step split every plant step: 0.18 m of error, NaN with drawing."""
     with pytest.raises(ConfigError, match=f"field '{name}': .* is not a whole multiple of the cable step 0.001 s"):
-        build_diagram(SEED, default_trajectory(SEED, duration=0.5, hold=0.1), SimulationConfig(**{name: value}))
+        config = with_settings(SimulationConfig(), {name: value})
+        build_diagram(SEED, default_trajectory(SEED, duration=0.5, hold=0.1), config)
 
 
 def test_the_drawing_period_is_a_whole_number_of_cable_steps():
-    config = SimulationConfig(time_step=1e-3, visual_fps=30.0)
+    config = SimulationConfig(time_step=1e-3, logging={"visual_fps": 30.0})
     assert config.drawing_period() == pytest.approx(0.033, abs=1e-15)
-    assert SimulationConfig(time_step=1e-2, control_period=1e-2, visual_fps=1000.0).drawing_period() == 1e-2
-    assert SimulationConfig(time_step=2.5e-4, control_period=1e-3, visual_fps=10.0).drawing_period() == pytest.approx(
-        0.1
+    assert (
+        SimulationConfig(time_step=1e-2, control_period=1e-2, logging={"visual_fps": 1000.0}).drawing_period() == 1e-2
     )
+    assert SimulationConfig(
+        time_step=2.5e-4, control_period=1e-3, logging={"visual_fps": 10.0}
+    ).drawing_period() == pytest.approx(0.1)

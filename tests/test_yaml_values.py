@@ -116,7 +116,7 @@ def test_a_form_read_as_a_string_is_refused_where_a_number_belongs(tmp_path, tex
     with pytest.raises(CdprError, match="mass"):
         CableRobot.load(str(robot))
     settings = tmp_path / "settings.yaml"
-    settings.write_text(f"ea_error: {text}\nfeedforward: {text}\n", encoding="utf-8")
+    settings.write_text(f"plant:\n  ea_error: {text}\nfeedforward: {text}\n", encoding="utf-8")
     with pytest.raises(ConfigError, match="ea_error"):
         load_config(str(settings))
     waypoints = tmp_path / "waypoints.yaml"

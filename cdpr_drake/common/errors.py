@@ -68,3 +68,8 @@ class HostError(CdprError, ValueError):
 
 class ArgumentError(CdprError, TypeError):
     """A public function was given the wrong kind of object (None or a name where a robot belongs)."""
+
+
+class SettingsRenamedWarning(FutureWarning):
+    """A setting given by an earlier release's name (a flat key such as ``ea_error``, now ``plant.ea_error``):
+    it still works for one release. A FutureWarning, so that a script's or a settings file's user sees it."""

@@ -73,8 +73,10 @@ class TaskGains:
     def from_config(config) -> TaskGains:
         """The gains of a resolved config: ct_frequency_hz, ct_damping, ct_regularization, and kp, kd as the
         inner PD."""
-        omega = 2 * math.pi * float(config.ct_frequency_hz)
-        return TaskGains.from_frequency(omega, config.ct_damping, config.kp, config.kd, config.ct_regularization)
+        omega = 2 * math.pi * float(config.computed_torque.frequency_hz)
+        return TaskGains.from_frequency(
+            omega, config.computed_torque.damping, config.pid.kp, config.pid.kd, config.computed_torque.regularization
+        )
 
 
 def error_map(
@@ -123,13 +125,13 @@ def natural_frequency(
     radius at the first pose.
     """
     poses = np.atleast_2d(np.asarray(poses, float))
-    plants = linear_plants(robot, poses, 1.0 + config.ea_error, tensions)
+    plants = linear_plants(robot, poses, 1.0 + config.plant.ea_error, tensions)
     systems = [discretize(p, config.time_step, config.control_period) for p in plants]
     omegas = [float(w) for w in np.geomspace(0.1 * math.pi / config.control_period, 2 * math.pi * 0.05, 24)]
     candidates = [(w, lam) for w in omegas for lam in REGULARIZATIONS]
 
     def worst(omega: float, lam: float, k: slice) -> float:
-        gains = TaskGains.from_frequency(omega, config.ct_damping, inner_kp, inner_kd, lam)
+        gains = TaskGains.from_frequency(omega, config.computed_torque.damping, inner_kp, inner_kd, lam)
         out = float("inf")
         for plant, system, pose in zip(plants[k], systems[k], poses[k], strict=True):
             margin_ok, d_p, d_o = loop_metrics(plant, system, computed_torque_gains(robot, pose, gains), config)

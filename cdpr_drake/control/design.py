@@ -350,7 +350,7 @@ def _modes(M: np.ndarray, plant: LinearPlant, period: float) -> tuple[tuple[Mode
 
 
 def _radius(Phi, Gamma, gains: LoopGains, config) -> float:
-    M = closed_loop(Phi, Gamma, gains, config.control_period, config.velocity_filter_hz)
+    M = closed_loop(Phi, Gamma, gains, config.control_period, config.encoders.velocity_filter_hz)
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
@@ -378,7 +378,7 @@ def _gain_margin(Phi, Gamma, gains: LoopGains, config, rho: float) -> float:
 def analyse(plant: LinearPlant, gains: LoopGains, config, margin: bool = True) -> LoopReport:
     """The :class:`LoopReport` of ``gains`` on ``plant`` with the settings' periods and filter."""
     Phi, Gamma = discretize(plant, config.time_step, config.control_period)
-    M = closed_loop(Phi, Gamma, gains, config.control_period, config.velocity_filter_hz)
+    M = closed_loop(Phi, Gamma, gains, config.control_period, config.encoders.velocity_filter_hz)
     rho = float(np.max(np.abs(np.linalg.eigvals(M))))
     platform, other = _modes(M, plant, config.control_period)
     gm = _gain_margin(Phi, Gamma, gains, config, rho) if margin else float("nan")
@@ -421,7 +421,7 @@ DESIGN_DAMPINGS = (0.7, 1.0, 1.5, 2.2, 3.3, 5.0, 7.5, 11.0, 16.0, 24.0)
 def loop_metrics(plant: LinearPlant, system, gains: LoopGains, config) -> tuple[bool, float, float]:
     """(stable with every gain doubled, least platform damping, least other damping) of one candidate."""
     Phi, Gamma = system
-    M = closed_loop(Phi, Gamma, gains, config.control_period, config.velocity_filter_hz)
+    M = closed_loop(Phi, Gamma, gains, config.control_period, config.encoders.velocity_filter_hz)
     if float(np.max(np.abs(np.linalg.eigvals(M)))) >= 1.0:
         return False, 0.0, 0.0
     margin_ok = _radius(Phi, Gamma, gains.scaled(GAIN_MARGIN), config) < 1.0
@@ -448,7 +448,7 @@ def design_pid(robot: CableRobot, config, poses: np.ndarray, tensions: np.ndarra
     (damping a mode no candidate can damp would cost the stiffness that
     tracking needs); ``met`` is then False and the reports say by how much.
     """
-    plants = linear_plants(robot, poses, 1.0 + config.ea_error, tensions)
+    plants = linear_plants(robot, poses, 1.0 + config.plant.ea_error, tensions)
     systems = [discretize(p, config.time_step, config.control_period) for p in plants]
     top = 0.2 * math.pi / config.control_period
     candidates = [(float(w), zeta) for w in np.geomspace(math.pi, top, 28)[::-1] for zeta in DESIGN_DAMPINGS]
@@ -490,7 +490,7 @@ def check_loop(
     robot: CableRobot, config, gains: LoopGains, poses: np.ndarray, tensions: np.ndarray | None = None
 ) -> tuple[LoopReport, ...]:
     """The :class:`LoopReport` of ``gains`` at every pose of ``poses`` (K, 6) (with ``tensions`` (K, n))."""
-    return tuple(analyse(p, gains, config) for p in linear_plants(robot, poses, 1.0 + config.ea_error, tensions))
+    return tuple(analyse(p, gains, config) for p in linear_plants(robot, poses, 1.0 + config.plant.ea_error, tensions))
 
 
 def linear_plants(

@@ -83,8 +83,8 @@ def simulate_build(
     :func:`~cdpr_drake.diagrams.loop.make_simulator`; without one they keep their defaults.
     ``controller``: a user's controller System, or its factory (:func:`~cdpr_drake.diagrams.loop.build_diagram`)."""
     config = config or default_settings(robot, build=True)
-    if meshcat is not None and config.visual_fps > BUILD_VISUAL_FPS:
-        config = config.replace(visual_fps=BUILD_VISUAL_FPS)
+    if meshcat is not None and config.logging.visual_fps > BUILD_VISUAL_FPS:
+        config = config.replace(logging=config.logging.replace(visual_fps=BUILD_VISUAL_FPS))
     wall0 = time.perf_counter()
     plan = sequence.plan
     station = build_diagram(

@@ -131,7 +131,7 @@ def _start_angles(robot: CableRobot, config: SimulationConfig, theta0: np.ndarra
 def _add_pid(b: DiagramBuilder, robot: CableRobot, config: SimulationConfig, theta0, sat) -> System:
     """The PID + feed-forward into ``sat``, its measured and feed-forward inputs exported; returns its input
     multiplexer, whose port 0 (the desired spool state) the caller connects."""
-    kp, ki, kd = (np.asarray(config.per_cable(k), float) for k in ("kp", "ki", "kd"))
+    kp, ki, kd = (np.asarray(config.per_cable(f"pid.{k}"), float) for k in ("kp", "ki", "kd"))
     theta0 = _start_angles(robot, config, theta0)
     mux, pid = add_discrete_pid(b, kp, ki, kd, config.control_period, theta0)
     b.Connect(pid.get_output_port(), sat.get_input_port())

@@ -364,7 +364,7 @@ def _assemble(
         logger.set_name(f"log_{name}")
         return logger
 
-    period = config.log_period
+    period = config.logging.log_period
 
     def station_log(name: str, period: float) -> VectorLogSink | None:
         return log(name, station.GetOutputPort(name), period) if station.HasOutputPort(name) else None
@@ -477,7 +477,7 @@ def build_diagram(
 
     Args:
         robot: the nominal robot (the controller's model). The plant's cables are
-            (1 + config.ea_error) times stiffer and its spools have Coulomb friction.
+            (1 + config.plant.ea_error) times stiffer and its spools have Coulomb friction.
         trajectory: task space (6 rows, [p; rpy]) or cable space (n rows).
         config: simulation settings (defaults: :class:`SimulationConfig`).
         space: "task" or "cable"; told from the rows when None.
@@ -526,7 +526,7 @@ def build_diagram(
     loop_setup = _resolved_loop(robot, config, poses, controller)
     config = loop_setup.config
     controller = _made(controller, robot, config)
-    check_cable_models(robot, config.cable_model, config.nominal_cable_model)
+    check_cable_models(robot, config.plant.cable_model, config.nominal_cable_model)
     ff = plan_feedforward(
         robot,
         trajectory,
@@ -536,7 +536,7 @@ def build_diagram(
         payload_mass=payload_mass,
         tension_margin=config.number("tension_margin"),
         nominal=config.nominal_cable_model,
-        coulomb=config.coulomb_friction,
+        coulomb=config.plant.coulomb_friction,
     )
     L_ref = home_lengths(robot)
     pose0, theta0 = start_state(robot, trajectory, space, ff, L_ref)

@@ -47,7 +47,7 @@ def loop_stability(
     setup = resolve_loop(robot, config, pose[None])
     report = setup.reports[0]
     mode = report.least_damped
-    wn = np.sort(np.abs(np.linalg.eigvals(linearize(robot, pose, 1.0 + config.ea_error).A)))
+    wn = np.sort(np.abs(np.linalg.eigvals(linearize(robot, pose, 1.0 + config.plant.ea_error).A)))
     return LoopStability(
         report.spectral_radius,
         report.gain_margin,

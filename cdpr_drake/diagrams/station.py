@@ -41,7 +41,7 @@ from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
 from cdpr_drake.settings.fault_schedule import FaultSchedule
 from cdpr_drake.settings.resolution import resolve_loop
-from cdpr_drake.settings.simulation import SimulationConfig, default_settings
+from cdpr_drake.settings.simulation import ResolvedConfig, SimulationConfig, default_settings
 from cdpr_drake.systems import CableVisualizer, ForwardKinematicsEstimator, Winches
 from cdpr_drake.systems.platform_pose import PlatformPose
 from cdpr_drake.views.meshcat_scene import frame_the_robot
@@ -71,10 +71,12 @@ STATION_OUTPUTS = {
 """The station's output ports (the simulation's; the hardware interface has the measured ones)."""
 
 
-def station_settings(robot: CableRobot, config: SimulationConfig | None, pose: np.ndarray) -> SimulationConfig:
-    """``config`` with the "auto" settings the station needs (cable step, encoders, margin) resolved at ``pose``."""
+def station_settings(robot: CableRobot, config: SimulationConfig | None, pose: np.ndarray) -> ResolvedConfig:
+    """``config`` resolved: as given when it already is (a loop resolved it at its plan's poses), else its
+    "auto" settings resolved at ``pose``, the start of a run without a plan (a bare station, teleoperation,
+    the hardware interface)."""
     config = config or default_settings(robot)
-    if "auto" in (config.time_step, config.encoder_counts, config.tension_margin):
+    if not isinstance(config, ResolvedConfig):
         config = resolve_loop(robot, config, np.asarray(pose, float)[None]).config
     return config
 
@@ -125,8 +127,8 @@ def make_station(
     """The robot as the Diagram ``cdpr_station`` (see the module docstring and :data:`STATION_OUTPUTS`).
 
     Args:
-        robot: the robot; the plant's cables are (1 + config.ea_error) times stiffer than its EA and its
-            spools have Coulomb friction when config.coulomb_friction.
+        robot: the robot; the plant's cables are (1 + config.plant.ea_error) times stiffer than its EA and its
+            spools have Coulomb friction when config.plant.coulomb_friction.
         config: simulation settings; its "auto" settings are resolved at the start pose.
         pose0: (6,) the platform's default pose (default: the robot's home pose).
         theta0: (n,) the spools' default angles (rad), zero at the home pose's unstretched lengths (default:
@@ -143,14 +145,16 @@ def make_station(
     L_ref = home_lengths(robot)
     if theta0 is None:
         theta0 = rest_state(robot, pose0, float(config.tension_margin), L_ref)
-    plant_cable_law(config.cable_model).check(robot)
+    plant_cable_law(config.plant.cable_model).check(robot)
     n = robot.n_cables
     builder = DiagramBuilder()
     real = robot.replace(mass=robot.mass + payload_mass) if payload_mass else robot
     margin = float(config.tension_margin)
     f_rest = static_tensions(robot, pose0[None], margin)[0]  # the estimator's default stretch
     f_hold = static_tensions(real, pose0[None], margin)[0] if payload_mass else f_rest  # the drivers' default
-    real_winches = WinchModel.from_robot(real, L_ref, ea_scale=1.0 + config.ea_error, coulomb=config.coulomb_friction)
+    real_winches = WinchModel.from_robot(
+        real, L_ref, ea_scale=1.0 + config.plant.ea_error, coulomb=config.plant.coulomb_friction
+    )
     parts = add_cdpr_plant(builder, real, pose0, geometry=meshcat is not None)
     plant = parts.plant
     plant.set_name("plant")
@@ -163,14 +167,14 @@ def make_station(
             torque_limit=robot.torque_max,
             time_step=config.number("time_step"),
             control_period=config.control_period,
-            encoder_counts=int(config.number("encoder_counts")),
-            filter_hz=config.velocity_filter_hz,
+            encoder_counts=int(config.number("encoders.counts")),
+            filter_hz=config.encoders.velocity_filter_hz,
             theta0=np.asarray(theta0, float),
             x_P0=x_P0,
             faults=faults,
-            noise_rms=config.encoder_noise,
-            ea_uncertainty=config.ea_uncertainty,
-            cable_model=config.cable_model,
+            noise_rms=config.encoders.noise,
+            ea_uncertainty=config.plant.ea_uncertainty,
+            cable_model=config.plant.cable_model,
             default_torque=robot.spool_radius * f_hold,
         ),
     )

@@ -17,7 +17,6 @@ A user's function is called ``function(robot, params, seed)`` with the loaded
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import importlib.util
 import math
@@ -47,7 +46,7 @@ from cdpr_drake.planning.trajectories import default_trajectory
 from cdpr_drake.planning.waypoints import build_trajectory, load_waypoints
 from cdpr_drake.settings.fault_schedule import KINDS as FAULT_KINDS
 from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
-from cdpr_drake.settings.simulation import SimulationConfig, default_settings
+from cdpr_drake.settings.simulation import SimulationConfig, default_settings, setting_types, with_settings
 from cdpr_drake.statics.tensions import stiffness_matrix
 from cdpr_drake.statics.workspace import capacity_margin, compute_workspace, sample_poses, wrench_box
 
@@ -100,9 +99,8 @@ def _sweep_type(hint: Any) -> ParamType:
     return float if float in members else int if int in members else str
 
 
-_CONFIG_TYPES = {
-    f.name: _sweep_type(typing.get_type_hints(SimulationConfig)[f.name]) for f in dataclasses.fields(SimulationConfig)
-}
+_CONFIG_TYPES = {path: _sweep_type(hint) for path, hint in setting_types().items()}
+"""The settings a sweep varies, by path ("control_period", "plant.ea_error")."""
 ROBOT_FIELDS = (
     "mass",
     "cable_EA",
@@ -164,7 +162,7 @@ def _robot(robot_name: str, params: dict) -> CableRobot:
 
 def _config(robot: CableRobot, params: dict, base: SimulationConfig | None = None) -> SimulationConfig:
     changes = {k: v for k, v in params.items() if k in _CONFIG_TYPES}
-    return (base or default_settings(robot)).replace(**changes)
+    return with_settings(base or default_settings(robot), changes, "sweep")
 
 
 def _fault(robot: CableRobot, params: dict) -> FaultSchedule | None:

@@ -26,7 +26,6 @@ spec file's folder.
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import json
 import math
@@ -41,7 +40,7 @@ from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import ConfigError, ExperimentError
 from cdpr_drake.experiments.kinds import BUILT_IN, JobKind, job_kind
 from cdpr_drake.model.presets import PRESETS
-from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.settings.simulation import FLAT_KEYS, SimulationConfig, renamed_key, setting_paths, with_settings
 
 DISTRIBUTIONS = {
     "uniform": "[low, high]: uniform between the two",
@@ -218,6 +217,15 @@ def _spec(data: Any, folder: str, default_name: str, source: str) -> SweepSpec:
     for where, block in (("vary", vary), ("fixed", fixed_in)):
         if not isinstance(block, dict) or not all(isinstance(k, str) for k in block):
             raise E(f"field '{where}': expected a mapping of parameter names, got {input_checks.short(block)}")
+    if kind.parameters is not None:  # an earlier release's flat setting names, warned naming the file
+        renamed = []
+        for where, block in (("vary", vary), ("fixed", fixed_in)):
+            new = {renamed_key(k, source, 4): v for k, v in block.items()}
+            if len(new) < len(block):
+                twice = next(k for k in block if k in FLAT_KEYS and FLAT_KEYS[k] in block)
+                raise E(f"{where}: '{twice}' and '{FLAT_KEYS[twice]}' are one setting, given twice")
+            renamed.append(new)
+        vary, fixed_in = renamed
     both = sorted(set(vary) & set(fixed_in))
     if both:
         raise E(f"parameter '{both[0]}' is both varied and fixed")
@@ -316,17 +324,18 @@ def _value(pname: str, value: Any, kind: JobKind, folder: str, where: str) -> An
     text = input_checks.string(value, where, E, 300)
     if pname in _CHOICE_SETTINGS:  # a controller, a cable law: refused here with the choices, not in a run
         try:
-            changes: dict[str, Any] = {pname: text}
-            SimulationConfig(**changes)
+            with_settings(SimulationConfig(), {pname: text})
         except ConfigError as e:
             raise E(f"{where}: {e}") from None
     return text
 
 
 _CHOICE_SETTINGS = {
-    f.name for f in dataclasses.fields(SimulationConfig) if isinstance(f.default, str) and f.default != "auto"
+    path
+    for path in setting_paths()
+    if isinstance(SimulationConfig().get(path), str) and SimulationConfig().get(path) != "auto"
 }
-"""The settings that name one of a set (controller, cable_model, nominal_cable_model, ik, integrator)."""
+"""The settings that name one of a set (controller, plant.cable_model, nominal_cable_model, ik, integrator)."""
 
 
 def _axis(pname: str, values: list, kind: JobKind, folder: str) -> tuple:

@@ -152,7 +152,7 @@ def _write_results(
     report["simulation_wall_seconds"] = result.wall_seconds
     report["planned_tension_range_n"] = [check.min_tension, check.max_tension]
     report["planned_with_cable_model"] = config.nominal_cable_model
-    report["simulated_with_cable_model"] = config.cable_model
+    report["simulated_with_cable_model"] = config.plant.cable_model
     report["carried_brick_min_clearance_m"] = check.min_carried_clearance
     report["targets"] = build_targets(report, robot)
     report["violations"] = limit_violations(report["slack_events"], report["max_tension_n"], robot)

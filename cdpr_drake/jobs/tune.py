@@ -8,7 +8,6 @@ exactly the loop that was checked.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import yaml
@@ -20,12 +19,13 @@ from cdpr_drake.diagrams.loop import plan_poses
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.controllers import controller_variant
 from cdpr_drake.settings.resolution import ResolvedLoop, check_poses, checked_loop
-from cdpr_drake.settings.simulation import AUTO, SimulationConfig
+from cdpr_drake.settings.simulation import AUTO, SimulationConfig, setting_paths, with_settings
 
 
-def _designed(name: str) -> bool:
-    """Whether the setting ``name`` is designed by default ("auto")."""
-    return any(f.name == name and f.default == AUTO for f in dataclasses.fields(SimulationConfig))
+def _designed(path: str) -> bool:
+    """Whether the setting at ``path`` is designed by default ("auto"); a path that names no setting is not
+    (the design's check names it)."""
+    return path in setting_paths() and SimulationConfig().get(path) == AUTO
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ def tune_job(
     frequency) are designed anew; the other settings are kept.
     """
     variant = controller_variant(config.controller)
-    config = config.replace(time_step=AUTO, **{name: AUTO for name in variant.fields if _designed(name)})
+    config = with_settings(config, {"time_step": AUTO, **{path: AUTO for path in variant.fields if _designed(path)}})
     setup = checked_loop(robot, config, check_poses(robot, plan_poses(robot, trajectory, space)))
     c = setup.config
     # Its Diagram built once, as a run builds it: a builder that fails, or a plan of a space it does not

@@ -73,8 +73,9 @@ class ControllerVariant:
             a built-in's name ("pid"), and a controller of your own by its import path
             (``package.module:NAME``): that path is its key in the registry and in messages.
         summary: one line for the docs' table and the command line's help.
-        fields: the settings fields (:class:`cdpr_drake.settings.simulation.SimulationConfig`) it reads
-            beyond the loop's common ones; ``tune`` designs them anew and writes them.
+        fields: the settings it reads beyond the loop's common ones, by path in
+            :class:`cdpr_drake.settings.simulation.SimulationConfig` ("pid.kp", "computed_torque.damping");
+            ``tune`` designs them anew and writes them.
         design: its gains designed (where "auto") and its loop checked (:data:`DesignFunction`). Settings
             the user gave as numbers are kept as given (``tune`` writes the designed ones back as numbers,
             and ``simulate --config`` hands them to the design again).
@@ -97,16 +98,18 @@ class ControllerVariant:
     describe: Callable[[Any, PidDesign | None], list[str]] | None = None
 
     def gains_of(self, config) -> dict:
-        """Its resolved settings (``metrics.json``'s ``gains``, ``tune``'s file): one list per cable for the
-        per-cable gains, one number otherwise."""
+        """Its resolved settings by group (``metrics.json``'s ``gains``, ``tune``'s file: ``{"pid": {"kp":
+        [...]}}``): one list per cable for the per-cable gains, one number otherwise."""
         out: dict = {}
-        for name in self.fields:
-            value = getattr(config, name)
-            out[name] = [float(v) for v in np.atleast_1d(value)] if name in PER_CABLE else value
+        for path in self.fields:
+            value = config.get(path)
+            group, _, name = path.rpartition(".")
+            target = out.setdefault(group, {}) if group else out
+            target[name] = [float(v) for v in np.atleast_1d(value)] if path in PER_CABLE else value
         return out
 
 
-PER_CABLE = ("kp", "ki", "kd")
+PER_CABLE = ("pid.kp", "pid.ki", "pid.kd")
 """The settings that are one value per cable once resolved."""
 
 
@@ -123,14 +126,15 @@ def per_cable(value, designed: np.ndarray, name: str, n: int) -> np.ndarray:
 def design_pid_loop(robot: CableRobot, config: Any, poses: np.ndarray, tensions: np.ndarray) -> ControllerDesign:
     """The PID's gains (designed by :func:`cdpr_drake.control.design.design_pid` where "auto") and its loop."""
     n = robot.n_cables
-    given = (config.kp, config.ki, config.kd)
+    given = (config.pid.kp, config.pid.ki, config.pid.kd)
     design = design_pid(robot, config, poses, tensions) if AUTO in given else None
     kp, ki, kd = (
-        per_cable(getattr(config, name), getattr(design.gains, name) if design else np.zeros(n), name, n)
-        for name in PER_CABLE
+        per_cable(config.get(path), getattr(design.gains, path[4:]) if design else np.zeros(n), path, n)
+        for path in PER_CABLE
     )
     try:
-        config = config.replace(kp=tuple(kp.tolist()), ki=tuple(ki.tolist()), kd=tuple(kd.tolist()))
+        gains = config.pid.replace(kp=tuple(kp.tolist()), ki=tuple(ki.tolist()), kd=tuple(kd.tolist()))
+        config = config.replace(pid=gains)
     except ConfigError as e:
         if design is None:
             raise
@@ -150,35 +154,39 @@ def design_computed_torque_loop(robot: CableRobot, config, poses: np.ndarray, te
     natural frequency where "auto" (:func:`cdpr_drake.control.computed_torque.natural_frequency`, which also
     sets ct_regularization), and its loop, linearised at each pose."""
     pid = design_pid_loop(robot, config, poses, tensions)
-    config = pid.config.replace(ki=tuple(0.0 for _ in range(robot.n_cables)))
-    if config.ct_frequency_hz == AUTO:
-        omega, lam = natural_frequency(robot, config, poses, np.asarray(config.kp), np.asarray(config.kd), tensions)
-        config = config.replace(ct_frequency_hz=omega / (2 * np.pi), ct_regularization=lam)
+    config = pid.config.replace(pid=pid.config.pid.replace(ki=tuple(0.0 for _ in range(robot.n_cables))))
+    if config.computed_torque.frequency_hz == AUTO:
+        omega, lam = natural_frequency(
+            robot, config, poses, np.asarray(config.pid.kp), np.asarray(config.pid.kd), tensions
+        )
+        ct = config.computed_torque.replace(frequency_hz=omega / (2 * np.pi), regularization=lam)
+        config = config.replace(computed_torque=ct)
     task = TaskGains.from_config(config)
     gains_at = [computed_torque_gains(robot, pose, task) for pose in poses]
-    plants = linear_plants(robot, poses, 1.0 + config.ea_error, tensions)
+    plants = linear_plants(robot, poses, 1.0 + config.plant.ea_error, tensions)
     reports = tuple(analyse(p, g, config) for p, g in zip(plants, gains_at, strict=True))
     return ControllerDesign(config, gains_at[0], reports, pid.design)
 
 
 def _describe_pid(config, design: PidDesign | None) -> list[str]:
     lines = []
-    for name in PER_CABLE:
-        values = np.asarray(getattr(config, name))
-        lines.append(f"  {name}: {values.min():.4g} .. {values.max():.4g} (one per cable)")
+    for path in PER_CABLE:
+        values = np.asarray(config.get(path))
+        lines.append(f"  {path}: {values.min():.4g} .. {values.max():.4g} (one per cable)")
     if design is not None:
         lines.append(f"  servo bandwidth {design.bandwidth / (2 * np.pi):.2f} Hz, damping {design.damping:g}")
     return lines
 
 
 def _describe_computed_torque(config, design: PidDesign | None) -> list[str]:
-    return [f"  natural frequency {float(config.ct_frequency_hz):.3g} Hz, damping ratio {config.ct_damping:g}"]
+    ct = config.computed_torque
+    return [f"  natural frequency {float(ct.frequency_hz):.3g} Hz, damping ratio {ct.damping:g}"]
 
 
 PID = ControllerVariant(
     name="pid",
     summary="the paper's cable-space PID on the spool angles, with the planned tensions' feed-forward",
-    fields=("kp", "ki", "kd"),
+    fields=PER_CABLE,
     design=design_pid_loop,
     builder="cdpr_drake.diagrams.controllers:make_pid_controller",
     precomputed_ik=True,
@@ -187,7 +195,13 @@ PID = ControllerVariant(
 COMPUTED_TORQUE = ControllerVariant(
     name="computed_torque",
     summary="a task-space PD through the platform's inertia, tensions by the tension distribution (task space)",
-    fields=("kp", "kd", "ct_frequency_hz", "ct_damping", "ct_regularization"),
+    fields=(
+        "pid.kp",
+        "pid.kd",
+        "computed_torque.frequency_hz",
+        "computed_torque.damping",
+        "computed_torque.regularization",
+    ),
     design=design_computed_torque_loop,
     builder="cdpr_drake.diagrams.controllers:make_computed_torque_controller",
     spaces=("task",),
@@ -202,7 +216,7 @@ def run_design(
     :class:`ControllerDesign`, leaves one of its fields "auto", gives no reports or no ``LoopGains`` is one
     ConfigError naming the controller (a user's design's mistake, not the package's)."""
     name = config.controller
-    unknown = [field for field in variant.fields if not hasattr(config, field)]
+    unknown = [field for field in variant.fields if not isinstance(field, str) or not _names_setting(config, field)]
     if unknown:
         raise ConfigError(f"controller {short(name)}: its fields name no setting: {', '.join(map(str, unknown))}")
     try:
@@ -215,7 +229,7 @@ def run_design(
         raise ConfigError(
             f"controller {short(name)}: its design returned {type(designed).__name__}, not a ControllerDesign"
         )
-    left = [field for field in variant.fields if isinstance(getattr(designed.config, field, None), str)]
+    left = [field for field in variant.fields if isinstance(designed.config.get(field), str)]
     if left:
         raise ConfigError(f'controller {short(name)}: its design left {", ".join(left)} unresolved ("auto")')
     if not isinstance(designed.gains, LoopGains):
@@ -225,6 +239,14 @@ def run_design(
     if not designed.reports or not all(isinstance(r, LoopReport) for r in designed.reports):
         raise ConfigError(f"controller {short(name)}: its design gave no LoopReport of the loop at the poses")
     return designed
+
+
+def _names_setting(config: Any, path: str) -> bool:
+    try:
+        config.get(path)
+    except ConfigError:
+        return False
+    return True
 
 
 _REGISTRY: dict[str, ControllerVariant] = {v.name: v for v in (PID, COMPUTED_TORQUE)}

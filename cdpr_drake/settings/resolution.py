@@ -9,7 +9,6 @@ plan's poses, refused when unstable or short of gain margin.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -29,7 +28,7 @@ from cdpr_drake.model.presets import PRESETS
 from cdpr_drake.model.robot import GRAVITY_W, CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
 from cdpr_drake.settings.controllers import controller_variant, run_design
-from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.settings.simulation import ResolvedConfig, SimulationConfig
 
 
 @dataclass(frozen=True)
@@ -38,7 +37,8 @@ class ResolvedLoop:
 
     Attributes:
         config: the settings with every "auto" replaced by its number (time_step, the gains as one
-            tuple per cable, tracking_tolerance, ct_frequency_hz).
+            tuple per cable, tracking_tolerance, computed_torque.frequency_hz): a ResolvedConfig, which
+            cannot say "auto".
         gains: the loop's linear gains on the encoders (the PID's diagonal, or the computed-torque
             controller's linearisation).
         reports: the loop at each checked pose.
@@ -47,7 +47,7 @@ class ResolvedLoop:
         design: the PID design when gains were "auto" (else None).
     """
 
-    config: SimulationConfig
+    config: ResolvedConfig
     gains: LoopGains
     reports: tuple[LoopReport, ...]
     stable_step: float
@@ -133,11 +133,11 @@ def checked_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
         state = (
             "is unstable" if not worst.stable else f"has a gain margin of {worst.gain_margin:.2f} < {REFUSE_MARGIN:g}"
         )
-        defaults = {f.name: f.default for f in dataclasses.fields(SimulationConfig)}
+        defaults = SimulationConfig()
         given = [
-            name
-            for name in controller_variant(c.controller).fields
-            if getattr(config, name, None) not in ("auto", defaults.get(name, "auto"))
+            path
+            for path in controller_variant(c.controller).fields
+            if config.get(path) not in ("auto", defaults.get(path))
         ]
         if given:  # the user's numbers: the design would choose them
             advice = (
@@ -165,7 +165,7 @@ def robot_argument(robot: CableRobot) -> str:
 def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
     """:func:`checked_loop` without the refusal of an unstable loop (a refused step still raises)."""
     poses = np.atleast_2d(np.asarray(poses, float))
-    ea_scale = 1.0 + config.ea_error
+    ea_scale = 1.0 + config.plant.ea_error
     if config.tension_margin == "auto":
         config = config.replace(tension_margin=auto_tension_margin(robot))
     tensions = static_tensions(robot, poses, float(config.tension_margin))  # the loop's equilibria
@@ -183,13 +183,13 @@ def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
             f"(the largest stable step is {stable:.3g} s; time_step: auto takes {auto:.3g} s)"
         )
     config.check_event_periods()
-    if config.encoder_counts == "auto":
-        config = config.replace(encoder_counts=auto_encoder_counts(robot, poses, tensions))
+    if config.encoders.counts == "auto":
+        config = config.replace(encoders=config.encoders.replace(counts=auto_encoder_counts(robot, poses, tensions)))
     if config.tracking_tolerance == "auto":
         config = config.replace(tracking_tolerance=tracking_tolerance(robot, config))
     designed = run_design(controller_variant(config.controller), robot, config, poses, tensions)
-    config, gains, reports, design = designed.config, designed.gains, designed.reports, designed.design
-    return ResolvedLoop(config, gains, reports, stable, poses, design)
+    gains, reports, design = designed.gains, designed.reports, designed.design
+    return ResolvedLoop(ResolvedConfig.of(designed.config), gains, reports, stable, poses, design)
 
 
 __all__ = [

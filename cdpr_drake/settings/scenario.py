@@ -3,7 +3,7 @@ hardware), loaded by Drake's ``yaml_load_typed`` into the dataclasses below, as 
 
     robot: examples/robot_minimal.yaml      # a preset name or a robot file
     waypoints: examples/waypoints_paper.yaml  # optional; default: the robot's default move
-    settings: {controller: pid, encoder_noise: 1.0e-4}   # any keys of SimulationConfig
+    settings: {controller: pid, encoders: {noise: 1.0e-4}}   # SimulationConfig's keys and groups
     faults: [{kind: cable_break, cable: top_pp, time: 1.5}]
     controller: my_package.my_module:make_controller      # optional: a user's factory(robot, config) -> System
     hardware: {enabled: true}                # the loop over LCM against the driver simulator
@@ -18,17 +18,20 @@ import dataclasses
 import math
 import os
 import typing
+import warnings
 
 from pydrake.common.yaml import yaml_load_typed
 
 from cdpr_drake.common import input_checks
-from cdpr_drake.common.errors import ConfigError
+from cdpr_drake.common.errors import ConfigError, SettingsRenamedWarning
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.waypoints import load_waypoints
 from cdpr_drake.settings.simulation import (
     SimulationConfig,
     config_from_dict,
     default_settings,
+    nested,
+    schema_values,
     settings_schema,
     typed_text,
 )
@@ -81,7 +84,8 @@ class Scenario:
 
     def config(self) -> SimulationConfig:
         """The settings as a checked :class:`SimulationConfig`."""
-        return config_from_dict(dataclasses.asdict(self.settings), "scenario settings")
+        values = self.settings if isinstance(self.settings, dict) else dataclasses.asdict(self.settings)
+        return config_from_dict(values, "scenario settings")
 
 
 _FIELDS = {f.name for f in dataclasses.fields(Scenario)}
@@ -117,8 +121,10 @@ def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationCo
     if "settings" in data and data["settings"] is None:  # "settings:" with every line under it commented out
         data = {name: value for name, value in data.items() if name != "settings"}
     settings = data.get("settings", {})
-    input_checks.mapping(settings, f"{path}: settings", ConfigError, {f.name for f in dataclasses.fields(_SETTINGS)})
-    config_from_dict(settings, f"{path}: settings")  # types and ranges as read: "false" is text, 010 is ten
+    config_from_dict(settings, f"{path}: settings")  # keys, types and ranges as read: "false" is text, 010 is ten
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SettingsRenamedWarning)  # an old flat key: warned once, just above
+        data = {**data, "settings": nested(settings, path)} if "settings" in data else data
     hints = typing.get_type_hints(Scenario)
     for name, value in data.items():
         if name != "settings":
@@ -145,7 +151,7 @@ def load_scenario(path: str, robot_settings: typing.Callable[[str], SimulationCo
     named = robot or robot_of_plan or "seed"
     base = robot_settings(named) if robot_settings else default_settings(CableRobot.load(named))
     schema = _schema()
-    defaults = schema(settings=_SETTINGS(**dataclasses.asdict(base)))
+    defaults = schema(settings=schema_values(_SETTINGS, base))
     try:
         loaded = yaml_load_typed(schema=schema, data=typed_text(data), defaults=defaults)
     except OverflowError:

@@ -1,7 +1,9 @@
-"""Simulation settings: control loop, realism of the plant, integrator and logging.
+"""Simulation settings: the control loop's, and by concern the plant's realism, the encoders, each
+controller's and the logging's (:data:`GROUPS`).
 
-A frozen dataclass, loaded from YAML by Drake's ``yaml_load_typed``
-(:func:`load_config`) and checked against physical ranges; SI units.
+Frozen dataclasses, loaded from YAML by Drake's ``yaml_load_typed``
+(:func:`load_config`) and checked against physical ranges; SI units. A user's
+:class:`SimulationConfig` may say "auto"; a run's :class:`ResolvedConfig` cannot.
 The defaults are the "realistic" robot of docs/simulation.md: the controller
 uses the nominal model while the plant's cables are 10% stiffer, its spools
 have Coulomb friction and its encoders count 4096 per spool turn.
@@ -10,10 +12,12 @@ have Coulomb friction and its encoders count 4096 per spool turn.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import numbers
 import os
 import re
 import typing
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +26,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from cdpr_drake.cables.laws import NOMINAL_CABLE_MODELS, PLANT_CABLE_LAWS
 from cdpr_drake.common import input_checks
-from cdpr_drake.common.errors import ConfigError
+from cdpr_drake.common.errors import ConfigError, SettingsRenamedWarning
 from cdpr_drake.settings.controllers import controller_variant
 
 CABLE_MODELS = tuple(PLANT_CABLE_LAWS)
@@ -46,9 +50,225 @@ then position: symplectic) is stable at the seed robot's omega h of about 1.3, w
 (its stages seeing a held force) is not."""
 
 
+def _check_ranges(group: object, prefix: str, ranges: dict[str, tuple[float, float, str]], positive=()) -> None:
+    """Each numeric field of ``group`` (a frozen settings dataclass) in its range, named ``prefix.field``."""
+    for name, (lo, hi, unit) in ranges.items():
+        value = input_checks.number(
+            getattr(group, name), f"field '{prefix}{name}'", ConfigError, lo, hi, unit, lo_open=name in positive
+        )
+        object.__setattr__(group, name, value)
+
+
+@dataclass(frozen=True)
+class PlantRealism:
+    """How the simulated plant differs from the controller's nominal model.
+
+    Attributes:
+        cable_model: the plant's cable law, one of :data:`CABLE_MODELS`.
+        ea_error: the plant's cable stiffness is (1 + ea_error) times the controller's.
+        ea_uncertainty: each cable's stiffness is further scaled by (1 + ea_uncertainty z), z standard normal
+            drawn once per run by a Drake RandomSource (so ``SetRandomContext`` draws a new robot; at least
+            0.1 times the stiffness); 0: none.
+        coulomb_friction: the plant's spools have Coulomb friction.
+    """
+
+    cable_model: str = "straight"
+    ea_error: float = 0.10
+    ea_uncertainty: float = 0.0
+    coulomb_friction: bool = True
+
+    def __post_init__(self) -> None:
+        _check_ranges(self, "plant.", {"ea_error": (-0.9, 10.0, ""), "ea_uncertainty": (0.0, 1.0, "")})
+        input_checks.choice(self.cable_model, "field 'plant.cable_model'", ConfigError, CABLE_MODELS)
+        input_checks.boolean(self.coulomb_friction, "field 'plant.coulomb_friction'", ConfigError)
+
+    def replace(self, **changes) -> PlantRealism:
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class Encoders:
+    """The spool encoders and the filter on their speed.
+
+    Attributes:
+        counts: encoder counts per spool turn (0: exact angles). "auto" (the default): the smallest power
+            of two, at least 4096, whose length step is at most a tenth of the smallest planned cable stretch
+            (a stiff cable at a low tension stretches less than a coarse encoder's count, and its tension
+            could not be held).
+        noise: Gaussian noise on every encoder sample (rad RMS), drawn by a Drake RandomSource (so
+            ``SetRandomContext`` reseeds it); 0: none.
+        velocity_filter_hz: cutoff of the first-order filter on encoder velocity (Hz).
+    """
+
+    counts: int | str = AUTO
+    noise: float = 0.0
+    velocity_filter_hz: float = 400.0
+
+    def __post_init__(self) -> None:
+        _check_ranges(
+            self,
+            "encoders.",
+            {"noise": (0.0, 1.0, "rad"), "velocity_filter_hz": (0.0, 1e6, "Hz")},
+            positive={"velocity_filter_hz"},
+        )
+        if self.counts != AUTO:
+            input_checks.integer(self.counts, "field 'encoders.counts'", ConfigError, 0, 2**32)
+
+    def replace(self, **changes) -> Encoders:
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class PidSettings:
+    """The spool-angle PID's gains (the ``pid`` controller; the computed-torque controller's inner PD takes kp
+    and kd). Each is "auto" (the default: designed from the robot's linearised loop by
+    :func:`cdpr_drake.control.design.design_pid`), one number for every cable, or a list of one per cable.
+
+    Attributes:
+        kp: N m/rad.
+        ki: N m/(rad s).
+        kd: N m s/rad.
+    """
+
+    kp: list[float] | float | int | str = AUTO
+    ki: list[float] | float | int | str = AUTO
+    kd: list[float] | float | int | str = AUTO
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi, unit) in _GAIN_RANGES.items():
+            object.__setattr__(self, name, _gain(getattr(self, name), f"pid.{name}", lo, hi, unit))
+
+    def replace(self, **changes) -> PidSettings:
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class ComputedTorqueSettings:
+    """The computed-torque controller's task-space loop (the ``computed_torque`` controller).
+
+    Attributes:
+        frequency_hz: its natural frequency (Hz). "auto" (the default): the largest whose loop keeps its
+            margin (:func:`cdpr_drake.control.computed_torque.natural_frequency`, which also sets
+            ``regularization``).
+        damping: its damping ratio.
+        regularization: the damped-least-squares factor of its Jacobian pseudo-inverses.
+    """
+
+    frequency_hz: float | int | str = AUTO
+    damping: float = 1.0
+    regularization: float = 0.005
+
+    def __post_init__(self) -> None:
+        _check_ranges(self, "computed_torque.", {"damping": (0.05, 10.0, ""), "regularization": (0.0, 10.0, "")})
+        value = _auto_or_number(self.frequency_hz, "computed_torque.frequency_hz", 0.0, 1e4, "Hz")
+        object.__setattr__(self, "frequency_hz", value)
+
+    def replace(self, **changes) -> ComputedTorqueSettings:
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class LoggingSettings:
+    """What a run records.
+
+    Attributes:
+        log_period: period of the signal loggers (s); a whole multiple of the cable step.
+        visual_fps: frames per second of the Meshcat drawing and recording.
+    """
+
+    log_period: float = 2e-3
+    visual_fps: float = 30.0
+
+    def __post_init__(self) -> None:
+        _check_ranges(
+            self,
+            "logging.",
+            {"log_period": (0.0, 10.0, "s"), "visual_fps": (0.0, 1000.0, "Hz")},
+            positive={"log_period", "visual_fps"},
+        )
+
+    def replace(self, **changes) -> LoggingSettings:
+        return dataclasses.replace(self, **changes)
+
+
+GROUPS: dict[str, type] = {
+    "plant": PlantRealism,
+    "encoders": Encoders,
+    "pid": PidSettings,
+    "computed_torque": ComputedTorqueSettings,
+    "logging": LoggingSettings,
+}
+"""The settings' groups by concern: the field of :class:`SimulationConfig` and its dataclass."""
+
+FLAT_KEYS: dict[str, str] = {
+    "cable_model": "plant.cable_model",
+    "ea_error": "plant.ea_error",
+    "ea_uncertainty": "plant.ea_uncertainty",
+    "coulomb_friction": "plant.coulomb_friction",
+    "encoder_counts": "encoders.counts",
+    "encoder_noise": "encoders.noise",
+    "velocity_filter_hz": "encoders.velocity_filter_hz",
+    "kp": "pid.kp",
+    "ki": "pid.ki",
+    "kd": "pid.kd",
+    "ct_frequency_hz": "computed_torque.frequency_hz",
+    "ct_damping": "computed_torque.damping",
+    "ct_regularization": "computed_torque.regularization",
+    "log_period": "logging.log_period",
+    "visual_fps": "logging.visual_fps",
+}
+"""An earlier release's flat settings and where each is now: a settings file, a sweep's axis, a scenario and
+``SimulationConfig(...)`` still take the old key for one release, with a :class:`SettingsRenamedWarning`."""
+
+
+def renamed_key(key: str, source: str, stacklevel: int = 3) -> str:
+    """The setting ``key`` names: itself, or (with a warning naming ``source``) the new path of a flat key."""
+    if key not in FLAT_KEYS:
+        return key
+    warnings.warn(
+        f"{source}: setting '{key}' is now '{FLAT_KEYS[key]}' (the settings are grouped by concern); the old key "
+        "goes in the next release",
+        SettingsRenamedWarning,
+        stacklevel=stacklevel,
+    )
+    return FLAT_KEYS[key]
+
+
+def nested(values: dict, source: str) -> dict:
+    """``values`` (a settings mapping, as a file or a caller gives it) with flat old keys moved into their
+    groups (warned once each, naming ``source``) and dotted paths ("plant.ea_error") opened into groups.
+    A group given both ways is merged; the same setting given twice is refused."""
+    out: dict = {}
+    for key, value in values.items():
+        path = renamed_key(key, source, stacklevel=4) if isinstance(key, str) else key
+        if isinstance(path, str) and "." in path:
+            group, name = path.split(".", 1)
+            if group not in GROUPS:
+                out[path] = value  # an unknown key: the mapping check names it
+                continue
+            inner = out.setdefault(group, {})
+            if not isinstance(inner, dict):
+                raise ConfigError(f"{source}: field '{group}': expected a mapping, got {input_checks.short(inner)}")
+            if name in inner:
+                raise ConfigError(f"{source}: field '{path}': given twice (as '{key}' and in '{group}')")
+            inner[name] = value
+        elif path in GROUPS and path in out:
+            if not isinstance(value, dict):
+                raise ConfigError(f"{source}: field '{path}': expected a mapping, got {input_checks.short(value)}")
+            twice = sorted(set(value) & set(out[path]))
+            if twice:
+                raise ConfigError(f"{source}: field '{path}.{twice[0]}': given twice")
+            out[path] = {**out[path], **value}
+        else:
+            out[path] = value
+    return out
+
+
 @dataclass(frozen=True)
 class SimulationConfig:
-    """Settings of one simulation.
+    """Settings of one simulation, as a user gives them: the loop's own settings at the top, the rest grouped
+    by concern (:data:`GROUPS`). A setting the station derives from the robot's model may say "auto";
+    :class:`ResolvedConfig` is the same settings with every "auto" replaced by its number.
 
     Attributes:
         control_period: the controller's sample period (s); its output is held (ZOH).
@@ -61,14 +281,6 @@ class SimulationConfig:
             (:func:`cdpr_drake.control.design.largest_stable_step`), a whole fraction of control_period.
         controller: the cable controller: a registered name (:func:`cdpr_drake.settings.controllers.controller_names`:
             "pid", "computed_torque") or ``package.module:NAME`` naming a user's ControllerVariant.
-        kp, ki, kd: spool-angle PID gains (N m/rad, N m/(rad s), N m s/rad): "auto" (the default,
-            designed from the robot's linearised loop by :func:`cdpr_drake.control.design.design_pid`),
-            one number for every cable, or a list of one per cable.
-        ct_frequency_hz, ct_damping: the computed-torque controller's task-space natural frequency
-            (Hz; "auto": the largest whose loop keeps its margin,
-            :func:`cdpr_drake.control.computed_torque.natural_frequency`, which also sets
-            ct_regularization) and damping ratio.
-        ct_regularization: the damped-least-squares factor of its Jacobian pseudo-inverses.
         tracking_tolerance: the largest position error (m) a run may have; beyond it the run is a
             violation. "auto" (the default): 1e-3 of the frame's diagonal.
         feedforward: add the planned tension, inertia and friction torques.
@@ -76,60 +288,43 @@ class SimulationConfig:
             f_max - margin] (N), leaving room for the loop's tension errors. "auto" (the default):
             enough to keep every planned tension at least 10 % of the platform's weight (0 where f_min
             already is).
-        ea_error: the plant's cable stiffness is (1 + ea_error) times the controller's.
-        ea_uncertainty: each cable's stiffness is further scaled by (1 + ea_uncertainty z),
-            z standard normal drawn once per run by a Drake RandomSource (so
-            ``SetRandomContext`` draws a new robot; at least 0.1 times the stiffness); 0: none.
-        coulomb_friction: the plant's spools have Coulomb friction.
-        encoder_counts: encoder counts per spool turn (0: exact angles). "auto" (the default): the
-            smallest power of two, at least 4096, whose length step is at most a tenth of the smallest
-            planned cable stretch (a stiff cable at a low tension stretches less than a coarse
-            encoder's count, and its tension could not be held).
-        encoder_noise: Gaussian noise on every encoder sample (rad RMS), drawn
-            by a Drake RandomSource (so ``SetRandomContext`` reseeds it); 0: none.
-        velocity_filter_hz: cutoff of the first-order filter on encoder velocity.
-        log_period: period of the signal loggers (s).
-        estimator_period: period of the forward-kinematics estimator (s).
-        visual_fps: frames per second of the Meshcat drawing and recording.
-        cable_model: the plant's cable law, one of :data:`CABLE_MODELS`.
-        nominal_cable_model: the controller's: "catenary" plans the tensions on the
+        nominal_cable_model: the controller's cable law: "catenary" plans the tensions on the
             catenaries' end tangents and pays out the sag-aware unstretched lengths
             (:mod:`cdpr_drake.cables.sag`), "straight" the straight stretched lengths.
         feedforward_rate_hz: how often the feed-forward samples the plan (Hz).
         ik: "online" (the default) or "precomputed", see :data:`IK_MODES` (the controllers whose variant has
             ``precomputed_ik``: the pid).
+        estimator_period: period of the forward-kinematics estimator (s).
         command_timeout_periods: the LCM drivers' command timeout, in control periods (default 20): with
             no new command for that long, the driver simulator (and, as documented, a real driver) stops
             using the last torque and holds the static tensions at the last measured pose.
+        plant: the plant's realism (:class:`PlantRealism`: cable law, stiffness error, friction).
+        encoders: the encoders (:class:`Encoders`: counts, noise, speed filter).
+        pid: the PID's gains (:class:`PidSettings`).
+        computed_torque: the computed-torque controller's settings (:class:`ComputedTorqueSettings`).
+        logging: the loggers and the drawing (:class:`LoggingSettings`).
+
+    An earlier release's flat keywords (``SimulationConfig(ea_error=0.2)``, :data:`FLAT_KEYS`) still work,
+    with a :class:`SettingsRenamedWarning`; so does reading them (``config.ea_error``).
     """
 
     control_period: float = 1e-3
     integrator: str = "semi_explicit_euler"
     time_step: float | int | str = AUTO
     controller: str = "pid"
-    kp: list[float] | float | int | str = AUTO
-    ki: list[float] | float | int | str = AUTO
-    kd: list[float] | float | int | str = AUTO
-    ct_frequency_hz: float | int | str = AUTO
-    ct_damping: float = 1.0
-    ct_regularization: float = 0.005
     tracking_tolerance: float | int | str = AUTO
     feedforward: bool = True
     tension_margin: float | int | str = AUTO
-    ea_error: float = 0.10
-    ea_uncertainty: float = 0.0
-    coulomb_friction: bool = True
-    encoder_counts: int | str = AUTO
-    encoder_noise: float = 0.0
-    velocity_filter_hz: float = 400.0
-    log_period: float = 2e-3
-    estimator_period: float = 1e-2
-    visual_fps: float = 30.0
-    cable_model: str = "straight"
     nominal_cable_model: str = "straight"
     feedforward_rate_hz: float = 200.0
     ik: str = "online"
+    estimator_period: float = 1e-2
     command_timeout_periods: int = 20
+    plant: PlantRealism = dataclasses.field(default_factory=PlantRealism)
+    encoders: Encoders = dataclasses.field(default_factory=Encoders)
+    pid: PidSettings = dataclasses.field(default_factory=PidSettings)
+    computed_torque: ComputedTorqueSettings = dataclasses.field(default_factory=ComputedTorqueSettings)
+    logging: LoggingSettings = dataclasses.field(default_factory=LoggingSettings)
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit) in _RANGES.items():
@@ -137,20 +332,23 @@ class SimulationConfig:
                 getattr(self, name), f"field '{name}'", ConfigError, lo, hi, unit, lo_open=name in _POSITIVE
             )
             object.__setattr__(self, name, value)
+        for name, kind in GROUPS.items():
+            group = getattr(self, name)
+            if group is None and name in self._UNUSED_GROUPS:
+                continue
+            if isinstance(group, dict):  # a mapping for a group, as a caller may write it
+                group = _group_from_dict(kind, group, name, "settings")
+                object.__setattr__(self, name, group)
+            elif not isinstance(group, kind):
+                raise ConfigError(f"field '{name}': expected a {kind.__name__}, got {input_checks.short(group)}")
         input_checks.choice(self.integrator, "field 'integrator'", ConfigError, INTEGRATORS)
-        input_checks.choice(self.cable_model, "field 'cable_model'", ConfigError, CABLE_MODELS)
         input_checks.choice(self.nominal_cable_model, "field 'nominal_cable_model'", ConfigError, NOMINAL_CABLE_MODELS)
         input_checks.choice(self.ik, "field 'ik'", ConfigError, IK_MODES)
-        for name in ("feedforward", "coulomb_friction"):
-            input_checks.boolean(getattr(self, name), f"field '{name}'", ConfigError)
+        input_checks.boolean(self.feedforward, "field 'feedforward'", ConfigError)
         input_checks.integer(self.command_timeout_periods, "field 'command_timeout_periods'", ConfigError, 1, 10**6)
-        if self.encoder_counts != AUTO:
-            input_checks.integer(self.encoder_counts, "field 'encoder_counts'", ConfigError, 0, 2**32)
         controller_variant(self.controller)  # a registered name, or a user's variant imported and registered
         for name, (lo, hi, unit) in _AUTO_RANGES.items():
             object.__setattr__(self, name, _auto_or_number(getattr(self, name), name, lo, hi, unit))
-        for name, (lo, hi, unit) in _GAIN_RANGES.items():
-            object.__setattr__(self, name, _gain(getattr(self, name), name, lo, hi, unit))
         if self.time_step != AUTO:
             ratio = self.control_period / self.number("time_step")
             if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
@@ -159,19 +357,39 @@ class SimulationConfig:
                     f"the cable step {self.number('time_step'):g} s"
                 )
 
-    def number(self, name: str) -> float:
-        """The numeric setting ``name``, resolved (:func:`cdpr_drake.settings.resolution.resolve_loop` replaces
-        "auto")."""
-        value = getattr(self, name)
+    _UNUSED_GROUPS: typing.ClassVar[tuple[str, ...]] = ()
+    """Groups that may be None: none here (a resolved config drops the groups of the controllers not run)."""
+
+    def __getattr__(self, name: str):
+        # Only reached for a name that is no field: an earlier release's flat setting reads its new place.
+        if name in FLAT_KEYS:
+            return self.get(renamed_key(name, "SimulationConfig"))
+        raise AttributeError(f"{type(self).__name__!r} has no attribute {name!r}")
+
+    def get(self, path: str):
+        """The setting at ``path``: a field ("control_period") or a group's ("plant.ea_error"); an earlier
+        release's flat name is warned and read at its new place."""
+        path = renamed_key(path, "SimulationConfig", stacklevel=4)
+        value: object = self
+        for part in path.split("."):
+            if not dataclasses.is_dataclass(value) or part not in {f.name for f in dataclasses.fields(value)}:
+                raise ConfigError(f"setting '{path}': unknown (settings: {', '.join(setting_paths())})")
+            value = object.__getattribute__(value, part)
+        return value
+
+    def number(self, path: str) -> float:
+        """The numeric setting at ``path``, resolved (:func:`cdpr_drake.settings.resolution.resolve_loop`
+        replaces "auto")."""
+        value = self.get(path)
         if isinstance(value, str) or np.ndim(value) != 0:
-            raise ConfigError(f"field '{name}': {input_checks.short(value)} is not resolved to one number")
+            raise ConfigError(f"field '{path}': {input_checks.short(value)} is not resolved to one number")
         return float(value)
 
     def drawing_period(self) -> float:
         """The drawing's period (s): 1 / visual_fps rounded to a whole number of cable steps (at least one),
         so that a frame never falls between two steps (:meth:`check_event_periods`). Needs the step resolved."""
         h = self.number("time_step")
-        return h * max(1, round(1.0 / (self.visual_fps * h)))
+        return h * max(1, round(1.0 / (self.logging.visual_fps * h)))
 
     def check_event_periods(self) -> None:
         """Refuses a log or estimator period that is not a whole multiple of the resolved cable step.
@@ -182,56 +400,171 @@ class SimulationConfig:
         NaN force with drawing. The drawing's period is rounded instead (:meth:`drawing_period`).
         """
         h = self.number("time_step")
-        for name in ("log_period", "estimator_period"):
-            period = float(getattr(self, name))
+        for path in ("logging.log_period", "estimator_period"):
+            period = float(self.get(path))
             ratio = period / h
             if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0):
                 k = max(1, round(ratio))
                 raise ConfigError(
-                    f"field '{name}': {period:g} s is not a whole multiple of the cable step {h:.6g} s (an event "
+                    f"field '{path}': {period:g} s is not a whole multiple of the cable step {h:.6g} s (an event "
                     f"between cable steps splits the plant's step and feeds energy into the cables); use "
                     f"{k * h:.6g} s or another multiple"
                 )
 
-    def per_cable(self, name: str) -> list[float]:
-        """The gains ``name`` as a list, resolved (one per cable after
+    def per_cable(self, path: str) -> list[float]:
+        """The gains at ``path`` ("pid.kp") as a list, resolved (one per cable after
         :func:`cdpr_drake.settings.resolution.resolve_loop`)."""
-        value = getattr(self, name)
+        value = self.get(path)
         if isinstance(value, str):
-            raise ConfigError(f"field '{name}': \"auto\" is not resolved")
+            raise ConfigError(f"field '{path}': \"auto\" is not resolved")
         return [float(v) for v in np.atleast_1d(np.asarray(value, float))]
 
     @property
     def gains_auto(self) -> bool:
         """True if any PID gain is designed from the model ("auto")."""
-        return AUTO in (self.kp, self.ki, self.kd)
+        return AUTO in (self.pid.kp, self.pid.ki, self.pid.kd)
 
     def replace(self, **changes) -> SimulationConfig:
-        return dataclasses.replace(self, **changes)
+        """A copy with ``changes``: fields, groups (``plant=PlantRealism(...)``), or an earlier release's flat
+        keys (warned)."""
+        return with_settings(self, changes, "SimulationConfig.replace", stacklevel=4)
+
+    def as_dict(self) -> dict:
+        """The settings as a nested mapping of plain values (tuples as lists), as a settings file holds them."""
+        return _plain_values(dataclasses.asdict(self))
 
     @staticmethod
     def ideal() -> SimulationConfig:
         """The exact model: no friction, no stiffness error, exact encoders."""
-        return SimulationConfig(ea_error=0.0, coulomb_friction=False, encoder_counts=0)
+        return SimulationConfig(plant=PlantRealism(ea_error=0.0, coulomb_friction=False), encoders=Encoders(counts=0))
+
+
+_dataclass_init = SimulationConfig.__init__
+
+
+def _init(self, *args, **changes) -> None:
+    changes = nested(changes, "SimulationConfig") if any(k in FLAT_KEYS or "." in k for k in changes) else changes
+    _dataclass_init(self, *args, **changes)
+
+
+SimulationConfig.__init__ = _init  # type: ignore[method-assign]  # flat keywords of an earlier release, warned
+
+
+CONTROLLER_GROUPS = ("pid", "computed_torque")
+"""The groups that belong to controllers: a run reads those its controller's fields name."""
+
+
+class ResolvedConfig(SimulationConfig):
+    """The settings of one run with every "auto" resolved to its number
+    (:func:`cdpr_drake.settings.resolution.resolve_loop` makes it; the gains are one tuple per cable).
+
+    It cannot say "auto": constructing one (or ``replace`` on one) with "auto" anywhere raises ConfigError.
+    The groups of the controllers the run does not use (:data:`CONTROLLER_GROUPS` its controller's
+    fields do not name: ``computed_torque`` in a PID run) are None, so that nothing reads settings the run
+    did not resolve.
+    """
+
+    _UNUSED_GROUPS = CONTROLLER_GROUPS
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        left = [
+            path
+            for path in setting_paths()
+            if getattr(self, path.split(".")[0]) is not None
+            and isinstance(self.get(path), str)
+            and self.get(path) == AUTO
+        ]
+        if left:
+            raise ConfigError(f'a resolved config cannot say "auto" ({", ".join(left)})')
+        needed = {path.split(".")[0] for path in controller_variant(self.controller).fields}
+        missing = [name for name in CONTROLLER_GROUPS if name in needed and getattr(self, name) is None]
+        if missing:
+            raise ConfigError(
+                f"a resolved config of the {self.controller} controller needs its settings {', '.join(missing)}: "
+                "resolve the user's settings again (cdpr_drake.settings.resolution.resolve_loop) for another "
+                "controller"
+            )
+
+    @staticmethod
+    def of(config: SimulationConfig) -> ResolvedConfig:
+        """``config`` (its "auto" settings already replaced) as a ResolvedConfig, without the groups of the
+        controllers it does not run."""
+        used = {path.split(".")[0] for path in controller_variant(config.controller).fields}
+        values = {f.name: getattr(config, f.name) for f in dataclasses.fields(SimulationConfig)}
+        values.update({name: None for name in CONTROLLER_GROUPS if name not in used})
+        return ResolvedConfig(**values)
+
+
+def setting_paths() -> list[str]:
+    """Every setting's path: the top-level fields, then each group's as "group.field"."""
+    out = []
+    for f in dataclasses.fields(SimulationConfig):
+        if f.name in GROUPS:
+            out += [f"{f.name}.{g.name}" for g in dataclasses.fields(GROUPS[f.name])]
+        else:
+            out.append(f.name)
+    return out
+
+
+def setting_types() -> dict[str, object]:
+    """Every setting's path and its type hint (a group's field's own)."""
+    hints = typing.get_type_hints(SimulationConfig)
+    out: dict[str, object] = {}
+    for f in dataclasses.fields(SimulationConfig):
+        if f.name in GROUPS:
+            inner = typing.get_type_hints(GROUPS[f.name])
+            out.update({f"{f.name}.{g.name}": inner[g.name] for g in dataclasses.fields(GROUPS[f.name])})
+        else:
+            out[f.name] = hints[f.name]
+    return out
+
+
+def with_settings(
+    config: SimulationConfig, changes: dict, source: str = "settings", stacklevel: int = 3
+) -> SimulationConfig:
+    """``config`` with ``changes`` (a mapping of fields, groups, dotted paths such as "plant.ea_error", or
+    an earlier release's flat keys, warned naming ``source``), checked as a new SimulationConfig."""
+    if not changes:
+        return config
+    changes = nested(changes, source) if any(k in FLAT_KEYS or "." in k for k in changes) else dict(changes)
+    top = {f.name for f in dataclasses.fields(SimulationConfig)}
+    unknown = sorted(set(changes) - top)
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], setting_paths(), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ConfigError(f"{source}: setting '{unknown[0]}': unknown{hint}")
+    for name in list(changes):
+        if name in GROUPS and isinstance(changes[name], dict):
+            group = getattr(config, name)
+            known = {f.name for f in dataclasses.fields(GROUPS[name])}
+            input_checks.mapping(changes[name], f"{source}: field '{name}'", ConfigError, known)
+            changes[name] = dataclasses.replace(group, **changes[name])
+    return dataclasses.replace(config, **changes)
+
+
+def _group_from_dict(kind: type, values: dict, name: str, source: str):
+    known = {f.name for f in dataclasses.fields(kind)}
+    input_checks.mapping(values, f"{source}: field '{name}'", ConfigError, known)
+    return kind(**values)
+
+
+def _plain_values(value):
+    if isinstance(value, dict):
+        return {k: _plain_values(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain_values(v) for v in value]
+    return value
 
 
 _RANGES: dict[str, tuple[float, float, str]] = {
     "control_period": (1e-5, 1.0, "s"),  # 100 kHz at most: a servo drive's loop, not a typo's 1e-9
-    "ct_damping": (0.05, 10.0, ""),
-    "ct_regularization": (0.0, 10.0, ""),
-    "ea_error": (-0.9, 10.0, ""),
-    "ea_uncertainty": (0.0, 1.0, ""),
-    "encoder_noise": (0.0, 1.0, "rad"),
-    "velocity_filter_hz": (0.0, 1e6, "Hz"),
-    "log_period": (0.0, 10.0, "s"),
     "estimator_period": (0.0, 10.0, "s"),
-    "visual_fps": (0.0, 1000.0, "Hz"),
     "feedforward_rate_hz": (0.0, 1e4, "Hz"),
 }
-"""The range [lo, hi] and unit of each numeric setting (beyond it a value is a typo)."""
+"""The range [lo, hi] and unit of each numeric top-level setting (beyond it a value is a typo)."""
 _AUTO_RANGES: dict[str, tuple[float, float, str]] = {
     "time_step": (1e-6, 1.0, "s"),
-    "ct_frequency_hz": (0.0, 1e4, "Hz"),
     "tracking_tolerance": (0.0, 1e6, "m"),
     "tension_margin": (0.0, 1e6, "N"),
 }
@@ -245,10 +578,23 @@ _GAIN_RANGES: dict[str, tuple[float, float, str]] = {
 
 
 def numeric_ranges() -> dict[str, tuple[float, float, bool]]:
-    """Every numeric setting's (lo, hi, lo_open): a value v is in range when lo <= v <= hi (lo < v when
-    lo_open). "auto" settings and the gains are numbers in their ranges too, when given as numbers."""
+    """Every numeric setting's path and (lo, hi, lo_open): a value v is in range when lo <= v <= hi (lo < v
+    when lo_open). "auto" settings are numbers in their ranges too, when given as numbers."""
     ranges = {name: (lo, hi, name in _POSITIVE) for name, (lo, hi, _) in _RANGES.items()}
     ranges.update({name: (lo, hi, name != "tension_margin") for name, (lo, hi, _) in _AUTO_RANGES.items()})
+    ranges.update(
+        {
+            "plant.ea_error": (-0.9, 10.0, False),
+            "plant.ea_uncertainty": (0.0, 1.0, False),
+            "encoders.noise": (0.0, 1.0, False),
+            "encoders.velocity_filter_hz": (0.0, 1e6, True),
+            "computed_torque.frequency_hz": (0.0, 1e4, True),
+            "computed_torque.damping": (0.05, 10.0, False),
+            "computed_torque.regularization": (0.0, 10.0, False),
+            "logging.log_period": (0.0, 10.0, True),
+            "logging.visual_fps": (0.0, 1000.0, True),
+        }
+    )
     return ranges
 
 
@@ -274,13 +620,7 @@ def _gain(value, name: str, lo: float, hi: float, unit: str):
     return input_checks.number(value, f"field '{name}'", ConfigError, lo, hi, unit)
 
 
-_POSITIVE = {
-    "velocity_filter_hz",
-    "log_period",
-    "estimator_period",
-    "visual_fps",
-    "feedforward_rate_hz",
-}
+_POSITIVE = {"estimator_period", "feedforward_rate_hz"}
 
 
 def typed_text(data: object) -> str:
@@ -291,20 +631,50 @@ def typed_text(data: object) -> str:
 
 
 def config_from_dict(data: dict, source: str = "config") -> SimulationConfig:
-    """A config from a mapping; unknown keys and wrong types are errors naming ``source``."""
-    known = {f.name for f in dataclasses.fields(SimulationConfig)}
-    input_checks.mapping(data, source, ConfigError, known)
+    """A config from a mapping (groups as mappings; an earlier release's flat keys moved into their groups,
+    warned); unknown keys and wrong types are errors naming ``source``."""
+    input_checks.mapping(data, source, ConfigError, set(_TOP_KEYS) | set(FLAT_KEYS) | _DOTTED)
+    data = nested(data, source)
+    input_checks.mapping(data, source, ConfigError, set(_TOP_KEYS))
     try:
-        return SimulationConfig(**data)
+        groups = {
+            name: _group_from_dict(GROUPS[name], value, name, source) if isinstance(value, dict) else value
+            for name, value in data.items()
+            if name in GROUPS
+        }
+        return SimulationConfig(**{**data, **groups})
     except ConfigError as e:
-        raise ConfigError(f"{source}: {e}") from None
+        message = str(e)
+        raise ConfigError(message if message.startswith(f"{source}:") else f"{source}: {message}") from None
+
+
+_TOP_KEYS = tuple(f.name for f in dataclasses.fields(SimulationConfig))
+_DOTTED = {path for path in setting_paths() if "." in path}
 
 
 def settings_schema(frozen: type) -> type:
-    """A mutable dataclass with the fields, resolved types and defaults of ``frozen``, as yaml_load_typed fills."""
+    """A mutable dataclass with the fields, resolved types and defaults of ``frozen`` (its groups as schemas
+    of their own), as yaml_load_typed fills."""
     hints = typing.get_type_hints(frozen)
-    fields = [(f.name, hints[f.name], dataclasses.field(default=f.default)) for f in dataclasses.fields(frozen)]
+    fields = []
+    for f in dataclasses.fields(frozen):
+        if dataclasses.is_dataclass(hints[f.name]):
+            inner = settings_schema(hints[f.name])
+            fields.append((f.name, inner, dataclasses.field(default_factory=inner)))
+        else:
+            fields.append((f.name, hints[f.name], dataclasses.field(default=f.default)))
     return dataclasses.make_dataclass(f"{frozen.__name__}File", fields)
+
+
+def schema_values(schema: type, config: SimulationConfig):
+    """``config`` as an instance of its ``schema`` (:func:`settings_schema`), e.g. as yaml_load_typed's
+    defaults."""
+    hints = typing.get_type_hints(schema)
+    values = {}
+    for f in dataclasses.fields(schema):
+        value = getattr(config, f.name)
+        values[f.name] = schema_values(hints[f.name], value) if dataclasses.is_dataclass(hints[f.name]) else value
+    return schema(**values)
 
 
 _SCHEMA = settings_schema(SimulationConfig)
@@ -372,12 +742,13 @@ def load_config(path: str) -> SimulationConfig:
     data = input_checks.parse_yaml(text, path, ConfigError, max_nodes)
     if data is None:
         return SimulationConfig()
-    input_checks.mapping(data, path, ConfigError, {f.name for f in dataclasses.fields(SimulationConfig)})
-    config_from_dict(data, path)  # types and ranges on the values as read: "false" is text, 010 is ten
+    config_from_dict(data, path)  # keys, types and ranges on the values as read: "false" is text, 010 is ten
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SettingsRenamedWarning)  # warned once, just above
+        data = nested(data, path)
     try:
         loaded = yaml_load_typed(schema=_SCHEMA, data=typed_text(data))
     except OverflowError:  # a huge whole number: the strict check names the field and its range
-        config_from_dict(data, path)
         raise ConfigError(f"{path}: a number is beyond the range of a float") from None
     except (RuntimeError, ValueError, TypeError) as e:
         raise ConfigError(f"{path}: {_plain(str(e))}") from None

@@ -323,8 +323,8 @@ def file_kinds(workdir: str) -> dict[str, FileKind]:
     rows = ["l0,l1,l2,l3,l4,l5,l6,l7,d0,d1,d2"] + [
         ",".join(f"{v:.6f}" for v in np.r_[0.3 + 0.01 * rng.random(8), 0.1 + 0.01 * rng.random(3)]) for _ in range(8)
     ]
-    config = b"control_period: 1.0e-3\nintegrator: semi_explicit_euler\nkp: 0.5\nfeedforward: true\n"
-    config += b"encoder_counts: 4096\n"
+    config = b"control_period: 1.0e-3\nintegrator: semi_explicit_euler\npid: {kp: 0.5}\nfeedforward: true\n"
+    config += b"encoders:\n  counts: 4096\n"
     kinds = {
         "robot YAML": FileKind(seed.to_yaml().encode(), lambda p: kinematics(CableRobot.from_yaml(p)), True),
         "waypoint YAML": FileKind(
