@@ -38,7 +38,7 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
 from cdpr_drake import CableRobot
 from cdpr_drake.cables.winch_law import WinchModel, cable_tensions
-from cdpr_drake.diagrams import build_diagram, make_simulator, run
+from cdpr_drake.diagrams import LoopOptions, build_diagram, make_simulator, run
 from cdpr_drake.diagrams.plant import add_cdpr_plant
 from cdpr_drake.diagrams.stability import loop_stability
 from cdpr_drake.kinematics import inverse_kinematics
@@ -134,7 +134,7 @@ def profile(robot: CableRobot, traj, config: SimulationConfig | None = None) -> 
 def rtf(robot: CableRobot, traj, config: SimulationConfig | None = None, recording: bool = False) -> dict:
     """The run's metrics, with ``cpu_realtime_factor``: simulated seconds per CPU second of the run."""
     meshcat = make_meshcat() if recording else None
-    station = build_diagram(robot, traj, config, meshcat=meshcat, record=recording)
+    station = build_diagram(robot, traj, config, LoopOptions(meshcat=meshcat, record=recording))
     c0 = time.process_time()
     m = run(station).metrics
     m["cpu_realtime_factor"] = m["sim_seconds"] / (time.process_time() - c0)
@@ -245,9 +245,13 @@ def building_costs(seconds: float = 60.0) -> None:
     for window in (seconds, None):
         c0 = time.process_time()
         station = build_diagram(
-            robot, sequence.trajectory, config, space="task", payload_mass=sequence.payload,
-            tool_length=sequence.settings.tool_length, t_final=window,
-        )  # fmt: skip
+            robot,
+            sequence.trajectory,
+            config,
+            LoopOptions(payload_mass=sequence.payload, tool_length=sequence.settings.tool_length),
+            space="task",
+            t_final=window,
+        )
         setup = time.process_time() - c0
         simulator = make_simulator(station)
         simulator.Initialize()

@@ -38,7 +38,7 @@ from scipy.optimize import linprog
 from cdpr_drake import CableRobot
 from cdpr_drake.common.errors import ConfigError, TrajectoryError
 from cdpr_drake.construction.sequence import FULL_SIZE_SETTINGS, BuildSettings, hand_duration
-from cdpr_drake.diagrams.loop import build_diagram
+from cdpr_drake.diagrams.loop import LoopOptions, build_diagram
 from cdpr_drake.diagrams.simulation import run
 from cdpr_drake.kinematics.loop_closure import structure_matrix
 from cdpr_drake.planning.checks import check_trajectory, sample_motion
@@ -138,18 +138,18 @@ def study(name: str, count: int, simulate: int, rng: np.random.Generator) -> dic
         if j < simulate:
             move_config = config
             try:
-                station = build_diagram(robot, traj, config, space="task", payload_mass=mass)
+                station = build_diagram(robot, traj, config, LoopOptions(payload_mass=mass), space="task")
             except ConfigError:  # the shipped gains do not hold the loop at some pose: gains designed for the move
                 move_config = config.replace(pid={"kp": "auto", "ki": "auto", "kd": "auto"})
                 try:
-                    station = build_diagram(robot, traj, move_config, space="task", payload_mass=mass)
+                    station = build_diagram(robot, traj, move_config, LoopOptions(payload_mass=mass), space="task")
                     retuned += 1
                 except ConfigError as e:
                     unstable += 1
                     worst += f"\n  {name} move {j}: not simulated: {e}"
                     continue
             simulated += 1
-            hand_log = run(build_diagram(robot, hand_traj, move_config, space="task", payload_mass=mass))
+            hand_log = run(build_diagram(robot, hand_traj, move_config, LoopOptions(payload_mass=mass), space="task"))
             h = hand_log.metrics
             hand_sim_bad += (
                 bool(h["slack_events"])

@@ -6,7 +6,7 @@ Run: .venv/bin/python benchmarks/fault_detection.py
 from __future__ import annotations
 
 from cdpr_drake import CableRobot
-from cdpr_drake.diagrams import build_diagram, run
+from cdpr_drake.diagrams import LoopOptions, build_diagram, run
 from cdpr_drake.planning.trajectories import default_trajectory
 from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
 
@@ -27,7 +27,7 @@ def main() -> None:
     traj = default_trajectory(robot)
     print(f"{'fault':<34}{'delay ms':>9}{'first alarm':>30}{'stop s':>8}{'final mm/s':>11}{'hold ok':>9}")
     for fault in FAULTS:
-        m = run(build_diagram(robot, traj, faults=FaultSchedule((fault,)))).metrics
+        m = run(build_diagram(robot, traj, None, LoopOptions(faults=FaultSchedule((fault,))))).metrics
         injected = m["faults_injected"][0]
         first = min(m["faults_detected"], key=lambda d: d["time_s"]) if m["faults_detected"] else None
         label = f"{fault.kind} {robot.cable_names[fault.cable]} @{fault.time:g}s" + (
@@ -40,7 +40,7 @@ def main() -> None:
             f"{m['supervisor_stopped_at_s'] or float('nan'):8.3f}{m['final_state']['speed_mps'] * 1e3:11.2f}"
             f"{str(injected.get('static_hold_feasible', '')):>9}"
         )
-    clean = run(build_diagram(robot, traj, faults=FaultSchedule(()))).metrics
+    clean = run(build_diagram(robot, traj, None, LoopOptions(faults=FaultSchedule(())))).metrics
     print(f"no fault: {len(clean['faults_detected'])} alarms, RMS error {clean['rms_position_error_m'] * 1e3:.3f} mm")
 
 

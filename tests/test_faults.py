@@ -7,7 +7,7 @@ import pytest
 from pydrake.common import RandomGenerator
 
 from cdpr_drake import CableRobot
-from cdpr_drake.diagrams import build_diagram, make_simulator, run
+from cdpr_drake.diagrams import LoopOptions, build_diagram, make_simulator, run
 from cdpr_drake.planning.trajectories import default_trajectory
 from cdpr_drake.settings.fault_schedule import Fault, FaultError, FaultSchedule
 
@@ -18,7 +18,7 @@ TRAJ = default_trajectory(SEED, duration=2.0, hold=0.3)
 def _run(fault: Fault, seed: int = 0):
     # A fixed generator: a RandomSource's default seed comes from a process-wide counter, so without one
     # the noise would depend on how many stations earlier tests built.
-    station = build_diagram(SEED, TRAJ, faults=FaultSchedule((fault,)))
+    station = build_diagram(SEED, TRAJ, None, LoopOptions(faults=FaultSchedule((fault,))))
     return run(station, t_final=2.3, simulator=make_simulator(station, RandomGenerator(seed))).metrics
 
 
@@ -48,13 +48,15 @@ def test_fault_is_detected_on_its_cable_and_the_supervisor_stops(fault, within):
 
 
 def test_no_fault_no_alarm():
-    m = run(build_diagram(SEED, TRAJ, faults=FaultSchedule(())), t_final=2.3).metrics
+    m = run(build_diagram(SEED, TRAJ, None, LoopOptions(faults=FaultSchedule(()))), t_final=2.3).metrics
     assert m["faults_detected"] == [] and m["supervisor_stopped_at_s"] is None
     assert m["rms_position_error_m"] < 0.5e-3
 
 
 def test_broken_cable_carries_no_tension_in_the_log():
-    m = run(build_diagram(SEED, TRAJ, faults=FaultSchedule((Fault("cable_break", 1, 1.0),))), t_final=1.5)
+    m = run(
+        build_diagram(SEED, TRAJ, None, LoopOptions(faults=FaultSchedule((Fault("cable_break", 1, 1.0),)))), t_final=1.5
+    )
     # A logged tension is the one that acted over the cable step ending at the sample: zero once the
     # cable has broken before that step began.
     after = m.t_tension > 1.0
@@ -65,12 +67,14 @@ def test_bad_faults_are_rejected():
     with pytest.raises(FaultError, match="unknown"):
         Fault("gremlins", 0, 1.0)
     with pytest.raises(FaultError, match="cable 9"):
-        build_diagram(SEED, TRAJ, faults=FaultSchedule((Fault("cable_break", 9, 1.0),)))
+        build_diagram(SEED, TRAJ, None, LoopOptions(faults=FaultSchedule((Fault("cable_break", 9, 1.0),))))
 
 
 def test_supervisor_lowers_the_platform_when_the_remaining_cables_cannot_hold_it():
     traj = default_trajectory(SEED)
-    log = run(build_diagram(SEED, traj, faults=FaultSchedule((Fault("cable_break", 5, 2.5),))), t_final=5.5)
+    log = run(
+        build_diagram(SEED, traj, None, LoopOptions(faults=FaultSchedule((Fault("cable_break", 5, 2.5),)))), t_final=5.5
+    )
     m = log.metrics
     assert m["faults_injected"][0]["static_hold_feasible"] is False
     assert m["supervisor_action"] == "lower"
@@ -80,7 +84,9 @@ def test_supervisor_lowers_the_platform_when_the_remaining_cables_cannot_hold_it
 
 def test_supervisor_holds_when_the_remaining_cables_can():
     m = run(
-        build_diagram(SEED, default_trajectory(SEED), faults=FaultSchedule((Fault("cable_break", 0, 1.5),))),
+        build_diagram(
+            SEED, default_trajectory(SEED), None, LoopOptions(faults=FaultSchedule((Fault("cable_break", 0, 1.5),)))
+        ),
         t_final=3.0,
     ).metrics
     assert m["faults_injected"][0]["static_hold_feasible"] is True and m["supervisor_action"] == "hold"

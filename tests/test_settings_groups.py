@@ -173,3 +173,25 @@ def test_an_old_and_a_new_sweep_name_of_one_setting_are_refused():
     with pytest.raises(Exception, match="'kp' and 'pid.kp' are one setting, given twice"):
         with pytest.warns(SettingsRenamedWarning):
             spec_from_dict({"job": "simulate", "fixed": {"kp": 0.5, "pid.kp": 0.4}})
+
+
+def test_build_diagram_takes_a_robot_a_plan_settings_and_options_and_its_old_keywords_with_a_warning():
+    import inspect
+
+    from cdpr_drake.diagrams import LoopOptions
+    from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
+
+    named = [p for p in inspect.signature(build_diagram).parameters.values() if p.kind != p.VAR_KEYWORD]
+    assert [p.name for p in named] == ["robot", "trajectory", "config", "options", "space", "controller", "t_final"]
+    move = default_trajectory(SEED, duration=0.2)
+    faults = FaultSchedule((Fault("cable_break", 1, 0.1),))
+    with pytest.warns(DeprecationWarning, match=r"build_diagram\(faults=...\) is now .*LoopOptions\(faults="):
+        old = build_diagram(SEED, move, faults=faults)
+    new = build_diagram(SEED, move, options=LoopOptions(faults=faults))
+    assert old.faults is faults and new.faults is faults
+    assert [s.get_name() for s in old.diagram.GetSystems()] == [s.get_name() for s in new.diagram.GetSystems()]
+    assert "supervisor" in [s.get_name() for s in new.diagram.GetSystems()]
+    with pytest.raises(TypeError, match="unexpected keyword argument 'meshcats'"):
+        build_diagram(SEED, move, meshcats=None)
+    with pytest.raises(Exception, match="options"):
+        build_diagram(SEED, move, None, {"faults": faults})

@@ -14,7 +14,15 @@ from cdpr_drake.cables.winch_law import (
     stretched_length,
     unstretched_length,
 )
-from cdpr_drake.diagrams import OUTPUT_PORTS, STATION_SUBSYSTEMS, SUBSYSTEMS, build_diagram, make_simulator, run
+from cdpr_drake.diagrams import (
+    OUTPUT_PORTS,
+    STATION_SUBSYSTEMS,
+    SUBSYSTEMS,
+    LoopOptions,
+    build_diagram,
+    make_simulator,
+    run,
+)
 from cdpr_drake.diagrams.hardware import INTERFACE_OUTPUTS
 from cdpr_drake.diagrams.stability import loop_stability
 from cdpr_drake.diagrams.station import STATION_OUTPUTS
@@ -74,7 +82,9 @@ def test_station_has_the_papers_named_parts_and_exported_ports():
     exported = {station.diagram.get_output_port(i).get_name() for i in range(station.diagram.num_output_ports())}
     assert exported == set(STATION_OUTPUTS) | {"fault_detections"}  # the table lists every port, and no other
     lcm = pytest.importorskip("pydrake.lcm")
-    hardware = build_diagram(SEED, default_trajectory(SEED, duration=0.5), hardware=True, lcm=lcm.DrakeLcm("memq://"))
+    hardware = build_diagram(
+        SEED, default_trajectory(SEED, duration=0.5), None, LoopOptions(hardware=True, lcm=lcm.DrakeLcm("memq://"))
+    )
     exported = {hardware.diagram.get_output_port(i).get_name() for i in range(hardware.diagram.num_output_ports())}
     assert exported == set(INTERFACE_OUTPUTS) | {"fault_detections"} and exported <= set(OUTPUT_PORTS)
     context = station.diagram.CreateDefaultContext()
@@ -167,7 +177,9 @@ def test_recording_html_holds_the_animation():
     params = MeshcatParams()
     params.host = "localhost"
     meshcat = Meshcat(params)
-    station = build_diagram(SEED, default_trajectory(SEED, duration=0.3, hold=0.1), meshcat=meshcat, record=True)
+    station = build_diagram(
+        SEED, default_trajectory(SEED, duration=0.3, hold=0.1), None, LoopOptions(meshcat=meshcat, record=True)
+    )
     run(station, t_final=0.4)
     import base64
     import re
@@ -397,7 +409,9 @@ def test_the_precomputed_ik_is_refused_with_faults():
 
     faults = FaultSchedule((Fault("cable_break", 1, 0.5),))
     with pytest.raises(ConfigError, match="supervisor"):
-        build_diagram(SEED, default_trajectory(SEED, duration=0.5), SimulationConfig(ik="precomputed"), faults=faults)
+        build_diagram(
+            SEED, default_trajectory(SEED, duration=0.5), SimulationConfig(ik="precomputed"), LoopOptions(faults=faults)
+        )
 
 
 # ------------------------------------- events between cable steps (issue 43, item 4)

@@ -26,7 +26,7 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import System
 
 from cdpr_drake.construction.sequence import BuildSequence
-from cdpr_drake.diagrams.loop import ControllerFactory, build_diagram, make_simulator
+from cdpr_drake.diagrams.loop import ControllerFactory, LoopOptions, build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import SimulationLog, limit_violations, run
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.simulation import SimulationConfig, default_settings
@@ -91,11 +91,10 @@ def simulate_build(
         robot,
         sequence.trajectory,
         config,
+        LoopOptions(
+            meshcat=meshcat, record=record, payload_mass=sequence.payload, tool_length=sequence.settings.tool_length
+        ),
         space="task",
-        meshcat=meshcat,
-        record=record,
-        payload_mass=sequence.payload,
-        tool_length=sequence.settings.tool_length,
         controller=controller,
         t_final=t_final,
     )

@@ -11,7 +11,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.diagrams.hardware import make_driver_simulator
-from cdpr_drake.diagrams.loop import build_diagram, poses_at, simulator_for
+from cdpr_drake.diagrams.loop import LoopOptions, build_diagram, poses_at, simulator_for
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.settings.simulation import SimulationConfig
 
@@ -53,7 +53,7 @@ def run_over_lcm(
     """The default loop (reference -> controller -> hardware interface) against the driver simulator, over
     one in-process LCM (``url``), the two Diagrams stepped in lock-step one control period at a time."""
     lcm = DrakeLcm(url)
-    loop = build_diagram(robot, trajectory, config, hardware=True, lcm=lcm)
+    loop = build_diagram(robot, trajectory, config, LoopOptions(hardware=True, lcm=lcm))
     cfg = loop.config
     driver = make_driver_simulator(robot, cfg, lcm, pose0=loop.pose0, theta0=loop.theta0)
     # Two Diagrams that share no port, only the LCM channels; one Simulator steps both on one clock (the

@@ -22,6 +22,7 @@ output (:data:`OUTPUT_PORTS`) and ``fault_detections``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Callable
@@ -277,6 +278,72 @@ def _connect_controller(builder: DiagramBuilder, controller: System, sources: di
 
 
 @dataclass(frozen=True)
+class LoopOptions:
+    """What a loop carries beyond its robot, plan and settings: ``build_diagram``'s ``options``.
+
+    Attributes:
+        payload_mass: a payload (kg) carried throughout, part of the plant's platform; or a
+            :class:`~cdpr_drake.statics.payload.PayloadSchedule`, which only the feed-forward knows: whoever
+            runs the station changes the platform's inertia in the context as payloads are picked and
+            released (as :func:`cdpr_drake.diagrams.construction.simulate_build` does).
+        faults: faults to inject; adds the fault monitor and the supervisor.
+        tool_length: adds a :class:`~cdpr_drake.systems.Gripper` (and, with Meshcat, the tool and the carried
+            brick drawn, the tool ``tool_length`` m long).
+        meshcat: a pydrake Meshcat to draw in (None: no drawing).
+        record: record the drawing (``run`` starts and publishes the recording).
+        live: while recording, also draw in the browsers open on ``meshcat`` (costs time; without a browser
+            watching it is wasted).
+        hardware: the station is the LCM interface to the winch drivers on ``lcm`` (a DrakeLcm;
+            :mod:`cdpr_drake.diagrams.hardware`): the same loop, driving the real robot (no plant, no drawing;
+            run it with a Simulator, or against the driver simulator with ``run_over_lcm``).
+        lcm: the DrakeLcm of ``hardware``.
+    """
+
+    payload_mass: float | PayloadSchedule = 0.0
+    faults: FaultSchedule | None = None
+    tool_length: float | None = None
+    meshcat: Meshcat | None = None
+    record: bool = False
+    live: bool = False
+    hardware: bool = False
+    lcm: object = None
+
+
+_OPTION_NAMES = tuple(LoopOptions.__dataclass_fields__)
+
+
+def _options(options: LoopOptions | None, legacy: dict) -> LoopOptions:
+    """``options``, with an earlier release's keywords of build_diagram (``meshcat=``, ``faults=``, ...)
+    laid over them, each warned; any other keyword is the TypeError Python would raise."""
+    if options is not None:
+        input_checks.instance(options, LoopOptions, "build_diagram: options")
+    unknown = sorted(set(legacy) - set(_OPTION_NAMES))
+    if unknown:
+        raise TypeError(f"build_diagram() got an unexpected keyword argument {unknown[0]!r}")
+    options = options or LoopOptions()
+    if not legacy:
+        return options
+    warnings.warn(
+        f"build_diagram({', '.join(f'{k}=' for k in legacy)}...) is now build_diagram(..., "
+        f"options=LoopOptions({', '.join(f'{k}=' for k in legacy)}...)); the keywords go in the next release",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return dataclasses.replace(options, **legacy)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """A loop's plan as built: the trajectory, its space, the feed-forward and the start state."""
+
+    trajectory: PiecewisePolynomial
+    space: str
+    feedforward: FeedforwardPlan
+    pose0: np.ndarray
+    theta0: np.ndarray
+
+
+@dataclass(frozen=True)
 class _Assembled:
     station: Diagram
     controller: System
@@ -293,15 +360,12 @@ def _assemble(
     controller: System | None,
     station: Diagram,
     theta0: np.ndarray,
-    *,
-    faults: FaultSchedule | None,
-    meshcat: Meshcat | None,
-    record: bool,
-    tool_length: float | None,
+    options: LoopOptions,
     target_feasible: OutputPort | None = None,
 ) -> _Assembled:
     """Adds the station, the controller, with faults the monitor and the supervisor, the loggers and the tool."""
     n = robot.n_cables
+    faults, meshcat, tool_length = options.faults, options.meshcat, options.tool_length
     builder.AddSystem(station)
     plan_name = "desired_pose" if space == "task" else "desired_cable_lengths"
     reference = dict(reference)
@@ -387,7 +451,7 @@ def _assemble(
             CarriedBrickVisualizer(
                 meshcat,
                 1.0 / config.drawing_period(),
-                record,
+                options.record,
                 tool_length,
                 np.array([0.0, 0.0, robot.platform_box[0][2]]),
                 HeldBrick(),
@@ -460,18 +524,12 @@ def build_diagram(
     robot: CableRobot,
     trajectory: PiecewisePolynomial,
     config: SimulationConfig | None = None,
+    options: LoopOptions | None = None,
     *,
     space: str | None = None,
-    meshcat: Meshcat | None = None,
-    record: bool = False,
-    live: bool = False,
-    payload_mass: float | PayloadSchedule = 0.0,
-    faults: FaultSchedule | None = None,
-    tool_length: float | None = None,
     controller: System | ControllerFactory | None = None,
-    hardware: bool = False,
-    lcm=None,
     t_final: float | None = None,
+    **legacy,
 ) -> CdprLoop:
     """Builds the loop of ``robot`` following ``trajectory``: reference -> controller -> station.
 
@@ -479,28 +537,16 @@ def build_diagram(
         robot: the nominal robot (the controller's model). The plant's cables are
             (1 + config.plant.ea_error) times stiffer and its spools have Coulomb friction.
         trajectory: task space (6 rows, [p; rpy]) or cable space (n rows).
-        config: simulation settings (defaults: :class:`SimulationConfig`).
+        config: simulation settings (default: the robot's, :func:`default_settings`), resolved once here.
+        options: what the loop carries beyond them (:class:`LoopOptions`: payload, faults, tool, drawing,
+            the hardware link). An earlier release's keywords (``meshcat=``, ``faults=``, ...) still work
+            for one release, with a DeprecationWarning.
         space: "task" or "cable"; told from the rows when None.
-        meshcat: a pydrake Meshcat to draw in (None: no drawing).
-        record: record the drawing (``run`` starts and publishes the recording).
-        live: while recording, also draw in the browsers open on ``meshcat``
-            (costs time; without a browser watching it is wasted).
-        payload_mass: a payload (kg) carried throughout, part of the plant's
-            platform; or a :class:`PayloadSchedule`, which only the feed-forward
-            knows: whoever runs the station changes the platform's inertia in
-            the context as payloads are picked and released (as
-            :func:`cdpr_drake.diagrams.construction.simulate_build` does).
-        faults: faults to inject; adds the fault monitor and the supervisor.
-        tool_length: adds a :class:`Gripper` (and, with Meshcat, the tool and
-            the carried brick drawn, the tool ``tool_length`` m long).
         controller: any System with the output ``spool_torque`` (n; N m); each input it declares is
             connected to the reference's or the station's output of the same name (:data:`REFERENCE_OUTPUTS`,
             :data:`OUTPUT_PORTS`). Or a factory, ``factory(robot, config) -> System``, called with the
             settings this run resolved (the same the station uses). None: ``config.controller``'s
             (:func:`make_cable_controller`).
-        hardware, lcm: the station is the LCM interface to the winch drivers on ``lcm`` (a DrakeLcm;
-            :mod:`cdpr_drake.diagrams.hardware`): the same loop, driving the real robot (no plant, no
-            drawing; run it with a Simulator, or against the driver simulator with ``run_over_lcm``).
         t_final: the loop is run no further than this (s; None: the plan's end and after). Only the plan's
             part that such a run reads is sampled and planned
             (:func:`cdpr_drake.planning.trajectories.plan_window`): the same plan up to ``t_final``, at the
@@ -510,6 +556,8 @@ def build_diagram(
     input_checks.instance(trajectory, PiecewisePolynomial, "build_diagram: trajectory")
     if config is not None:
         input_checks.instance(config, SimulationConfig, "build_diagram: config")
+    options = _options(options, legacy)
+    faults, payload_mass = options.faults, options.payload_mass
     config = config or default_settings(robot)
     space = trajectory_space(robot, trajectory, space)
     # The loop is designed at the whole plan's poses, so that a loop built for a window has the same gains.
@@ -547,8 +595,8 @@ def build_diagram(
         spools = sampled_spool_reference(robot, trajectory, space, ff, config.control_period)
     builder = DiagramBuilder()
     reference = builder.AddSystem(make_reference(trajectory, space, ff, spools))
-    if hardware:
-        station = make_station_interface(robot, config, lcm=lcm, pose0=pose0, theta0=theta0)
+    if options.hardware:
+        station = make_station_interface(robot, config, lcm=options.lcm, pose0=pose0, theta0=theta0)
     else:
         station = make_station(
             robot,
@@ -557,22 +605,18 @@ def build_diagram(
             theta0=theta0,
             payload_mass=0.0 if isinstance(payload_mass, PayloadSchedule) else float(payload_mass),
             faults=faults,
-            meshcat=meshcat,
-            record=record,
+            meshcat=options.meshcat,
+            record=options.record,
         )
     ports = {
         reference.get_output_port(i).get_name(): reference.get_output_port(i)
         for i in range(reference.num_output_ports())
     }
-    parts = _assemble(
-        builder, robot, config, space, ports, controller, station, theta0,
-        faults=faults, meshcat=meshcat, record=record, tool_length=tool_length,
-    )  # fmt: skip
+    parts = _assemble(builder, robot, config, space, ports, controller, station, theta0, options)
     diagram = _build(builder)
-    return _handles(
-        diagram, parts, robot, config, trajectory, space, ff, pose0, theta0, faults, meshcat, record, live,
-        kind=controller_kind(config, controller), loop_setup=loop_setup, t_final=t_final,
-    )  # fmt: skip
+    plan = _Plan(trajectory, space, ff, pose0, theta0)
+    kind = controller_kind(config, controller)
+    return _handles(diagram, parts, robot, config, plan, options, kind=kind, loop_setup=loop_setup, t_final=t_final)
 
 
 def make_reference(
@@ -604,8 +648,19 @@ def make_reference(
     return diagram
 
 
-def _handles(diagram, parts: _Assembled, robot, config, trajectory, space, ff, pose0, theta0, faults, meshcat, record,
-             live, *, kind: str, teleop=None, loop_setup=None, t_final=None) -> CdprLoop:  # fmt: skip
+def _handles(
+    diagram: Diagram,
+    parts: _Assembled,
+    robot: CableRobot,
+    config: SimulationConfig,
+    plan: _Plan,
+    options: LoopOptions,
+    *,
+    kind: str,
+    teleop: TeleopCommand | None = None,
+    loop_setup: ResolvedLoop | None = None,
+    t_final: float | None = None,
+) -> CdprLoop:
     station = parts.station
     plant = station.GetSubsystemByName("plant") if station.HasSubsystemNamed("plant") else None
     return CdprLoop(
@@ -615,24 +670,24 @@ def _handles(diagram, parts: _Assembled, robot, config, trajectory, space, ff, p
         controller_kind=kind,
         robot=robot,
         config=config,
-        trajectory=trajectory,
-        space=space,
-        feedforward=ff,
+        trajectory=plan.trajectory,
+        space=plan.space,
+        feedforward=plan.feedforward,
         L_ref=home_lengths(robot),
-        pose0=pose0,
-        theta0=theta0,
+        pose0=plan.pose0,
+        theta0=plan.theta0,
         plant=plant,
         platform=None if plant is None else plant.GetBodyByName("platform"),
         winches=station.GetSubsystemByName("winches") if plant is not None else None,
         estimator=station.GetSubsystemByName("estimator") if station.HasSubsystemNamed("estimator") else None,
         loggers=parts.loggers,
-        faults=faults,
-        meshcat=meshcat,
+        faults=options.faults,
+        meshcat=options.meshcat,
         visualizer=station.GetSubsystemByName("meshcat_visualizer")
         if station.HasSubsystemNamed("meshcat_visualizer")
         else None,
-        record=record,
-        live=live,
+        record=options.record,
+        live=options.live,
         gripper=parts.gripper,
         teleop=teleop,
         loop=loop_setup,
@@ -684,17 +739,14 @@ def build_teleop_diagram(
     ports = {
         name: command.GetOutputPort(name) for name in ("desired_pose", "feedforward_tensions", "feedforward_torque")
     }
-    parts = _assemble(
-        builder, robot, config, "task", ports, controller, station, theta0,
-        faults=None, meshcat=meshcat, record=False, tool_length=None,
-        target_feasible=command.GetOutputPort("target_feasible"),
-    )  # fmt: skip
+    options = LoopOptions(meshcat=meshcat, live=True)
+    feasible = command.GetOutputPort("target_feasible")
+    parts = _assemble(builder, robot, config, "task", ports, controller, station, theta0, options, feasible)
     builder.ExportOutput(command.GetOutputPort("refusals"), "teleop_refusals")
     diagram = _build(builder)
-    return _handles(
-        diagram, parts, robot, config, hold, "task", ff, pose0, theta0, None, meshcat, False, True,
-        kind=controller_kind(config, controller), teleop=command, loop_setup=loop_setup,
-    )  # fmt: skip
+    plan = _Plan(hold, "task", ff, pose0, theta0)
+    kind = controller_kind(config, controller)
+    return _handles(diagram, parts, robot, config, plan, options, kind=kind, teleop=command, loop_setup=loop_setup)
 
 
 def simulator_for(diagram: Diagram, config: SimulationConfig) -> Simulator:

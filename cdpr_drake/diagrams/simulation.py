@@ -14,7 +14,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common import input_checks, interrupts
 from cdpr_drake.common.errors import ConfigError
-from cdpr_drake.diagrams.loop import CdprLoop, build_diagram, make_simulator, poses_at
+from cdpr_drake.diagrams.loop import CdprLoop, LoopOptions, build_diagram, make_simulator, poses_at
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
 from cdpr_drake.kinematics.pose import quaternion_wxyz_to_rpy, rotation_error
 from cdpr_drake.model.robot import CableRobot
@@ -338,7 +338,12 @@ def simulate(
     if faults is not None:
         faults.check(robot.n_cables, trajectory.end_time() + 0.5 if t_final is None else float(t_final))
     station = build_diagram(
-        robot, trajectory, config, space=space, meshcat=meshcat, record=record, faults=faults, t_final=t_final
+        robot,
+        trajectory,
+        config,
+        LoopOptions(meshcat=meshcat, record=record, faults=faults),
+        space=space,
+        t_final=t_final,
     )
     return run(station, t_final, progress)
 

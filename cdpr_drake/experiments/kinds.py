@@ -38,7 +38,7 @@ from cdpr_drake.construction.checks import plan_and_check
 from cdpr_drake.construction.plan import default_plan_path
 from cdpr_drake.diagrams.construction import build_report, simulate_build
 from cdpr_drake.diagrams.controllers import controller_factory
-from cdpr_drake.diagrams.loop import build_diagram, make_simulator
+from cdpr_drake.diagrams.loop import LoopOptions, build_diagram, make_simulator
 from cdpr_drake.diagrams.simulation import limit_violations, run
 from cdpr_drake.kinematics.loop_closure import jacobian
 from cdpr_drake.model.robot import CableRobot
@@ -199,7 +199,12 @@ def run_simulate(robot_name: str, params: dict, seed: int) -> dict:
     if faults is not None:
         faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
     station = build_diagram(
-        robot, trajectory, config, space=space, faults=faults, controller=_controller(robot, config, params)
+        robot,
+        trajectory,
+        config,
+        LoopOptions(faults=faults),
+        space=space,
+        controller=_controller(robot, config, params),
     )
     log = run(station, simulator=make_simulator(station, RandomGenerator(seed)))
     if log.interrupted:  # Ctrl-C stopped the simulation: its metrics describe part of the run

@@ -20,7 +20,7 @@ from cdpr_drake.common.files import PARTIAL_FOLDER, staged_results, write_json_a
 from cdpr_drake.common.input_checks import parse_integer, parse_number, short
 from cdpr_drake.diagrams.controllers import controller_factory
 from cdpr_drake.diagrams.lcm_loop import run_over_lcm
-from cdpr_drake.diagrams.loop import build_diagram
+from cdpr_drake.diagrams.loop import LoopOptions, build_diagram
 from cdpr_drake.diagrams.simulation import limit_violations, run, slack_events
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.checks import check_trajectory
@@ -191,9 +191,14 @@ def simulate_job(
     meshcat = make_meshcat(meshcat_host)
     system = controller_factory(controller) if controller else None  # called with the run's resolved settings
     station = build_diagram(
-        robot, trajectory, config, space=space, meshcat=meshcat, record=True, live=live, faults=faults,
-        controller=system, t_final=t_final,
-    )  # fmt: skip
+        robot,
+        trajectory,
+        config,
+        LoopOptions(meshcat=meshcat, record=True, live=live, faults=faults),
+        space=space,
+        controller=system,
+        t_final=t_final,
+    )
     steps = (t_end - trajectory.start_time()) / station.config.number("time_step")
     expected = expected_wall_seconds(steps, robot.n_cables)
     check_run_length(expected, steps, long, "cable steps")
