@@ -4,9 +4,9 @@ Each robot is written as a bare robot file (geometry, mass, tension limits: ever
 winch field dropped, so the winches are sized from the robot) and read back; it
 runs a straight move of 2 % of its frame's diagonal in 3 s (held 0.5 s at both
 ends) from a pose where its cables hold the platform
-(:func:`cdpr_drake.planning.trajectories.workspace_move`), on the default settings, with
-each controller, after the checks ``cdpr-drake simulate`` makes (the move
-against the robot's limits, the loop at the move's poses). Pass: no slack
+(:func:`cdpr_drake.planning.trajectories.workspace_move`), on the default settings (the control rate
+too: ``control_period: auto``), with each controller, after the checks ``cdpr-drake simulate`` makes (the
+move against the robot's limits, the loop at the move's poses). Pass: no slack
 cable, RMS position error <= 2e-4 of the diagonal and max <= 1e-3. Random
 robots whose cables hold the platform nowhere in their frame are drawn again
 (as in bench_kinematics.py).
@@ -135,6 +135,7 @@ def simulate(robot: CableRobot, controller: str) -> dict:
         slack=m["slack_events"],
         wall=m["wall_seconds"],
         step=station.config.time_step,
+        rate=1.0 / station.config.control_period,
         margin=loop["gain_margin"],
         zeta_platform=loop["platform_damping_min"],
         zeta_other=loop["other_damping_min"],
@@ -159,7 +160,8 @@ def main() -> int:
     robots += random_robots(args.random)
     robots += irregular_robots(args.irregular)
     print(
-        f"{'robot':38s} {'ctl':4s} {'diag m':>7s} {'rms/diag':>9s} {'max/diag':>9s} {'slack':>5s} {'step ms':>7s} "
+        f"{'robot':38s} {'ctl':4s} {'diag m':>7s} {'rms/diag':>9s} {'max/diag':>9s} {'slack':>5s} {'rate Hz':>7s} "
+        f"{'step ms':>7s} "
         f"{'margin':>6s} {'zeta_p':>6s} {'zeta_o':>6s} {'least Hz':>8s} {'targets':>7s} {'wall s':>6s}  pass"
     )
     rows = []
@@ -171,7 +173,9 @@ def main() -> int:
             if "refused" in row:
                 print(f"{row['robot']:38s} {ctl:4s} {row['diag']:7.2f} REFUSED: {row['refused']}")
             else:
-                errors = f"{row['rms']:9.1e} {row['max']:9.1e} {row['slack']:5d} {row['step'] * 1e3:7.3g}"
+                errors = (
+                    f"{row['rms']:9.1e} {row['max']:9.1e} {row['slack']:5d} {row['rate']:7.0f} {row['step'] * 1e3:7.3g}"
+                )
                 loop = (
                     f"{row['margin']:6.2f} {row['zeta_platform']:6.3f} {row['zeta_other']:6.3f} {row['least_hz']:8.1f}"
                 )
@@ -190,10 +194,11 @@ def main() -> int:
             ok = sum(bool(r.get("ok")) for r in mine)
             refused = sum("refused" in r for r in mine)
             met = sum(bool(r.get("met")) for r in mine)
+            rates = sorted({round(r["rate"]) for r in mine if "rate" in r})
             print(
                 f"{group}, {controller}: {ok} of {len(mine)} robots pass (RMS <= {RMS_LIMIT:g}, max <= "
                 f"{MAX_LIMIT:g} of the diagonal, no slack); {refused} refused before the run; damping and margin "
-                f"targets met on {met}"
+                f"targets met on {met}; rates taken: {', '.join(f'{r:g} Hz' for r in rates)}"
             )
     return 0
 

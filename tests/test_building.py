@@ -65,7 +65,7 @@ def test_straight_plan_on_a_catenary_plant_settles_where_the_sagging_statics_say
 def test_building_settings_are_shipped_and_checked():
     config = default_settings("building")
     assert config.plant.cable_model == "catenary" and config.nominal_cable_model == "catenary"
-    assert default_settings("seed") == SimulationConfig()
+    assert default_settings("seed") == SimulationConfig(control_period=1e-3)  # the paper's rate, shipped
     with pytest.raises(ConfigError, match="cable_model"):
         SimulationConfig(plant={"cable_model": "rope"})
     assert load_settings(None, "building") == config

@@ -247,7 +247,9 @@ def test_a_users_broken_controller_is_one_error_naming_it_not_an_internal_error(
 def test_refusals_and_misuses_say_what_to_do(bad_variants):
     move = default_trajectory(SEED, duration=0.2)
     with pytest.raises(ConfigError, match="design them with: cdpr-drake tune --robot seed --controller pid"):
-        build_diagram(SEED, move, SimulationConfig(pid={"kp": 50.0}))  # a gain of the user's that the loop cannot take
+        build_diagram(
+            SEED, move, SimulationConfig(control_period=1e-3, pid={"kp": 50.0})
+        )  # a gain of the user's that the loop cannot take
     with pytest.raises(ConfigError, match="is named in the settings"):
         build_diagram(SEED, move, controller=PID)
     with pytest.raises(ConfigError, match="controller OldNames: called as factory.*, it failed: TypeError"):

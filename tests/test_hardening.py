@@ -20,7 +20,7 @@ from cdpr_drake.construction import load_plan, plan_from_dict
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.waypoints import load_waypoints
 from cdpr_drake.settings.fault_schedule import Fault, FaultSchedule
-from cdpr_drake.settings.simulation import ConfigError, SimulationConfig, load_config
+from cdpr_drake.settings.simulation import ConfigError, default_settings, load_config
 from cdpr_drake.statics import tension_distribution
 
 SEED = CableRobot.preset("seed")
@@ -758,7 +758,7 @@ def test_an_empty_or_odd_scenario_section_is_the_defaults_or_one_error(tmp_path,
     path = tmp_path / "s.yaml"
     path.write_text(text)
     if message is None:
-        assert load_scenario(str(path)).config() == SimulationConfig()
+        assert load_scenario(str(path)).config() == default_settings("seed")
     else:
         with pytest.raises(ConfigError, match=re.escape(message)):
             load_scenario(str(path))

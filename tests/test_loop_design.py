@@ -152,14 +152,18 @@ def test_designed_gains_meet_the_damping_and_margin_targets(name):
     assert len(set(setup.config.pid.kp)) == 1 and len(setup.config.pid.kp) == robot.n_cables  # one gain per cable
 
 
-def test_the_seed_robots_yaw_is_a_mode_no_cable_controller_damps():
-    # The straight seed's yaw barely changes a cable length: the design cannot reach 0.2 there, says so,
-    # and still keeps the gain margin.
-    setup = checked_loop(SEED, SimulationConfig(), SEED.home_pose[None])
+def test_the_seed_robots_yaw_is_barely_damped_at_1_khz_and_auto_takes_the_rate_that_damps_it():
+    # The straight seed's yaw barely changes a cable length: at the paper's 1 kHz (its shipped rate) the
+    # design cannot reach 0.2 there, says so, and still keeps the gain margin.
+    setup = checked_loop(SEED, SimulationConfig(control_period=1e-3), SEED.home_pose[None])
     report = setup.reports[0]
     assert not setup.met and report.gain_margin >= cd.GAIN_MARGIN
     least = report.least_damped
     assert 12 < least.hz < 16 and least.damping < 0.1
+    # control_period: auto tries 1 kHz, misses, and takes 2 kHz, where a stiffer servo damps it
+    auto = checked_loop(SEED, SimulationConfig(), SEED.home_pose[None])
+    assert [(1 / t.period, t.met) for t in auto.rates] == [(1000.0, False), (2000.0, True)]
+    assert auto.met and auto.config.control_period == 5e-4 and auto.reports[0].platform_damping >= cd.PLATFORM_DAMPING
 
 
 def test_hand_written_unstable_gains_are_refused_with_one_line_and_tune_designs_ones_that_pass(tmp_path):

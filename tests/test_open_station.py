@@ -223,7 +223,7 @@ def test_the_ik_is_evaluated_once_per_control_step(monkeypatch):
         original(self, context, output)
 
     monkeypatch.setattr(ik.InverseKinematicsSystem, "_calc_spool", counted)
-    config = SimulationConfig(time_step=5e-4)  # two cable steps per control period (1 ms)
+    config = SimulationConfig(control_period=1e-3, time_step=5e-4)  # two cable steps per control period
     station = build_diagram(SEED, default_trajectory(SEED, duration=0.5), config)
     calls.clear()
     simulator = make_simulator(station)
@@ -330,7 +330,9 @@ def _hung_controller_run(timeout_periods: int, t_end: float = 0.6):
     from cdpr_drake.diagrams.station import station_settings
     from cdpr_drake.lcmtypes import cdpr_command_t
 
-    config = station_settings(SEED, SimulationConfig(command_timeout_periods=timeout_periods), SEED.home_pose)
+    config = station_settings(
+        SEED, SimulationConfig(control_period=1e-3, command_timeout_periods=timeout_periods), SEED.home_pose
+    )
     lcm = DrakeLcm("memq://")
     f0 = static_tensions(SEED, SEED.home_pose[None], float(config.tension_margin))[0]
     torques = SEED.spool_radius * f0 * np.r_[1.3, np.ones(SEED.n_cables - 1)]

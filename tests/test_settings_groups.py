@@ -119,6 +119,7 @@ def test_a_resolved_config_cannot_say_auto():
     fields = {f.name: getattr(SimulationConfig(), f.name) for f in dataclasses.fields(SimulationConfig)}
     numbers = {
         **fields,
+        "control_period": 1e-3,
         "time_step": 1e-3,
         "tracking_tolerance": 1e-3,
         "tension_margin": 1.0,

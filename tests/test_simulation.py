@@ -167,7 +167,7 @@ def test_the_papers_cable_space_cubic_goes_slack_and_the_task_space_line_does_no
 def test_default_gains_have_a_gain_margin_and_the_naive_ones_are_unstable():
     stable = loop_stability(SEED)
     assert stable.spectral_radius < 1 and stable.gain_margin > 2
-    naive = loop_stability(SEED, SimulationConfig(pid={"kp": 1.5, "ki": 30.0, "kd": 0.004}))
+    naive = loop_stability(SEED, SimulationConfig(control_period=1e-3, pid={"kp": 1.5, "ki": 30.0, "kd": 0.004}))
     assert naive.spectral_radius > 1
 
 
@@ -286,7 +286,7 @@ def test_only_the_symplectic_fixed_step_integrator_is_offered():
     with pytest.raises(ConfigError, match="integrator"):
         SimulationConfig(integrator="runge_kutta3")
     with pytest.raises(ConfigError, match="whole multiple"):
-        SimulationConfig(time_step=3e-4)
+        SimulationConfig(control_period=1e-3, time_step=3e-4)
     assert SimulationConfig(time_step=2.5e-4).time_step == 2.5e-4
 
 
@@ -326,7 +326,7 @@ def test_the_precomputed_ik_tracks_as_the_online_ik(space):
         p0, p1 = SEED.home_pose, SEED.home_pose + np.r_[0.02, -0.01, 0.01, 0, 0, 0]
         trajectory = cable_space_cubic(SEED, p0, p1, 0.0, 0.4)
     online = run(build_diagram(SEED, trajectory, space=space), t_final=0.6)
-    station = build_diagram(SEED, trajectory, SimulationConfig(ik="precomputed"), space=space)
+    station = build_diagram(SEED, trajectory, SimulationConfig(control_period=1e-3, ik="precomputed"), space=space)
     assert "desired_spool_state" in [
         station.diagram.GetSubsystemByName("reference").get_output_port(i).get_name()
         for i in range(station.diagram.GetSubsystemByName("reference").num_output_ports())
@@ -421,7 +421,7 @@ def test_the_precomputed_ik_is_refused_with_faults():
 def test_an_event_period_between_cable_steps_is_refused_before_the_run(name, value):
     """A log every 0.1 ms against the 1 ms step split every plant step: 0.18 m of error, NaN with drawing."""
     with pytest.raises(ConfigError, match=f"field '{name}': .* is not a whole multiple of the cable step 0.001 s"):
-        config = with_settings(SimulationConfig(), {name: value})
+        config = with_settings(SimulationConfig(control_period=1e-3), {name: value})
         build_diagram(SEED, default_trajectory(SEED, duration=0.5, hold=0.1), config)
 
 

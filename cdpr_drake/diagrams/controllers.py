@@ -133,7 +133,7 @@ def _add_pid(b: DiagramBuilder, robot: CableRobot, config: SimulationConfig, the
     multiplexer, whose port 0 (the desired spool state) the caller connects."""
     kp, ki, kd = (np.asarray(config.per_cable(f"pid.{k}"), float) for k in ("kp", "ki", "kd"))
     theta0 = _start_angles(robot, config, theta0)
-    mux, pid = add_discrete_pid(b, kp, ki, kd, config.control_period, theta0)
+    mux, pid = add_discrete_pid(b, kp, ki, kd, config.number("control_period"), theta0)
     b.Connect(pid.get_output_port(), sat.get_input_port())
     b.ExportInput(mux.get_input_port(1), "measured_spool_state")
     b.ExportInput(mux.get_input_port(2), "feedforward_torque")
@@ -201,7 +201,7 @@ def make_computed_torque_controller(
     ct = b.AddNamedSystem(
         "computed_torque",
         ComputedTorqueController(
-            robot, TaskGains.from_config(config), config.control_period, _start_angles(robot, config, theta0)
+            robot, TaskGains.from_config(config), config.number("control_period"), _start_angles(robot, config, theta0)
         ),
     )
     b.Connect(ik.GetOutputPort("spool_state"), ct.GetInputPort("desired_spool_state"))

@@ -259,7 +259,7 @@ def make_station_interface(
 
     ``config``: its "auto" settings are resolved at pose0. ``lcm``: the DrakeLcm
     (default: a new one on the environment's LCM_DEFAULT_URL); the command is published every
-    ``config.control_period``. pose0, theta0: the pose and the spools' angles the outputs report until the
+    ``config.number("control_period")``. pose0, theta0: the pose and the spools' angles the outputs report until the
     first status arrives (default: at rest at home).
     """
     pose0 = robot.home_pose if pose0 is None else np.asarray(pose0, float)
@@ -272,7 +272,14 @@ def make_station_interface(
     bus = b.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
     sender = b.AddNamedSystem("command_sender", CommandSender(n))
     _publish(
-        b, bus, sender, "command_publisher", command_channel, cdpr_command_t, config.control_period, COMMAND_OFFSET
+        b,
+        bus,
+        sender,
+        "command_publisher",
+        command_channel,
+        cdpr_command_t,
+        config.number("control_period"),
+        COMMAND_OFFSET,
     )
     b.ExportInput(sender.get_input_port(), "spool_torque")
     subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(status_channel, cdpr_status_t, bus))
@@ -320,8 +327,10 @@ def make_driver_simulator(
     station = b.AddSystem(make_station(robot, config, pose0=pose0, theta0=theta0, estimator=False))
     subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem.Make(command_channel, cdpr_command_t, bus))
     hold = holding_torques_at_measured_pose(robot, config, home_lengths(robot), tau0)
-    timeout = config.command_timeout_periods * config.control_period
-    receiver = b.AddNamedSystem("command_receiver", CommandReceiver(n, tau0, config.control_period, timeout, hold))
+    timeout = config.command_timeout_periods * config.number("control_period")
+    receiver = b.AddNamedSystem(
+        "command_receiver", CommandReceiver(n, tau0, config.number("control_period"), timeout, hold)
+    )
     b.Connect(subscriber.get_output_port(), receiver.GetInputPort("command"))
     b.Connect(station.GetOutputPort("measured_spool_state"), receiver.GetInputPort("measured_spool_state"))
     b.Connect(receiver.GetOutputPort("spool_torque"), station.GetInputPort("spool_torque"))
@@ -330,7 +339,16 @@ def make_driver_simulator(
     b.Connect(station.GetOutputPort("spool_torques"), sender.GetInputPort("spool_torques"))
     b.Connect(receiver.GetOutputPort("command_timed_out"), sender.GetInputPort("command_timed_out"))
     b.ExportOutput(receiver.GetOutputPort("command_timed_out"), "command_timed_out")
-    _publish(b, bus, sender, "status_publisher", status_channel, cdpr_status_t, config.control_period, STATUS_OFFSET)
+    _publish(
+        b,
+        bus,
+        sender,
+        "status_publisher",
+        status_channel,
+        cdpr_status_t,
+        config.number("control_period"),
+        STATUS_OFFSET,
+    )
     for name in ("plant_state", "platform_pose", "cable_tensions", "spool_state"):
         b.ExportOutput(station.GetOutputPort(name), name)
     diagram = b.Build()

@@ -372,7 +372,7 @@ def _assemble(
     supervisor: Supervisor | None = None
     if faults is not None:  # the plan and its feed-forward pass through the supervisor
         supervisor = builder.AddNamedSystem(
-            "supervisor", Supervisor(12 if space == "task" else 2 * n, n, config.control_period, robot)
+            "supervisor", Supervisor(12 if space == "task" else 2 * n, n, config.number("control_period"), robot)
         )
         for name, port in (("plan", plan_name), ("feedforward_tensions",) * 2, ("feedforward_torque",) * 2):
             builder.Connect(reference[port], supervisor.GetInputPort(name))
@@ -405,7 +405,7 @@ def _assemble(
         builder.Connect(reference["feedforward_tensions"], ik.GetInputPort("feedforward_tensions"))
         if corrected:
             builder.Connect(reference["length_correction"], ik.GetInputPort("length_correction"))
-        monitor = builder.AddNamedSystem("fault_monitor", FaultMonitor(robot, config.control_period, theta0))
+        monitor = builder.AddNamedSystem("fault_monitor", FaultMonitor(robot, config.number("control_period"), theta0))
         builder.Connect(command, monitor.GetInputPort("torque"))
         builder.Connect(reference["feedforward_torque"], monitor.GetInputPort("feedforward_torque"))
         builder.Connect(reference["feedforward_tensions"], monitor.GetInputPort("feedforward_tensions"))
@@ -592,7 +592,7 @@ def build_diagram(
     if config.ik == "precomputed":
         if controller is not None:
             raise ConfigError("ik 'precomputed': feeds the project's PID; a controller of your own reads the plan")
-        spools = sampled_spool_reference(robot, trajectory, space, ff, config.control_period)
+        spools = sampled_spool_reference(robot, trajectory, space, ff, config.number("control_period"))
     builder = DiagramBuilder()
     reference = builder.AddSystem(make_reference(trajectory, space, ff, spools))
     if options.hardware:
@@ -729,7 +729,9 @@ def build_teleop_diagram(
             step=np.r_[np.full(3, 0.002), np.full(3, 0.001)],
         ),
     )
-    command = builder.AddNamedSystem("reference", TeleopCommand(robot, config.control_period, meshcat=meshcat))
+    command = builder.AddNamedSystem(
+        "reference", TeleopCommand(robot, config.number("control_period"), meshcat=meshcat)
+    )
     builder.Connect(sliders.get_output_port(), command.GetInputPort("target_pose"))
     hold = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.c_[home, home])
     ff = plan_feedforward(robot, hold, "task")

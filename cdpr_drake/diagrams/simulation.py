@@ -161,6 +161,10 @@ def _loop_metrics(station: CdprLoop) -> dict | None:
         "least_damped_hz": least.hz,
         "least_damped_damping": least.damping,
         "checked_poses": len(reports),
+        "control_rate_hz": 1.0 / station.config.number("control_period"),
+        "control_rate_chosen": bool(station.loop.rates),
+        "rate_choice": station.loop.rate_choice or "the control_period given",
+        "rates_tried": [t.as_dict() for t in station.loop.rates],
     }
 
 

@@ -166,7 +166,7 @@ def make_station(
             real_winches,
             torque_limit=robot.torque_max,
             time_step=config.number("time_step"),
-            control_period=config.control_period,
+            control_period=config.number("control_period"),
             encoder_counts=int(config.number("encoders.counts")),
             filter_hz=config.encoders.velocity_filter_hz,
             theta0=np.asarray(theta0, float),
@@ -181,7 +181,7 @@ def make_station(
     winch_outputs = _add_winch_outputs(builder, winches, L_ref, robot.spool_radius)
     if winches.HasInputPort("encoder_noise"):
         noise = builder.AddNamedSystem(
-            "encoder_noise", RandomSource(RandomDistribution.kGaussian, n, config.control_period)
+            "encoder_noise", RandomSource(RandomDistribution.kGaussian, n, config.number("control_period"))
         )
         builder.Connect(noise.get_output_port(), winches.GetInputPort("encoder_noise"))
     if winches.HasInputPort("ea_draw"):  # one draw per run: the first sample at t = 0, then none

@@ -70,7 +70,7 @@ def build_command(
     planned = plan_and_check(robot, plan, layers, cable_model=config.nominal_cable_model)
     planning_seconds = time.perf_counter() - t0
     sequence = planned[0]
-    ticks = sequence.duration / config.control_period  # the simulation's cost, before it starts
+    ticks = sequence.duration / config.longest_period()  # the simulation's cost, before it starts (at least)
     check_run_length(expected_wall_seconds(ticks, robot.n_cables), ticks, long, "control ticks")
     started: list[bool] = []
 

@@ -46,6 +46,32 @@ def expected_wall_seconds(steps: float, n_cables: int) -> float:
     return steps * WALL_SECONDS_PER_CABLE_STEP * n_cables / 8
 
 
+def rate_note(loop: dict, n_cables: int, wall_per_second: float | None = None) -> str:
+    """How ``control_period: auto`` chose the rate (metrics.json's ``loop``) and what it costs: the rate, why,
+    the rates tried below it, and the wall time a simulated second takes (``wall_per_second``, measured;
+    else an estimate) against 1 kHz's steps."""
+    rate = loop["control_rate_hz"]
+    slower = [t for t in loop["rates_tried"] if t["rate_hz"] < rate - 1e-9]
+    tried = "; ".join(
+        f"{t['rate_hz']:g} Hz "
+        + (
+            t["note"][:60]
+            if t.get("note")
+            else f"margin {t['gain_margin']:.2f}, platform damping {t['platform_damping']:.3f}"
+        )
+        for t in slower
+    )
+    if wall_per_second is not None:
+        cost = f"{wall_per_second:.2g} s of wall time per simulated second, measured"
+    else:
+        cost = f"up to about {expected_wall_seconds(rate, n_cables):.2g} s of wall time per simulated second"
+    return (
+        f"{rate:g} Hz chosen by control_period: auto ({loop['rate_choice']})"
+        + (f"; slower: {tried}" if tried else "")
+        + f"; {cost} ({rate / 1000:g} x the 1 kHz loop's control ticks)"
+    )
+
+
 def check_run_length(seconds: float, steps: float, long: bool, what: str) -> None:
     """Refuses (ConfigError) a run ``seconds`` would take past :data:`MAX_RUN_S` unless ``long``."""
     if seconds > MAX_RUN_S and not long:
@@ -176,7 +202,7 @@ def simulate_job(
     ``meshcat_host``: the address Meshcat listens on (this machine only by default).
     """
     t_end = trajectory.end_time() + 0.5 if t_final is None else t_final
-    ticks = (t_end - trajectory.start_time()) / config.control_period  # before the design: at least one step a tick
+    ticks = (t_end - trajectory.start_time()) / config.longest_period()  # before the design: at least one a tick
     check_run_length(expected_wall_seconds(ticks, robot.n_cables), ticks, long, "control ticks")
     if faults is not None:
         faults.check(robot.n_cables, t_end=trajectory.end_time() + 0.5)
@@ -242,7 +268,7 @@ def scenario_job(scenario: Scenario, out: str, **kwargs) -> SimulateResult | Lcm
         if faults is not None or scenario.controller:
             raise CdprError("scenario hardware: faults and a user's controller run in the direct loop only")
         t_end = traj.end_time() + 0.5 if scenario.t_final is None else scenario.t_final
-        ticks = (t_end - traj.start_time()) / config.control_period
+        ticks = (t_end - traj.start_time()) / config.longest_period()
         check_run_length(expected_wall_seconds(ticks, robot.n_cables), ticks, kwargs.get("long", False), "ticks")
         return lcm_job(robot, traj, space, config, out, scenario.hardware.lcm_url, scenario.t_final)
     return simulate_job(robot, traj, space, config, out, faults=faults, controller=scenario.controller,
@@ -338,6 +364,9 @@ def simulation_summary(m: dict, robot: CableRobot, out: str) -> str:
             f"least damped mode {loop['least_damped_hz']:.3g} Hz at {loop['least_damped_damping']:.3f}; damping "
             f"and margin targets {met}"
         )
+        if loop.get("control_rate_chosen"):
+            per_second = m["wall_seconds"] / m["sim_seconds"] if m.get("sim_seconds") else None
+            lines.append(f"  control rate {rate_note(loop, robot.n_cables, per_second)}")
     elif loop:
         lines.append("  loop: not checked (a controller System of your own)")
     if np.any(robot.cable_weight > 0) and m.get("cable_model", "straight") == "straight":

@@ -9,6 +9,7 @@ plan's poses, refused when unstable or short of gain margin.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -16,6 +17,7 @@ import numpy as np
 
 from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.control.design import (
+    GAIN_MARGIN,
     REFUSE_MARGIN,
     LoopGains,
     LoopReport,
@@ -28,7 +30,33 @@ from cdpr_drake.model.presets import PRESETS
 from cdpr_drake.model.robot import GRAVITY_W, CableRobot
 from cdpr_drake.planning.feedforward import static_tensions
 from cdpr_drake.settings.controllers import controller_variant, run_design
-from cdpr_drake.settings.simulation import ResolvedConfig, SimulationConfig
+from cdpr_drake.settings.simulation import AUTO_CONTROL_PERIODS, ResolvedConfig, SimulationConfig
+
+
+@dataclass(frozen=True)
+class RateTrial:
+    """One control rate ``control_period: auto`` tried: its period (s), whether its loop met the targets,
+    was stable, its gain margin and least platform and other damping over the poses, and why it had no
+    loop (``note``; "" when it had one)."""
+
+    period: float
+    met: bool
+    stable: bool
+    gain_margin: float
+    platform_damping: float
+    other_damping: float
+    note: str = ""
+
+    def as_dict(self) -> dict:
+        return {
+            "rate_hz": 1.0 / self.period,
+            "met": self.met,
+            "stable": self.stable,
+            "gain_margin": self.gain_margin,
+            "platform_damping": self.platform_damping,
+            "other_damping": self.other_damping,
+            **({"note": self.note} if self.note else {}),
+        }
 
 
 @dataclass(frozen=True)
@@ -45,6 +73,8 @@ class ResolvedLoop:
         stable_step: the largest stable cable step (s).
         poses: (K, 6) the checked poses.
         design: the PID design when gains were "auto" (else None).
+        rates: with ``control_period: auto``, every rate tried (:class:`RateTrial`), slowest first; else ().
+        rate_choice: why the rate taken was (with "auto"; else "").
     """
 
     config: ResolvedConfig
@@ -53,6 +83,8 @@ class ResolvedLoop:
     stable_step: float
     poses: np.ndarray
     design: PidDesign | None = None
+    rates: tuple[RateTrial, ...] = ()
+    rate_choice: str = ""
 
     @property
     def met(self) -> bool:
@@ -144,10 +176,17 @@ def checked_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
                 f"design them with: cdpr-drake tune --robot {robot_argument(robot)} --controller {c.controller} --out "
                 f"settings.yaml (the given {', '.join(given)} are the ones refused)"
             )
-        else:  # the design's own choice: a faster control rate or another controller
+        elif setup.rates:  # control_period auto tried every rate up to 10 kHz
+            rate = 1 / c.number("control_period")
             advice = (
-                "the design finds no gains that hold it at this control period: try a shorter control_period, or "
-                "another controller"
+                f"it needs more than 10 kHz: at {rate:g} Hz, the fastest tried, the loop {state} "
+                f"(the rates tried: {', '.join(f'{1 / t.period:g} Hz' for t in setup.rates)}); try another controller"
+            )
+        else:  # the design's own choice at the user's rate: a faster control rate or another controller
+            rate = 1 / c.number("control_period")
+            advice = (
+                f"the design finds no gains that hold it at {rate:g} Hz: try control_period: auto (the design tries "
+                "1 to 10 kHz), or another controller"
             )
         raise ConfigError(
             f"the {c.controller} loop of '{robot.name}' {state} at pose "
@@ -163,9 +202,75 @@ def robot_argument(robot: CableRobot) -> str:
 
 
 def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
-    """:func:`checked_loop` without the refusal of an unstable loop (a refused step still raises)."""
+    """:func:`checked_loop` without the refusal of an unstable loop (a refused step still raises).
+
+    With ``control_period: auto`` the loop is designed at each of :data:`AUTO_CONTROL_PERIODS` (1 to
+    10 kHz, slowest first) and the run takes the slowest whose loop meets the damping and margin targets at
+    every pose; where none does, the slowest that is stable with the gain margin (>= 2), else the slowest
+    with the refusal's margin (>= 1.5), else 10 kHz's (which :func:`checked_loop` refuses, naming it).
+    ``ResolvedLoop.rates`` holds every rate tried and ``rate_choice`` why the one taken was.
+    """
+    config, poses, tensions, stable = _equilibria(robot, config, poses)
+    if config.control_period != "auto":
+        return _resolve_at(robot, config, poses, tensions, stable)
+    trials: list[RateTrial] = []
+    setups: list[ResolvedLoop] = []
+    for period in AUTO_CONTROL_PERIODS:
+        if config.time_step != "auto":
+            ratio = period / float(config.time_step)
+            if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+                continue  # not a whole multiple of the user's cable step
+        candidate = config.replace(control_period=period)
+        try:
+            setup = _resolve_at(robot, candidate, poses, tensions, stable)
+        except ConfigError as e:  # e.g. a cable step the robot's cables cannot take at this rate
+            trials.append(RateTrial(period, False, False, 0.0, float("nan"), float("nan"), str(e)[:200]))
+            continue
+        worst = setup.worst
+        trials.append(
+            RateTrial(
+                period,
+                setup.met,
+                worst.stable,
+                worst.gain_margin,
+                min(r.platform_damping for r in setup.reports),
+                min(r.other_damping for r in setup.reports),
+            )
+        )
+        setups.append(setup)
+        if setup.met:
+            return dataclasses.replace(
+                setup,
+                rates=tuple(trials),
+                rate_choice="the slowest rate whose loop meets the damping and margin targets",
+            )
+    if not setups:
+        if trials:
+            raise ConfigError(
+                f"control_period auto: no rate from 1 to 10 kHz has a loop for '{robot.name}' ({trials[-1].note})"
+            )
+        raise ConfigError(
+            f"control_period auto: no rate from 1 to 10 kHz is a whole multiple of time_step {config.time_step:g} s; "
+            "give the control_period"
+        )
+    for threshold, why in (
+        (
+            GAIN_MARGIN,
+            f"no rate up to 10 kHz meets the damping targets; the slowest stable with gain margin >= {GAIN_MARGIN:g}",
+        ),
+        (REFUSE_MARGIN, f"no rate up to 10 kHz has gain margin {GAIN_MARGIN:g}; the slowest with >= {REFUSE_MARGIN:g}"),
+    ):
+        for setup in setups:
+            if setup.worst.stable and setup.worst.gain_margin >= threshold:
+                return dataclasses.replace(setup, rates=tuple(trials), rate_choice=why)
+    return dataclasses.replace(setups[-1], rates=tuple(trials), rate_choice="no rate up to 10 kHz holds the loop")
+
+
+def _equilibria(robot: CableRobot, config, poses: np.ndarray):
+    """(config with its tension margin resolved, the poses (K, 6) some tensions hold, their static tensions
+    (K, n), the largest stable cable step (s)): what does not depend on the control rate. Refuses a pose set
+    no tensions hold and a given cable step beyond the stable one."""
     poses = np.atleast_2d(np.asarray(poses, float))
-    ea_scale = 1.0 + config.plant.ea_error
     if config.tension_margin == "auto":
         config = config.replace(tension_margin=auto_tension_margin(robot))
     tensions = static_tensions(robot, poses, float(config.tension_margin))  # the loop's equilibria
@@ -173,15 +278,21 @@ def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
     if not held.any():
         raise ConfigError(f"robot '{robot.name}': no tensions within its limits hold the platform at the plan's poses")
     poses, tensions = poses[held], tensions[held]
-    stable = largest_stable_step(robot, poses, ea_scale, tensions)
-    if config.time_step == "auto":
-        config = config.replace(time_step=auto_time_step(config.control_period, stable))
-    elif config.time_step > stable:
-        auto = auto_time_step(config.control_period, stable)
+    stable = largest_stable_step(robot, poses, 1.0 + config.plant.ea_error, tensions)
+    if config.time_step != "auto" and config.time_step > stable:
+        period = config.longest_period()
         raise ConfigError(
             f"time_step {config.time_step:g} s: the cables and spools of '{robot.name}' are unstable at this step "
-            f"(the largest stable step is {stable:.3g} s; time_step: auto takes {auto:.3g} s)"
+            f"(the largest stable step is {stable:.3g} s; time_step: auto takes {auto_time_step(period, stable):.3g} s)"
         )
+    return config, poses, tensions, stable
+
+
+def _resolve_at(robot: CableRobot, config, poses: np.ndarray, tensions: np.ndarray, stable: float) -> ResolvedLoop:
+    """The loop resolved at one control period (``config.control_period`` a number), at ``poses`` (K, 6)
+    held by ``tensions`` (K, n), with the largest stable cable step ``stable`` (s)."""
+    if config.time_step == "auto":
+        config = config.replace(time_step=auto_time_step(config.control_period, stable))
     config.check_event_periods()
     if config.encoders.counts == "auto":
         config = config.replace(encoders=config.encoders.replace(counts=auto_encoder_counts(robot, poses, tensions)))

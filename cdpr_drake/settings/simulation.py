@@ -43,6 +43,10 @@ for the reference during the run."""
 AUTO = "auto"
 """The value of a setting the station derives from the robot's model (gains, cable step, tolerance)."""
 
+AUTO_CONTROL_PERIODS = (1e-3, 5e-4, 2.5e-4, 2e-4, 1.25e-4, 1e-4)
+"""The control periods (s) ``control_period: auto`` tries, slowest first: 1, 2, 4, 5, 8 and 10 kHz (servo
+drives close their loops at several kHz; a robot that needs more than 10 kHz is refused with that figure)."""
+
 INTEGRATORS = ("semi_explicit_euler",)
 """The integration schemes the station supports. The winches hold the cables' force over each cable step
 (explicit coupling, evaluated once per step); with the force held, semi-explicit Euler (velocity first,
@@ -271,7 +275,10 @@ class SimulationConfig:
     :class:`ResolvedConfig` is the same settings with every "auto" replaced by its number.
 
     Attributes:
-        control_period: the controller's sample period (s); its output is held (ZOH).
+        control_period: the controller's sample period (s); its output is held (ZOH). "auto" (the default):
+            designed with the gains, the slowest of :data:`AUTO_CONTROL_PERIODS` (1 to 10 kHz) whose loop
+            meets the damping and margin targets at every checked pose, else the slowest stable with the
+            margin (:func:`cdpr_drake.settings.resolution.resolve_loop`); a number is checked as given.
         integrator: Drake integration scheme of the platform (see :data:`INTEGRATORS`: only
             semi-explicit Euler, fixed step).
         time_step: the cable step (s): the winches evaluate the cables and step
@@ -308,7 +315,7 @@ class SimulationConfig:
     with a :class:`SettingsRenamedWarning`; so does reading them (``config.ea_error``).
     """
 
-    control_period: float = 1e-3
+    control_period: float | int | str = AUTO
     integrator: str = "semi_explicit_euler"
     time_step: float | int | str = AUTO
     controller: str = "pid"
@@ -349,12 +356,12 @@ class SimulationConfig:
         controller_variant(self.controller)  # a registered name, or a user's variant imported and registered
         for name, (lo, hi, unit) in _AUTO_RANGES.items():
             object.__setattr__(self, name, _auto_or_number(getattr(self, name), name, lo, hi, unit))
-        if self.time_step != AUTO:
-            ratio = self.control_period / self.number("time_step")
+        if AUTO not in (self.time_step, self.control_period):
+            ratio = self.number("control_period") / self.number("time_step")
             if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
                 raise ConfigError(
-                    f"field 'time_step': the control period {self.control_period:g} s is not a whole multiple of "
-                    f"the cable step {self.number('time_step'):g} s"
+                    f"field 'time_step': the control period {self.number('control_period'):g} s is not a whole "
+                    f"multiple of the cable step {self.number('time_step'):g} s"
                 )
 
     _UNUSED_GROUPS: typing.ClassVar[tuple[str, ...]] = ()
@@ -384,6 +391,11 @@ class SimulationConfig:
         if isinstance(value, str) or np.ndim(value) != 0:
             raise ConfigError(f"field '{path}': {input_checks.short(value)} is not resolved to one number")
         return float(value)
+
+    def longest_period(self) -> float:
+        """The longest control period (s) the run may have: the setting, or the slowest that "auto" tries
+        (what a cost estimate before the design takes: at least one control tick per period)."""
+        return AUTO_CONTROL_PERIODS[0] if self.control_period == AUTO else self.number("control_period")
 
     def drawing_period(self) -> float:
         """The drawing's period (s): 1 / visual_fps rounded to a whole number of cable steps (at least one),
@@ -558,12 +570,12 @@ def _plain_values(value):
 
 
 _RANGES: dict[str, tuple[float, float, str]] = {
-    "control_period": (1e-5, 1.0, "s"),  # 100 kHz at most: a servo drive's loop, not a typo's 1e-9
     "estimator_period": (0.0, 10.0, "s"),
     "feedforward_rate_hz": (0.0, 1e4, "Hz"),
 }
 """The range [lo, hi] and unit of each numeric top-level setting (beyond it a value is a typo)."""
 _AUTO_RANGES: dict[str, tuple[float, float, str]] = {
+    "control_period": (1e-5, 1.0, "s"),  # 100 kHz at most: a servo drive's loop, not a typo's 1e-9
     "time_step": (1e-6, 1.0, "s"),
     "tracking_tolerance": (0.0, 1e6, "m"),
     "tension_margin": (0.0, 1e6, "N"),
@@ -581,7 +593,7 @@ def numeric_ranges() -> dict[str, tuple[float, float, bool]]:
     """Every numeric setting's path and (lo, hi, lo_open): a value v is in range when lo <= v <= hi (lo < v
     when lo_open). "auto" settings are numbers in their ranges too, when given as numbers."""
     ranges = {name: (lo, hi, name in _POSITIVE) for name, (lo, hi, _) in _RANGES.items()}
-    ranges.update({name: (lo, hi, name != "tension_margin") for name, (lo, hi, _) in _AUTO_RANGES.items()})
+    ranges.update({name: (lo, hi, name not in _CLOSED_LO) for name, (lo, hi, _) in _AUTO_RANGES.items()})
     ranges.update(
         {
             "plant.ea_error": (-0.9, 10.0, False),
@@ -603,7 +615,7 @@ def _auto_or_number(value, name: str, lo: float, hi: float, unit: str):
         if value != AUTO:
             raise ConfigError(f"field '{name}': expected a number or \"auto\", got {input_checks.short(value)}")
         return value
-    return input_checks.number(value, f"field '{name}'", ConfigError, lo, hi, unit, lo_open=name != "tension_margin")
+    return input_checks.number(value, f"field '{name}'", ConfigError, lo, hi, unit, lo_open=name not in _CLOSED_LO)
 
 
 def _gain(value, name: str, lo: float, hi: float, unit: str):
@@ -621,6 +633,8 @@ def _gain(value, name: str, lo: float, hi: float, unit: str):
 
 
 _POSITIVE = {"estimator_period", "feedforward_rate_hz"}
+_CLOSED_LO = {"tension_margin", "control_period"}
+"""The "auto" settings whose number may equal the low end of its range."""
 
 
 def typed_text(data: object) -> str:
@@ -717,15 +731,18 @@ def default_settings(robot: object, *, build: bool = False) -> SimulationConfig:
     the jobs, the sweeps and the command line.
 
     ``robot``: a CableRobot or its name. The settings shipped for a preset of that name
-    (``data/settings/NAME.yaml``: ``building``, ``seed_crossed``), else the defaults; for a build
-    (``build``) without shipped settings, the defaults with :data:`BUILD_TENSION_MARGIN`. Only a plain
-    name (letters, digits, underscores) is looked up: a robot file's name is the user's, not a path.
+    (``data/settings/NAME.yaml``: ``seed``, ``seed_crossed``, ``building``), else the defaults; a build
+    (``build``) plans with :data:`BUILD_TENSION_MARGIN` unless the shipped settings give a
+    ``tension_margin``. Only a plain name (letters, digits, underscores) is looked up: a robot file's name
+    is the user's, not a path.
     """
     name = str(getattr(robot, "name", robot))
     path = os.path.join(PRESET_SETTINGS_DIR, f"{name}.yaml")
-    if re.fullmatch(r"[A-Za-z0-9_]{1,80}", name) and os.path.exists(path):
-        return load_config(path)
-    return SimulationConfig(tension_margin=BUILD_TENSION_MARGIN) if build else SimulationConfig()
+    shipped = re.fullmatch(r"[A-Za-z0-9_]{1,80}", name) and os.path.exists(path)
+    config = load_config(path) if shipped else SimulationConfig()
+    if build and config.tension_margin == AUTO:
+        config = config.replace(tension_margin=BUILD_TENSION_MARGIN)
+    return config
 
 
 def load_config(path: str) -> SimulationConfig:
