@@ -182,13 +182,19 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _run_build(
-    robot: CableRobot, plan_file: str | None, layers: int | None, config, out: str, long: bool = False
+    robot: CableRobot,
+    plan_file: str | None,
+    layers: int | None,
+    config,
+    out: str,
+    long: bool = False,
+    build: dict | None = None,
 ) -> dict:
     """The build job under a progress bar; prints its summary."""
     bar = ProgressBar(f"build {robot.name}")
     try:
         report = build_job.build_command(
-            robot, plan_file, layers, config, out, long=long, announce=_announce, progress=bar
+            robot, plan_file, layers, config, out, long=long, announce=_announce, progress=bar, build=build
         )
     finally:
         bar.close()
@@ -200,13 +206,24 @@ def _announce(text: str) -> None:
     print(text, flush=True)
 
 
+BUILD_FLAGS = {
+    "tool_length": ("the tool from the platform's bottom to the gripper's jaws", "m"),
+    "speed": ("the peak speed of a move", "m/s"),
+    "acceleration": ("the peak acceleration of a move", "m/s^2"),
+    "settle_time": ("the wait at the target before releasing", "s"),
+    "tension_margin": ("the timing's tension margin: tensions planned within f_min + it .. f_max - it", "N"),
+}
+"""The build settings ``cdpr-drake build`` takes as flags (``--tool-length``, ...), over the plan's ``build:``
+section (:mod:`cdpr_drake.construction.build_settings` has them all)."""
+
+
 @_command("build")
 def _build(args: argparse.Namespace) -> int:
     if args.plan is not None and not args.plan.strip():
         raise CdprError("--plan: an empty path (leave --plan out to build the default house)")
-    report = _run_build(
-        _robot(args), args.plan, args.layers, load_settings(args.config) if args.config else None, args.out, args.long
-    )
+    config = load_settings(args.config) if args.config else None
+    flags = {name: getattr(args, name) for name in BUILD_FLAGS if getattr(args, name) is not None}
+    report = _run_build(_robot(args), args.plan, args.layers, config, args.out, args.long, flags)
     missed = [name for name, ok in report["targets"].items() if not ok]
     if missed and not report["interrupted"]:
         print(f"targets missed: {', '.join(missed)}", file=sys.stderr)
@@ -564,6 +581,13 @@ def _parser() -> argparse.ArgumentParser:
         "--layers", type=_integer_argument, default=None, help="number of layers (default: the plan's, else 2)"
     )
     bld.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")
+    for name, (what, unit) in BUILD_FLAGS.items():
+        bld.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=_number_argument,
+            default=None,
+            help=f"{what}, {unit} (default: the plan's build: section, else by brick size)",
+        )
     bld.add_argument(
         "--allow-violations",
         action="store_true",

@@ -8,6 +8,8 @@ Schema (YAML, safe loader; SI units: m, kg)::
     mortar_joint: 0.002         # head and bed joint thickness
     layers: 2                   # optional, default 2
     supply: [0.21, 0.0]         # optional: where the feeder presents bricks (x, y in W)
+    build: {tool_length: 0.35, speed: 1.5, settle_time: 1.0}   # optional: any BuildSettings field
+                                # over the brick size's defaults (cdpr_drake.construction.build_settings)
     walls:
       - name: outer             # optional
         points: [[-0.13, -0.09], [0.13, -0.09], [0.13, 0.09], [-0.13, 0.09]]
@@ -33,6 +35,7 @@ from scipy.spatial import cKDTree
 
 from cdpr_drake.common import input_checks
 from cdpr_drake.common.errors import PlanError
+from cdpr_drake.construction.build_settings import checked_build_settings
 from cdpr_drake.construction.dxf import walls_from_dxf
 
 BRICK_DENSITY = 1900.0  # kg/m^3, fired clay
@@ -50,7 +53,7 @@ BRICK_FORMATS: dict[str, dict[str, float]] = {
 """Standard brick formats a plan may name instead of giving the sizes: ``brick: NF``."""
 TOLERANCE = 1e-6  # m: points closer than this are the same point
 
-_TOP_KEYS = {"name", "brick", "mortar_joint", "layers", "supply", "walls", "dxf"}
+_TOP_KEYS = {"name", "brick", "mortar_joint", "layers", "supply", "walls", "dxf", "build"}
 _BRICK_KEYS = {"length", "width", "height", "mass"}
 _WALL_KEYS = {"name", "points", "closed", "openings"}
 _OPENING_KEYS = {"start", "width"}
@@ -136,7 +139,9 @@ class Wall:
 
 @dataclass(frozen=True)
 class BuildingPlan:
-    """What to build: walls, the brick, the mortar joint (m), the number of layers, the supply point."""
+    """What to build: walls, the brick, the mortar joint (m), the number of layers, the supply point, and
+    how (``build``: the plan's build settings, ((name, value), ...) over its brick size's defaults,
+    :func:`cdpr_drake.construction.sequence.settings_for`)."""
 
     brick: BrickSize
     mortar_joint: float
@@ -144,6 +149,7 @@ class BuildingPlan:
     layers: int = 2
     supply: np.ndarray | None = None  # (2,) m, or None: chosen by the build sequence
     name: str = "plan"
+    build: tuple[tuple[str, float | None], ...] = ()
     segments: tuple[Segment, ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -162,7 +168,13 @@ class BuildingPlan:
         return self.brick.height + self.mortar_joint
 
     def with_layers(self, layers: int) -> BuildingPlan:
-        return BuildingPlan(self.brick, self.mortar_joint, self.walls, layers, self.supply, self.name)
+        return BuildingPlan(self.brick, self.mortar_joint, self.walls, layers, self.supply, self.name, self.build)
+
+    def with_build(self, **settings: float | None) -> BuildingPlan:
+        """The plan with build settings laid over its own (checked as a plan's ``build:`` section is)."""
+        merged = {**dict(self.build), **settings}
+        build = checked_build_settings(merged, f"plan '{self.name}': build")
+        return BuildingPlan(self.brick, self.mortar_joint, self.walls, self.layers, self.supply, self.name, build)
 
 
 # ----------------------------------------------------------------- parsing
@@ -279,7 +291,8 @@ def plan_from_dict(data, source: str = "plan", base_dir: str = ".") -> BuildingP
     if sum(len(w.points) for w in walls) > MAX_POINTS:
         raise PlanError(f"{source}: walls: more than the {MAX_POINTS} points a plan may hold")
     name = input_checks.string(data.get("name", source), f"{source}: name", PlanError)
-    return BuildingPlan(brick, joint, tuple(walls), layers, supply, name)
+    build = checked_build_settings(data.get("build"), f"{source}: build")
+    return BuildingPlan(brick, joint, tuple(walls), layers, supply, name, build)
 
 
 def load_plan(path: str) -> BuildingPlan:

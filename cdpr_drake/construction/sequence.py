@@ -25,12 +25,15 @@ with the brick's mass carried.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from cdpr_drake.common.errors import PlanError, TrajectoryError
+from cdpr_drake.construction.build_settings import FULL_SIZE_BRICK, FULL_SIZE_SETTINGS, BuildSettings
 from cdpr_drake.construction.layout import Brick, Course, Run, lay_bricks
 from cdpr_drake.construction.plan import BuildingPlan
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics
@@ -41,62 +44,12 @@ from cdpr_drake.statics.payload import PayloadSchedule
 from cdpr_drake.statics.workspace import capacity_margin, pose_inside_frame
 
 
-@dataclass(frozen=True)
-class BuildSettings:
-    """How the robot builds (SI units)."""
-
-    tool_length: float = 0.070  # platform bottom face to the gripper's jaws (a held brick's top)
-    feeder_height: float = 0.040  # the feeder table's top, where it presents bricks (m above the floor)
-    clearance: float = 0.015  # carried brick's bottom above the course being laid, while travelling
-    approach_height: float = 0.010  # the last part of a descent, taken slowly
-    speed: float = 0.30  # peak speed of a move (m/s)
-    acceleration: float = 1.5  # peak acceleration of a move (m/s^2)
-    approach_speed: float = 0.05  # peak speed of the last approach_height of a descent (m/s)
-    bead_speed: float = 0.04  # peak speed along a mortar bead (m/s)
-    grip_time: float = 0.3  # s at the supply before lifting
-    settle_time: float = 0.4  # s at the target before releasing
-    release_time: float = 0.2  # s after releasing before retreating
-    min_move_time: float = 0.2  # s
-    winch_speed: float | None = 0.5  # the winches' cable speed limit (m/s), timed to and checked; None: neither
-    winch_acceleration: float | None = 5.0  # their cable acceleration limit (m/s^2); None: neither
-    tension_margin: float = 1.0  # N: the optimal timing keeps every tension within [f_min + it, f_max - it]
-    timing_smoothing: float = 0.05  # s: the optimal timing's moving average (continuous accelerations)
-    cable_radius: float = 0.0005  # m: the cable's radius with a margin, for the cable-brick clearance
-    check_rate_hz: float = 100.0  # how often the check samples the build's moves (Hz)
-
-
-FULL_SIZE_SETTINGS = BuildSettings(
-    tool_length=0.35,
-    feeder_height=0.80,
-    clearance=0.05,
-    approach_height=0.03,
-    speed=2.0,
-    acceleration=2.0,
-    approach_speed=0.10,
-    bead_speed=0.25,
-    grip_time=0.8,
-    settle_time=0.8,
-    release_time=0.4,
-    min_move_time=0.5,
-    winch_speed=2.0,
-    winch_acceleration=3.0,
-    tension_margin=80.0,
-    timing_smoothing=0.05,
-    cable_radius=0.004,
-    check_rate_hz=20.0,
-)
-"""How the building robot builds with full-size bricks: a 0.35 m tool, a feeder table at 0.8 m,
-every move timed optimally within the winches' 2 m/s and 3 m/s^2 of cable and an 80 N tension margin
-(by hand: quintic at 2 m/s and 2 m/s^2), 0.8 s to grip and to settle (docs/construction.md)."""
-
-FULL_SIZE_BRICK = 0.10
-"""A plan whose brick is at least this long (m) is built with :data:`FULL_SIZE_SETTINGS`."""
-
-
 def settings_for(plan: BuildingPlan) -> BuildSettings:
-    """The build settings for a plan: :data:`FULL_SIZE_SETTINGS` for full-size bricks, else the defaults
-    (the seed robot's 1:5 bricks)."""
-    return FULL_SIZE_SETTINGS if plan.brick.length >= FULL_SIZE_BRICK else BuildSettings()
+    """The build settings for a plan: by its brick's size (:data:`FULL_SIZE_SETTINGS` for full-size bricks,
+    else the defaults, the seed robot's 1:5 bricks), with the plan's own ``build:`` section over them."""
+    base = FULL_SIZE_SETTINGS if plan.brick.length >= FULL_SIZE_BRICK else BuildSettings()
+    changes: dict[str, Any] = dict(plan.build)
+    return dataclasses.replace(base, **changes) if changes else base
 
 
 @dataclass(frozen=True)

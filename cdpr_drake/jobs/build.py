@@ -30,6 +30,7 @@ from cdpr_drake.common.files import (
     write_json_atomic,
     write_text_atomic,
 )
+from cdpr_drake.construction.build_settings import checked_build_settings
 from cdpr_drake.construction.checks import BuildCheck, plan_and_check
 from cdpr_drake.construction.plan import MAX_LAYERS, BuildingPlan, default_plan_path, load_plan
 from cdpr_drake.construction.sequence import BuildSequence
@@ -52,18 +53,24 @@ def build_command(
     long: bool = False,
     announce: Callable[[str], None],
     progress: Callable[..., None] | None = None,
+    build: dict | None = None,
 ) -> dict:
     """``cdpr-drake build``: claims ``out``, plans and checks the build of ``plan_file`` (None: the default
     house), refuses a simulation expected to take over an hour unless ``long``, then :func:`run_build`.
 
     ``announce`` is told what happens (the plan, the start of the simulation); ``progress(fraction, note)``
     follows the simulation. ``config`` None: :func:`cdpr_drake.settings.simulation.default_settings` for a
-    build. Returns the build report.
+    build. ``build``: build settings over the plan's ``build:`` section (the flags ``--tool-length``, ...;
+    checked as that section is). Returns the build report.
     """
+    for name, value in (build or {}).items():  # each flag checked as the plan's build: section is, by its name
+        checked_build_settings({name: value}, f"--{name.replace('_', '-')}")
     claim_output_folder(out)
     if layers is not None and not 1 <= layers <= MAX_LAYERS:
         raise ConfigError(f"--layers: expected 1 .. {MAX_LAYERS}, got {layers}")
     plan = load_plan_or_default(plan_file)
+    if build:
+        plan = plan.with_build(**build)
     announce(f"planning the build of '{plan.name}' ({plan_file or 'the default plan'}) and checking every move ...")
     config = config or default_settings(robot, build=True)
     t0 = time.perf_counter()
