@@ -305,6 +305,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         args.noise,
         args.reading_noise,
         args.length_noise,
+        args.encoder_noise,
     )
     nominal = _robot(args)
     bar = ProgressBar(f"calibrate {nominal.name}")
@@ -549,6 +550,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     cal.add_argument(
         "--length-noise", type=_number_argument, default=1e-5, help="the encoders' noise std the fit assumes, m (1e-5)"
+    )
+    cal.add_argument(
+        "--encoder-noise",
+        type=_number_argument,
+        default=0.0,
+        help="simulated encoders' cable-length noise std, m (default 0: exact encoders)",
     )
     cal.add_argument("--seed", type=_integer_argument, default=0, help="random seed of the simulation")
     cal.add_argument("--out", default="results/calibration", help="output folder")

@@ -277,6 +277,31 @@ def test_cli_self_calibration_from_the_lengths_alone(tmp_path, capsys):
     assert report["fit_ok"] and report["anchor_error_rms_m"] < 1e-5 and report["start"] == "the commanded poses"
 
 
+def test_calibrate_reports_each_anchor_and_simulates_noisy_encoders(tmp_path, capsys):
+    """Issue 40: the report was three lines, and --lasers none could not simulate encoder noise (0.000 mm)."""
+    from cdpr_drake.cli import main
+
+    out = tmp_path / "noisy"
+    args = ["calibrate", "--simulate", "--lasers", "none", "--poses", "40", "--encoder-noise", "1e-5"]
+    assert main([*args, "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    report = json.loads((out / "calibration_report.json").read_text())
+    names = CableRobot.load("seed").cable_names
+    assert [row["anchor"] for row in report["anchors"]] == list(names)
+    errors = np.array([row["error_m"] for row in report["anchors"]])
+    assert np.sqrt(np.mean(errors**2)) == pytest.approx(report["anchor_error_rms_m"], rel=1e-9)
+    assert 1e-5 < report["anchor_error_rms_m"] < 1e-3  # the encoders' 10 um noise shows, and is fitted through
+    stds = np.array([row["std_m"] for row in report["anchors"]], dtype=float)
+    assert np.all(stds > 0) and np.all(stds < 1e-3)
+    assert "per anchor: the fitted shift from nominal and its standard deviation (mm)" in printed
+    for name in names:
+        assert f"  {name}" in printed
+    text = (out / "calibration_report.txt").read_text()
+    assert text.count("\n") >= 3 + 2 + len(names)
+    assert main(["calibrate", "--simulate", "--encoder-noise", "-1", "--out", str(tmp_path / "bad")]) == 2
+    assert "--encoder-noise: expected 0 .. 1 m, got -1" in capsys.readouterr().err
+
+
 def test_cli_calibrate_refuses_to_write_a_robot_from_a_bad_fit(tmp_path):
     from cdpr_drake.cli import main
 

@@ -31,12 +31,19 @@ class CalibrationJob:
     noise: float = 5e-5  # m, std of the simulated laser noise
     reading_noise: float = 1e-4  # m, the lasers' std the fit assumes
     length_noise: float = 1e-5  # m, the encoders' std the fit assumes
+    encoder_noise: float = 0.0  # m, std of the simulated encoders' cable-length noise (0: exact encoders)
 
     def __post_init__(self) -> None:
         for name, first, last in (("poses", 1, 100_000), ("seed", 0, 2**63 - 1)):
             if not first <= getattr(self, name) <= last:
                 raise ConfigError(f"--{name}: expected {first} .. {last}, got {getattr(self, name)}")
-        for name, lo in (("anchor_error", 0.0), ("noise", 0.0), ("reading_noise", 1e-9), ("length_noise", 1e-9)):
+        for name, lo in (
+            ("anchor_error", 0.0),
+            ("noise", 0.0),
+            ("reading_noise", 1e-9),
+            ("length_noise", 1e-9),
+            ("encoder_noise", 0.0),
+        ):
             value = getattr(self, name)
             if not lo <= value <= 1.0:
                 raise ConfigError(f"--{name.replace('_', '-')}: expected {lo:g} .. 1 m, got {value:g}")
@@ -63,8 +70,37 @@ def _simulated(nominal: CableRobot, job: CalibrationJob, lasers):
         commanded
         + np.c_[rng.normal(0.0, job.anchor_error, (job.poses, 3)), rng.normal(0.0, np.deg2rad(2), (job.poses, 3))]
     )
-    lengths, distances = cal.simulate_laser_measurements(true_robot, held, lasers, noise_std=job.noise, rng=rng)
+    lengths, distances = cal.simulate_laser_measurements(
+        true_robot, held, lasers, noise_std=job.noise, rng=rng, length_noise_std=job.encoder_noise
+    )
     return true_robot, commanded, lengths, distances
+
+
+def anchor_table(nominal: CableRobot, result, true_robot: CableRobot | None, lasers) -> tuple[list[str], list[dict]]:
+    """The per-anchor table (text lines, and one row per anchor for the report): each frame anchor's fitted
+    shift from nominal and its standard deviation from the fit's covariance (mm; "-" for a coordinate the
+    fit does not estimate), and with a simulated truth its error after removing the gauge motion (mm)."""
+    aligned = None
+    if true_robot is not None:
+        aligned = cal.align_frame(
+            result.robot.frame_anchors, true_robot.frame_anchors, "planar" if lasers else "spatial"
+        )
+    header = f"  {'anchor':12s} {'dx mm':>8s} {'dy mm':>8s} {'dz mm':>8s}  {'std x':>7s} {'std y':>7s} {'std z':>7s}"
+    lines = ["per anchor: the fitted shift from nominal and its standard deviation (mm)"]
+    lines.append(header + ("  error mm" if aligned is not None else ""))
+    rows = []
+    for i, name in enumerate(nominal.cable_names):
+        shift = result.robot.frame_anchors[i] - nominal.frame_anchors[i]
+        std = [result.std.get(f"f_{name}.{axis}") for axis in "xyz"]
+        row: dict = {"anchor": name, "shift_m": shift.tolist(), "std_m": std}
+        text = f"  {name[:12]:12s} " + " ".join(f"{v * 1e3:8.3f}" for v in shift) + "  "
+        text += " ".join(f"{'-':>7s}" if v is None else f"{v * 1e3:7.3f}" for v in std)
+        if aligned is not None and true_robot is not None:
+            row["error_m"] = float(np.linalg.norm(aligned[i] - true_robot.frame_anchors[i]))
+            text += f"  {row['error_m'] * 1e3:8.3f}"
+        rows.append(row)
+        lines.append(text)
+    return lines, rows
 
 
 def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=None) -> CalibrationOutcome:
@@ -131,6 +167,9 @@ def calibrate_job(nominal: CableRobot, job: CalibrationJob, out: str, progress=N
             f"simulated truth: anchor error {anchor_rms * 1e3:.3f} mm RMS after removing the gauge motion; "
             f"pose error {before * 1e3:.3f} -> {after * 1e3:.3f} mm ({cut})"
         )
+    table, rows = anchor_table(nominal, result, true_robot, lasers)
+    report["anchors"] = rows
+    lines += table
     # The set replaces an earlier one only once it is whole (the report last): a full disk loses nothing.
     with staged_results(out, "calibration_report.json") as staging:
         if result.fit_ok:
