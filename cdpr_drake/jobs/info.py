@@ -8,6 +8,7 @@ from scipy.spatial import Delaunay, QhullError
 from cdpr_drake.kinematics.conditioning import conditioning
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics, jacobian
 from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.statics.orientation import orientation_capability
 
 
 def robot_summary(robot: CableRobot) -> str:
@@ -42,6 +43,7 @@ def robot_summary(robot: CableRobot) -> str:
         f"  condition number {sv[0] / sv[-1]:.4g}" if sv[-1] > 0 else "  condition number inf",
         "  " + conditioning(robot, home).verdict(),
         *("  warning: " + text for text in home_warnings(robot)),
+        orientation_capability(robot).describe(),
         "",
         winch_summary(robot),
     ]
