@@ -243,11 +243,30 @@ def simulation_figures(
     return paths
 
 
+def overlapping_curves(values: np.ndarray, tolerance: float) -> list[list[int]]:
+    """The columns of ``values`` (T, n) grouped by curves that coincide within ``tolerance`` at every sample
+    (a symmetric robot's cables), in column order: one group per visible curve."""
+    groups: list[list[int]] = []
+    for i in range(values.shape[1]):
+        for group in groups:
+            if np.max(np.abs(values[:, i] - values[:, group[0]]), initial=0.0) <= tolerance:
+                group.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
+
+
 def _lengths(ax, log, actual_lengths: np.ndarray, robot: CableRobot, part: slice) -> None:
-    """Planned (solid) and simulated (dotted) cable lengths over the samples ``part`` of the log."""
-    for i, name in enumerate(robot.cable_names):
-        (line,) = ax.plot(log.t[part], log.planned_lengths[part, i], "-", lw=1.4, label=name)
-        ax.plot(log.t[part], actual_lengths[part, i], ":", color=line.get_color(), lw=1.8)
+    """Planned (solid) and simulated (dotted) cable lengths over the samples ``part`` of the log. Cables
+    whose planned curves coincide (to a micrometre) share one line and one legend entry ("a = b"), so
+    the legend's entries are the curves seen."""
+    planned = log.planned_lengths[part]
+    for group in overlapping_curves(planned, 1e-6):
+        name = " = ".join(robot.cable_names[i] for i in group)
+        (line,) = ax.plot(log.t[part], planned[:, group[0]], "-", lw=1.4, label=name)
+        for i in group:
+            ax.plot(log.t[part], actual_lengths[part, i], ":", color=line.get_color(), lw=1.8)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("cable length (m)")
     ax.grid(alpha=0.3)
