@@ -283,7 +283,8 @@ def _trajectory(args: argparse.Namespace) -> int:
     if limits is not None:
         print(f"timed optimally within {limits.winch_speed:g} m/s, {limits.winch_acceleration:g} m/s^2 and a "
               f"{limits.tension_margin:g} N tension margin: {traj.end_time() - traj.start_time():.3f} s")  # fmt: skip
-    report = trajectory_job(robot, traj, motion.space, args.out, args.rate, motion.v_max, motion.a_max)
+    points = np.array([w.pose[:3] for w in plan.waypoints], dtype=float)
+    report = trajectory_job(robot, traj, motion.space, args.out, args.rate, motion.v_max, motion.a_max, points)
     print(report.summary())
     rows = sample_times(traj, args.rate).size  # the check ran at the rate or CHECK_RATE_HZ, the CSV at the rate
     print(

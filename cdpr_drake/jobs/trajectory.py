@@ -16,6 +16,7 @@ from cdpr_drake.common.errors import ConfigError
 from cdpr_drake.common.files import staged_results, write_json_atomic, write_text_atomic
 from cdpr_drake.model.robot import CableRobot
 from cdpr_drake.planning.checks import TrajectoryReport, check_trajectory
+from cdpr_drake.planning.overshoot import waypoint_overshoot
 from cdpr_drake.planning.timing import TimingLimits
 from cdpr_drake.planning.waypoints import WaypointPlan, build_trajectory, timing_limits
 from cdpr_drake.views import plots
@@ -93,15 +94,20 @@ def trajectory_job(
     rate_hz: float = 100.0,
     v_max: float | None = None,
     a_max: float | None = None,
+    waypoints: np.ndarray | None = None,
 ) -> TrajectoryReport:
     """Checks ``traj`` against the robot's limits and writes the job's files into ``out``; the report.
 
     The plan is checked at ``rate_hz`` or :data:`CHECK_RATE_HZ`, whichever is higher (at 1e-9 Hz a check
     saw 2 samples and said OK of a plan that fails at 100 Hz); the CSV has ``rate_hz``'s rows.
     The files replace an earlier set in ``out`` only once all are written (``trajectory_check.json`` last;
-    :func:`cdpr_drake.common.files.staged_results`): a full disk leaves the earlier set whole."""
+    :func:`cdpr_drake.common.files.staged_results`): a full disk leaves the earlier set whole.
+    ``waypoints`` (K, 3; m): the plan's, marked on ``platform_xyz.png``; the path's overshoot past them is in
+    ``trajectory_check.json`` (``overshoot_m``, ``overshoot_warning``) and, when large, in the report's
+    ``notes``."""
     report = check_trajectory(robot, traj, space, rate_hz=max(rate_hz, CHECK_RATE_HZ), v_max=v_max, a_max=a_max)
     rows = report if rate_hz >= CHECK_RATE_HZ else check_trajectory(robot, traj, space, rate_hz=rate_hz)
+    overshoot = None if waypoints is None else waypoint_overshoot(report.poses[:, :3], waypoints)
     with staged_results(out, "trajectory_check.json") as staging:  # an earlier set stays whole until this one is
         write_cable_csv(os.path.join(staging, "cable_trajectory.csv"), robot, rows.times, rows.lengths, rows.rates)
         finite = np.isfinite(report.tensions).any()
@@ -117,6 +123,9 @@ def trajectory_job(
             "min_tension_n": float(np.nanmin(report.tensions)) if finite else None,
             "max_tension_n": float(np.nanmax(report.tensions)) if finite else None,
         }
+        if overshoot is not None:
+            summary["overshoot_m"] = overshoot.distance
+            summary["overshoot_warning"] = overshoot.describe() if overshoot.warned else None
         write_json_atomic(os.path.join(staging, "trajectory_check.json"), summary)
         plots.time_series(
             report.times,
@@ -130,8 +139,11 @@ def trajectory_job(
             report.times,
             [(report.poses[:, :3], "-", "")],
             "platform position (m)",
-            f"{robot.name}: planned platform position",
+            f"{robot.name}: planned platform position" + ("" if overshoot is None else " (o: the waypoints)"),
             os.path.join(staging, "platform_xyz.png"),
             labels=["x", "y", "z"],
+            markers=None if overshoot is None else (overshoot.sample_index, "waypoints"),
         )
+    if overshoot is not None and overshoot.warned:
+        report = dataclasses.replace(report, notes=(*report.notes, overshoot.describe()))
     return report

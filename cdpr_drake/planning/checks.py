@@ -58,11 +58,13 @@ class TrajectoryReport:
     tensions: np.ndarray  # (T, n), NaN where infeasible
     settings: dict = field(default_factory=dict)
     max_sag: float = 0.0  # m: the largest sag of any cable at any sample (0 for straight cables)
+    notes: tuple[str, ...] = ()  # warnings that break no limit (a path overshooting its waypoints)
 
     def summary(self) -> str:
+        warnings = "".join(f"\nwarning: {note}" for note in self.notes)
         if self.ok:
-            return f"trajectory OK: {self.times.size} samples over {self.times[-1] - self.times[0]:.3f} s"
-        return "trajectory NOT feasible:\n  " + "\n  ".join(str(v) for v in self.violations)
+            return f"trajectory OK: {self.times.size} samples over {self.times[-1] - self.times[0]:.3f} s" + warnings
+        return "trajectory NOT feasible:\n  " + "\n  ".join(str(v) for v in self.violations) + warnings
 
 
 def _runs(t: np.ndarray, bad: np.ndarray, value: np.ndarray, worst: Callable) -> list[tuple[float, float, int]]:

@@ -132,15 +132,21 @@ def time_series(
     path: str,
     labels: Sequence[str] | None = None,
     limits: Sequence[tuple[float, str]] = (),
+    markers: tuple[np.ndarray, str] | None = None,
 ) -> str:
     """Lines over time. ``series`` holds (values (T, k), style, legend prefix) triples; ``limits``
-    (value, label) pairs are drawn as dashed horizontal lines."""
+    (value, label) pairs are drawn as dashed horizontal lines; ``markers`` (sample indices (K,), label) marks
+    those samples of the first series (the waypoints on a path) with circles in each line's colour."""
     fig, ax = plt.subplots(figsize=(9, 4.5))
-    for values, style, prefix in series:
+    for s, (values, style, prefix) in enumerate(series):
         values = np.atleast_2d(np.asarray(values).T).T
         for i in range(values.shape[1]):
             name = labels[i] if labels is not None and i < len(labels) else str(i)
-            ax.plot(t, values[:, i], style, label=f"{prefix}{name}" if prefix or labels else None, lw=1.3)
+            (line,) = ax.plot(t, values[:, i], style, label=f"{prefix}{name}" if prefix or labels else None, lw=1.3)
+            if markers is not None and s == 0:
+                index = np.asarray(markers[0], int)
+                ax.plot(t[index], values[index, i], "o", color=line.get_color(), ms=5,
+                        label=markers[1] if i == 0 else None)  # fmt: skip
     for value, label in limits:
         ax.axhline(value, color="k", ls="--", lw=1.0, label=label)
     ax.set_xlabel("time (s)")
