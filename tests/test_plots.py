@@ -31,3 +31,29 @@ def test_an_effect_plot_is_split_by_the_robot_when_a_study_varies_it(tmp_path):
     table = pa.table({"robot": ["seed", "seed_crossed"] * 4, "anchor_perturbation": [0.0] * 4 + [0.005] * 4})
     assert split_parameter(spec, table, "anchor_perturbation")[0] == "robot"
     assert split_parameter(spec, table, "robot")[0] == "anchor_perturbation"  # 2 levels: drawn apart too
+
+
+def test_a_drawn_number_is_drawn_on_a_continuous_axis_however_few_runs_drew_it(tmp_path, monkeypatch):
+    """Issue 40: a continuous drawn parameter was drawn as categories, with truncated 9-digit labels."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from cdpr_drake.experiments import plots
+
+    spec = spec_from_dict(
+        {"name": "s", "job": "simulate", "runs": 5, "vary": {"plant.ea_error": {"uniform": [-0.2, 0.2]}},
+         "metrics": ["rms_position_error_m"]},
+        str(tmp_path), "s",
+    )  # fmt: skip
+    drawn = [spec.run(k).params["plant.ea_error"] for k in range(5)]
+    table = pa.table(
+        {"plant.ea_error": drawn, "rms_position_error_m": [1e-5 * (1 + abs(x)) for x in drawn], "error": [""] * 5}
+    )
+    figures = []
+    real = plots.save_figure
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path: figures.append(fig) or real(fig, path))
+    plots.sweep_figures(spec, table, str(tmp_path))
+    ax = figures[1].axes[0]  # effect_plant.ea_error.png, its first panel
+    assert len(ax.lines) == 1 and len(ax.lines[0].get_xdata()) == 5  # one scatter of the five draws
+    assert not ax.patches  # no boxes
+    assert all(len(t.get_text()) <= 8 for t in ax.get_xticklabels())  # numbers on an axis, not 9-digit levels

@@ -1,7 +1,8 @@
 """A sweep's plots: a histogram of each metric, and each metric against each varied parameter.
 
 Written into ``DIR/plots/``: ``histograms.png`` and ``effect_<parameter>.png`` (one panel per metric:
-a scatter for a parameter of many values, a box per level for a grid axis, a choice, a flag or a name;
+a scatter for a drawn number or a grid axis of many values, on a continuous axis; a box per level for a
+grid axis of few values, a choice, a flag or a name;
 when another parameter of a few levels is varied too, the robot first, each of its levels in its own
 colour, so that one parameter's effect is not confounded with another's). Failed runs are left out.
 """
@@ -56,7 +57,9 @@ def sweep_figures(spec: SweepSpec, table: pa.Table, out: str) -> list[str]:
     for name in spec.varied:
         param = good.column(name).to_pylist()
         levels = _levels(param)
-        as_levels = len(levels) <= MAX_LEVELS or not all(isinstance(p, int | float) for p in param)
+        numbers = all(isinstance(p, int | float) and not isinstance(p, bool) for p in param)
+        drawn = name in {d[0] for d in spec.draws}  # a drawn number is continuous, however few runs drew it
+        as_levels = not numbers or (not drawn and len(levels) <= MAX_LEVELS)
         split = split_parameter(spec, good, name)
         fig, axes = _panels(len(numeric))
         for ax, (metric, values) in zip(axes, numeric, strict=False):
@@ -122,5 +125,7 @@ def _effect(ax, param: list, levels: list, as_levels: bool, values: np.ndarray, 
 
 
 def _label(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
     text = os.path.basename(value) if isinstance(value, str) and os.sep in value else str(value)
     return text if len(text) <= 14 else text[:12] + ".."
