@@ -225,7 +225,7 @@ def test_too_fast_a_build_is_reported_with_its_brick(seed):
     seq = plan_build(seed, wall, fast, timing="hand")
     check = check_build(seed, seq)
     assert not check.ok
-    assert any("layer 1 brick" in p and ("tracking" in p or "slack" in p) for p in check.problems)
+    assert any("layer 1 brick" in p and ("following error" in p or "slack" in p) for p in check.problems)
     # Timed optimally, the same settings' winch limits and tension margin hold (their hand speeds do not apply).
     optimal = plan_build(seed, wall, fast)
     assert check_build(seed, optimal).ok

@@ -32,3 +32,18 @@ def test_trajectory_warns_of_the_tours_bulge_and_a_stop_to_stop_plan_has_none(tm
     assert main(["trajectory", "--waypoints", "examples/waypoints_tour.yaml", "--mode", "stop", "--out", str(out)]) == 0
     stopped = json.loads((out / "trajectory_check.json").read_text())
     assert stopped["overshoot_m"] < 1e-6 and stopped["overshoot_warning"] is None
+
+
+def test_every_violation_states_its_unit_and_what_to_change():
+    from cdpr_drake.planning.checks import VIOLATION_WORDS, Violation
+
+    tracking = Violation("tracking", "platform", 7.46, 0.00263, 0.0015, 12)
+    text = str(tracking)
+    assert "predicted following error of platform: 0.00263 m against limit 0.0015 m (12 samples)" in text
+    assert text.endswith("slow the move (a longer duration): the loop lags its accelerations")
+    speed = str(Violation("speed", "top_pp", 0.4, 4.1, 2.0, 3))
+    assert "cable speed of top_pp: 4.1 m/s against limit 2 m/s" in speed and "slow the move" in speed
+    slack = str(Violation("slack", "platform", 2.125, 0.0, 120000.0, 260))
+    assert "no tensions of at least f_min 120000 N balance" in slack and "against limit" not in slack
+    for kind, (_, words, change) in VIOLATION_WORDS.items():
+        assert words and change, kind

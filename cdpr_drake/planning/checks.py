@@ -38,10 +38,45 @@ class Violation:
     samples: int  # how many samples break it
 
     def __str__(self) -> str:
-        return (
-            f"t = {self.time:.3f} s: {self.kind} of {self.item}: {self.value:.6g} against limit "
-            f"{self.limit:.6g} ({self.samples} samples)"
-        )
+        unit, what, change = VIOLATION_WORDS.get(self.kind, ("", self.kind, ""))
+        where = f"t = {self.time:.3f} s: {what} of {self.item}"
+        count = f"{self.samples} samples"
+        if self.kind == "slack":  # no value: no tensions within the limits balance the wrench there
+            text = (
+                f"{where}: no tensions of at least f_min {self.limit:.6g} N balance the platform's wrench there "
+                f"(a cable would go slack) ({count})"
+            )
+        elif self.kind == "outside_frame":
+            text = f"{where}: the platform leaves the frame box ({count})"
+        else:
+            text = f"{where}: {self.value:.6g} {unit} against limit {self.limit:.6g} {unit} ({count})"
+        return f"{text}; {change}" if change else text
+
+
+VIOLATION_WORDS: dict[str, tuple[str, str, str]] = {
+    "length": ("m", "cable length", "keep the waypoints where the cables reach (nearer the workspace's centre)"),
+    "speed": ("m/s", "cable speed", "slow the move (a longer duration) or give the winches' real speed limit"),
+    "acceleration": ("m/s^2", "cable acceleration", "slow the move, or time it optimally (--time-optimal)"),
+    "torque": ("N m", "winch torque", "slow the move, or a pose where the tensions are lower"),
+    "tracking": (
+        "m",
+        "predicted following error",
+        "slow the move (a longer duration): the loop lags its accelerations",
+    ),
+    "inconsistent_lengths": (
+        "m",
+        "cable-length mismatch",
+        "plan in task space (--space task): no rigid pose has these lengths",
+    ),
+    "slack": (
+        "N",
+        "slack",
+        "slow the move, or move the waypoint where the cables hold the platform (cdpr-drake workspace)",
+    ),
+    "over_tension": ("N", "tension", "slow the move, or a pose nearer the workspace's centre"),
+    "outside_frame": ("", "pose", "keep the waypoints inside the frame"),
+}
+"""Each violation kind's unit, its words and what to change (:meth:`Violation.__str__`)."""
 
 
 @dataclass(frozen=True)
