@@ -66,3 +66,17 @@ def test_random_robots_limits_agree_with_the_margin():
             if a < MAX_ANGLE:
                 assert not held(robot, np.eye(3)[axis] * (a + np.deg2rad(0.01)))
         checked += 1
+
+
+def test_the_interference_check_uses_the_sized_rope_and_workspace_explains_its_margin(tmp_path, capsys):
+    from cdpr_drake.model.winch_sizing import rope_diameter
+    from cdpr_drake.statics.workspace import compute_workspace
+
+    building = CableRobot.preset("building")
+    result = compute_workspace(building, 6)
+    assert result.settings["cable_diameter_m"] == pytest.approx(float(np.max(rope_diameter(building.f_max))))
+    assert 3e-3 < result.settings["cable_diameter_m"] < 4e-3  # not the 1 mm of a fixed default
+    assert main(["workspace", "--robot", "seed", "--resolution", "8", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "median capacity margin" in text and "in their weakest direction" in text
+    assert "interference: cables closer than 0.5 mm touch" in text

@@ -83,8 +83,12 @@ def workspace_summary(summary: dict, result: WorkspaceResult, robot: CableRobot,
     text = (
         f"workspace of '{robot.name}': {result.volume * 1e3:.3f} litres on a {resolution}^3 grid "
         f"({result.seconds:.2f} s)\n  grid points passing: {fractions}\n"
-        f"  median capacity margin {_number(summary['capacity_margin_median'], 'N')}, "
-        f"median condition number {_number(summary['condition_number_median'])}\n  wrote {out}/workspace.json, "
+        f"  median capacity margin {_number(summary['capacity_margin_median'], 'N')} (how much more wrench the cables "
+        "could take in their weakest direction, on top of gravity and the wrench box, with every tension within "
+        "[f_min, f_max]: N, or N m where a torque is the weakest; > 0 inside the wrench-feasible workspace), "
+        f"median condition number {_number(summary['condition_number_median'])}\n"
+        f"  interference: cables closer than {1e3 * summary['cable_diameter_m']:.2g} mm touch (the rope sized for "
+        f"f_max)\n  wrote {out}/workspace.json, "
         "workspace_slices.png, workspace_3d.png, workspace.html (Meshcat point cloud)"
     )
     head, rest = text.split("\n", 1)

@@ -20,6 +20,7 @@ from cdpr_drake.common.errors import WorkspaceError
 from cdpr_drake.kinematics.loop_closure import inverse_kinematics, jacobian
 from cdpr_drake.kinematics.pose import as_pose_array, rotation_matrices
 from cdpr_drake.model.robot import CableRobot
+from cdpr_drake.model.winch_sizing import rope_diameter
 from cdpr_drake.statics import _workspace_kernels as WK
 from cdpr_drake.statics.tensions import gravity_wrench
 
@@ -181,7 +182,7 @@ def compute_workspace(
     orientations: np.ndarray | None = None,
     wrench_half_widths: np.ndarray | None = None,
     criteria: tuple[str, ...] = ("wrench_feasible", "cable_lengths", "interference", "inside_frame"),
-    cable_diameter: float = 1e-3,
+    cable_diameter: float | None = None,
     payload_mass: float = 0.0,
     progress: Callable[[float], None] | None = None,
 ) -> WorkspaceResult:
@@ -193,10 +194,14 @@ def compute_workspace(
         orientations: (K, 3) roll-pitch-yaw set (rad); default the home orientation.
         wrench_half_widths: (6,) a box of external wrenches on top of gravity (see :func:`wrench_box`).
         criteria: which of :data:`CRITERIA` make up ``mask``.
-        cable_diameter: cables closer than this interfere (m).
+        cable_diameter: cables closer than this interfere (m); None: the thickest of the robot's ropes as
+            sized for its f_max (:func:`cdpr_drake.model.winch_sizing.rope_diameter`: 0.5 mm on the seed,
+            3.6 mm on the building robot).
         payload_mass: extra mass carried by the platform (kg).
         progress: called with the fraction done (0..1) as the grid is worked through.
     """
+    if cable_diameter is None:
+        cable_diameter = float(np.max(rope_diameter(robot.f_max)))
     unknown = set(criteria) - set(CRITERIA)
     if unknown:
         raise WorkspaceError(f"criteria: unknown {sorted(unknown)}; choose from {', '.join(CRITERIA)}")
