@@ -12,6 +12,7 @@ waypoints, each of which either stops or carries velocity through.
 
 from __future__ import annotations
 
+import itertools
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -507,22 +508,33 @@ def _holds(robot: CableRobot, poses: np.ndarray, need: float) -> np.ndarray:
     return (margin > need) & pose_inside_frame(robot, poses)
 
 
+def _move_directions() -> np.ndarray:
+    axes = [np.eye(3)[axis] * sign for axis in range(3) for sign in (1.0, -1.0)]
+    diagonals = [np.array(d, float) for d in itertools.product((-1, 0, 1), repeat=3) if sum(map(abs, d)) >= 2]
+    diagonals.sort(key=lambda d: (int(np.abs(d).sum()), tuple(-d)))
+    return np.array(axes + [d / np.linalg.norm(d) for d in diagonals])
+
+
+MOVE_DIRECTIONS = _move_directions()
+"""(26, 3) the unit directions :func:`workspace_move` tries, in order: the six axes, then the diagonals."""
+
+
 def workspace_move(
     robot: CableRobot, fraction: float = 0.02, duration: float = 3.0, hold: float = 0.5, start: np.ndarray | None = None
 ) -> PiecewisePolynomial:
     """A straight move of ``fraction`` of the frame's diagonal in ``duration`` s, held ``hold`` s at both ends.
 
     From ``start`` (default :func:`holding_pose`) along the first of +x, -x,
-    +y, -y, +z, -z whose whole line the cables hold (capacity margin of 5 % of
-    the weight at 11 samples, a stable equilibrium at the end); waypoints
-    "start" and "end".
+    +y, -y, +z, -z, then of the 20 diagonals (of two and of three axes), whose
+    whole line the cables hold (capacity margin of 5 % of the weight at 11
+    samples, a stable equilibrium at the end); waypoints "start" and "end".
     """
     p0 = holding_pose(robot) if start is None else as_pose_array(start)
     step = fraction * float(np.linalg.norm(robot.frame_box[1] - robot.frame_box[0]))
     need = 0.05 * robot.mass * 9.81
-    for axis, sign in ((0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1)):
+    for direction in MOVE_DIRECTIONS:
         p1 = p0.copy()
-        p1[axis] += sign * step
+        p1[:3] += step * direction
         line = p0 + np.linspace(0.0, 1.0, 11)[:, None] * (p1 - p0)
         if _holds(robot, line, need).all() and holds_stably(robot, p1):
             break
