@@ -85,7 +85,8 @@ REFERENCE_OUTPUTS = {
     "desired_pose": "[pose; pose_dot] (12), task-space plans",
     "desired_cable_lengths": "[l; l_dot] (2n), cable-space plans",
     "feedforward_tensions": "the planned tensions (n; N)",
-    "feedforward_torque": "the feed-forward motor torques (n; N m)",
+    "feedforward_torque": "the feed-forward motor torques (n; N m): rho f_planned, plus the drums' inertia "
+    "J theta_ddot and their viscous and Coulomb friction at the planned speeds (planning.feedforward)",
     "length_correction": "the sag correction (n; m), with the catenary nominal model only",
     "desired_spool_state": "the IK of the plan sampled at every control tick (2n; rad, rad/s), with ik: precomputed",
 }
