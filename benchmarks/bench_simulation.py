@@ -43,7 +43,7 @@ from cdpr_drake.diagrams.plant import add_cdpr_plant
 from cdpr_drake.diagrams.stability import loop_stability
 from cdpr_drake.kinematics import inverse_kinematics
 from cdpr_drake.planning.trajectories import default_trajectory
-from cdpr_drake.settings.simulation import SimulationConfig
+from cdpr_drake.settings.simulation import SimulationConfig, default_settings
 from cdpr_drake.views.meshcat_scene import make_meshcat
 
 
@@ -169,8 +169,8 @@ robot = CableRobot.preset("seed")
 traj = default_trajectory(robot)
 config = None
 if mode == "precomputed":
-    from cdpr_drake.settings.simulation import SimulationConfig
-    config = SimulationConfig(ik="precomputed")
+    from cdpr_drake.settings.simulation import default_settings
+    config = default_settings(robot).replace(ik="precomputed")  # the seed's shipped 1 kHz, as the default run
 meshcat = None
 if mode == "drawing":
     from cdpr_drake.views.meshcat_scene import make_meshcat
@@ -276,7 +276,8 @@ def main() -> None:
     args = parser.parse_args()
     robot = CableRobot.preset("seed")
     traj = default_trajectory(robot)
-    precomputed = SimulationConfig(ik="precomputed")
+    seed = default_settings(robot)  # the seed's shipped settings (its 1 kHz): every variant below is laid over them
+    precomputed = seed.replace(ik="precomputed")
     rtf(robot, traj)  # compile and warm up
     rtf(robot, traj, precomputed)
     lean_rtf(robot)
@@ -327,10 +328,13 @@ def main() -> None:
     print(f"\n{'configuration':<48}{'RTF':>6}{'rms mm':>9}{'max mm':>9}{'slack':>7}{'T min..max N':>16}")
     configs = [
         ("default: semi-explicit Euler 1 ms, PID + ff", None),
-        ("PID only (no feed-forward)", SimulationConfig(feedforward=False)),
-        ("ideal plant (exact EA, no friction, exact enc.)", SimulationConfig.ideal()),
-        ("encoder noise 1 mrad RMS", SimulationConfig(encoders={"noise": 1e-3})),
-        ("cable step 0.25 ms", SimulationConfig(time_step=2.5e-4)),
+        ("PID only (no feed-forward)", seed.replace(feedforward=False)),
+        (
+            "ideal plant (exact EA, no friction, exact enc.)",
+            seed.replace(plant={"ea_error": 0.0, "coulomb_friction": False}, encoders={"counts": 0}),
+        ),
+        ("encoder noise 1 mrad RMS", seed.replace(encoders={"noise": 1e-3})),
+        ("cable step 0.25 ms", seed.replace(time_step=2.5e-4)),
     ]
     for name, config in configs:
         m = plain[0] if config is None else rtf(robot, traj, config)

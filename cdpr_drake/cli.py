@@ -206,6 +206,8 @@ def _announce(text: str) -> None:
     print(text, flush=True)
 
 
+CONFIG_HELP = "simulation settings YAML, laid over the robot's shipped settings (SimulationConfig's keys and groups)"
+
 BUILD_FLAGS = {
     "tool_length": ("the tool from the platform's bottom to the gripper's jaws", "m"),
     "speed": ("the peak speed of a move", "m/s"),
@@ -221,9 +223,10 @@ section (:mod:`cdpr_drake.construction.build_settings` has them all)."""
 def _build(args: argparse.Namespace) -> int:
     if args.plan is not None and not args.plan.strip():
         raise CdprError("--plan: an empty path (leave --plan out to build the default house)")
-    config = load_settings(args.config) if args.config else None
+    robot = _robot(args)
+    config = load_settings(args.config, robot.name, build=True) if args.config else None
     flags = {name: getattr(args, name) for name in BUILD_FLAGS if getattr(args, name) is not None}
-    report = _run_build(_robot(args), args.plan, args.layers, config, args.out, args.long, flags)
+    report = _run_build(robot, args.plan, args.layers, config, args.out, args.long, flags)
     missed = [name for name, ok in report["targets"].items() if not ok]
     if missed and not report["interrupted"]:
         print(f"targets missed: {', '.join(missed)}", file=sys.stderr)
@@ -480,7 +483,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--mode", choices=["stop", "through"], help="override every waypoint's mode")
     sim.add_argument("--space", choices=["cable", "task"], help="override the file's space")
-    sim.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")
+    sim.add_argument("--config", help=CONFIG_HELP)
     sim.add_argument("--controller", help=CONTROLLER_HELP)
     sim.add_argument("--no-feedforward", action="store_true", help="PID only, no tension feed-forward")
     sim.add_argument(
@@ -588,7 +591,7 @@ def _parser() -> argparse.ArgumentParser:
     bld.add_argument(
         "--layers", type=_integer_argument, default=None, help="number of layers (default: the plan's, else 2)"
     )
-    bld.add_argument("--config", help="simulation settings YAML (keys of SimulationConfig)")
+    bld.add_argument("--config", help=CONFIG_HELP)
     for name, (what, unit) in BUILD_FLAGS.items():
         bld.add_argument(
             f"--{name.replace('_', '-')}",

@@ -124,3 +124,26 @@ def test_the_seed_and_its_presets_keep_the_papers_1_khz_and_simulate_says_how_an
     printed = capsys.readouterr().out
     assert "control rate " in printed and " Hz chosen by control_period: auto (" in printed
     assert "s of wall time per simulated second, measured" in printed
+
+
+def test_the_search_refuses_the_users_own_mistakes_instead_of_going_faster():
+    with pytest.raises(ConfigError, match=r"logging.log_period.: 0.0003 s is not a whole multiple of the cable step"):
+        checked_loop(SEED, SimulationConfig(logging={"log_period": 3e-4}), SEED.home_pose[None])
+    with pytest.raises(ConfigError, match=r"field 'pid.kp': 2 gains for a robot of 8 cables") as e:
+        checked_loop(SEED, SimulationConfig(pid={"kp": [1.0, 2.0]}), SEED.home_pose[None])
+    assert "control_period auto" not in str(e.value)
+
+
+def test_a_refusal_names_the_rate_a_given_cable_step_stopped_at():
+    robot = irregular(5)
+    move = workspace_move(robot, 0.02, 3.0, 0.5)
+    poses = check_poses(robot, move.vector_values(np.linspace(move.start_time(), move.end_time(), 20)).T)
+    with pytest.raises(ConfigError, match=r"needs more than 5000 Hz \(time_step limits the rates\)"):
+        checked_loop(robot, SimulationConfig(time_step=2e-4), poses)
+
+
+def test_calibrate_refuses_encoder_noise_on_measured_data():
+    from cdpr_drake.jobs.calibrate import CalibrationJob
+
+    with pytest.raises(ConfigError, match="--encoder-noise: simulates noise on simulated data"):
+        CalibrationJob(data="measured.csv", encoder_noise=1e-5)

@@ -4,6 +4,7 @@ release's flat keys still read (with a warning) in files, sweeps, scenarios and 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import pytest
 
@@ -196,3 +197,63 @@ def test_build_diagram_takes_a_robot_a_plan_settings_and_options_and_its_old_key
         build_diagram(SEED, move, meshcats=None)
     with pytest.raises(Exception, match="options"):
         build_diagram(SEED, move, None, {"faults": faults})
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "plant: {coulomb_friction: false}\nea_error: 0.2\n",  # a group, then an old flat key of it
+        "ea_error: 0.2\nplant: {coulomb_friction: false}\n",
+        "plant: {ea_error: 0.2}\nplant.coulomb_friction: false\n",  # a group, then a dotted path into it
+        "plant.coulomb_friction: false\nplant: {ea_error: 0.2}\n",
+    ],
+)
+def test_a_group_and_a_path_into_it_merge_in_either_order(tmp_path, text):
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SettingsRenamedWarning)
+        assert load_config(str(path)).plant == PlantRealism(ea_error=0.2, coulomb_friction=False)
+    given = {"ea_error": 0.3}
+    config = SimulationConfig(plant=given, **{"plant.coulomb_friction": False})
+    assert config.plant == PlantRealism(ea_error=0.3, coulomb_friction=False) and given == {"ea_error": 0.3}
+    base = SimulationConfig(plant=PlantRealism(ea_error=0.4), **{"plant.coulomb_friction": False})
+    assert base.plant == PlantRealism(ea_error=0.4, coulomb_friction=False)
+    with pytest.raises(ConfigError, match=r"setting 'plnt.ea_error': unknown \(did you mean 'plant.ea_error'\?\)"):
+        SimulationConfig(**{"plnt.ea_error": 1.0})
+
+
+def test_a_settings_file_is_laid_over_the_robots_shipped_settings(tmp_path):
+    from cdpr_drake.jobs.simulate import load_settings
+
+    path = tmp_path / "s.yaml"
+    path.write_text("plant: {coulomb_friction: false}\nencoders: {noise: 1.0e-4}\n")
+    building = load_settings(str(path), "building")
+    assert building.plant.cable_model == "catenary" and not building.plant.coulomb_friction  # merged by group
+    assert building.encoders.counts == 16384 and building.encoders.noise == 1e-4
+    assert building.control_period == 0.002 and building.pid.kp == 1000.0
+    assert load_settings(str(path), "seed").control_period == 1e-3  # the seed's shipped rate stays
+    assert load_settings(str(path), "some_robot_file_name").control_period == "auto"
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text("robot: building\nsettings: {plant: {coulomb_friction: false}}\n")
+    config = load_scenario(str(scenario)).config()
+    assert config.plant.cable_model == "catenary" and config.plant.coulomb_friction is False
+
+
+def test_a_resolved_config_without_a_group_says_so_and_takes_one_back():
+    loop = build_diagram(SEED, default_trajectory(SEED, duration=0.2))
+    with pytest.raises(ConfigError, match="this run's pid controller resolved no computed_torque settings"):
+        loop.config.get("computed_torque.damping")
+    ct = loop.config.replace(controller="computed_torque", computed_torque={"frequency_hz": 5.0})
+    assert ct.computed_torque == ComputedTorqueSettings(frequency_hz=5.0)
+
+
+def test_a_sweep_may_fix_a_setting_to_auto():
+    from cdpr_drake.settings.simulation import default_settings
+
+    spec = spec_from_dict({"job": "simulate", "robot": "seed", "fixed": {"control_period": "auto"}})
+    params = spec.run(0).params
+    assert params == {"control_period": "auto"}
+    assert with_settings(default_settings(SEED), params).control_period == "auto"  # as the sweep lays it
+    with pytest.raises(Exception, match="expected a number"):
+        spec_from_dict({"job": "simulate", "fixed": {"feedforward_rate_hz": "auto"}})

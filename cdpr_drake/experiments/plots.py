@@ -58,7 +58,7 @@ def sweep_figures(spec: SweepSpec, table: pa.Table, out: str) -> list[str]:
         param = good.column(name).to_pylist()
         levels = _levels(param)
         numbers = all(isinstance(p, int | float) and not isinstance(p, bool) for p in param)
-        drawn = name in {d[0] for d in spec.draws}  # a drawn number is continuous, however few runs drew it
+        drawn = name in {d[0] for d in spec.draws if d[1].kind != "choice"}  # continuous, however few runs drew it
         as_levels = not numbers or (not drawn and len(levels) <= MAX_LEVELS)
         split = split_parameter(spec, good, name)
         fig, axes = _panels(len(numeric))

@@ -309,6 +309,8 @@ def _value(pname: str, value: Any, kind: JobKind, folder: str, where: str) -> An
                 raise E(f"{where}: expected a finite number, got {value}")
             return value
         raise E(f"{where}: expected a number, true/false or a name, got {input_checks.short(value)}")
+    if value == "auto" and pname in _AUTO_SETTINGS:  # the design's value, as in a settings file
+        return value
     if expected is bool:
         return input_checks.boolean(value, where, E)
     if expected is int:
@@ -329,6 +331,10 @@ def _value(pname: str, value: Any, kind: JobKind, folder: str, where: str) -> An
             raise E(f"{where}: {e}") from None
     return text
 
+
+_AUTO_SETTINGS = {path for path in setting_paths() if SimulationConfig().get(path) == "auto"}
+"""The settings that may say "auto" (the control period, the cable step, the gains, ...): a sweep may fix
+one to "auto" too."""
 
 _CHOICE_SETTINGS = {
     path

@@ -47,6 +47,8 @@ class CalibrationJob:
             value = getattr(self, name)
             if not lo <= value <= 1.0:
                 raise ConfigError(f"--{name.replace('_', '-')}: expected {lo:g} .. 1 m, got {value:g}")
+        if self.data is not None and self.encoder_noise > 0:
+            raise ConfigError("--encoder-noise: simulates noise on simulated data; --data holds measured lengths")
         if self.data is not None and not self.data.strip():
             raise ConfigError("--data: an empty path (give the CSV, or --simulate for a simulated calibration)")
 

@@ -46,10 +46,10 @@ def expected_wall_seconds(steps: float, n_cables: int) -> float:
     return steps * WALL_SECONDS_PER_CABLE_STEP * n_cables / 8
 
 
-def rate_note(loop: dict, n_cables: int, wall_per_second: float | None = None) -> str:
+def rate_note(loop: dict, n_cables: int, wall_per_second: float | None = None, time_step: float | None = None) -> str:
     """How ``control_period: auto`` chose the rate (metrics.json's ``loop``) and what it costs: the rate, why,
     the rates tried below it, and the wall time a simulated second takes (``wall_per_second``, measured;
-    else an estimate) against 1 kHz's steps."""
+    else an estimate from the cable step ``time_step``, s) against 1 kHz's control ticks."""
     rate = loop["control_rate_hz"]
     slower = [t for t in loop["rates_tried"] if t["rate_hz"] < rate - 1e-9]
     tried = "; ".join(
@@ -64,7 +64,8 @@ def rate_note(loop: dict, n_cables: int, wall_per_second: float | None = None) -
     if wall_per_second is not None:
         cost = f"{wall_per_second:.2g} s of wall time per simulated second, measured"
     else:
-        cost = f"up to about {expected_wall_seconds(rate, n_cables):.2g} s of wall time per simulated second"
+        steps = 1.0 / time_step if time_step else rate  # cable steps per simulated second
+        cost = f"up to about {expected_wall_seconds(steps, n_cables):.2g} s of wall time per simulated second"
     return (
         f"{rate:g} Hz chosen by control_period: auto ({loop['rate_choice']})"
         + (f"; slower: {tried}" if tried else "")
@@ -91,11 +92,16 @@ class SimulateResult:
     folder: str = ""
 
 
-def load_settings(path: str | None, robot_name: str | None = None, controller: str | None = None) -> SimulationConfig:
-    """The settings file at ``path`` (:func:`cdpr_drake.settings.simulation.load_config`); without one, the
-    settings shipped for the preset ``robot_name`` (:func:`cdpr_drake.settings.simulation.default_settings`),
-    else the defaults; with ``controller`` (a registered name or ``package.module:NAME``) that controller."""
-    config = load_config(path) if path is not None else default_settings(robot_name or "")
+def load_settings(
+    path: str | None, robot_name: str | None = None, controller: str | None = None, *, build: bool = False
+) -> SimulationConfig:
+    """The settings shipped for the preset ``robot_name`` (:func:`cdpr_drake.settings.simulation.default_settings`;
+    the defaults for another robot), with the settings file at ``path`` laid over them
+    (:func:`cdpr_drake.settings.simulation.load_config`: what it leaves out stays the robot's), and with
+    ``controller`` (a registered name or ``package.module:NAME``) that controller; ``build``: a build's
+    (its tension margin)."""
+    shipped = default_settings(robot_name or "", build=build)
+    config = load_config(path, shipped) if path is not None else shipped
     return config if controller is None else config.replace(controller=controller)
 
 

@@ -93,7 +93,7 @@ def tune_summary(result: TuneResult, robot: CableRobot, out: str) -> str:
             "rate_choice": s.rate_choice,
             "rates_tried": [t.as_dict() for t in s.rates],
         }
-        lines.append("  control rate " + rate_note(loop, robot.n_cables))
+        lines.append("  control rate " + rate_note(loop, robot.n_cables, time_step=c.number("time_step")))
     describe = controller_variant(c.controller).describe
     lines += describe(c, s.design) if describe is not None else []
     for report in s.reports:

@@ -56,7 +56,11 @@ class Violation:
 VIOLATION_WORDS: dict[str, tuple[str, str, str]] = {
     "length": ("m", "cable length", "keep the waypoints where the cables reach (nearer the workspace's centre)"),
     "speed": ("m/s", "cable speed", "slow the move (a longer duration) or give the winches' real speed limit"),
-    "acceleration": ("m/s^2", "cable acceleration", "slow the move, or time it optimally (--time-optimal)"),
+    "acceleration": (
+        "m/s^2",
+        "cable acceleration",
+        "slow the move, or time it optimally (trajectory --time-optimal, or timing: optimal in the waypoint file)",
+    ),
     "torque": ("N m", "winch torque", "slow the move, or a pose where the tensions are lower"),
     "tracking": (
         "m",

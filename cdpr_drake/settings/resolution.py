@@ -176,10 +176,13 @@ def checked_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
                 f"design them with: cdpr-drake tune --robot {robot_argument(robot)} --controller {c.controller} --out "
                 f"settings.yaml (the given {', '.join(given)} are the ones refused)"
             )
-        elif setup.rates:  # control_period auto tried every rate up to 10 kHz
+        elif setup.rates:  # control_period auto tried every rate up to 10 kHz (or up to what time_step allows)
             rate = 1 / c.number("control_period")
+            limit = (
+                "10 kHz" if rate >= 1 / AUTO_CONTROL_PERIODS[-1] - 1e-6 else f"{rate:g} Hz (time_step limits the rates)"
+            )
             advice = (
-                f"it needs more than 10 kHz: at {rate:g} Hz, the fastest tried, the loop {state} "
+                f"it needs more than {limit}: at {rate:g} Hz, the fastest tried, the loop {state} "
                 f"(the rates tried: {', '.join(f'{1 / t.period:g} Hz' for t in setup.rates)}); try another controller"
             )
         else:  # the design's own choice at the user's rate: a faster control rate or another controller
@@ -215,55 +218,49 @@ def resolve_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
         return _resolve_at(robot, config, poses, tensions, stable)
     trials: list[RateTrial] = []
     setups: list[ResolvedLoop] = []
-    for period in AUTO_CONTROL_PERIODS:
-        if config.time_step != "auto":
-            ratio = period / float(config.time_step)
-            if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-                continue  # not a whole multiple of the user's cable step
-        candidate = config.replace(control_period=period)
-        try:
-            setup = _resolve_at(robot, candidate, poses, tensions, stable)
-        except ConfigError as e:  # e.g. a cable step the robot's cables cannot take at this rate
-            trials.append(RateTrial(period, False, False, 0.0, float("nan"), float("nan"), str(e)[:200]))
-            continue
-        worst = setup.worst
-        trials.append(
-            RateTrial(
-                period,
-                setup.met,
-                worst.stable,
-                worst.gain_margin,
-                min(r.platform_damping for r in setup.reports),
-                min(r.other_damping for r in setup.reports),
-            )
-        )
-        setups.append(setup)
-        if setup.met:
-            return dataclasses.replace(
-                setup,
-                rates=tuple(trials),
-                rate_choice="the slowest rate whose loop meets the damping and margin targets",
-            )
-    if not setups:
-        if trials:
-            raise ConfigError(
-                f"control_period auto: no rate from 1 to 10 kHz has a loop for '{robot.name}' ({trials[-1].note})"
-            )
+    periods = [p for p in AUTO_CONTROL_PERIODS if config.time_step == "auto" or _multiple(p, float(config.time_step))]
+    if not periods:
         raise ConfigError(
             f"control_period auto: no rate from 1 to 10 kHz is a whole multiple of time_step {config.time_step:g} s; "
             "give the control_period"
         )
+    limited = periods[-1] != AUTO_CONTROL_PERIODS[-1]
+    top = f"{1 / periods[-1]:g} Hz (time_step limits the rates)" if limited else "10 kHz"
+    for k, period in enumerate(periods):
+        try:
+            setup = _resolve_at(robot, config.replace(control_period=period), poses, tensions, stable, events=False)
+        except ConfigError as e:
+            if k == 0:  # at the slowest rate: the settings' own mistake (a gain list of the wrong length, ...)
+                raise
+            trials.append(RateTrial(period, False, False, 0.0, float("nan"), float("nan"), str(e)[:200]))
+            continue  # at a faster rate, e.g. gains its design makes beyond the settings' ranges
+        worst = setup.worst
+        platform = min(r.platform_damping for r in setup.reports)
+        other = min(r.other_damping for r in setup.reports)
+        trials.append(RateTrial(period, setup.met, worst.stable, worst.gain_margin, platform, other))
+        setups.append(setup)
+        if setup.met:
+            return _chosen(setup, trials, "the slowest rate whose loop meets the damping and margin targets")
     for threshold, why in (
-        (
-            GAIN_MARGIN,
-            f"no rate up to 10 kHz meets the damping targets; the slowest stable with gain margin >= {GAIN_MARGIN:g}",
-        ),
-        (REFUSE_MARGIN, f"no rate up to 10 kHz has gain margin {GAIN_MARGIN:g}; the slowest with >= {REFUSE_MARGIN:g}"),
+        (GAIN_MARGIN, f"no rate up to {top} meets the damping targets; the slowest stable with gain margin >= 2"),
+        (REFUSE_MARGIN, f"no rate up to {top} has gain margin 2; the slowest with >= {REFUSE_MARGIN:g}"),
     ):
         for setup in setups:
             if setup.worst.stable and setup.worst.gain_margin >= threshold:
-                return dataclasses.replace(setup, rates=tuple(trials), rate_choice=why)
-    return dataclasses.replace(setups[-1], rates=tuple(trials), rate_choice="no rate up to 10 kHz holds the loop")
+                return _chosen(setup, trials, why)
+    return _chosen(setups[-1], trials, f"no rate up to {top} holds the loop")
+
+
+def _multiple(period: float, step: float) -> bool:
+    ratio = period / step
+    return round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-9 * ratio
+
+
+def _chosen(setup: ResolvedLoop, trials: list[RateTrial], why: str) -> ResolvedLoop:
+    """The rate search's choice, with the rates it tried; its log and estimator periods checked against its
+    cable step (a period no multiple of it is the user's to change, not a reason to go faster)."""
+    setup.config.check_event_periods()
+    return dataclasses.replace(setup, rates=tuple(trials), rate_choice=why)
 
 
 def _equilibria(robot: CableRobot, config, poses: np.ndarray):
@@ -288,12 +285,16 @@ def _equilibria(robot: CableRobot, config, poses: np.ndarray):
     return config, poses, tensions, stable
 
 
-def _resolve_at(robot: CableRobot, config, poses: np.ndarray, tensions: np.ndarray, stable: float) -> ResolvedLoop:
+def _resolve_at(
+    robot: CableRobot, config, poses: np.ndarray, tensions: np.ndarray, stable: float, events: bool = True
+) -> ResolvedLoop:
     """The loop resolved at one control period (``config.control_period`` a number), at ``poses`` (K, 6)
-    held by ``tensions`` (K, n), with the largest stable cable step ``stable`` (s)."""
+    held by ``tensions`` (K, n), with the largest stable cable step ``stable`` (s); ``events``: check the
+    log and estimator periods against the cable step here (the rate search checks its choice's)."""
     if config.time_step == "auto":
         config = config.replace(time_step=auto_time_step(config.control_period, stable))
-    config.check_event_periods()
+    if events:
+        config.check_event_periods()
     if config.encoders.counts == "auto":
         config = config.replace(encoders=config.encoders.replace(counts=auto_encoder_counts(robot, poses, tensions)))
     if config.tracking_tolerance == "auto":

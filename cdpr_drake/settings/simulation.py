@@ -240,31 +240,36 @@ def renamed_key(key: str, source: str, stacklevel: int = 3) -> str:
 
 def nested(values: dict, source: str) -> dict:
     """``values`` (a settings mapping, as a file or a caller gives it) with flat old keys moved into their
-    groups (warned once each, naming ``source``) and dotted paths ("plant.ea_error") opened into groups.
-    A group given both ways is merged; the same setting given twice is refused."""
+    groups (warned once each, naming ``source``) and dotted paths ("plant.ea_error") opened into groups,
+    in any order; the caller's mappings are not changed. A group given as a mapping and by paths is merged
+    (the same setting given twice is refused); a group given as its dataclass takes the paths over it."""
     out: dict = {}
+    paths: dict[str, dict] = {}  # group -> {field: value} from dotted and old flat keys
+    given_as: dict[tuple[str, str], str] = {}
     for key, value in values.items():
         path = renamed_key(key, source, stacklevel=4) if isinstance(key, str) else key
-        if isinstance(path, str) and "." in path:
+        if isinstance(path, str) and "." in path and path.split(".", 1)[0] in GROUPS:
             group, name = path.split(".", 1)
-            if group not in GROUPS:
-                out[path] = value  # an unknown key: the mapping check names it
-                continue
-            inner = out.setdefault(group, {})
-            if not isinstance(inner, dict):
-                raise ConfigError(f"{source}: field '{group}': expected a mapping, got {input_checks.short(inner)}")
-            if name in inner:
-                raise ConfigError(f"{source}: field '{path}': given twice (as '{key}' and in '{group}')")
-            inner[name] = value
-        elif path in GROUPS and path in out:
-            if not isinstance(value, dict):
-                raise ConfigError(f"{source}: field '{path}': expected a mapping, got {input_checks.short(value)}")
-            twice = sorted(set(value) & set(out[path]))
-            if twice:
-                raise ConfigError(f"{source}: field '{path}.{twice[0]}': given twice")
-            out[path] = {**out[path], **value}
+            if name in paths.setdefault(group, {}):
+                raise ConfigError(f"{source}: field '{path}': given twice (as '{given_as[group, name]}' and '{key}')")
+            paths[group][name] = value
+            given_as[group, name] = key
         else:
-            out[path] = value
+            out[path] = dict(value) if path in GROUPS and isinstance(value, dict) else value
+    for group, changes in paths.items():
+        base = out.get(group)
+        if base is None and group not in out:
+            out[group] = dict(changes)
+        elif isinstance(base, dict):
+            twice = sorted(set(base) & set(changes))
+            if twice:
+                key = given_as[group, twice[0]]
+                raise ConfigError(f"{source}: field '{group}.{twice[0]}': given twice (as '{key}' and in '{group}')")
+            out[group] = {**base, **changes}
+        elif isinstance(base, GROUPS[group]):
+            out[group] = {**vars(base), **changes}
+        else:
+            raise ConfigError(f"{source}: field '{group}': expected a mapping, got {input_checks.short(base)}")
     return out
 
 
@@ -379,8 +384,15 @@ class SimulationConfig:
         path = renamed_key(path, "SimulationConfig", stacklevel=4)
         value: object = self
         for part in path.split("."):
+            if value is None:  # a resolved config's group of a controller the run does not use
+                raise ConfigError(
+                    f"setting '{path}': this run's {self.controller} controller resolved no {path.split('.')[0]} "
+                    "settings (a resolved config holds only the groups its controller's fields name)"
+                )
             if not dataclasses.is_dataclass(value) or part not in {f.name for f in dataclasses.fields(value)}:
-                raise ConfigError(f"setting '{path}': unknown (settings: {', '.join(setting_paths())})")
+                close = difflib.get_close_matches(path, setting_paths(), n=1)
+                hint = f"did you mean '{close[0]}'?" if close else f"settings: {', '.join(setting_paths())}"
+                raise ConfigError(f"setting '{path}': unknown ({hint})")
             value = object.__getattribute__(value, part)
         return value
 
@@ -456,6 +468,11 @@ _dataclass_init = SimulationConfig.__init__
 
 def _init(self, *args, **changes) -> None:
     changes = nested(changes, "SimulationConfig") if any(k in FLAT_KEYS or "." in k for k in changes) else changes
+    unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(SimulationConfig)})
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], setting_paths(), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ConfigError(f"SimulationConfig: setting '{unknown[0]}': unknown{hint}")
     _dataclass_init(self, *args, **changes)
 
 
@@ -551,7 +568,8 @@ def with_settings(
             group = getattr(config, name)
             known = {f.name for f in dataclasses.fields(GROUPS[name])}
             input_checks.mapping(changes[name], f"{source}: field '{name}'", ConfigError, known)
-            changes[name] = dataclasses.replace(group, **changes[name])
+            changes[name] = (GROUPS[name](**changes[name]) if group is None else
+                             dataclasses.replace(group, **changes[name]))  # fmt: skip
     return dataclasses.replace(config, **changes)
 
 
@@ -745,8 +763,9 @@ def default_settings(robot: object, *, build: bool = False) -> SimulationConfig:
     return config
 
 
-def load_config(path: str) -> SimulationConfig:
-    """Reads a settings YAML file; an empty one gives the defaults.
+def load_config(path: str, base: SimulationConfig | None = None) -> SimulationConfig:
+    """Reads a settings YAML file, laid over ``base`` (default: the defaults, :class:`SimulationConfig`):
+    what the file leaves out is ``base``'s, group by group; an empty file gives ``base``.
 
     The file is read and parsed by the strict loader of :mod:`cdpr_drake.common.input_checks`
     (size cap, UTF-8, unique keys, bounded nesting), its keys checked (an
@@ -757,14 +776,15 @@ def load_config(path: str) -> SimulationConfig:
     max_bytes, max_nodes = input_checks.SETTINGS_FILE
     text = input_checks.read_text(path, ConfigError, max_bytes)
     data = input_checks.parse_yaml(text, path, ConfigError, max_nodes)
+    base = base or SimulationConfig()
     if data is None:
-        return SimulationConfig()
+        return base
     config_from_dict(data, path)  # keys, types and ranges on the values as read: "false" is text, 010 is ten
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SettingsRenamedWarning)  # warned once, just above
         data = nested(data, path)
     try:
-        loaded = yaml_load_typed(schema=_SCHEMA, data=typed_text(data))
+        loaded = yaml_load_typed(schema=_SCHEMA, data=typed_text(data), defaults=schema_values(_SCHEMA, base))
     except OverflowError:  # a huge whole number: the strict check names the field and its range
         raise ConfigError(f"{path}: a number is beyond the range of a float") from None
     except (RuntimeError, ValueError, TypeError) as e:
