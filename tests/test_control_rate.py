@@ -147,3 +147,23 @@ def test_calibrate_refuses_encoder_noise_on_measured_data():
 
     with pytest.raises(ConfigError, match="--encoder-noise: simulates noise on simulated data"):
         CalibrationJob(data="measured.csv", encoder_noise=1e-5)
+
+
+def test_the_least_damped_mode_says_what_moves_and_how_much_the_cables_see_of_it():
+    """Issue 40, item 1: a loop's failure explains itself (the seed's yaw, which its straight cables barely
+    change; a motion they see well would show near 100 %)."""
+    setup = checked_loop(SEED, SimulationConfig(control_period=1e-3), SEED.home_pose[None])
+    mode = setup.reports[0].least_damped
+    assert mode.motion == "yaw" and 0 < mode.seen < 0.1
+    assert "mostly yaw, which the cable lengths see at" in setup.reports[0].describe()
+    from cdpr_drake.kinematics.loop_closure import jacobian
+
+    J = jacobian(SEED, SEED.home_pose)
+    lever = float(np.max(np.linalg.norm(SEED.platform_anchors, axis=1)))
+    scaled = J / np.r_[np.ones(3), np.full(3, lever)]
+    yaw = np.linalg.norm(scaled[:, 5]) / np.linalg.norm(scaled, 2)
+    assert mode.seen == pytest.approx(yaw, rel=0.5)  # the mode is nearly a pure yaw: about that fraction
+    robot = irregular(5)
+    move = workspace_move(robot, 0.02, 3.0, 0.5)
+    with pytest.raises(ConfigError, match=r"its least damped mode .* at damping -.*, mostly \w+, which the cable"):
+        build_diagram(robot, move, SimulationConfig(control_period=1e-3), space="task")

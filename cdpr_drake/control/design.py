@@ -36,7 +36,7 @@ from pydrake.math import RotationMatrix
 
 from cdpr_drake.cables.winch_law import WinchModel, evaluate, spool_acceleration, unstretched_length
 from cdpr_drake.common.errors import ConfigError
-from cdpr_drake.kinematics.loop_closure import home_lengths, inverse_kinematics
+from cdpr_drake.kinematics.loop_closure import home_lengths, inverse_kinematics, jacobian
 from cdpr_drake.kinematics.pose import rotation_matrices
 from cdpr_drake.model.robot import GRAVITY_W, CableRobot
 from cdpr_drake.statics.tensions import tension_distribution
@@ -86,6 +86,9 @@ class LinearPlant:
         mass_matrix: (6, 6) the platform's about Po in W, on [a_WPo; alpha_WP].
         inertia: (n,) the spools' J (kg m^2).
         tensions: (n,) the equilibrium tensions (N); theta: (n,) the equilibrium spool angles (rad).
+        jacobian: (n, 6) l_dot = J [v; w] at the pose, what the cable lengths see of a platform motion.
+        length_scale: the platform's size (m, its farthest anchor from Po), rotations' lever in comparing
+            them with translations.
     """
 
     pose: np.ndarray
@@ -95,6 +98,8 @@ class LinearPlant:
     inertia: np.ndarray
     tensions: np.ndarray
     theta: np.ndarray
+    jacobian: np.ndarray | None = None
+    length_scale: float = 1.0
 
     @property
     def n(self) -> int:
@@ -163,7 +168,9 @@ def linearize(robot: CableRobot, pose: np.ndarray, ea_scale: float = 1.0, tensio
         e = np.zeros(n)
         e[j] = 1e-3 * float(robot.torque_max[j])
         B[:, j] = (xdot(xi0, u0 + e) - xdot(xi0, u0 - e)) / (2 * e[j])
-    return LinearPlant(pose, A, B, M0, np.asarray(robot.rotor_inertia, float).copy(), f, theta0)
+    lever = max(float(np.max(np.linalg.norm(robot.platform_anchors, axis=1))), 1e-3)
+    J = jacobian(robot, pose)
+    return LinearPlant(pose, A, B, M0, np.asarray(robot.rotor_inertia, float).copy(), f, theta0, J, lever)
 
 
 def locked_stiffness_eigenvalues(plant: LinearPlant) -> np.ndarray:
@@ -262,6 +269,16 @@ class Mode:
     hz: float
     damping: float
     platform_share: float
+    motion: str = ""
+    seen: float = float("nan")
+
+    def words(self) -> str:
+        """What moves in it and how much the cable lengths see of that (for a platform mode)."""
+        if not self.motion:
+            return ""
+        if self.motion == "the spools":
+            return "mostly the spools"
+        return f"mostly {self.motion}, which the cable lengths see at {100 * self.seen:.2g} % of their most"
 
 
 @dataclass(frozen=True)
@@ -314,6 +331,7 @@ class LoopReport:
             f"pose [{', '.join(f'{v:.4g}' for v in self.pose)}]: spectral radius {self.spectral_radius:.5f}, "
             f"gain margin {self.gain_margin:.2f}, platform modes damped >= {self.platform_damping:.3f}, "
             f"others >= {self.other_damping:.3f}; least damped {mode.hz:.1f} Hz at {mode.damping:.3f}"
+            + (f" ({mode.words()})" if mode.words() else "")
         )
 
 
@@ -337,7 +355,8 @@ def _modes(M: np.ndarray, plant: LinearPlant, period: float) -> tuple[tuple[Mode
         e_platform = float(np.real(np.conj(vel[:6]) @ plant.mass_matrix @ vel[:6]))
         e_spools = float(np.sum(plant.inertia * np.abs(vel[6:]) ** 2))
         share = e_platform / (e_platform + e_spools) if e_platform + e_spools > 0 else 0.0
-        modes.append(Mode(float(hz), min(zeta, 1.0), share))
+        motion, seen = _motion(plant, v[:6]) if share >= 0.5 else ("the spools", float("nan"))
+        modes.append(Mode(float(hz), min(zeta, 1.0), share, motion, seen))
     # The platform's modes: the six slowest of those whose kinetic energy is mostly the platform's
     # (topped up with the next most platform-like where fewer than six are).
     modes.sort(key=lambda mode: mode.hz)
@@ -347,6 +366,25 @@ def _modes(M: np.ndarray, plant: LinearPlant, period: float) -> tuple[tuple[Mode
         platform += rest[: 6 - len(platform)]
     other = [mode for mode in modes if mode not in platform]
     return tuple(sorted(platform, key=lambda mode: mode.hz)), tuple(other)
+
+
+_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def _motion(plant: LinearPlant, q: np.ndarray) -> tuple[str, float]:
+    """(the platform's dominant motion in the mode's shape ``q`` (6,; [dp; dphi], complex), the fraction
+    of the cable-length change the most visible motion of that size would make), rotations weighed by
+    the platform's size."""
+    if plant.jacobian is None:
+        return "", float("nan")
+    scale = np.r_[np.ones(3), np.full(3, plant.length_scale)]
+    shape = np.abs(q) * scale
+    if not np.any(shape > 0):
+        return "", float("nan")
+    J = plant.jacobian / scale  # on [dp; L dphi]
+    top = float(np.linalg.norm(J, 2))
+    seen = float(np.linalg.norm(J @ (q * scale)) / (top * np.linalg.norm(q * scale))) if top > 0 else 0.0
+    return _AXES[int(np.argmax(shape))], seen
 
 
 def _radius(Phi, Gamma, gains: LoopGains, config) -> float:

@@ -191,9 +191,12 @@ def checked_loop(robot: CableRobot, config, poses: np.ndarray) -> ResolvedLoop:
                 f"the design finds no gains that hold it at {rate:g} Hz: try control_period: auto (the design tries "
                 "1 to 10 kHz), or another controller"
             )
+        mode = worst.least_damped
+        cause = f"{mode.hz:.3g} Hz at damping {mode.damping:.3f}" + (f", {mode.words()}" if mode.words() else "")
         raise ConfigError(
             f"the {c.controller} loop of '{robot.name}' {state} at pose "
-            f"[{', '.join(f'{v:.4g}' for v in worst.pose)}] (spectral radius {worst.spectral_radius:.4f}); {advice}"
+            f"[{', '.join(f'{v:.4g}' for v in worst.pose)}] (spectral radius {worst.spectral_radius:.4f}; its least "
+            f"damped mode {cause}); {advice}"
         )
     return setup
 
