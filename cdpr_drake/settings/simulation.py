@@ -54,12 +54,29 @@ then position: symplectic) is stable at the seed robot's omega h of about 1.3, w
 (its stages seeing a held force) is not."""
 
 
-def _check_ranges(group: object, prefix: str, ranges: dict[str, tuple[float, float, str]], positive=()) -> None:
-    """Each numeric field of ``group`` (a frozen settings dataclass) in its range, named ``prefix.field``."""
-    for name, (lo, hi, unit) in ranges.items():
-        value = input_checks.number(
-            getattr(group, name), f"field '{prefix}{name}'", ConfigError, lo, hi, unit, lo_open=name in positive
-        )
+GROUP_RANGES: dict[str, tuple[float, float, str, bool]] = {
+    "plant.ea_error": (-0.9, 10.0, "", False),
+    "plant.ea_uncertainty": (0.0, 1.0, "", False),
+    "encoders.noise": (0.0, 1.0, "rad", False),
+    "encoders.velocity_filter_hz": (0.0, 1e6, "Hz", True),
+    "computed_torque.damping": (0.05, 10.0, "", False),
+    "computed_torque.regularization": (0.0, 10.0, "", False),
+    "logging.log_period": (0.0, 10.0, "s", True),
+    "logging.visual_fps": (0.0, 1000.0, "Hz", True),
+}
+"""Each numeric group setting's range [lo, hi], unit and whether lo itself is excluded (beyond it a value
+is a typo): the groups' checks and :func:`numeric_ranges` read it."""
+CT_FREQUENCY_RANGE = (0.0, 1e4, "Hz")
+"""``computed_torque.frequency_hz``, when a number ("auto" otherwise): (0, 1e4] Hz."""
+
+
+def _check_ranges(group: object, prefix: str) -> None:
+    """Each numeric field of ``group`` (a frozen settings dataclass) in its :data:`GROUP_RANGES` range."""
+    for path, (lo, hi, unit, lo_open) in GROUP_RANGES.items():
+        if not path.startswith(prefix):
+            continue
+        name = path[len(prefix) :]
+        value = input_checks.number(getattr(group, name), f"field '{path}'", ConfigError, lo, hi, unit, lo_open=lo_open)
         object.__setattr__(group, name, value)
 
 
@@ -82,7 +99,7 @@ class PlantRealism:
     coulomb_friction: bool = True
 
     def __post_init__(self) -> None:
-        _check_ranges(self, "plant.", {"ea_error": (-0.9, 10.0, ""), "ea_uncertainty": (0.0, 1.0, "")})
+        _check_ranges(self, "plant.")
         input_checks.choice(self.cable_model, "field 'plant.cable_model'", ConfigError, CABLE_MODELS)
         input_checks.boolean(self.coulomb_friction, "field 'plant.coulomb_friction'", ConfigError)
 
@@ -109,12 +126,7 @@ class Encoders:
     velocity_filter_hz: float = 400.0
 
     def __post_init__(self) -> None:
-        _check_ranges(
-            self,
-            "encoders.",
-            {"noise": (0.0, 1.0, "rad"), "velocity_filter_hz": (0.0, 1e6, "Hz")},
-            positive={"velocity_filter_hz"},
-        )
+        _check_ranges(self, "encoders.")
         if self.counts != AUTO:
             input_checks.integer(self.counts, "field 'encoders.counts'", ConfigError, 0, 2**32)
 
@@ -163,8 +175,8 @@ class ComputedTorqueSettings:
     regularization: float = 0.005
 
     def __post_init__(self) -> None:
-        _check_ranges(self, "computed_torque.", {"damping": (0.05, 10.0, ""), "regularization": (0.0, 10.0, "")})
-        value = _auto_or_number(self.frequency_hz, "computed_torque.frequency_hz", 0.0, 1e4, "Hz")
+        _check_ranges(self, "computed_torque.")
+        value = _auto_or_number(self.frequency_hz, "computed_torque.frequency_hz", *CT_FREQUENCY_RANGE)
         object.__setattr__(self, "frequency_hz", value)
 
     def replace(self, **changes) -> ComputedTorqueSettings:
@@ -184,12 +196,7 @@ class LoggingSettings:
     visual_fps: float = 30.0
 
     def __post_init__(self) -> None:
-        _check_ranges(
-            self,
-            "logging.",
-            {"log_period": (0.0, 10.0, "s"), "visual_fps": (0.0, 1000.0, "Hz")},
-            positive={"log_period", "visual_fps"},
-        )
+        _check_ranges(self, "logging.")
 
     def replace(self, **changes) -> LoggingSettings:
         return dataclasses.replace(self, **changes)
@@ -612,19 +619,8 @@ def numeric_ranges() -> dict[str, tuple[float, float, bool]]:
     when lo_open). "auto" settings are numbers in their ranges too, when given as numbers."""
     ranges = {name: (lo, hi, name in _POSITIVE) for name, (lo, hi, _) in _RANGES.items()}
     ranges.update({name: (lo, hi, name not in _CLOSED_LO) for name, (lo, hi, _) in _AUTO_RANGES.items()})
-    ranges.update(
-        {
-            "plant.ea_error": (-0.9, 10.0, False),
-            "plant.ea_uncertainty": (0.0, 1.0, False),
-            "encoders.noise": (0.0, 1.0, False),
-            "encoders.velocity_filter_hz": (0.0, 1e6, True),
-            "computed_torque.frequency_hz": (0.0, 1e4, True),
-            "computed_torque.damping": (0.05, 10.0, False),
-            "computed_torque.regularization": (0.0, 10.0, False),
-            "logging.log_period": (0.0, 10.0, True),
-            "logging.visual_fps": (0.0, 1000.0, True),
-        }
-    )
+    ranges.update({path: (lo, hi, lo_open) for path, (lo, hi, _, lo_open) in GROUP_RANGES.items()})
+    ranges["computed_torque.frequency_hz"] = (*CT_FREQUENCY_RANGE[:2], True)
     return ranges
 
 
